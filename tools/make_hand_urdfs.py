@@ -43,7 +43,7 @@ class HandSpec:
     fingers: tuple[FingerSpec, ...]
     root_from_sg: np.ndarray = field(default_factory=lambda: np.eye(4))  # URDF root <- SynGrasp palm frame
     effort: float = 2.0  # [N m]
-    velocity: float = 4.0  # [rad/s]
+    velocity: float = 6.0  # [rad/s]
 
 
 DEG = math.pi / 180.0

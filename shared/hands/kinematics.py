@@ -10,13 +10,12 @@ read as mimic joints) as in the simulator (`full_positions`).
 
 from __future__ import annotations
 
-import contextlib
-import os
-from typing import Iterator, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
+from shared.c_output import silenced
 from shared.errors import HandConfigError, JointVectorError, UrdfError
 from shared.hands.config import HandConfig
 from shared.hands.urdf import UrdfInfo, read_urdf
@@ -28,19 +27,6 @@ class FingerPoses(NamedTuple):
     tip_position: np.ndarray  # (F, 3) [m]
     tip_rotation: np.ndarray  # (F, 3, 3) columns: tip x (outward), y, z (towards the pad)
     base_position: np.ndarray  # (F, 3) [m]
-
-
-@contextlib.contextmanager
-def _stderr_silenced() -> Iterator[None]:
-    """urdfdom prints to the C-level stderr; we report problems ourselves."""
-    fd = os.dup(2)
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(fd, 2)
-        os.close(fd)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -60,7 +46,7 @@ class HandKinematics:
         self.urdf: UrdfInfo = read_urdf(config.urdf)
         self._check_against_urdf()
         try:
-            with _stderr_silenced():
+            with silenced(1, 2):
                 self.model = pin.buildModelFromUrdf(str(config.urdf), mimic=True)
         except (RuntimeError, ValueError) as exc:
             raise UrdfError(f"{config.urdf}: Pinocchio cannot build a model ({exc})") from None

@@ -1,0 +1,52 @@
+"""Entry point of the `handmap` command: parses arguments, dispatches, and turns bad input into a message.
+
+Every command group lives in its own module with a `register(subparsers)` function that adds its parser and sets
+`func` to a callable taking the parsed arguments and returning the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from shared import __version__
+from shared.errors import HandmapError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from shared.cli import hands_cmd
+
+    parser = argparse.ArgumentParser(
+        prog="handmap",
+        description="Map human hand motion onto robot hands: hand models, mapping, the service graph, sessions.",
+    )
+    parser.add_argument("--version", action="version", version=f"handmap {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in (hands_cmd,):
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args.func(args) or 0)
+    except HandmapError as exc:
+        print(f"handmap: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
