@@ -16,8 +16,10 @@ class UnknownHandError(HandmapError, LookupError):
 
     def __init__(self, name: str, known: list[str]):
         self.name, self.known = name, known
-        super().__init__(f"unknown hand {name!r}: known hands are {', '.join(known) or '(none)'}; "
-                         "or give the path of a folder holding hand.toml and hand.urdf")
+        super().__init__(
+            f"unknown hand {name!r}: known hands are {', '.join(known) or '(none)'}; "
+            "or give the path of a folder holding hand.toml and hand.urdf"
+        )
 
 
 class HandFileError(HandmapError):

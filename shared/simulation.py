@@ -88,9 +88,7 @@ class SimulatedHand:
             # PyBullet's default velocity motors would fight the position motors; the URDF's velocity limit caps
             # how far a joint can run into its (constraint-based, hence soft) limit in one step.
             pybullet.setJointMotorControl2(self.body, jid, pybullet.VELOCITY_CONTROL, force=0, physicsClientId=c)
-            pybullet.changeDynamics(
-                self.body, jid, maxJointVelocity=hand.urdf.joint(name).velocity, physicsClientId=c
-            )
+            pybullet.changeDynamics(self.body, jid, maxJointVelocity=hand.urdf.joint(name).velocity, physicsClientId=c)
         self.reset(hand.neutral())
 
     # --- state ---------------------------------------------------------------------------------------------

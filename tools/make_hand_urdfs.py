@@ -169,7 +169,7 @@ def inertial_cylinder(t: np.ndarray, radius: float, length: float) -> str:
     i_axis = 0.5 * mass * radius**2
     i_perp = mass * (3 * radius**2 + length**2) / 12.0
     return (
-        f"<inertial>{origin(t)}<mass value=\"{mass:.6g}\"/>"
+        f'<inertial>{origin(t)}<mass value="{mass:.6g}"/>'
         f'<inertia ixx="{i_perp:.6g}" ixy="0" ixz="0" iyy="{i_perp:.6g}" iyz="0" izz="{i_axis:.6g}"/></inertial>'
     )
 
