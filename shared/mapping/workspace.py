@@ -1,0 +1,331 @@
+"""Workspace-based Cartesian mapping (eqs. 19-20) and transition (eqs. 21-22), per thumb–finger pair.
+
+Everything here depends only on the two hands and the parameters, so it is built once (`build_workspaces`) and
+cached (`load_or_build`); per frame, `WorkspaceCartesian` does a translation, a scale and a table look-up.
+
+Choices (documented in docs of the mapper):
+- The G frames have the hand frame's orientation permuted so that x is normal to the finger's frontal plane (the
+  palm normal), y normal to its sagittal plane (the knuckle row) and z along the finger. Both G frames share this
+  orientation relative to their hand frames, so T_THG · T_PHG⁻¹ is the translation g_TH − g_PH.
+- b makes the TH hull's extent along G-x (either side of g) fit inside the relocated PH hull scaled by b.
+- f is a radial-basis-function interpolant (values 1 on and inside H, 0 on and outside H_s) tabulated on a
+  regular grid of step `voxel`; grid nodes inside H are set to 1 and nodes outside H_s to 0, and f is read by
+  trilinear interpolation: continuous everywhere, O(1) per frame whatever the number of workspace points.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import RBFInterpolator
+from scipy.spatial import ConvexHull, QhullError
+
+from shared.hands import HandKinematics
+from shared.mapping.gains import workspace_gain
+from shared.mapping.parameters import MappingParameters
+
+log = logging.getLogger(__name__)
+
+CACHE_ENV = "HANDMAP_CACHE_DIR"
+FORMAT_VERSION = 1  # bump when what is cached, or how it is computed, changes
+SAMPLE_BUDGET_JOINTS = 4  # a finger gets about samples_per_joint ** 4 samples, whatever its number of joints
+G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, the palm normal
+
+
+@dataclass(frozen=True)
+class Hull:
+    """A convex hull of voxel corners, in the hand frame [m]."""
+
+    equations: np.ndarray  # (m, 4): n · p + c <= 0 inside, |n| = 1
+    vertices: np.ndarray  # (v, 3)
+    centroid: np.ndarray  # (3,) volumetric centroid
+    volume: float  # [m^3]
+
+    def gauge(self, p: np.ndarray) -> np.ndarray:
+        """ρ(p) >= 0 with ρ <= 1 inside H and ρ <= s inside H scaled by s about the centroid; p is (..., 3)."""
+        n, c = self.equations[:, :3], self.equations[:, 3]
+        heights = -(n @ self.centroid + c)  # distance of the centroid to each facet, > 0
+        return np.max(((p - self.centroid) @ n.T) / heights, axis=-1)
+
+
+@dataclass(frozen=True)
+class PairWorkspace:
+    """One thumb–finger pair's precomputed data. Positions in each hand's own hand frame [m]."""
+
+    finger: str  # TH finger name
+    source: str  # PH finger it follows
+    ph_hull: Hull
+    th_hull: Hull | None  # None: the TH thumb and finger workspaces do not meet (at this voxel size)
+    th_centroid: np.ndarray  # (3,) TH g (where the TH workspaces come closest, when they do not meet)
+    b: float  # scale about TH g (eq. 20)
+    grid_origin: np.ndarray  # (3,) position of grid node (0, 0, 0)
+    grid_step: float
+    grid: np.ndarray  # (nx, ny, nz) f at the nodes, in [0, 1]
+
+
+@dataclass(frozen=True)
+class Workspaces:
+    pairs: tuple[PairWorkspace, ...]  # one per TH finger other than the thumb, in TH finger order
+    key: str
+    build_seconds: float
+
+
+def finger_samples(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarray:
+    """(N, 3) fingertip positions over a joint-space grid of the finger's actuated joints, others at neutral."""
+    idx = hand.finger_joint_index[finger]
+    n = max(2, round(per_joint ** (SAMPLE_BUDGET_JOINTS / len(idx))))
+    axes = [np.linspace(hand.lower[i], hand.upper[i], n) for i in idx]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(idx))
+    row = hand.fingers.index(finger)
+    q = hand.neutral().copy()
+    out = np.empty((len(grid), 3))
+    for k, values in enumerate(grid):
+        q[idx] = values
+        out[k] = hand.tip_positions(q)[row]
+    return out
+
+
+def _voxels(points: np.ndarray, voxel: float) -> set[tuple[int, int, int]]:
+    return set(map(tuple, np.floor(points / voxel).astype(np.int64).tolist()))
+
+
+def _hull(cells: set[tuple[int, int, int]], voxel: float) -> Hull:
+    corners = np.array([(i + dx, j + dy, k + dz) for i, j, k in cells for dx in (0, 1) for dy in (0, 1)
+                        for dz in (0, 1)], dtype=float) * voxel
+    corners = np.unique(corners, axis=0)
+    hull = ConvexHull(corners)
+    eq = hull.equations
+    verts = corners[hull.vertices]
+    inner = verts.mean(axis=0)
+    vol, moment = 0.0, np.zeros(3)
+    for simplex in hull.simplices:
+        a, b, c = corners[simplex]
+        v = abs(np.dot(a - inner, np.cross(b - inner, c - inner))) / 6.0
+        vol += v
+        moment += v * (inner + a + b + c) / 4.0
+    return Hull(eq, verts, moment / vol, float(hull.volume))
+
+
+def _intersection(hand: HandKinematics, finger: str, thumb_tips: np.ndarray, per_joint: int, voxel: float):
+    tips = finger_samples(hand, finger, per_joint)
+    common = _voxels(thumb_tips, voxel) & _voxels(tips, voxel)
+    return common, tips
+
+
+def _transition_grid(hull: Hull, s: float, step: float, kernel: str) -> tuple[np.ndarray, np.ndarray]:
+    """f tabulated on a grid over H_s's bounding box: an RBF through 1 on H, 0 on H_s, nodes fixed outside."""
+    g = hull.centroid
+    inner = hull.vertices
+    outer = g + s * (inner - g)
+    mid_layers = [g + t * (inner - g) for t in (0.0, 0.5)]  # interior sites keep f at 1 inside
+    beyond = g + (s + 0.5 * (s - 1.0)) * (inner - g)  # and sites past H_s keep it at 0 outside
+    sites = np.vstack([inner, *mid_layers, outer, beyond])
+    values = np.concatenate([np.ones(len(inner) * 3), np.zeros(len(outer) * 2)])
+    sites, unique = np.unique(sites, axis=0, return_index=True)
+    values = values[unique]
+    rbf = RBFInterpolator(sites, values, kernel=kernel, degree=1, smoothing=1e-9)
+    lo = outer.min(axis=0) - step
+    hi = outer.max(axis=0) + step
+    shape = np.ceil((hi - lo) / step).astype(int) + 1
+    axes = [lo[d] + step * np.arange(shape[d]) for d in range(3)]
+    nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    f = np.clip(rbf(nodes), 0.0, 1.0)
+    rho = hull.gauge(nodes)
+    f[rho <= 1.0] = 1.0
+    f[rho >= s] = 0.0
+    return lo, f.reshape(tuple(shape))
+
+
+def _closest_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    from scipy.spatial import cKDTree
+
+    dist, idx = cKDTree(b).query(a)
+    best = int(np.argmin(dist))
+    return (a[best] + b[idx[best]]) / 2.0, float(dist[best])
+
+
+def build_workspaces(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> Workspaces:
+    """Sample, voxelize, intersect, hull and tabulate every thumb–finger pair of both hands."""
+    started = time.perf_counter()
+    per_joint, voxel = params.samples_per_joint, params.voxel
+    ph_thumb = finger_samples(primary, "thumb", per_joint)
+    th_thumb = finger_samples(target, "thumb", per_joint)
+    pairs = []
+    for finger in target.fingers:
+        if finger == "thumb":
+            continue
+        source = target.config.finger(finger).source
+        ph_cells, _ = _intersection(primary, source, ph_thumb, per_joint, voxel)
+        if not ph_cells:
+            raise ValueError(f"primary hand {primary.name!r}: thumb and {source} workspaces do not meet")
+        ph_hull = _hull(ph_cells, voxel)
+        th_cells, th_tips = _intersection(target, finger, th_thumb, per_joint, voxel)
+        th_hull: Hull | None = None
+        if len(th_cells) > 0:
+            try:
+                th_hull = _hull(th_cells, voxel)
+            except QhullError:
+                th_hull = None
+        if th_hull is not None:
+            th_g = th_hull.centroid
+            ph_rel = ph_hull.vertices[:, G_AXIS] - ph_hull.centroid[G_AXIS]
+            th_rel = th_hull.vertices[:, G_AXIS] - th_g[G_AXIS]
+            b = max(th_rel.max() / ph_rel.max(), th_rel.min() / ph_rel.min())
+        else:
+            th_g, gap = _closest_points(th_thumb, th_tips)
+            log.warning("%s: thumb and %s workspaces do not meet (closest %.1f mm)", target.name, finger, gap * 1e3)
+            b = 1.0
+        origin, grid = _transition_grid(ph_hull, params.s, voxel, params.rbf_kernel)
+        pairs.append(PairWorkspace(finger, source, ph_hull, th_hull, np.asarray(th_g), float(b), origin, voxel, grid))
+    return Workspaces(tuple(pairs), workspace_key(primary, target, params), time.perf_counter() - started)
+
+
+# --- cache ----------------------------------------------------------------------------------------------------
+
+
+def cache_dir() -> Path:
+    """`HANDMAP_CACHE_DIR`, else `$XDG_CACHE_HOME/handmap`, else `~/.cache/handmap` (read at call time)."""
+    if explicit := os.environ.get(CACHE_ENV):
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "handmap"
+
+
+def workspace_key(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> str:
+    digest = hashlib.sha256()
+    for hand in (primary, target):
+        digest.update(hand.config.urdf.read_bytes())
+        digest.update((hand.config.folder / "hand.toml").read_bytes())
+    digest.update(json.dumps({"v": FORMAT_VERSION, **params.workspace_key()}, sort_keys=True).encode())
+    return digest.hexdigest()[:32]
+
+
+def _hull_arrays(prefix: str, hull: Hull | None) -> dict[str, np.ndarray]:
+    if hull is None:
+        return {}
+    return {f"{prefix}_eq": hull.equations, f"{prefix}_v": hull.vertices, f"{prefix}_g": hull.centroid,
+            f"{prefix}_vol": np.array(hull.volume)}
+
+
+def _hull_from(data: dict, prefix: str) -> Hull | None:
+    if f"{prefix}_eq" not in data:
+        return None
+    return Hull(data[f"{prefix}_eq"], data[f"{prefix}_v"], data[f"{prefix}_g"], float(data[f"{prefix}_vol"]))
+
+
+def save(ws: Workspaces, path: Path) -> None:
+    arrays: dict[str, np.ndarray] = {}
+    meta = {"key": ws.key, "build_seconds": ws.build_seconds, "pairs": []}
+    for i, p in enumerate(ws.pairs):
+        meta["pairs"].append({"finger": p.finger, "source": p.source, "b": p.b, "grid_step": p.grid_step})
+        arrays.update(_hull_arrays(f"p{i}_ph", p.ph_hull))
+        arrays.update(_hull_arrays(f"p{i}_th", p.th_hull))
+        arrays[f"p{i}_thg"] = p.th_centroid
+        arrays[f"p{i}_origin"] = p.grid_origin
+        arrays[f"p{i}_grid"] = p.grid
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_bytes(buffer.getvalue())
+    tmp.replace(path)  # atomic: a concurrent reader sees the old file or the whole new one
+
+
+def load(path: Path) -> Workspaces:
+    with np.load(path) as npz:
+        data = {k: npz[k] for k in npz.files}
+    meta = json.loads(bytes(data["meta"]).decode())
+    pairs = []
+    for i, p in enumerate(meta["pairs"]):
+        pairs.append(PairWorkspace(p["finger"], p["source"], _hull_from(data, f"p{i}_ph"), _hull_from(data, f"p{i}_th"),
+                                   data[f"p{i}_thg"], p["b"], data[f"p{i}_origin"], p["grid_step"], data[f"p{i}_grid"]))
+    return Workspaces(tuple(pairs), meta["key"], meta["build_seconds"])
+
+
+def load_or_build(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> tuple[Workspaces, bool]:
+    """The cached workspaces of this hand pair and parameters, built and cached when missing. (data, from_cache)"""
+    key = workspace_key(primary, target, params)
+    path = cache_dir() / "workspaces" / f"{primary.name}--{target.name}--{key}.npz"
+    if path.is_file():
+        try:
+            ws = load(path)
+            if ws.key == key:
+                return ws, True
+        except (OSError, ValueError, KeyError) as exc:
+            log.warning("workspace cache %s unreadable (%s): rebuilding", path, exc)
+    ws = build_workspaces(primary, target, params)
+    try:
+        save(ws, path)
+    except OSError as exc:
+        log.warning("cannot write the workspace cache %s (%s); continuing without it", path, exc)
+    return ws, False
+
+
+# --- per frame --------------------------------------------------------------------------------------------------
+
+
+class WorkspaceCartesian:
+    """Per-frame targets and gains of the workspace-based realization, for every pair at once."""
+
+    def __init__(self, primary: HandKinematics, target: HandKinematics, ws: Workspaces):
+        self.ws = ws
+        ph_index = {f: i for i, f in enumerate(primary.fingers)}
+        self.ph_thumb = ph_index["thumb"]
+        self.th_thumb = target.fingers.index("thumb")
+        self.th_rows = np.array([target.fingers.index(p.finger) for p in ws.pairs], dtype=np.intp)
+        self.ph_rows = np.array([ph_index[p.source] for p in ws.pairs], dtype=np.intp)
+        self.ph_g = np.array([p.ph_hull.centroid for p in ws.pairs])
+        self.th_g = np.array([p.th_centroid for p in ws.pairs])
+        self.b = np.array([p.b for p in ws.pairs])
+        self.n_fingers = len(target.fingers)
+        # All pairs' grids in one flat array, so that f for every pair is one vectorized look-up.
+        self.origins = np.array([p.grid_origin for p in ws.pairs])
+        self.steps = np.array([p.grid_step for p in ws.pairs])
+        self.shapes = np.array([p.grid.shape for p in ws.pairs], dtype=np.intp)
+        sizes = np.prod(self.shapes, axis=1)
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+        self.flat = np.concatenate([p.grid.ravel() for p in ws.pairs])
+        self.strides = np.stack([self.shapes[:, 1] * self.shapes[:, 2], self.shapes[:, 2],
+                                 np.ones(len(ws.pairs), dtype=np.intp)], axis=1)
+        corners = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.intp)
+        self.corners = corners
+
+    def transition(self, points: np.ndarray, pair_rows: np.ndarray) -> np.ndarray:
+        """f of each point (N, 3) in its pair's grid (pair_rows (N,)), trilinear; 0 outside the grid."""
+        rel = (points - self.origins[pair_rows]) / self.steps[pair_rows, None]
+        cell = np.floor(rel).astype(np.intp)
+        frac = rel - cell
+        shape = self.shapes[pair_rows]
+        inside = np.all((cell >= 0) & (cell < shape - 1), axis=1)
+        cell = np.where(inside[:, None], cell, 0)
+        idx = cell[:, None, :] + self.corners[None, :, :]  # (N, 8, 3)
+        flat = self.starts[pair_rows, None] + np.einsum("nkd,nd->nk", idx, self.strides[pair_rows])
+        w = np.where(self.corners[None, :, :] == 1, frac[:, None, :], 1.0 - frac[:, None, :]).prod(axis=2)
+        f = np.einsum("nk,nk->n", self.flat[flat], w)
+        return np.where(inside, f, 0.0)
+
+    def evaluate(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(thumb target (3,), finger offsets from the thumb (F_TH, 3), k (F_TH,)) for the PH tips (F_PH, 3)."""
+        n = len(self.ph_rows)
+        pairs = np.arange(n)
+        p_thumb, p_finger = ph_tips[self.ph_thumb], ph_tips[self.ph_rows]
+        f = self.transition(np.vstack([np.broadcast_to(p_thumb, (n, 3)), p_finger]), np.concatenate([pairs, pairs]))
+        k_pair = workspace_gain(np.minimum(f[:n], f[n:]))  # eqs. 21-22
+        thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
+        k = np.zeros(self.n_fingers)
+        k[self.th_rows] = k_pair
+        total = k_pair.sum()
+        k[self.th_thumb] = k_pair.max(initial=0.0)
+        thumb = (k_pair @ thumb_targets) / total if total > 0 else thumb_targets.mean(axis=0)
+        offsets = np.zeros((self.n_fingers, 3))
+        offsets[self.th_rows] = self.b[:, None] * (p_finger - p_thumb)
+        return thumb, offsets, k
