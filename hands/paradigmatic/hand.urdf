@@ -16,7 +16,7 @@
   <joint name="thumb_tip_fixed" type="fixed"><parent link="thumb_link4"/><child link="thumb_tip"/><origin xyz="0.01 0 0" rpy="-1.57079633 -0 0"/></joint>
   <link name="index_base"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="index_base_fixed" type="fixed"><parent link="palm"/><child link="index_base"/><origin xyz="-0.024 0.073 0" rpy="0 -0 0"/></joint>
-  <joint name="index_abd" type="revolute"><parent link="index_base"/><child link="index_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.34906585" upper="0.34906585" effort="2" velocity="6"/></joint>
+  <joint name="index_abd" type="revolute"><parent link="index_base"/><child link="index_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.436332313" upper="0.436332313" effort="2" velocity="6"/></joint>
   <link name="index_link1"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="index_mcp" type="revolute"><parent link="index_link1"/><child link="index_link2"/><origin xyz="0 0 0" rpy="-1.570796 -0 0"/><axis xyz="0 0 1"/><limit lower="0" upper="1.57079633" effort="2" velocity="6"/></joint>
   <link name="index_link2"><inertial><origin xyz="0.0185 0 0" rpy="-0 1.57079633 0"/><mass value="0.00818322"/><inertia ixx="1.0645e-06" ixy="0" ixz="0" iyy="1.0645e-06" iyz="0" izz="2.61863e-07"/></inertial><collision><origin xyz="0.0185 0 0" rpy="-0 1.57079633 0"/><geometry><cylinder radius="0.008" length="0.037"/></geometry></collision></link>
@@ -28,7 +28,7 @@
   <joint name="index_tip_fixed" type="fixed"><parent link="index_link4"/><child link="index_tip"/><origin xyz="0.015 0 0" rpy="-1.57079633 -0 0"/></joint>
   <link name="middle_base"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="middle_base_fixed" type="fixed"><parent link="palm"/><child link="middle_base"/><origin xyz="-0.008 0.073 0" rpy="0 -0 0"/></joint>
-  <joint name="middle_abd" type="revolute"><parent link="middle_base"/><child link="middle_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.34906585" upper="0.34906585" effort="2" velocity="6"/></joint>
+  <joint name="middle_abd" type="revolute"><parent link="middle_base"/><child link="middle_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.436332313" upper="0.436332313" effort="2" velocity="6"/></joint>
   <link name="middle_link1"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="middle_mcp" type="revolute"><parent link="middle_link1"/><child link="middle_link2"/><origin xyz="0 0 0" rpy="-1.570796 -0 0"/><axis xyz="0 0 1"/><limit lower="0" upper="1.57079633" effort="2" velocity="6"/></joint>
   <link name="middle_link2"><inertial><origin xyz="0.02 0 0" rpy="-0 1.57079633 0"/><mass value="0.00884672"/><inertia ixx="1.32111e-06" ixy="0" ixz="0" iyy="1.32111e-06" iyz="0" izz="2.83095e-07"/></inertial><collision><origin xyz="0.02 0 0" rpy="-0 1.57079633 0"/><geometry><cylinder radius="0.008" length="0.04"/></geometry></collision></link>
@@ -40,7 +40,7 @@
   <joint name="middle_tip_fixed" type="fixed"><parent link="middle_link4"/><child link="middle_tip"/><origin xyz="0.017 0 0" rpy="-1.57079633 -0 0"/></joint>
   <link name="ring_base"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="ring_base_fixed" type="fixed"><parent link="palm"/><child link="ring_base"/><origin xyz="0.008 0.073 0" rpy="0 -0 0"/></joint>
-  <joint name="ring_abd" type="revolute"><parent link="ring_base"/><child link="ring_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.34906585" upper="0.34906585" effort="2" velocity="6"/></joint>
+  <joint name="ring_abd" type="revolute"><parent link="ring_base"/><child link="ring_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.436332313" upper="0.436332313" effort="2" velocity="6"/></joint>
   <link name="ring_link1"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="ring_mcp" type="revolute"><parent link="ring_link1"/><child link="ring_link2"/><origin xyz="0 0 0" rpy="-1.570796 -0 0"/><axis xyz="0 0 1"/><limit lower="0" upper="1.57079633" effort="2" velocity="6"/></joint>
   <link name="ring_link2"><inertial><origin xyz="0.0185 0 0" rpy="-0 1.57079633 0"/><mass value="0.00818322"/><inertia ixx="1.0645e-06" ixy="0" ixz="0" iyy="1.0645e-06" iyz="0" izz="2.61863e-07"/></inertial><collision><origin xyz="0.0185 0 0" rpy="-0 1.57079633 0"/><geometry><cylinder radius="0.008" length="0.037"/></geometry></collision></link>
@@ -52,7 +52,7 @@
   <joint name="ring_tip_fixed" type="fixed"><parent link="ring_link4"/><child link="ring_tip"/><origin xyz="0.015 0 0" rpy="-1.57079633 -0 0"/></joint>
   <link name="little_base"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="little_base_fixed" type="fixed"><parent link="palm"/><child link="little_base"/><origin xyz="0.024 0.073 0" rpy="0 -0 0"/></joint>
-  <joint name="little_abd" type="revolute"><parent link="little_base"/><child link="little_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.34906585" upper="0.34906585" effort="2" velocity="6"/></joint>
+  <joint name="little_abd" type="revolute"><parent link="little_base"/><child link="little_link1"/><origin xyz="0 0 0" rpy="0 -0 1.57079633"/><axis xyz="0 0 1"/><limit lower="-0.436332313" upper="0.436332313" effort="2" velocity="6"/></joint>
   <link name="little_link1"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="2e-08" ixy="0" ixz="0" iyy="2e-08" iyz="0" izz="2e-08"/></inertial></link>
   <joint name="little_mcp" type="revolute"><parent link="little_link1"/><child link="little_link2"/><origin xyz="0 0 0" rpy="-1.570796 -0 0"/><axis xyz="0 0 1"/><limit lower="0" upper="1.57079633" effort="2" velocity="6"/></joint>
   <link name="little_link2"><inertial><origin xyz="0.0135 0 0" rpy="-0 1.57079633 0"/><mass value="0.00597154"/><inertia ixx="4.58316e-07" ixy="0" ixz="0" iyy="4.58316e-07" iyz="0" izz="1.91089e-07"/></inertial><collision><origin xyz="0.0135 0 0" rpy="-0 1.57079633 0"/><geometry><cylinder radius="0.008" length="0.027"/></geometry></collision></link>

@@ -187,6 +187,17 @@ class HandKinematics:
         r_t = self._r_t
         return FingerPoses((pos - self._origin) @ r_t.T, r_t @ rot, (base - self._origin) @ r_t.T)
 
+    def tip_poses_and_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip positions (F, 3) [m], rotations (F, 3, 3) and Jacobians (F, 6, nq), hand frame, in one pass."""
+        jac = self.tip_jacobians(q)  # leaves the tip placements updated
+        n = len(self._tip_ids)
+        pos, rot = np.empty((n, 3)), np.empty((n, 3, 3))
+        for i, fid in enumerate(self._tip_ids):
+            placement = self.data.oMf[fid]
+            pos[i], rot[i] = placement.translation, placement.rotation
+        r_t = self._r_t
+        return (pos - self._origin) @ r_t.T, r_t @ rot, jac
+
     def tip_jacobians(self, q: np.ndarray) -> np.ndarray:
         """(F, 6, nq) fingertip Jacobians in the hand frame: rows 0-2 linear [m/rad], 3-5 angular [rad/rad].
 

@@ -78,8 +78,12 @@ class MappingParameters:
 
     def workspace_key(self) -> dict[str, Any]:
         """The parameters the workspace precompute depends on (its cache key)."""
-        return {"s": self.s, "voxel": self.voxel, "samples_per_joint": self.samples_per_joint,
-                "rbf_kernel": self.rbf_kernel}
+        return {
+            "s": self.s,
+            "voxel": self.voxel,
+            "samples_per_joint": self.samples_per_joint,
+            "rbf_kernel": self.rbf_kernel,
+        }
 
 
 FIELDS = {f.name: f.type for f in dataclasses.fields(MappingParameters)}

@@ -98,8 +98,13 @@ def _voxels(points: np.ndarray, voxel: float) -> set[tuple[int, int, int]]:
 
 
 def _hull(cells: set[tuple[int, int, int]], voxel: float) -> Hull:
-    corners = np.array([(i + dx, j + dy, k + dz) for i, j, k in cells for dx in (0, 1) for dy in (0, 1)
-                        for dz in (0, 1)], dtype=float) * voxel
+    corners = (
+        np.array(
+            [(i + dx, j + dy, k + dz) for i, j, k in cells for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)],
+            dtype=float,
+        )
+        * voxel
+    )
     corners = np.unique(corners, axis=0)
     hull = ConvexHull(corners)
     eq = hull.equations
@@ -211,8 +216,12 @@ def workspace_key(primary: HandKinematics, target: HandKinematics, params: Mappi
 def _hull_arrays(prefix: str, hull: Hull | None) -> dict[str, np.ndarray]:
     if hull is None:
         return {}
-    return {f"{prefix}_eq": hull.equations, f"{prefix}_v": hull.vertices, f"{prefix}_g": hull.centroid,
-            f"{prefix}_vol": np.array(hull.volume)}
+    return {
+        f"{prefix}_eq": hull.equations,
+        f"{prefix}_v": hull.vertices,
+        f"{prefix}_g": hull.centroid,
+        f"{prefix}_vol": np.array(hull.volume),
+    }
 
 
 def _hull_from(data: dict, prefix: str) -> Hull | None:
@@ -246,12 +255,25 @@ def load(path: Path) -> Workspaces:
     meta = json.loads(bytes(data["meta"]).decode())
     pairs = []
     for i, p in enumerate(meta["pairs"]):
-        pairs.append(PairWorkspace(p["finger"], p["source"], _hull_from(data, f"p{i}_ph"), _hull_from(data, f"p{i}_th"),
-                                   data[f"p{i}_thg"], p["b"], data[f"p{i}_origin"], p["grid_step"], data[f"p{i}_grid"]))
+        pairs.append(
+            PairWorkspace(
+                p["finger"],
+                p["source"],
+                _hull_from(data, f"p{i}_ph"),
+                _hull_from(data, f"p{i}_th"),
+                data[f"p{i}_thg"],
+                p["b"],
+                data[f"p{i}_origin"],
+                p["grid_step"],
+                data[f"p{i}_grid"],
+            )
+        )
     return Workspaces(tuple(pairs), meta["key"], meta["build_seconds"])
 
 
-def load_or_build(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> tuple[Workspaces, bool]:
+def load_or_build(
+    primary: HandKinematics, target: HandKinematics, params: MappingParameters
+) -> tuple[Workspaces, bool]:
     """The cached workspaces of this hand pair and parameters, built and cached when missing. (data, from_cache)"""
     key = workspace_key(primary, target, params)
     path = cache_dir() / "workspaces" / f"{primary.name}--{target.name}--{key}.npz"
@@ -294,8 +316,9 @@ class WorkspaceCartesian:
         sizes = np.prod(self.shapes, axis=1)
         self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
         self.flat = np.concatenate([p.grid.ravel() for p in ws.pairs])
-        self.strides = np.stack([self.shapes[:, 1] * self.shapes[:, 2], self.shapes[:, 2],
-                                 np.ones(len(ws.pairs), dtype=np.intp)], axis=1)
+        self.strides = np.stack(
+            [self.shapes[:, 1] * self.shapes[:, 2], self.shapes[:, 2], np.ones(len(ws.pairs), dtype=np.intp)], axis=1
+        )
         corners = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.intp)
         self.corners = corners
 

@@ -1,0 +1,157 @@
+"""The hybrid joint–Cartesian mapper (eqs. 1-8): a primary-hand joint vector in, target-hand joint commands out.
+
+`Mapper` holds what depends only on the two hands and the parameters (joint map, Cartesian realization, cached
+workspaces); `Mapper.solve` is a pure function of the primary joint vector and the warm start. `MappingSession`
+carries the warm start (the previous command) between frames.
+
+Per frame, for every TH finger f with gain k_f:
+- q_Q = joint map(q_PH); where every k is 0 the command is q_Q exactly (no IK).
+- position input p_f = (1 − k_f) p_Q,f + k_f p_C,f (eq. 6). The thumb's p_C comes from the realization; a finger's
+  p_C is the TH thumb tip *as the IK places it* plus the mapped thumb→finger vector, so that where the TH thumb
+  cannot reach its own target, thumb and finger still meet when the PH tips meet.
+- orientation input: the PH fingertip orientation in its hand frame (eqs. 7-8, base frames sharing the hand
+  frame's axes), blended geodesically from o_Q by k_f — where eq. 7 switches at k = 0, the blend keeps the
+  command continuous.
+- the thumb's gain: 1 in the distance-based realization (eq. 17); in the workspace-based one the largest pair
+  gain, its target the pair targets' k-weighted mean.
+- `cartesian` (k ≡ 1) uses the distance-based Cartesian mapping; `joint` is k ≡ 0.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from shared.errors import HandmapError
+from shared.hands import HandKinematics
+from shared.mapping import rotations
+from shared.mapping.distance import DistanceCartesian
+from shared.mapping.ik import FingertipIK
+from shared.mapping.joint_map import JointMap
+from shared.mapping.parameters import MappingParameters
+from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
+
+
+class MappingResult(NamedTuple):
+    """One frame's output. Rows follow the TH's fingers (`Mapper.fingers`)."""
+
+    q: np.ndarray  # (nq_TH,) joint command [rad], finite and within limits
+    k: np.ndarray  # (F,) transition gains [-]
+    target_position: np.ndarray  # (F, 3) fingertip position inputs, TH hand frame [m]
+    position_residual: np.ndarray  # (F,) |input − reached| [m]
+    orientation_residual: np.ndarray  # (F,) [rad]
+    iterations: int
+    converged: bool
+    compute_ns: int
+
+
+class Mapper:
+    def __init__(
+        self,
+        primary: HandKinematics,
+        target: HandKinematics,
+        params: MappingParameters,
+        workspaces: Workspaces | None = None,
+    ):
+        if primary.config.role != "primary":
+            raise HandmapError(f"{primary.name!r} is not a primary hand (role = {primary.config.role!r})")
+        if target.config.role != "target":
+            raise HandmapError(f"{target.name!r} is not a target hand (role = {target.config.role!r})")
+        self.primary, self.target, self.params = primary, target, params
+        self.fingers = target.fingers
+        self.joint_map = JointMap(primary, target)
+        self.distance = DistanceCartesian(primary, target, params)
+        self.workspace: WorkspaceCartesian | None = None
+        self.workspace_from_cache: bool | None = None
+        if params.mode == "workspace":
+            if workspaces is None:
+                workspaces, self.workspace_from_cache = load_or_build(primary, target, params)
+            self.workspace = WorkspaceCartesian(primary, target, workspaces)
+        self.ik = FingertipIK(target)
+        ph_index = {f: i for i, f in enumerate(primary.fingers)}
+        self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
+        self._thumb = target.fingers.index("thumb")
+        self._finger_cols = [target.finger_joint_index[f] for f in target.fingers]
+
+    def gains_and_targets(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(k (F,), thumb target (3,), finger offsets from the thumb (F, 3)) for the PH fingertips."""
+        mode = self.params.mode
+        if mode == "workspace":
+            assert self.workspace is not None
+            thumb, offsets, k = self.workspace.evaluate(ph_tips)
+            return k, thumb, offsets
+        thumb, offsets = self.distance.thumb_target(ph_tips), self.distance.offsets(ph_tips)
+        k = self.distance.gains(ph_tips) if mode == "distance" else np.ones(len(self.fingers))
+        return k, thumb, offsets
+
+    def solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None = None) -> MappingResult:
+        """Map one PH joint vector; `warm_start` is the previous command (None: start from the joint map)."""
+        started = time.perf_counter_ns()
+        q_ph = self.primary.check(q_primary)
+        q_q = self.joint_map(q_ph)
+        n_f = len(self.fingers)
+        zeros = np.zeros(n_f)
+        if self.params.mode == "joint":
+            return MappingResult(
+                q_q, zeros, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started
+            )
+        ph = self.primary.forward(q_ph)
+        k, thumb_target, offsets = self.gains_and_targets(ph.tip_position)
+        active = k > 0.0
+        if not active.any():
+            return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started)
+        th = self.target.forward(q_q)
+        base = (1.0 - k)[:, None] * th.tip_position + k[:, None] * offsets
+        coupling = k.copy()
+        base[self._thumb] = (1.0 - k[self._thumb]) * th.tip_position[self._thumb] + k[self._thumb] * thumb_target
+        coupling[self._thumb] = 0.0
+        rotation = rotations.blend(th.tip_rotation, ph.tip_rotation[self._sources], k)
+        q0 = q_q.copy()
+        if warm_start is not None:
+            for row in np.flatnonzero(active):
+                cols = self._finger_cols[row]
+                q0[cols] = warm_start[cols]
+        p = self.params
+        res = self.ik.solve(
+            q0,
+            active,
+            base,
+            coupling,
+            rotation,
+            damping=p.ik_damping,
+            tolerance=p.ik_tolerance,
+            max_iterations=p.ik_max_iterations,
+            orientation_weight=p.orientation_weight,
+        )
+        q = self.target.clamp(res.q)
+        if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise
+            q = q_q
+        return MappingResult(
+            q,
+            k,
+            res.target,
+            res.position_error,
+            res.orientation_error,
+            res.iterations,
+            res.converged,
+            time.perf_counter_ns() - started,
+        )
+
+
+class MappingSession:
+    """A mapper plus what carries over between frames: the warm start and the previous result."""
+
+    def __init__(self, mapper: Mapper):
+        self.mapper = mapper
+        self.previous: MappingResult | None = None
+
+    def step(self, q_primary: np.ndarray) -> MappingResult:
+        warm = self.previous.q if self.previous is not None else None
+        result = self.mapper.solve(q_primary, warm)
+        self.previous = result
+        return result
+
+    def reset(self) -> None:
+        self.previous = None
