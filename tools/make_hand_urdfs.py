@@ -48,8 +48,8 @@ class HandSpec:
 
 DEG = math.pi / 180.0
 # Human-like ranges in place of SynGrasp's default [0, pi/2]: MCP ab/adduction +-25 deg, PIP up to 120 deg; the
-# thumb's CMC rotation reaches -90 deg (towards the fingers) its MCP -30 deg (hyperextension) and its last joint +-90 deg, so that the model's short
-# (50 mm) thumb can oppose every finger, as the tip-to-tip experiment needs.
+# thumb's CMC rotation reaches -90 deg (towards the fingers), its MCP -30 deg (hyperextension) and its last
+# joint +-90 deg, so that the model's short (50 mm) thumb can oppose every finger, as tip-to-tip needs.
 HUMAN_FINGER = ((-25 * DEG, 25 * DEG), (0.0, 90 * DEG), (0.0, 120 * DEG), (0.0, 90 * DEG))
 HUMAN_THUMB = ((-90 * DEG, 60 * DEG), (0.0, 90 * DEG), (-30 * DEG, 90 * DEG), (-90 * DEG, 90 * DEG))
 UB_FINGER = ((-15 * DEG, 15 * DEG), (0.0, 90 * DEG), (0.0, 90 * DEG), (0.0, 90 * DEG))

@@ -6,6 +6,8 @@ the palm), which is what lets the same formulas serve every pair of hands.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from shared.hands import HandKinematics
@@ -24,7 +26,7 @@ def thumb_length(hand: HandKinematics) -> float:
     forwardKinematics(hand.model, hand.data, q)
     points = [hand.data.oMi[hand.model.getJointId(j)].translation for j in finger.joints]
     points.append(updateFramePlacement(hand.model, hand.data, hand.model.getFrameId(finger.tip)).translation)
-    return float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:])))
+    return float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(points)))
 
 
 class DistanceCartesian:

@@ -21,6 +21,7 @@ import numpy as np
 from shared.hands import HandKinematics
 
 STALL = 0.99  # an iteration that keeps more than this share of the largest position error is the last
+MAX_STEP = 0.15  # [rad] largest joint change of one iteration: a trust region near singular configurations
 
 
 class IKResult(NamedTuple):
@@ -117,6 +118,8 @@ class FingertipIK:
                 dq = dq + orientation_weight * np.einsum("aij,aj->ai", null, dq_o)
             else:
                 dq = np.linalg.solve(a, jpt @ e_p[..., None])[..., 0]
+            peak = np.abs(dq).max(axis=1, keepdims=True)
+            dq = dq * np.minimum(1.0, MAX_STEP / np.maximum(peak, 1e-12))
             q[cols[valid]] = np.clip(q[cols] + dq, lo, hi)[valid]
         pos_err[rows] = norm_p
         rot_err[rows] = _angle(rot_t @ rot[rows].transpose(0, 2, 1))

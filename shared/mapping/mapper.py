@@ -12,6 +12,7 @@ Per frame, for every TH finger f with gain k_f:
 - orientation input: the PH fingertip orientation in its hand frame (eqs. 7-8, base frames sharing the hand
   frame's axes), blended geodesically from o_Q by k_f — where eq. 7 switches at k = 0, the blend keeps the
   command continuous.
+- the IK warm start is q_Q + k_f (q_previous − q_Q), so the command tends to q_Q as k_f tends to 0.
 - the thumb's gain: 1 in the distance-based realization (eq. 17); in the workspace-based one the largest pair
   gain, its target the pair targets' k-weighted mean.
 - `cartesian` (k ≡ 1) uses the distance-based Cartesian mapping; `joint` is k ≡ 0.
@@ -108,11 +109,13 @@ class Mapper:
         base[self._thumb] = (1.0 - k[self._thumb]) * th.tip_position[self._thumb] + k[self._thumb] * thumb_target
         coupling[self._thumb] = 0.0
         rotation = rotations.blend(th.tip_rotation, ph.tip_rotation[self._sources], k)
+        # Warm start between the joint map and the previous command, by k: as k → 0 the IK starts (and, its
+        # input tending to p_Q, stays) at q_Q, so leaving the Cartesian phase never jumps to the joint map.
         q0 = q_q.copy()
         if warm_start is not None:
             for row in np.flatnonzero(active):
                 cols = self._finger_cols[row]
-                q0[cols] = warm_start[cols]
+                q0[cols] = q_q[cols] + k[row] * (warm_start[cols] - q_q[cols])
         p = self.params
         res = self.ik.solve(
             q0,

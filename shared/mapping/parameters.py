@@ -41,7 +41,7 @@ class MappingParameters:
     voxel: float = 0.004
     samples_per_joint: int = 9
     rbf_kernel: str = "thin_plate_spline"
-    ik_damping: float = 1e-6
+    ik_damping: float = 1e-5
     ik_tolerance: float = 1e-4
     ik_max_iterations: int = 8
     orientation_weight: float = 0.3
