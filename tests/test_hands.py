@@ -39,10 +39,13 @@ def test_folder_contract(hand_folder: Path) -> None:
         assert min(diag) > 0
         assert max(diag) <= 2 * (sum(diag) - max(diag)) + 1e-15, f"link {name}: inertia violates triangle inequality"
     for j in hand.urdf.movable:
-        child = links[j.child]
-        assert child.find("collision") is not None, f"link {j.child} moved by {j.name} has no collision geometry"
         assert j.lower < j.upper and j.effort > 0 and j.velocity > 0
-        assert child.find("collision/geometry/mesh") is None
+    for finger in hand.config.fingers:
+        # Zero-length links (intersecting joint axes) carry none; every finger has some, and its tip has some.
+        moved = [links[hand.urdf.joint(j).child] for j in finger.joints] + [links[finger.tip]]
+        assert links[finger.tip].find("collision") is not None, f"{finger.tip} has no collision geometry"
+        assert sum(link.find("collision") is not None for link in moved) >= 2, f"{finger.name}: too little geometry"
+    assert not any(link.find("collision/geometry/mesh") is not None for link in links.values())
     assert hand.nq == len(hand.full_joint_names) - len(hand.config.coupled)
 
 

@@ -175,9 +175,13 @@ def load_hand_config(folder: Path) -> HandConfig:
     coupled = {}
     for joint, table in raw.get("coupled", {}).items():
         cwhere = f"{where} [coupled.{joint}]"
+        if not isinstance(table, dict):
+            raise HandConfigError(f"{cwhere}: must be a table {{ driver = ..., multiplier = ..., offset = ... }}")
         driver = _need(table, "driver", str, cwhere)
-        mult = float(table.get("multiplier", 1.0))
-        off = float(table.get("offset", 0.0))
+        mult, off = table.get("multiplier", 1.0), table.get("offset", 0.0)
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in (mult, off)):
+            raise HandConfigError(f"{cwhere}: multiplier and offset must be finite numbers")
+        mult, off = float(mult), float(off)
         if joint not in all_joints or driver not in all_joints:
             raise HandConfigError(f"{cwhere}: joint and driver must be joints of the fingers")
         coupled[joint] = (driver, mult, off)
