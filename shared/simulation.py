@@ -82,6 +82,8 @@ class SimulatedHand:
             links = {by_name[j] for j in f.joints} | {link_by_child[f.tip]}
             self.finger_links[f.name] = links
         self._link_finger = {link: f for f, links in self.finger_links.items() for link in links}
+        names = hand.full_joint_names
+        self._actuated_in_full = np.array([names.index(j) for j in hand.joint_names], dtype=np.intp)
         efforts = [hand.urdf.joint(n).effort for n in hand.full_joint_names]
         self._forces = [self.settings.force_scale * e for e in efforts]
         for jid, name in zip(self.joint_ids, hand.full_joint_names):
@@ -127,11 +129,6 @@ class SimulatedHand:
         """Actuated joint positions [rad] in the hand's canonical order."""
         full = self.full_joint_positions()
         return full[self._actuated_in_full]
-
-    @property
-    def _actuated_in_full(self) -> np.ndarray:
-        names = self.hand.full_joint_names
-        return np.array([names.index(j) for j in self.hand.joint_names])
 
     def tip_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(F, 3) positions [m] and (F, 4) quaternions (x, y, z, w) of the fingertip frames, hand frame."""
