@@ -40,3 +40,15 @@ class JointVectorError(HandmapError, ValueError):
 
 class ParameterError(HandmapError, ValueError):
     """A mapping or service parameter outside its admissible range."""
+
+
+class MessageError(HandmapError, ValueError):
+    """A received message that must not be used: undecodable, wrong type or version, or bad content.
+
+    `reason` is a short stable tag ("undecodable", "schema_version", "nonfinite", ...) under which services count
+    their rejections, so that the metrics can say what was rejected without parsing log text.
+    """
+
+    def __init__(self, reason: str, detail: str):
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}")

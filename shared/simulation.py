@@ -29,6 +29,10 @@ class SimulationSettings:
     gui: bool = False
 
 
+# Two fingertips touch when their collision shapes are this close or overlap [m].
+TOUCH_DISTANCE = 1e-3
+
+
 class Contact(NamedTuple):
     finger: str
     body: int  # PyBullet body id of the other object
@@ -91,6 +95,7 @@ class SimulatedHand:
             # how far a joint can run into its (constraint-based, hence soft) limit in one step.
             pybullet.setJointMotorControl2(self.body, jid, pybullet.VELOCITY_CONTROL, force=0, physicsClientId=c)
             pybullet.changeDynamics(self.body, jid, maxJointVelocity=hand.urdf.joint(name).velocity, physicsClientId=c)
+        self.object_names: dict[int, str] = {}
         self.reset(hand.neutral())
 
     # --- state ---------------------------------------------------------------------------------------------
@@ -148,6 +153,50 @@ class SimulatedHand:
                 continue
             out.append(Contact(self._link_finger[link], other, np.array(pt[5]), float(pt[9])))
         return out
+
+    def touching_fingers(self) -> list[tuple[str, str]]:
+        """Pairs of fingers whose fingertip shapes touch (closer than TOUCH_DISTANCE; self-collision is off)."""
+        pairs = []
+        names = self.hand.fingers
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                close = pybullet.getClosestPoints(
+                    self.body,
+                    self.body,
+                    TOUCH_DISTANCE,
+                    linkIndexA=self.tip_links[a],
+                    linkIndexB=self.tip_links[b],
+                    physicsClientId=self.client,
+                )
+                if close:
+                    pairs.append((names[a], names[b]))
+        return pairs
+
+    def add_object(self, name: str, shape: str, position: np.ndarray, radius: float, length: float = 0.0) -> int:
+        """A fixed sphere or cylinder (axis along the hand frame's x) at `position` [m] in the hand frame."""
+        c = self.client
+        if shape == "sphere":
+            col = pybullet.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius, physicsClientId=c)
+            orn = [0.0, 0.0, 0.0, 1.0]
+        elif shape == "cylinder":
+            col = pybullet.createCollisionShape(pybullet.GEOM_CYLINDER, radius=radius, height=length, physicsClientId=c)
+            orn = [0.0, 0.7071067811865476, 0.0, 0.7071067811865476]  # the shape's z axis onto the hand's x
+        else:
+            raise ValueError(f"object shape {shape!r}: expected sphere or cylinder")
+        body = pybullet.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=col,
+            basePosition=[float(v) for v in position],
+            baseOrientation=orn,
+            physicsClientId=c,
+        )
+        self.object_names[body] = name
+        return body
+
+    def remove_objects(self) -> None:
+        for body in self.object_names:
+            pybullet.removeBody(body, physicsClientId=self.client)
+        self.object_names.clear()
 
     def close(self) -> None:
         if self.client >= 0:

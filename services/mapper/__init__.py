@@ -1,0 +1,38 @@
+"""The mapper service: one per target hand. Maps the newest primary-hand frame to a joint command.
+
+Frames are taken newest-first: if mapping ever falls behind, older frames are skipped, never queued. Every
+published command is finite and inside the target hand's limits (the mapping library guarantees it and the
+command is checked again here before it leaves).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from shared.service import add_common_arguments
+
+NAME = "mapper"
+HELP = "map primary-hand frames to one target hand's joint commands"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    env = os.environ.get
+    parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
+    parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
+    parser.add_argument(
+        "--mode",
+        default=env("HANDMAP_MODE"),
+        help="joint, cartesian, distance or workspace [env HANDMAP_MODE; hand.toml's]",
+    )
+    parser.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.mapper.service import serve
+    from shared.service import run_service
+
+    return run_service(f"{NAME}-{args.hand}", args, serve)

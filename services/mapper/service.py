@@ -1,0 +1,141 @@
+"""The mapper service's process body; its options are in services/mapper/__init__.py."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from shared.errors import HandmapError, MessageError
+from shared.mapping import build_mapper
+from shared.mapping.mapper import MappingSession
+from shared.messages import Control, HandJoints, JointCommand, MappingInfo, decode
+from shared.messages.checks import FrameCheck
+from shared.service import ServiceContext
+from shared.transport.channels import Latest, Outlet
+
+
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise HandmapError(f"--param {item!r}: expected NAME=VALUE, e.g. r_in=0.02")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+class MapperLoop:
+    def __init__(self, ctx: ServiceContext, args: argparse.Namespace):
+        self.ctx, self.args = ctx, args
+        self.overrides = parse_overrides(args.param)
+        if args.mode:
+            self.overrides["mode"] = args.mode
+        self.session = MappingSession(build_mapper(args.primary, args.hand, self.overrides))
+        self.check = FrameCheck(self.session.mapper.primary)
+        self.hand = self.session.mapper.target
+        keys = ctx.keys
+        self.commands = Outlet(ctx.session, keys.command(self.hand.name), ctx.name, latest_value=True)
+        self.info = Outlet(ctx.session, keys.mapping(self.hand.name), ctx.name, latest_value=False)
+        self.pending_control: Control | None = None
+        self._parameters_json = json.dumps(self.session.mapper.params.as_dict(), sort_keys=True)
+
+    def on_control(self, sample) -> None:
+        try:
+            msg = decode(sample.payload.to_bytes(), Control)
+        except MessageError as exc:
+            self.ctx.rejections.reject(exc, "control")
+            return
+        if msg.action == Control.SET_PARAMETERS and msg.hand in ("", self.hand.name):
+            self.pending_control = msg
+
+    def apply_control(self, msg: Control) -> None:
+        overrides = dict(self.overrides)
+        try:
+            overrides.update(json.loads(msg.parameters_json or "{}"))
+            if msg.mode:
+                overrides["mode"] = msg.mode
+            mapper = build_mapper(self.args.primary, self.hand.name, overrides)
+        except (HandmapError, ValueError) as exc:
+            self.ctx.rejections.reject(MessageError("parameters", str(exc)), "control")
+            return
+        self.overrides = overrides
+        self.session = MappingSession(mapper)
+        self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
+        self.ctx.log.info("parameters now %s", self._parameters_json)
+
+    def map_one(self, payload: bytes, received_ns: int) -> None:
+        try:
+            frame = decode(payload, HandJoints)
+            q_primary = self.check.check(frame, received_ns)
+        except MessageError as exc:
+            self.ctx.rejections.reject(exc, "ph frame")
+            return
+        result = self.session.step(q_primary)
+        q = result.q
+        if not (np.all(np.isfinite(q)) and np.all(q >= self.hand.lower) and np.all(q <= self.hand.upper)):
+            # Unreachable by construction; a last gate so that no bad command ever leaves this process.
+            self.ctx.rejections.reject(MessageError("bad_command", f"mapper produced {q}"), "command")
+            self.session.reset()
+            return
+        command = JointCommand(hand=self.hand.name, positions=q.tolist())
+        lineage = command.lineage
+        lineage.source_seq = frame.header.seq
+        lineage.source_stamp_ns = frame.header.stamp_ns
+        lineage.mapper_received_ns = received_ns
+        lineage.mapper_compute_ns = result.compute_ns
+        self.commands.put(command)
+        info = MappingInfo(
+            hand=self.hand.name,
+            mode=self.session.mapper.params.mode,
+            ik_iterations=result.iterations,
+            converged=result.converged,
+            compute_ns=result.compute_ns,
+            primary_positions=frame.positions,
+            parameters_json=self._parameters_json,
+        )
+        info.lineage.CopyFrom(lineage)
+        for i, finger in enumerate(self.session.mapper.fingers):
+            fm = info.fingers.add(finger=finger, k=float(result.k[i]))
+            fm.target.x, fm.target.y, fm.target.z = (float(v) for v in result.target_position[i])
+            fm.position_residual_m = float(result.position_residual[i])
+            fm.orientation_residual_rad = float(result.orientation_residual[i])
+        self.info.put(info)
+
+
+def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
+    loop = MapperLoop(ctx, args)
+    mapper = loop.session.mapper
+    ctx.log.info(
+        "mapping %s → %s, mode %s%s",
+        mapper.primary.name,
+        mapper.target.name,
+        mapper.params.mode,
+        ""
+        if mapper.workspace_from_cache is None
+        else f" (workspace {'cached' if mapper.workspace_from_cache else 'built'})",
+    )
+    latest = Latest()
+    subs = [
+        ctx.session.declare_subscriber(ctx.keys.ph_joints, latest),
+        ctx.session.declare_subscriber(ctx.keys.control, loop.on_control),
+    ]
+    while not ctx.stop.is_set():
+        if loop.pending_control is not None:
+            msg, loop.pending_control = loop.pending_control, None
+            loop.apply_control(msg)
+        item = latest.wait(0.05)
+        if item is not None:
+            loop.map_one(item.payload, item.received_ns)
+    for sub in subs:
+        sub.undeclare()
+    ctx.log.info(
+        "published %d commands; %d frames skipped as superseded; rejected %s",
+        loop.commands.stamper.seq,
+        latest.overwritten,
+        dict(ctx.rejections.counts) or "none",
+    )

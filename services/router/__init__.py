@@ -1,0 +1,21 @@
+"""The Zenoh router, run in Python: peers connect to it to find each other, clients route through it."""
+
+from __future__ import annotations
+
+import argparse
+
+from shared.service import add_common_arguments
+
+NAME = "router"
+HELP = "run the Zenoh router of a session (listens on tcp/127.0.0.1:7447 by default)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.router.service import serve
+    from shared.service import run_service
+
+    return run_service(NAME, args, serve, role="router")

@@ -1,0 +1,39 @@
+"""The target-hand simulator: PyBullet at a fixed physics rate, position control towards the newest command.
+
+Physics runs on its own clock (default 1 kHz) whatever the command rate; each tick applies the newest command
+if one arrived. State (joints, fingertip poses, per-finger contacts, and a receipt for every command received)
+is published at its own rate; the receipts let any subscriber measure the command path without a probe.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from shared.service import add_common_arguments
+
+NAME = "sim"
+HELP = "simulate one target hand in PyBullet, driven by its joint commands"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    env = os.environ.get
+    parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
+    parser.add_argument("--physics-rate", type=float, default=1000.0, help="physics steps per second [%(default)s]")
+    parser.add_argument("--state-rate", type=float, default=100.0, help="state messages per second [%(default)s]")
+    parser.add_argument(
+        "--scenario",
+        default=env("HANDMAP_SCENARIO", "tip_to_tip"),
+        help="scenario whose object to place (sphere, cylinder; others have none) [env HANDMAP_SCENARIO]",
+    )
+    parser.add_argument("--gui", action="store_true", help="open PyBullet's GUI (needs a display)")
+    parser.add_argument("--position-gain", type=float, default=0.3, help="PyBullet position gain [%(default)s]")
+    parser.add_argument("--velocity-gain", type=float, default=1.0, help="PyBullet velocity gain [%(default)s]")
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.sim.service import serve
+    from shared.service import run_service
+
+    return run_service(f"{NAME}-{args.hand}", args, serve)

@@ -1,0 +1,40 @@
+"""The glove emulator: plays a primary-hand motion as HandJoints frames at a fixed rate on ph/joints.
+
+Grasp scenarios (sphere, cylinder) close the hand until the simulator reports that a target finger touches the
+object; that PH finger then stays where it is, as a human's would on a real object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from shared.service import add_common_arguments
+
+NAME = "source"
+HELP = "play a primary-hand motion (glove emulator) on ph/joints"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    env = os.environ.get
+    parser.add_argument("--hand", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
+    parser.add_argument(
+        "--scenario",
+        default=env("HANDMAP_SCENARIO", "tip_to_tip"),
+        help="motion to play: tip_to_tip, sphere, cylinder, open_close, random [env HANDMAP_SCENARIO, %(default)s]",
+    )
+    parser.add_argument(
+        "--rate", type=float, default=float(env("HANDMAP_RATE", "500")), help="frames per second [%(default)s]"
+    )
+    parser.add_argument("--noise", type=float, default=0.0, help="sensor noise, std of each joint [rad]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    parser.add_argument("--once", action="store_true", help="play the motion once and hold its last pose")
+    parser.add_argument("--paused", action="store_true", help="publish nothing until a START control message")
+
+
+def run(args: argparse.Namespace) -> int:
+    from services.source.service import serve
+    from shared.service import run_service
+
+    return run_service(NAME, args, serve)

@@ -1,0 +1,106 @@
+"""The source service's process body; its options are in services/source/__init__.py."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+
+import numpy as np
+
+from shared.errors import MessageError
+from shared.hands import load_hand
+from shared.messages import Control, HandJoints, HandState, decode
+from shared.motions import MOTIONS, make_motion
+from shared.pacing import Ticker
+from shared.service import ServiceContext
+from shared.transport.channels import Outlet
+
+FEEDBACK_SCENARIOS = ("sphere", "cylinder")
+
+
+class Feedback:
+    """Which PH fingers to hold because their target-hand finger touches the scenario's object."""
+
+    def __init__(self, finger_names: tuple[str, ...]):
+        self.finger_names = set(finger_names)
+        self.held: set[str] = set()
+        self.lock = threading.Lock()
+
+    def on_state(self, state: HandState) -> None:
+        touching = {
+            f.finger
+            for f in state.fingers
+            if f.finger in self.finger_names and any(t not in self.finger_names for t in f.touching)
+        }
+        if touching - self.held:
+            with self.lock:
+                self.held |= touching
+
+    def reset(self) -> None:
+        with self.lock:
+            self.held.clear()
+
+
+def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
+    if not 0 < args.rate <= 2000:
+        raise ValueError(f"--rate {args.rate}: expected 0 < rate ≤ 2000 Hz")
+    ph = load_hand(args.hand)
+    outlet = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+    rng = np.random.default_rng(args.seed)
+    feedback = Feedback(ph.config.finger_names)
+    state = {"scenario": args.scenario, "running": not args.paused}
+    motion = make_motion(args.scenario, ph)
+    ticker = Ticker(args.rate)
+    changed = threading.Event()
+
+    def on_control(sample) -> None:
+        try:
+            msg = decode(sample.payload.to_bytes(), Control)
+        except MessageError as exc:
+            ctx.rejections.reject(exc, "control")
+            return
+        if msg.action == Control.START:
+            if msg.scenario and msg.scenario not in MOTIONS:
+                ctx.rejections.reject(MessageError("unknown_scenario", f"START of {msg.scenario!r}"), "control")
+                return
+            state["scenario"] = msg.scenario or state["scenario"]
+            state["running"] = True
+            changed.set()
+        elif msg.action == Control.STOP:
+            state["running"] = False
+
+    def on_state(sample) -> None:
+        try:
+            feedback.on_state(decode(sample.payload.to_bytes(), HandState))
+        except MessageError as exc:
+            ctx.rejections.reject(exc, "state")
+
+    subs = [ctx.session.declare_subscriber(ctx.keys.control, on_control)]
+    subs.append(ctx.session.declare_subscriber(ctx.keys.all_th("state"), on_state))
+    held_q: dict[str, np.ndarray] = {}
+    t0 = 0.0
+    while ticker.wait(ctx.stop):
+        if changed.is_set():
+            changed.clear()
+            motion = make_motion(state["scenario"], ph)
+            feedback.reset()
+            held_q.clear()
+            t0 = ticker.elapsed_s
+        if not state["running"]:
+            t0 += ticker.period_ns / 1e9
+            continue
+        t = ticker.elapsed_s - t0
+        if not args.once and motion.duration > 0:
+            t %= motion.duration
+        q = motion(t)
+        if state["scenario"] in FEEDBACK_SCENARIOS:
+            for finger in feedback.held:
+                idx = ph.finger_joint_index[finger]
+                held_q.setdefault(finger, q[idx].copy())
+                q[idx] = held_q[finger]
+        if args.noise > 0:
+            q = ph.clamp(q + rng.normal(0.0, args.noise, q.shape))
+        outlet.put(HandJoints(hand=ph.name, positions=q.tolist(), scenario=state["scenario"], scenario_time_s=t))
+    for sub in subs:
+        sub.undeclare()
+    ctx.log.info("published %d frames, %d late ticks", outlet.stamper.seq, ticker.late)

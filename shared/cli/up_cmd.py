@@ -1,0 +1,62 @@
+"""`handmap up`: the service graph of compose.yaml as local processes, until Ctrl-C (or --seconds)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+from pathlib import Path
+
+
+def add_graph_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by the commands that bring the graph up (up, run, bench pipeline)."""
+    parser.add_argument("--file", type=Path, help="compose file [./compose.yaml, else the package's]")
+    parser.add_argument("--session", help="session name [env HANDMAP_SESSION, default]")
+    parser.add_argument("--router-port", type=int, help="router port on 127.0.0.1 [env HANDMAP_ROUTER_PORT, 7447]")
+
+
+def graph_settings(args: argparse.Namespace, **more: object) -> dict[str, str]:
+    """Compose interpolation variables from the options that were given."""
+    values = {
+        "HANDMAP_SESSION": getattr(args, "session", None),
+        "HANDMAP_ROUTER_PORT": getattr(args, "router_port", None),
+        **{f"HANDMAP_{k.upper()}": v for k, v in more.items()},
+    }
+    return {k: str(v) for k, v in values.items() if v is not None}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "up",
+        help="run the service graph locally (from compose.yaml)",
+        description="Start compose.yaml's services as local processes on loopback; Ctrl-C stops them.",
+    )
+    add_graph_arguments(parser)
+    parser.add_argument("services", nargs="*", metavar="SERVICE", help="only these services (and their dependencies)")
+    parser.add_argument("--hand", action="append", help="target hands to run (repeatable) [compose default: allegro]")
+    parser.add_argument("--profile", action="append", help="compose profiles to enable, e.g. all-hands")
+    parser.add_argument("--scenario", help="source scenario [env HANDMAP_SCENARIO, tip_to_tip]")
+    parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
+    parser.add_argument("--mode", help="mapping mode [env HANDMAP_MODE, workspace]")
+    parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shared.launch.graph import Graph
+
+    settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    graph = Graph(
+        compose_file=args.file, hands=args.hand, profiles=args.profile, services=args.services, settings=settings
+    )
+    with graph:
+        names = ", ".join(s.name for s in graph.specs)
+        print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
+        stop.wait(args.seconds)
+    codes = graph.exit_codes
+    bad = {n: c for n, c in codes.items() if c not in (0, None)}
+    print(f"handmap up: stopped ({'all exited 0' if not bad else f'non-zero exits: {bad}'})", flush=True)
+    return 0 if not bad else 1

@@ -1,0 +1,194 @@
+"""Starting, watching and stopping the graph's processes: log prefixes, restart policies, clean shutdown.
+
+Dependencies are waited for by their liveliness tokens (the router: by its TCP port accepting connections), so
+`start` returns when every service has announced itself, not after a guessed delay.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from shared.errors import HandmapError
+from shared.launch.compose import ServiceSpec
+
+log = logging.getLogger("handmap.launch")
+# Restarts closer together than this count as a crash loop and back off (at most CRASH_BACKOFF_S).
+CRASH_WINDOW_S = 10.0
+CRASH_LOOP_RESTARTS = 5
+CRASH_BACKOFF_S = 2.0
+
+
+@dataclass
+class Child:
+    spec: ServiceSpec
+    env: dict[str, str]
+    process: subprocess.Popen | None = None
+    restarts: int = 0
+    recent: list[float] = field(default_factory=list)
+    exit_codes: list[int] = field(default_factory=list)
+    stopping: bool = False
+
+
+def _router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
+    for endpoint in (env.get("HANDMAP_LISTEN") or "").split(","):
+        proto, _, rest = endpoint.strip().partition("/")
+        host, _, port = rest.rpartition(":")
+        if proto == "tcp" and port.isdigit() and int(port) > 0:
+            return host, int(port)
+    return None
+
+
+def wait_port(host: str, port: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host, port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.02)
+    return False
+
+
+class Supervisor:
+    """Runs `specs` (in dependency order) as child processes of this one."""
+
+    def __init__(
+        self,
+        specs: list[ServiceSpec],
+        base_env: Mapping[str, str] | None = None,
+        cwd: Path | None = None,
+        output: Callable[[str, str], None] | None = None,
+    ):
+        self.cwd = cwd
+        self.output = output or (lambda name, line: print(f"{name:<18}| {line}", flush=True))
+        base = dict(os.environ if base_env is None else base_env)
+        base.setdefault("PYTHONUNBUFFERED", "1")
+        self.children = {s.name: Child(s, {**base, **s.environment, "HANDMAP_SERVICE_NAME": s.name}) for s in specs}
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._watcher: threading.Thread | None = None
+        self.restart_log: list[tuple[str, float, int]] = []  # (service, time.monotonic(), exit code)
+
+    # --- lifecycle -----------------------------------------------------------------------------------------
+
+    def start(self, alive: Callable[[str, float], bool] | None = None, timeout: float = 60.0) -> None:
+        """Start every child after its dependencies are up; `alive(name, timeout)` waits for a liveliness token."""
+        for child in self.children.values():
+            for dep in child.spec.depends_on:
+                self._wait_up(self.children[dep], alive, timeout)
+            self._spawn(child)
+        for child in self.children.values():
+            self._wait_up(child, alive, timeout)
+        self._watcher = threading.Thread(target=self._watch, name="supervisor", daemon=True)
+        self._watcher.start()
+
+    def _wait_up(self, child: Child, alive: Callable[[str, float], bool] | None, timeout: float) -> None:
+        endpoint = _router_endpoint(child.env) if child.spec.argv[:1] == ["router"] else None
+        if endpoint is not None:
+            ok = wait_port(endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1", endpoint[1], timeout)
+        elif alive is not None:
+            ok = alive(child.spec.name, timeout)
+        else:
+            return
+        if not ok:
+            code = child.process.poll() if child.process else None
+            state = f"exited with code {code}" if code is not None else "is running but silent"
+            raise HandmapError(f"service {child.spec.name} did not come up within {timeout:.0f} s ({state})")
+
+    def _spawn(self, child: Child) -> None:
+        proc = subprocess.Popen(
+            child.spec.command(),
+            env=child.env,
+            cwd=self.cwd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the children in order
+        )
+        child.process = proc
+        threading.Thread(target=self._pump, args=(child.spec.name, proc), daemon=True).start()
+
+    def _pump(self, name: str, proc: subprocess.Popen) -> None:
+        for line in proc.stdout:
+            self.output(name, line.rstrip("\n"))
+
+    def _watch(self) -> None:
+        while not self._stopping.wait(0.02):
+            for child in self.children.values():
+                proc = child.process
+                if proc is None or child.stopping:
+                    continue
+                code = proc.poll()
+                if code is None:
+                    continue
+                child.exit_codes.append(code)
+                if self._should_restart(child, code):
+                    self._restart(child, code)
+                else:
+                    self.output(child.spec.name, f"exited with code {code}; restart policy {child.spec.restart}")
+                    child.process = None
+
+    def _should_restart(self, child: Child, code: int) -> bool:
+        policy = child.spec.restart
+        if policy in ("always", "unless-stopped"):
+            return True
+        if policy == "on-failure" and code != 0:
+            return child.spec.max_restarts is None or child.restarts < child.spec.max_restarts
+        return False
+
+    def _restart(self, child: Child, code: int) -> None:
+        now = time.monotonic()
+        child.recent = [t for t in child.recent if now - t < CRASH_WINDOW_S] + [now]
+        delay = 0.0 if len(child.recent) <= CRASH_LOOP_RESTARTS else CRASH_BACKOFF_S
+        self.output(child.spec.name, f"exited with code {code}; restarting (policy {child.spec.restart})")
+        self.restart_log.append((child.spec.name, now, code))
+        if delay and self._stopping.wait(delay):
+            return
+        child.restarts += 1
+        with self._lock:
+            if not self._stopping.is_set():
+                self._spawn(child)
+
+    def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
+        """SIGTERM every child, dependents first; SIGKILL what is still running after `timeout`. Exit codes."""
+        self._stopping.set()
+        if self._watcher is not None:
+            self._watcher.join()
+        codes: dict[str, int | None] = {}
+        order = list(self.children.values())[::-1]
+        with self._lock:
+            for child in order:
+                child.stopping = True
+                if child.process is not None and child.process.poll() is None:
+                    child.process.send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + timeout
+            for child in order:
+                proc = child.process
+                if proc is None:
+                    codes[child.spec.name] = child.exit_codes[-1] if child.exit_codes else None
+                    continue
+                try:
+                    codes[child.spec.name] = proc.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    codes[child.spec.name] = proc.wait()
+                    self.output(child.spec.name, "did not stop on SIGTERM; killed")
+        return codes
+
+    def pid(self, name: str) -> int | None:
+        proc = self.children[name].process
+        return proc.pid if proc is not None else None
+
+    def running(self) -> dict[str, bool]:
+        return {n: c.process is not None and c.process.poll() is None for n, c in self.children.items()}

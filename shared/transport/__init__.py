@@ -1,0 +1,1 @@
+"""Zenoh plumbing shared by every service: key expressions, session configuration, publishers with their QoS."""

@@ -1,0 +1,106 @@
+"""Every key expression of a session, in one place.
+
+handmap/<session>/ph/joints              primary-hand frames            HandJoints    reliable stream
+handmap/<session>/th/<hand>/command      mapper → simulator             JointCommand  latest value
+handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingInfo   reliable stream
+handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
+handmap/<session>/th/<hand>/tf           fingertip poses for viewers    foxglove.FrameTransforms
+handmap/<session>/control                start/stop, parameters         Control       reliable
+handmap/<session>/alive/<service>        liveliness tokens
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from google.protobuf.message import Message
+
+from shared.errors import ParameterError
+from shared.messages import Control, HandJoints, HandState, JointCommand, MappingInfo
+
+ROOT = "handmap"
+DEFAULT_SESSION = "default"
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def check_name(value: str, what: str) -> str:
+    """A session, hand or service name must be one key chunk: no '/', wildcards or other reserved characters."""
+    if not _NAME.match(value or ""):
+        raise ParameterError(f"{what} {value!r} must be non-empty and use only letters, digits, '_', '-' and '.'")
+    return value
+
+
+@dataclass(frozen=True)
+class Keys:
+    session: str = DEFAULT_SESSION
+
+    def __post_init__(self) -> None:
+        check_name(self.session, "session name")
+
+    @property
+    def prefix(self) -> str:
+        return f"{ROOT}/{self.session}"
+
+    @property
+    def everything(self) -> str:
+        return f"{self.prefix}/**"
+
+    @property
+    def ph_joints(self) -> str:
+        return f"{self.prefix}/ph/joints"
+
+    def command(self, hand: str) -> str:
+        return f"{self.prefix}/th/{check_name(hand, 'hand name')}/command"
+
+    def mapping(self, hand: str) -> str:
+        return f"{self.prefix}/th/{check_name(hand, 'hand name')}/mapping"
+
+    def state(self, hand: str) -> str:
+        return f"{self.prefix}/th/{check_name(hand, 'hand name')}/state"
+
+    def tf(self, hand: str) -> str:
+        return f"{self.prefix}/th/{check_name(hand, 'hand name')}/tf"
+
+    @property
+    def control(self) -> str:
+        return f"{self.prefix}/control"
+
+    def alive(self, service: str) -> str:
+        return f"{self.prefix}/alive/{check_name(service, 'service name')}"
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.prefix}/alive/*"
+
+    def all_th(self, stream: str) -> str:
+        """Wildcard over every target hand: `stream` is command, mapping, state or tf."""
+        return f"{self.prefix}/th/*/{stream}"
+
+    def message_type(self, key: str) -> type[Message] | None:
+        """The message type published on a key of this session, or None for keys that carry no data."""
+        rest = key.removeprefix(self.prefix + "/")
+        if rest == key:
+            return None
+        if rest == "ph/joints":
+            return HandJoints
+        if rest == "control":
+            return Control
+        parts = rest.split("/")
+        if len(parts) == 3 and parts[0] == "th":
+            return STREAM_TYPES.get(parts[2])
+        return None
+
+    @staticmethod
+    def hand_of(key: str) -> str | None:
+        parts = key.split("/")
+        return parts[3] if len(parts) == 5 and parts[2] == "th" else None
+
+
+STREAM_TYPES: dict[str, type[Message]] = {
+    "command": JointCommand,
+    "mapping": MappingInfo,
+    "state": HandState,
+    "tf": FrameTransforms,
+}
