@@ -32,6 +32,7 @@ from shared.mapping.distance import DistanceCartesian
 from shared.mapping.ik import FingertipIK
 from shared.mapping.joint_map import JointMap
 from shared.mapping.parameters import MappingParameters
+from shared.mapping.tips import TipKinematics
 from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
 
 
@@ -70,7 +71,9 @@ class Mapper:
             if workspaces is None:
                 workspaces, self.workspace_from_cache = load_or_build(primary, target, params)
             self.workspace = WorkspaceCartesian(primary, target, workspaces)
-        self.ik = FingertipIK(target)
+        self.ph_tips = TipKinematics(primary)
+        self.th_tips = TipKinematics(target)
+        self.ik = FingertipIK(target, self.th_tips)
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
@@ -98,17 +101,23 @@ class Mapper:
             return MappingResult(
                 q_q, zeros, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started
             )
-        ph = self.primary.forward(q_ph)
-        k, thumb_target, offsets = self.gains_and_targets(ph.tip_position)
+        ph_pos, ph_rot = self.ph_tips.poses(q_ph)
+        k, thumb_target, offsets = self.gains_and_targets(ph_pos)
         active = k > 0.0
         if not active.any():
             return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started)
-        th = self.target.forward(q_q)
-        base = (1.0 - k)[:, None] * th.tip_position + k[:, None] * offsets
+        th_pos, th_rot = self.th_tips.poses(q_q)
+        base = (1.0 - k)[:, None] * th_pos + k[:, None] * offsets
         coupling = k.copy()
-        base[self._thumb] = (1.0 - k[self._thumb]) * th.tip_position[self._thumb] + k[self._thumb] * thumb_target
+        base[self._thumb] = (1.0 - k[self._thumb]) * th_pos[self._thumb] + k[self._thumb] * thumb_target
         coupling[self._thumb] = 0.0
-        rotation = rotations.blend(th.tip_rotation, ph.tip_rotation[self._sources], k)
+        # o_input: o_Q blended geodesically towards o_map by k (only the rows with 0 < k < 1 need the blend).
+        rotation = th_rot.copy()
+        full = k >= 1.0
+        rotation[full] = ph_rot[self._sources[full]]
+        partial = np.flatnonzero(active & ~full)
+        if len(partial):
+            rotation[partial] = rotations.blend(th_rot[partial], ph_rot[self._sources[partial]], k[partial])
         # Warm start between the joint map and the previous command, by k: as k → 0 the IK starts (and, its
         # input tending to p_Q, stays) at q_Q, so leaving the Cartesian phase never jumps to the joint map.
         q0 = q_q.copy()

@@ -321,34 +321,71 @@ class WorkspaceCartesian:
         )
         corners = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.intp)
         self.corners = corners
+        both = np.concatenate([np.arange(len(ws.pairs))] * 2)  # evaluate's points: every pair's thumb, then finger
+        self._pattern = (
+            self.origins[both],
+            1.0 / self.steps[both, None],
+            self.shapes[both] - 1,
+            self.starts[both],
+            self.strides[both],
+        )
+        # The TH hulls' facets, padded to one (P, m, 4) array, for projecting the thumb targets into TH H.
+        hulls = [p.th_hull for p in ws.pairs]
+        m = max((len(h.equations) for h in hulls if h is not None), default=1)
+        self.th_normals = np.zeros((len(hulls), m, 3))
+        self.th_heights = np.ones((len(hulls), m))  # padding: a facet that never bounds (its ratio is 0)
+        self.projects = np.array([h is not None for h in hulls])
+        for i, h in enumerate(hulls):
+            if h is None:
+                continue
+            eq = h.equations
+            self.th_normals[i, : len(eq)] = eq[:, :3]
+            self.th_heights[i, : len(eq)] = -(eq[:, :3] @ self.th_g[i] + eq[:, 3])
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Each pair's point (P, 3) pulled radially towards TH g into TH H where it lies outside (continuous)."""
+        rel = points - self.th_g
+        rho = np.max(np.einsum("pmd,pd->pm", self.th_normals, rel) / self.th_heights, axis=1)
+        scale = np.where(self.projects & (rho > 1.0), 1.0 / np.maximum(rho, 1e-12), 1.0)
+        return self.th_g + scale[:, None] * rel
 
     def transition(self, points: np.ndarray, pair_rows: np.ndarray) -> np.ndarray:
         """f of each point (N, 3) in its pair's grid (pair_rows (N,)), trilinear; 0 outside the grid."""
-        rel = (points - self.origins[pair_rows]) / self.steps[pair_rows, None]
-        cell = np.floor(rel).astype(np.intp)
+        return self._transition(
+            points,
+            self.origins[pair_rows],
+            1.0 / self.steps[pair_rows, None],
+            self.shapes[pair_rows] - 1,
+            self.starts[pair_rows],
+            self.strides[pair_rows],
+        )
+
+    def _transition(self, points, origin, inv_step, last, start, stride) -> np.ndarray:
+        rel = (points - origin) * inv_step
+        cell = np.floor(rel)
         frac = rel - cell
-        shape = self.shapes[pair_rows]
-        inside = np.all((cell >= 0) & (cell < shape - 1), axis=1)
-        cell = np.where(inside[:, None], cell, 0)
-        idx = cell[:, None, :] + self.corners[None, :, :]  # (N, 8, 3)
-        flat = self.starts[pair_rows, None] + np.einsum("nkd,nd->nk", idx, self.strides[pair_rows])
-        w = np.where(self.corners[None, :, :] == 1, frac[:, None, :], 1.0 - frac[:, None, :]).prod(axis=2)
-        f = np.einsum("nk,nk->n", self.flat[flat], w)
-        return np.where(inside, f, 0.0)
+        cell = cell.astype(np.intp)
+        inside = np.all((cell >= 0) & (cell < last), axis=1)
+        cell *= inside[:, None]
+        base = start + np.einsum("nd,nd->n", cell, stride)
+        vals = self.flat[base[:, None] + np.einsum("kd,nd->nk", self.corners, stride)]  # (N, 8)
+        wx, wy, wz = (np.stack([1.0 - frac[:, d], frac[:, d]], axis=1) for d in range(3))
+        w = (wx[:, :, None, None] * wy[:, None, :, None] * wz[:, None, None, :]).reshape(-1, 8)  # corners' order
+        return np.einsum("nk,nk->n", vals, w) * inside
 
     def evaluate(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(thumb target (3,), finger offsets from the thumb (F_TH, 3), k (F_TH,)) for the PH tips (F_PH, 3)."""
         n = len(self.ph_rows)
-        pairs = np.arange(n)
         p_thumb, p_finger = ph_tips[self.ph_thumb], ph_tips[self.ph_rows]
-        f = self.transition(np.vstack([np.broadcast_to(p_thumb, (n, 3)), p_finger]), np.concatenate([pairs, pairs]))
+        f = self._transition(np.vstack([np.broadcast_to(p_thumb, (n, 3)), p_finger]), *self._pattern)
         k_pair = workspace_gain(np.minimum(f[:n], f[n:]))  # eqs. 21-22
         thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
         k = np.zeros(self.n_fingers)
         k[self.th_rows] = k_pair
         total = k_pair.sum()
         k[self.th_thumb] = k_pair.max(initial=0.0)
-        thumb = (k_pair @ thumb_targets) / total if total > 0 else thumb_targets.mean(axis=0)
+        # The thumb: its pair targets, each pulled into its TH H, k-weighted (unused where every k is 0).
+        thumb = (k_pair @ self.project(thumb_targets)) / total if total > 0 else thumb_targets.mean(axis=0)
         offsets = np.zeros((self.n_fingers, 3))
         offsets[self.th_rows] = self.b[:, None] * (p_finger - p_thumb)
         return thumb, offsets, k
