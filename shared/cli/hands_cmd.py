@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
 
+from shared.errors import ParameterError
 from shared.hands import HandKinematics, hand_names, load_hand
 
 
@@ -22,6 +24,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("name", help="hand name, or the path of a hand folder")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_show)
+
+    p = hsub.add_parser(
+        "workspace",
+        help="build (or load from the cache) the workspace-based mapping data of a hand pair and summarize it",
+    )
+    p.add_argument("primary", metavar="PH", help="primary hand name or folder (e.g. paradigmatic)")
+    p.add_argument("target", metavar="TH", help="target hand name or folder")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument(
+        "--no-reach", action="store_true", help="skip the TH closest-approach computation (about 1 s per pair)"
+    )
+    p.set_defaults(func=cmd_workspace)
 
 
 def summary(hand: HandKinematics) -> dict:
@@ -97,4 +111,73 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"\nfingertips at the {label} [mm, hand frame]")
         for finger, p in info[key].items():
             print(f"  {finger:<7} " + " ".join(f"{1000 * v:9.2f}" for v in p))
+    return 0
+
+
+def workspace_summary(primary: str, target: str, reach: bool = True) -> dict:
+    """The workspace data of a hand pair (built or loaded from the cache) as a summary, per thumb–finger pair."""
+    from shared.mapping import resolve_parameters
+    from shared.mapping.reach import closest_approach
+    from shared.mapping.workspace import cache_path, load_or_build
+
+    ph, th = load_hand(primary), load_hand(target)
+    for hand, role, arg in ((ph, "primary", "PH"), (th, "target", "TH")):
+        if hand.config.role != role:
+            raise ParameterError(f"{arg} must be a {role} hand; {hand.name!r} has role {hand.config.role!r}")
+    params = resolve_parameters(th.config.mapping, {"mode": "workspace"})
+    started = time.perf_counter()
+    ws, from_cache = load_or_build(ph, th, params)
+    seconds = time.perf_counter() - started
+    pairs = []
+    for p in ws.pairs:
+        entry = {
+            "finger": p.finger,
+            "source": p.source,
+            "ph_hull_volume_cm3": round(p.ph_hull.volume * 1e6, 3),
+            "th_hull_volume_cm3": None if p.th_hull is None else round(p.th_hull.volume * 1e6, 3),
+            "b": round(p.b, 4),
+            "ph_voxels": p.ph_voxels,
+            "th_voxels": p.th_voxels,
+            "grid_nodes": int(p.grid.size),
+            "th_g_mm": [round(float(v) * 1e3, 2) for v in p.th_centroid],
+        }
+        if reach:
+            entry["th_closest_approach_mm"] = round(closest_approach(th, p.finger).distance * 1e3, 4)
+        pairs.append(entry)
+    return {
+        "primary": ph.name,
+        "target": th.name,
+        "key": ws.key,
+        "cache_path": str(cache_path(ph, th, params)),
+        "from_cache": from_cache,
+        "seconds": round(seconds, 4),  # this call: the build, or the cache load
+        "build_seconds": round(ws.build_seconds, 4),  # the build that produced the data
+        "parameters": params.workspace_key(),
+        "pairs": pairs,
+    }
+
+
+def cmd_workspace(args: argparse.Namespace) -> int:
+    info = workspace_summary(args.primary, args.target, reach=not args.no_reach)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    how = "loaded from the cache" if info["from_cache"] else "built"
+    print(
+        f"{info['primary']} -> {info['target']}: {how} in {info['seconds']:.3f} s (build {info['build_seconds']:.2f} s)"
+    )
+    print(f"cache {info['cache_path']}")
+    print(f"parameters {info['parameters']}\n")
+    print(
+        f"{'finger':<7} {'from':<7} {'PH H cm3':>9} {'TH H cm3':>9} {'b':>7} "
+        f"{'PH vox':>7} {'TH vox':>7} {'reach mm':>9}"
+    )
+    for p in info["pairs"]:
+        th_vol = "-" if p["th_hull_volume_cm3"] is None else f"{p['th_hull_volume_cm3']:.2f}"
+        reach = p.get("th_closest_approach_mm")
+        reach_s = "-" if reach is None else f"{reach:.3f}"
+        print(
+            f"{p['finger']:<7} {p['source']:<7} {p['ph_hull_volume_cm3']:>9.2f} {th_vol:>9} {p['b']:>7.3f} "
+            f"{p['ph_voxels']:>7} {p['th_voxels']:>7} {reach_s:>9}"
+        )
     return 0

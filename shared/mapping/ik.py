@@ -99,10 +99,11 @@ class FingertipIK:
         tolerance: float,
         max_iterations: int,
         orientation_weight: float,
+        frame_step: float = np.inf,
     ) -> IKResult:
         """Move the `active` fingers (F,) bool from q0 [rad] towards the position targets base + coupling · thumb
         tip (F, 3) [m], (F,) [-] and the orientation targets `rotation` (F, 3, 3), hand frame. Inactive fingers keep
-        q0 exactly; the thumb's coupling must be 0."""
+        q0 exactly; the thumb's coupling must be 0. No joint ends further than `frame_step` [rad] from q0."""
         hand = self.hand
         rows = np.flatnonzero(active)
         q = q0.copy()
@@ -112,7 +113,9 @@ class FingertipIK:
             return IKResult(q, np.zeros((n_f, 3)), pos_err, rot_err, 0, True)
         cols = np.concatenate([self.groups[r] for r in rows])
         n = len(cols)
-        lo, hi = hand.lower[cols] + LIMIT_EPS, hand.upper[cols] - LIMIT_EPS
+        box_lo = np.maximum(hand.lower[cols], q0[cols] - frame_step)  # joint limits ∩ the per-frame trust region
+        box_hi = np.minimum(hand.upper[cols], q0[cols] + frame_step)
+        lo, hi = box_lo + LIMIT_EPS, box_hi - LIMIT_EPS
         c = coupling[rows]
         followers = bool(np.any(c > 0.0))
         weight = np.ones(len(rows))
@@ -189,7 +192,7 @@ class FingertipIK:
             if peak > MAX_STEP:
                 dq *= MAX_STEP / peak
             q = q.copy()
-            q[cols] = np.minimum(np.maximum(qc + dq, hand.lower[cols]), hand.upper[cols])
+            q[cols] = np.minimum(np.maximum(qc + dq, box_lo), box_hi)
         q = best_q
         pos, rot, _, sq, _ = state
         norm_p = np.sqrt(sq)

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.errors import HandmapError
+from shared.errors import ParameterError
 from shared.hands import HandKinematics
 from shared.mapping import rotations
 from shared.mapping.distance import DistanceCartesian
@@ -58,9 +58,9 @@ class Mapper:
         workspaces: Workspaces | None = None,
     ):
         if primary.config.role != "primary":
-            raise HandmapError(f"{primary.name!r} is not a primary hand (role = {primary.config.role!r})")
+            raise ParameterError(f"{primary.name!r} is not a primary hand (role = {primary.config.role!r})")
         if target.config.role != "target":
-            raise HandmapError(f"{target.name!r} is not a target hand (role = {target.config.role!r})")
+            raise ParameterError(f"{target.name!r} is not a target hand (role = {target.config.role!r})")
         self.primary, self.target, self.params = primary, target, params
         self.fingers = target.fingers
         self.joint_map = JointMap(primary, target)
@@ -136,6 +136,7 @@ class Mapper:
             tolerance=p.ik_tolerance,
             max_iterations=p.ik_max_iterations,
             orientation_weight=p.orientation_weight,
+            frame_step=p.ik_frame_step,
         )
         q = self.target.clamp(res.q)
         if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise

@@ -32,6 +32,8 @@ class MappingParameters:
     ik_tolerance [m]: fingertip position error below which the IK stops.
     ik_max_iterations [-]: IK iterations per frame at most (warm-started from the previous frame).
     orientation_weight [-]: step gain of the orientation task in the position task's null space (0 disables it).
+    ik_frame_step [rad]: largest change of any joint the IK makes in one frame, from its warm start: a per-frame
+        trust region, so that the command never jumps further than the warm start moves plus this.
     """
 
     mode: str = "workspace"
@@ -45,13 +47,23 @@ class MappingParameters:
     ik_tolerance: float = 1e-4
     ik_max_iterations: int = 8
     orientation_weight: float = 0.3
+    ik_frame_step: float = 0.05
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ParameterError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.rbf_kernel not in RBF_KERNELS:
             raise ParameterError(f"rbf_kernel must be one of {RBF_KERNELS}, got {self.rbf_kernel!r}")
-        for name in ("r_in", "r_out", "s", "voxel", "ik_damping", "ik_tolerance", "orientation_weight"):
+        for name in (
+            "r_in",
+            "r_out",
+            "s",
+            "voxel",
+            "ik_damping",
+            "ik_tolerance",
+            "orientation_weight",
+            "ik_frame_step",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
                 raise ParameterError(f"{name} must be a finite number, got {value!r}")
@@ -69,6 +81,8 @@ class MappingParameters:
             raise ParameterError(f"ik_max_iterations must be an integer within [1, 1000], got {self.ik_max_iterations}")
         if self.ik_damping < 0 or self.ik_tolerance <= 0 or self.orientation_weight < 0:
             raise ParameterError("ik_damping and orientation_weight must be >= 0, ik_tolerance > 0")
+        if self.ik_frame_step <= 0:
+            raise ParameterError(f"ik_frame_step must be > 0 [rad], got {self.ik_frame_step}")
 
     def replace(self, **changes: Any) -> MappingParameters:
         return dataclasses.replace(self, **changes)

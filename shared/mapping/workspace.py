@@ -35,7 +35,7 @@ from shared.mapping.parameters import MappingParameters
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "HANDMAP_CACHE_DIR"
-FORMAT_VERSION = 1  # bump when what is cached, or how it is computed, changes
+FORMAT_VERSION = 2  # bump when what is cached, or how it is computed, changes
 SAMPLE_BUDGET_JOINTS = 4  # a finger gets about samples_per_joint ** 4 samples, whatever its number of joints
 G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, the palm normal
 
@@ -69,6 +69,8 @@ class PairWorkspace:
     grid_origin: np.ndarray  # (3,) position of grid node (0, 0, 0)
     grid_step: float
     grid: np.ndarray  # (nx, ny, nz) f at the nodes, in [0, 1]
+    ph_voxels: int = 0  # voxels both PH fingertips reach (B_PHH)
+    th_voxels: int = 0  # voxels both TH fingertips reach (B_THH); 0 where they do not meet
 
 
 @dataclass(frozen=True)
@@ -189,7 +191,21 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
             log.warning("%s: thumb and %s workspaces do not meet (closest %.1f mm)", target.name, finger, gap * 1e3)
             b = 1.0
         origin, grid = _transition_grid(ph_hull, params.s, voxel, params.rbf_kernel)
-        pairs.append(PairWorkspace(finger, source, ph_hull, th_hull, np.asarray(th_g), float(b), origin, voxel, grid))
+        pairs.append(
+            PairWorkspace(
+                finger,
+                source,
+                ph_hull,
+                th_hull,
+                np.asarray(th_g),
+                float(b),
+                origin,
+                voxel,
+                grid,
+                len(ph_cells),
+                len(th_cells),
+            )
+        )
     return Workspaces(tuple(pairs), workspace_key(primary, target, params), time.perf_counter() - started)
 
 
@@ -234,7 +250,16 @@ def save(ws: Workspaces, path: Path) -> None:
     arrays: dict[str, np.ndarray] = {}
     meta = {"key": ws.key, "build_seconds": ws.build_seconds, "pairs": []}
     for i, p in enumerate(ws.pairs):
-        meta["pairs"].append({"finger": p.finger, "source": p.source, "b": p.b, "grid_step": p.grid_step})
+        meta["pairs"].append(
+            {
+                "finger": p.finger,
+                "source": p.source,
+                "b": p.b,
+                "grid_step": p.grid_step,
+                "ph_voxels": p.ph_voxels,
+                "th_voxels": p.th_voxels,
+            }
+        )
         arrays.update(_hull_arrays(f"p{i}_ph", p.ph_hull))
         arrays.update(_hull_arrays(f"p{i}_th", p.th_hull))
         arrays[f"p{i}_thg"] = p.th_centroid
@@ -266,9 +291,17 @@ def load(path: Path) -> Workspaces:
                 data[f"p{i}_origin"],
                 p["grid_step"],
                 data[f"p{i}_grid"],
+                int(p.get("ph_voxels", 0)),
+                int(p.get("th_voxels", 0)),
             )
         )
     return Workspaces(tuple(pairs), meta["key"], meta["build_seconds"])
+
+
+def cache_path(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> Path:
+    """Where the workspaces of this hand pair and parameters are cached (the file may not exist yet)."""
+    key = workspace_key(primary, target, params)
+    return cache_dir() / "workspaces" / f"{primary.name}--{target.name}--{key}.npz"
 
 
 def load_or_build(
@@ -276,7 +309,7 @@ def load_or_build(
 ) -> tuple[Workspaces, bool]:
     """The cached workspaces of this hand pair and parameters, built and cached when missing. (data, from_cache)"""
     key = workspace_key(primary, target, params)
-    path = cache_dir() / "workspaces" / f"{primary.name}--{target.name}--{key}.npz"
+    path = cache_path(primary, target, params)
     if path.is_file():
         try:
             ws = load(path)
