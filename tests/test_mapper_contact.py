@@ -1,0 +1,153 @@
+"""Contact accuracy and smoothness of the mapped command, per target hand.
+
+- Round trip per TH pair: the PH pinch (the PH tips really meet) → mapped → the TH tips meet within 1 mm, on every
+  pair whose kinematics let the tips meet; where they cannot, the gap is no larger than the pair's closest
+  approach over its whole joint space (`shared.mapping.reach`) plus 0.5 mm.
+- Joint-step bound: per frame, max |Δq_TH| ≤ C_STEP · max |Δq_PH| + ik_frame_step (8 × PH step + 0.05 rad).
+  Holds in the distance-based mode; the workspace-based mode exceeds it by up to ~0.2 rad while k falls steeply
+  on release (the warm start's pull towards q_Q), recorded as a strict xfail until fixed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shared.hands import load_hand
+from shared.mapping import Mapper, MappingSession, resolve_parameters
+from shared.mapping.reach import closest_approach
+from shared.motions import APPROACH, HOLD, tip_to_tip
+
+CONTACT_MM = 1.0  # the issue's bound [mm]
+REACHABLE_MM = 0.1  # a pair whose closest approach is below this can touch [mm]
+C_STEP = 8.0  # [-] TH joints move at most this many times the PH's largest joint step, plus one trust region
+TOUCH = 1e-4  # [m] PH tips this close count as touching
+PAIRS = [
+    (hand, finger)
+    for hand, fingers in {
+        "allegro": ("index", "middle", "ring"),
+        "ubhand4": ("index", "middle", "ring", "little"),
+        "three_finger": ("index", "middle"),
+        "dlr_hit2": ("index", "middle", "ring", "little"),
+    }.items()
+    for finger in fingers
+]
+
+
+@pytest.fixture(scope="module")
+def primary():
+    return load_hand("paradigmatic")
+
+
+@pytest.fixture(scope="module")
+def mappers(primary):
+    cache: dict[str, Mapper] = {}
+
+    def get(hand: str) -> Mapper:
+        if hand not in cache:
+            th = load_hand(hand)
+            cache[hand] = Mapper(primary, th, resolve_parameters(th.config.mapping, {"mode": "workspace"}))
+        return cache[hand]
+
+    return get
+
+
+@pytest.mark.parametrize(("hand", "finger"), PAIRS, ids=[f"{h}-{f}" for h, f in PAIRS])
+def test_pinch_round_trip_tips_meet(primary, mappers, hand: str, finger: str) -> None:
+    mapper = mappers(hand)
+    th = mapper.target
+    source = th.config.finger(finger).source
+    motion = tip_to_tip(primary, (source,))
+    session = MappingSession(mapper)
+    row, src = th.fingers.index(finger), primary.fingers.index(source)
+    gaps = []
+    for t in np.linspace(0.0, APPROACH + HOLD, 240):
+        q_ph = motion(float(t))
+        result = session.step(q_ph)
+        ph_tips = primary.tip_positions(q_ph)
+        if np.linalg.norm(ph_tips[src] - ph_tips[0]) < TOUCH:
+            tips = th.tip_positions(result.q)
+            gaps.append(float(np.linalg.norm(tips[row] - tips[0])) * 1e3)
+    assert gaps, "the PH tips never touched"
+    reach_mm = closest_approach(th, finger).distance * 1e3
+    if reach_mm < REACHABLE_MM:
+        assert min(gaps) < CONTACT_MM, f"{hand} {finger}: TH gap {min(gaps):.3f} mm while the PH tips touch"
+    else:  # cannot touch (dlr_hit2 little: 11.9 mm): as close as the kinematics allow
+        assert min(gaps) < reach_mm + 0.5
+
+
+def test_dlr_little_cannot_reach_the_thumb() -> None:
+    """The one pair of the built-in hands whose tips cannot meet anywhere in the joint space."""
+    dlr = load_hand("dlr_hit2")
+    assert closest_approach(dlr, "little").distance > 0.010
+    assert closest_approach(dlr, "ring").distance < 1e-6
+
+
+@pytest.mark.parametrize(
+    "mode",
+    [
+        pytest.param(
+            "workspace",
+            marks=pytest.mark.xfail(
+                strict=True, reason="k falls steeply on release: steps up to ~0.2 rad with the PH moving 0.005 rad"
+            ),
+        ),
+        "distance",
+    ],
+)
+def test_joint_steps_are_bounded_by_the_primary_motion(primary, mode: str) -> None:
+    th = load_hand("ubhand4")
+    mapper = Mapper(primary, th, resolve_parameters(th.config.mapping, {"mode": mode}))
+    motion = tip_to_tip(primary, ("index", "little"))
+    session = MappingSession(mapper)
+    eps = mapper.params.ik_frame_step
+    prev_th = prev_ph = None
+    for t in np.linspace(0.0, motion.duration, 1200):
+        q_ph = motion(float(t))
+        q = session.step(q_ph).q
+        if prev_th is not None:
+            step_th, step_ph = np.abs(q - prev_th).max(), np.abs(q_ph - prev_ph).max()
+            assert step_th <= C_STEP * step_ph + eps, f"t={t:.3f}: TH step {step_th:.3f} rad, PH {step_ph:.4f} rad"
+        prev_th, prev_ph = q, q_ph
+
+
+def test_session_is_deterministic_and_reset_restarts(primary, mappers) -> None:
+    mapper = mappers("dlr_hit2")
+    motion = tip_to_tip(primary, ("middle",))
+    session = MappingSession(mapper)
+    first = [session.step(motion(float(t))) for t in np.linspace(0, 2.0, 80)]
+    session.reset()
+    second = [session.step(motion(float(t))) for t in np.linspace(0, 2.0, 80)]
+    for a, b in zip(first, second):
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.k, b.k)
+        assert np.array_equal(a.position_residual, b.position_residual)
+
+
+def test_cartesian_baseline_is_k_one_everywhere(primary) -> None:
+    th = load_hand("allegro")
+    mapper = Mapper(primary, th, resolve_parameters(th.config.mapping, {"mode": "cartesian"}))
+    for q in (primary.mid_range(), primary.neutral()):
+        result = mapper.solve(q)
+        assert np.all(result.k == 1.0) and result.iterations > 0
+
+
+@pytest.mark.parametrize("hand", ["paradigmatic", "allegro", "dlr_hit2", "three_finger", "ubhand4"])
+def test_fast_tip_kinematics_match_the_reference(hand: str) -> None:
+    from shared.mapping.tips import TipKinematics
+
+    h = load_hand(hand)
+    fast = TipKinematics(h)
+    q = np.random.default_rng(1).uniform(h.lower, h.upper)
+    pos, rot, jac = fast.poses_and_jacobians(q)
+    ref_pos, ref_rot, ref_jac = h.tip_poses_and_jacobians(q)
+    assert np.allclose(pos, ref_pos, atol=1e-12) and np.allclose(rot, ref_rot, atol=1e-12)
+    assert np.allclose(jac, ref_jac, atol=1e-12)
+    pos2, _ = fast.poses(q)
+    assert np.allclose(pos2, ref_pos, atol=1e-12)
+
+
+def test_bad_frame_step_is_rejected() -> None:
+    from shared.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="ik_frame_step must be > 0"):
+        resolve_parameters({}, {"ik_frame_step": 0.0})
