@@ -13,6 +13,7 @@ import json
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 from collections import Counter
@@ -27,6 +28,7 @@ from shared.transport import config as zconfig
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
+SWITCH_INTERVAL_S = 0.0002
 
 
 class Rejections:
@@ -59,6 +61,8 @@ class ServiceContext:
     log: logging.Logger
     stop: threading.Event = field(default_factory=threading.Event)
     rejections: Rejections | None = None
+    # Called after the Zenoh session has closed (e.g. joining threads that were blocked receiving).
+    on_close: list[Callable[[], object]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.rejections = Rejections(self.log)
@@ -97,6 +101,9 @@ def run_service(
     effective = {k: v for k, v in vars(args).items() if k != "func"}
     logger.info("config %s", json.dumps({"service": name, **effective, "zenoh": settings.describe()}, default=str))
     zenoh.init_log_from_env_or("error")
+    # Zenoh delivers samples on its own threads; a short GIL switch interval bounds how long they wait for a busy
+    # main thread (Python's default is 5 ms, a whole command period several times over).
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     started = time.monotonic()
     try:
         with zenoh.open(settings.build()) as session:
@@ -106,6 +113,8 @@ def run_service(
                 serve(ctx, args)
             finally:
                 token.undeclare()
+        for callback in ctx.on_close:
+            callback()
     except zenoh.ZError as exc:
         raise HandmapError(f"{name}: zenoh session failed: {exc}") from None
     logger.info("stopped after %.1f s", time.monotonic() - started)
@@ -114,8 +123,6 @@ def run_service(
 
 def service_main(module: ModuleType) -> int:
     """`python -m services.<name>`: the same parser and behaviour as `handmap <name>`."""
-    import sys
-
     from shared.cli.main import main
 
     return main([module.NAME, *sys.argv[1:]])

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import threading
 
 import numpy as np
+import zenoh
 
 from shared.errors import HandmapError, MessageError
 from shared.mapping import build_mapper
@@ -13,7 +15,7 @@ from shared.mapping.mapper import MappingSession
 from shared.messages import Control, HandJoints, JointCommand, MappingInfo, decode
 from shared.messages.checks import FrameCheck
 from shared.service import ServiceContext
-from shared.transport.channels import Latest, Outlet
+from shared.transport.channels import Newest, Outlet
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:
@@ -68,6 +70,22 @@ class MapperLoop:
         self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
         self.ctx.log.info("parameters now %s", self._parameters_json)
 
+    def run(self, frames: Newest) -> None:
+        for item in frames:
+            if self.pending_control is not None:
+                msg, self.pending_control = self.pending_control, None
+                self.apply_control(msg)
+            try:
+                self.map_one(item.payload, item.received_ns)
+            except zenoh.ZError:  # publishing while the session closes at shutdown
+                break
+        self.ctx.log.info(
+            "published %d commands; %d PH frames superseded before mapping; rejected %s",
+            self.commands.stamper.seq,
+            self.check.sequence.gaps,
+            dict(self.ctx.rejections.counts) or "none",
+        )
+
     def map_one(self, payload: bytes, received_ns: int) -> None:
         try:
             frame = decode(payload, HandJoints)
@@ -119,23 +137,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         if mapper.workspace_from_cache is None
         else f" (workspace {'cached' if mapper.workspace_from_cache else 'built'})",
     )
-    latest = Latest()
-    subs = [
-        ctx.session.declare_subscriber(ctx.keys.ph_joints, latest),
-        ctx.session.declare_subscriber(ctx.keys.control, loop.on_control),
-    ]
-    while not ctx.stop.is_set():
-        if loop.pending_control is not None:
-            msg, loop.pending_control = loop.pending_control, None
-            loop.apply_control(msg)
-        item = latest.wait(0.05)
-        if item is not None:
-            loop.map_one(item.payload, item.received_ns)
-    for sub in subs:
-        sub.undeclare()
-    ctx.log.info(
-        "published %d commands; %d frames skipped as superseded; rejected %s",
-        loop.commands.stamper.seq,
-        latest.overwritten,
-        dict(ctx.rejections.counts) or "none",
-    )
+    ctx.session.declare_subscriber(ctx.keys.control, loop.on_control)
+    # Mapping runs in its own thread, blocked in the receive of the newest frame; the main thread waits for the
+    # stop signal, after which run_service closes the session and so ends the receive loop.
+    worker = threading.Thread(target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
+    worker.start()
+    ctx.stop.wait()
+    ctx.on_close.append(lambda: worker.join(5))

@@ -9,7 +9,7 @@ from shared.mapping import MODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")
@@ -17,6 +17,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=5000, help="frames over the motion (default 5000)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_mapper)
+
+    p = bsub.add_parser(
+        "pipeline",
+        help="run the real graph at a fixed rate: per-stage latency, rates, drops, and the bare Zenoh floor",
+    )
+    p.add_argument("--hand", action="append", required=True, help="target hand (repeat for several hands)")
+    p.add_argument("--rate", type=float, default=1000.0, help="source rate [Hz] (default 1000)")
+    p.add_argument("--seconds", type=float, default=10.0, help="measured duration [s] (default 10)")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--scenario", default="tip_to_tip", help="source scenario (default tip_to_tip)")
+    p.add_argument("--floor-seconds", type=float, help="duration of the floor measurement [s] (default ≤ 10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_pipeline)
 
 
 def cmd_mapper(args: argparse.Namespace) -> int:
@@ -34,4 +47,26 @@ def cmd_mapper(args: argparse.Namespace) -> int:
     print(f"  contact gap while PH tips touch [mm]: {out['contact_gap_mm']}")
     print(f"  joint phase error max [rad]: {out['joint_phase_error_max_rad']:.3g}")
     print(f"  largest joint step between frames [rad]: {out['max_joint_step_rad']:.4f}")
+    return 0
+
+
+def cmd_pipeline(args: argparse.Namespace) -> int:
+    from shared.bench.pipeline import run
+
+    if not 0 < args.rate <= 2000 or not args.seconds > 0:
+        raise SystemExit("handmap bench pipeline: expected 0 < --rate ≤ 2000 and --seconds > 0")
+    out = run(args.hand, args.rate, args.seconds, args.mode, args.scenario, args.floor_seconds)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    e, f = out["end_to_end_us"], out["floor_two_hop_us"]
+    print(f"pipeline {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['seconds']:g} s")
+    print(f"  end to end [us]: p50 {e['p50']:.0f}  p99 {e['p99']:.0f}  max {e['max']:.0f}")
+    for stage, v in out["stages_us"].items():
+        print(f"  {stage:<17} [us]: p50 {v['p50']:.0f}  p99 {v['p99']:.0f}")
+    print(f"  floor, bare two-hop Zenoh relay [us]: p50 {f['p50']:.0f}  p99 {f['p99']:.0f}")
+    print(f"  ratio_p50 (end to end / (floor + compute)): {out['ratio_p50']:.2f}")
+    for stream, hz in out["achieved_hz"].items():
+        print(f"  {stream:<24} {hz:8.1f} Hz")
+    print(f"  drops: {out['drops']} {out['drops_by_stream']}")
     return 0

@@ -8,10 +8,16 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
-from shared import __version__
-from shared.errors import HandmapError
+# Single-threaded BLAS before numpy loads: the matrices here are tiny, and BLAS worker threads that spin-wait
+# steal the cores the other services of the graph need (measured: mapper compute ×3 under the graph's load).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from shared import __version__  # noqa: E402
+from shared.errors import HandmapError  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:

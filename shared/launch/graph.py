@@ -87,15 +87,21 @@ class Graph:
     def __enter__(self) -> Graph:
         try:
             self.supervisor.start(alive=self._alive, timeout=self.startup_timeout)
+            if self.session is None:
+                self._open_session()
         except BaseException:
             self.close()
             raise
         return self
 
     def close(self) -> dict[str, int | None]:
+        """Stop the services (SIGTERM, then SIGKILL after a grace period); their exit codes. Idempotent."""
+        if self.exit_codes:
+            return self.exit_codes
         self.exit_codes = self.supervisor.stop()
         if self.alive is not None:
             self.alive.undeclare()
+            self.alive = None
         if self.session is not None:
             self.session.close()
             self.session = None

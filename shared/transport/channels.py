@@ -2,15 +2,16 @@
 
 Two kinds of stream, one rule each:
 - *latest value* (joint commands): express, dropped rather than queued when the link is congested, and a receiver
-  that keeps only the newest sample, so a command never waits behind an older one;
+  that keeps only the newest sample (`Newest`, or a callback that stores the latest), so a command never waits
+  behind an older one;
 - *reliable* (PH frames, mapping info, state, control): blocking congestion control, so the recorder and the
   metrics see every message; still express, because these sit on the latency path too and are small.
 """
 
 from __future__ import annotations
 
-import threading
 import time
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import zenoh
@@ -58,32 +59,24 @@ class Outlet:
 
 class Received(NamedTuple):
     payload: bytes
-    received_ns: int  # time.time_ns() when the sample reached this process
+    received_ns: int  # time.time_ns() when this process took the sample
     key: str
 
 
-class Latest:
-    """Subscriber callback target that holds only the newest sample; `wait` hands it to one consumer thread."""
+class Newest:
+    """A subscriber that keeps only the newest sample, in Zenoh's own ring buffer (no Python callback, no GIL on
+    the receive path), for one consumer thread that blocks in `__iter__` until the session closes.
 
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._ready = threading.Event()
-        self._item: Received | None = None
-        self.overwritten = 0  # samples replaced before the consumer took them
+    Undeclaring a subscriber while a thread blocks in it fails, so the consumer ends when the session is closed.
+    """
 
-    def __call__(self, sample: zenoh.Sample) -> None:
-        item = Received(sample.payload.to_bytes(), time.time_ns(), str(sample.key_expr))
-        with self._lock:
-            if self._item is not None:
-                self.overwritten += 1
-            self._item = item
-        self._ready.set()
+    def __init__(self, session: zenoh.Session, key: str):
+        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
 
-    def wait(self, timeout: float) -> Received | None:
-        """The newest sample not yet taken, waiting up to `timeout` s; None if none came."""
-        if not self._ready.wait(timeout):
-            return None
-        with self._lock:
-            item, self._item = self._item, None
-            self._ready.clear()
-        return item
+    def __iter__(self) -> Iterator[Received]:
+        while True:
+            try:
+                sample = self._sub.recv()
+            except zenoh.ZError:  # the session closed
+                return
+            yield Received(sample.payload.to_bytes(), time.time_ns(), str(sample.key_expr))

@@ -1,0 +1,214 @@
+"""`handmap bench pipeline`: the real graph at a fixed rate, timed per stage from the messages' own stamps.
+
+Stages (all from one command's lineage, as the simulator received it):
+    source_to_mapper  PH frame published → mapper received it
+    mapper_compute    the mapping itself
+    mapper_overhead   mapper received → command published, minus the mapping (decode, checks, encode)
+    mapper_to_sim     command published → simulator received it
+    end_to_end        PH frame published → simulator received the command
+The floor is a bare two-hop Zenoh relay between processes (this process → relay process → this process) with
+payloads of the PH frame's and the command's sizes, at the same rate, through the same kind of router.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+
+import zenoh
+
+from shared.launch.graph import Graph
+from shared.messages import HandJoints, HandState, JointCommand, MappingInfo, decode
+from shared.pacing import Ticker
+from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
+from shared.transport.keys import Keys
+
+WARMUP_S = 1.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Capture:
+    """Raw payloads per key with nothing done in the callback but appending: decoding happens afterwards."""
+
+    def __init__(self) -> None:
+        self.samples: dict[str, list[bytes]] = defaultdict(list)
+        self.recording = False
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        if self.recording:
+            self.samples[str(sample.key_expr)].append(sample.payload.to_bytes())
+
+
+def payload_sizes(hand: str) -> tuple[int, int]:
+    from shared.hands import load_hand
+
+    ph, th = load_hand("paradigmatic"), load_hand(hand)
+    frame = HandJoints(hand=ph.name, positions=[0.123456789] * ph.nq, scenario="tip_to_tip", scenario_time_s=1.5)
+    command = JointCommand(hand=th.name, positions=[0.123456789] * th.nq)
+    for m in (frame, command):
+        m.header.seq, m.header.stamp_ns, m.header.publisher = 123456, time.time_ns(), "mapper-" + hand
+        m.header.message_type = m.DESCRIPTOR.full_name
+    command.lineage.source_seq, command.lineage.source_stamp_ns = 123456, time.time_ns()
+    command.lineage.mapper_received_ns, command.lineage.mapper_compute_ns = time.time_ns(), 123456
+    return frame.ByteSize(), command.ByteSize()
+
+
+def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int) -> dict[str, float]:
+    """Two inter-process hops of Zenoh between Python processes, nothing else."""
+    session_name = f"floor{os.getpid()}"
+    prefix = f"handmap/{session_name}/floor"
+    env = {"HANDMAP_SESSION": session_name, "HANDMAP_ROUTER_PORT": str(port)}
+    with Graph(services=["router"], settings=env, output=lambda *_: None) as graph:
+        endpoint = f"tcp/127.0.0.1:{port}"
+        relay = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "shared.bench.relay",
+                "--prefix",
+                prefix,
+                "--size",
+                str(sizes[1]),
+                "--connect",
+                endpoint,
+            ],
+            stdout=subprocess.DEVNULL,
+        )
+        try:
+            latencies: list[int] = []
+            alive = threading.Event()
+            session = graph.session
+            session.liveliness().declare_subscriber(f"{prefix}/alive", lambda s: alive.set(), history=True)
+            if not alive.wait(30):
+                raise RuntimeError("the floor relay did not come up")
+
+            def back(sample: zenoh.Sample) -> None:
+                now = time.time_ns()
+                (sent,) = struct.unpack("<q", sample.payload.to_bytes()[:8])
+                latencies.append(now - sent)
+
+            sub = session.declare_subscriber(f"{prefix}/out", back)
+            pub = session.declare_publisher(
+                f"{prefix}/in",
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.INTERACTIVE_HIGH,
+                express=True,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
+            pad = bytes(max(0, sizes[0] - 8))
+            stop = threading.Event()
+            ticker = Ticker(rate)
+            warm = round(WARMUP_S * rate)
+            while ticker.wait(stop) and ticker.tick <= warm + seconds * rate:
+                if ticker.tick == warm:
+                    latencies.clear()
+                pub.put(struct.pack("<q", time.time_ns()) + pad)
+            time.sleep(0.1)
+            sub.undeclare()
+            pub.undeclare()
+        finally:
+            relay.terminate()
+            relay.wait(10)
+    return {"p50": percentiles_us(latencies)["p50"], "p99": percentiles_us(latencies)["p99"], "n": len(latencies)}
+
+
+def measure_pipeline(hands: list[str], rate: float, seconds: float, port: int, mode: str, scenario: str) -> dict:
+    session_name = f"bench{os.getpid()}"
+    settings = {
+        "HANDMAP_SESSION": session_name,
+        "HANDMAP_ROUTER_PORT": str(port),
+        "HANDMAP_RATE": str(rate),
+        "HANDMAP_MODE": mode,
+        "HANDMAP_SCENARIO": scenario,
+    }
+    keys = Keys(session_name)
+    capture = Capture()
+    with Graph(hands=hands, settings=settings, output=lambda *_: None) as graph:
+        subs = [graph.session.declare_subscriber(keys.ph_joints, capture)]
+        for hand in hands:
+            subs.append(graph.session.declare_subscriber(keys.mapping(hand), capture))
+            subs.append(graph.session.declare_subscriber(keys.state(hand), capture))
+        time.sleep(WARMUP_S)
+        capture.recording = True
+        time.sleep(seconds)
+        capture.recording = False
+        for sub in subs:
+            sub.undeclare()
+    return analyse(capture.samples, keys, hands, rate, seconds, graph.exit_codes)
+
+
+def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate: float, seconds: float, codes) -> dict:
+    stages: dict[str, list[int]] = defaultdict(list)
+    achieved: dict[str, float] = {}
+    jitter: dict[str, float] = {}
+    drops: dict[str, int] = {}
+    frames = [decode(p, HandJoints) for p in samples.get(keys.ph_joints, [])]
+    stamps = [f.header.stamp_ns for f in frames]
+    achieved["ph/joints"] = rate_hz(stamps)
+    jitter["ph/joints"] = period_jitter_p99_us(stamps, rate)
+    drops["ph/joints"] = sequence_gaps([f.header.seq for f in frames])
+    compute: list[int] = []
+    for hand in hands:
+        infos = [decode(p, MappingInfo) for p in samples.get(keys.mapping(hand), [])]
+        achieved[f"th/{hand}/mapping"] = rate_hz([i.header.stamp_ns for i in infos])
+        drops[f"th/{hand}/mapping"] = sequence_gaps([i.header.seq for i in infos])
+        compute.extend(i.compute_ns for i in infos)
+        states = [decode(p, HandState) for p in samples.get(keys.state(hand), [])]
+        achieved[f"th/{hand}/state"] = rate_hz([s.header.stamp_ns for s in states])
+        drops[f"th/{hand}/state"] = sequence_gaps([s.header.seq for s in states])
+        receipts = [r for s in states for r in s.receipts]
+        achieved[f"th/{hand}/command"] = rate_hz([r.command_stamp_ns for r in receipts])
+        jitter[f"th/{hand}/command"] = period_jitter_p99_us([r.command_stamp_ns for r in receipts], rate)
+        drops[f"th/{hand}/command"] = sequence_gaps([r.command_seq for r in receipts])
+        # PH frames the mapper never turned into a command (superseded while it was busy) are lost too.
+        drops[f"th/{hand}/skipped_frames"] = sequence_gaps([r.lineage.source_seq for r in receipts])
+        for r in receipts:
+            lin = r.lineage
+            stages["source_to_mapper"].append(lin.mapper_received_ns - lin.source_stamp_ns)
+            stages["mapper_compute"].append(lin.mapper_compute_ns)
+            stages["mapper_overhead"].append(r.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns)
+            stages["mapper_to_sim"].append(r.received_ns - r.command_stamp_ns)
+            stages["end_to_end"].append(r.received_ns - lin.source_stamp_ns)
+    e2e = percentiles_us(stages["end_to_end"])
+    return {
+        "rate_hz": rate,
+        "seconds": seconds,
+        "hands": hands,
+        "end_to_end_us": e2e,
+        "stages_us": {k: {"p50": percentiles_us(v)["p50"], "p99": percentiles_us(v)["p99"]} for k, v in stages.items()},
+        "mapper_compute_us": {k: percentiles_us(compute)[k] for k in ("p50", "p99")},
+        "achieved_hz": achieved,
+        "jitter_p99_us": jitter,
+        "drops": int(sum(drops.values())),
+        "drops_by_stream": drops,
+        "commands": len(stages["end_to_end"]),
+        "exit_codes": codes,
+    }
+
+
+def run(
+    hands: list[str],
+    rate: float = 1000.0,
+    seconds: float = 10.0,
+    mode: str = "workspace",
+    scenario: str = "tip_to_tip",
+    floor_seconds: float | None = None,
+) -> dict:
+    sizes = payload_sizes(hands[0])
+    floor = measure_floor(rate, floor_seconds or min(seconds, 10.0), sizes, free_port())
+    out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario)
+    out["floor_two_hop_us"] = {"p50": floor["p50"], "p99": floor["p99"]}
+    out["ratio_p50"] = out["end_to_end_us"]["p50"] / (floor["p50"] + out["mapper_compute_us"]["p50"])
+    out["payload_bytes"] = {"ph_frame": sizes[0], "command": sizes[1]}
+    return out

@@ -1,0 +1,147 @@
+"""The service graph for real: compose.yaml's services as processes, talking over Zenoh on loopback.
+
+Synchronised on liveliness tokens and received messages only; a port and a session name per test module.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import threading
+import time
+from collections import deque
+
+import numpy as np
+import pytest
+
+from shared.launch.graph import Graph
+from shared.messages import Control, HandState, JointCommand, Stamper, decode
+from shared.transport.channels import Outlet
+
+HAND = "allegro"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Inbox:
+    """Decoded messages of one key, and a way to wait for one that satisfies a predicate."""
+
+    def __init__(self, kind):
+        self.kind = kind
+        self.items: deque = deque(maxlen=5000)
+        self.cond = threading.Condition()
+
+    def __call__(self, sample) -> None:
+        msg = decode(sample.payload.to_bytes(), self.kind)
+        with self.cond:
+            self.items.append(msg)
+            self.cond.notify_all()
+
+    def wait_for(self, predicate, timeout: float):
+        found = []
+
+        def check() -> bool:
+            found[:] = [m for m in self.items if predicate(m)]
+            return bool(found)
+
+        with self.cond:
+            self.cond.wait_for(check, timeout)
+        return found[0] if found else None
+
+
+@pytest.fixture(scope="module")
+def graph():
+    lines: list[str] = []
+    settings = {
+        "HANDMAP_SESSION": f"test{os.getpid()}",
+        "HANDMAP_ROUTER_PORT": str(free_port()),
+        "HANDMAP_RATE": "400",
+        "HANDMAP_SCENARIO": "tip_to_tip",
+        "HANDMAP_MODE": "workspace",
+    }
+    g = Graph(hands=[HAND], settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
+    g.lines = lines
+    with g:
+        g.states = Inbox(HandState)
+        g.commands = Inbox(JointCommand)
+        g.subs = [
+            g.session.declare_subscriber(g.keys.state(HAND), g.states),
+            g.session.declare_subscriber(g.keys.command(HAND), g.commands),
+        ]
+        yield g
+
+
+def thumb_touches_index(state: HandState) -> bool:
+    return any(f.finger == "thumb" and "index" in f.touching for f in state.fingers)
+
+
+def test_graph_comes_up_from_compose_with_every_service_alive(graph) -> None:
+    assert [s.name for s in graph.specs] == ["router", "source", f"mapper-{HAND}", f"sim-{HAND}"]
+    assert {"router", "source", f"mapper-{HAND}", f"sim-{HAND}"} <= graph.alive.alive
+    assert all(graph.supervisor.running().values())
+
+
+def test_tip_to_tip_makes_the_simulated_thumb_and_index_touch(graph) -> None:
+    control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
+    started = time.time_ns()
+    control.put(Control(action=Control.START, scenario="tip_to_tip"))
+    # The thumb meets the index 1.5 s into the motion and holds for 0.5 s.
+    state = graph.states.wait_for(lambda s: s.header.stamp_ns > started and thumb_touches_index(s), timeout=20)
+    assert state is not None, "the simulated thumb never touched the index:\n" + "\n".join(graph.lines[-30:])
+    tips = {f.finger: np.array([f.tip_position.x, f.tip_position.y, f.tip_position.z]) for f in state.fingers}
+    assert np.linalg.norm(tips["thumb"] - tips["index"]) < 0.03  # tip spheres of 12 mm radius that touch
+    assert state.receipts, "states carry a receipt per command received"
+    receipt = state.receipts[-1]
+    assert 0 < receipt.received_ns - receipt.lineage.source_stamp_ns < 1e9  # end-to-end latency under a second
+
+
+def test_commands_are_finite_and_within_limits(graph) -> None:
+    from shared.hands import load_hand
+
+    hand = load_hand(HAND)
+    recent = list(graph.commands.items)[-200:]
+    assert len(recent) >= 50
+    for command in recent:
+        q = np.array(command.positions)
+        assert q.shape == (hand.nq,) and np.all(np.isfinite(q))
+        assert np.all(q >= hand.lower) and np.all(q <= hand.upper)
+
+
+def test_a_killed_mapper_is_restarted_and_commands_resume(graph) -> None:
+    name = f"mapper-{HAND}"
+    pid = graph.supervisor.pid(name)
+    assert graph.commands.wait_for(lambda c: c.header.publisher == name, timeout=10) is not None
+    killed_at = time.time_ns()
+    os.kill(pid, signal.SIGKILL)
+    assert graph.alive.wait(name, 10, present=False), "the killed mapper's liveliness token stayed"
+    assert graph.alive.wait(name, 60), "the mapper was not restarted:\n" + "\n".join(graph.lines[-20:])
+    assert graph.supervisor.pid(name) != pid
+    resumed = graph.commands.wait_for(lambda c: c.header.stamp_ns > killed_at, timeout=30)
+    assert resumed is not None, "no command after the restart"
+    assert resumed.header.seq < 10_000  # a new process: its sequence started again
+
+
+def test_a_frame_of_the_wrong_hand_is_rejected_and_not_forwarded(graph) -> None:
+    from shared.messages import HandJoints
+
+    outlet = Outlet(graph.session, graph.keys.ph_joints, "intruder", latest_value=False)
+    outlet.stamper = Stamper("intruder")
+    before = len(graph.lines)
+    outlet.put(HandJoints(hand="allegro", positions=[0.0] * 16))
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not any("unknown_hand" in line for line in graph.lines[before:]):
+        time.sleep(0.02)
+    assert any("rejected ph frame (unknown_hand" in line for line in graph.lines[before:])
+
+
+def test_sigterm_stops_every_service_with_exit_code_0(graph) -> None:
+    for sub in graph.subs:
+        sub.undeclare()
+    codes = graph.close()
+    assert codes == dict.fromkeys(codes, 0), codes
+    assert set(codes) == {s.name for s in graph.specs}

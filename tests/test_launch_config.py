@@ -1,0 +1,125 @@
+"""compose.yaml and the Zenoh configuration: what the launcher reads and how settings take precedence."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from shared.errors import HandmapError, ParameterError
+from shared.launch.compose import ComposeError, interpolate, load_compose, localize, select
+from shared.transport import config as zconfig
+from shared.transport.keys import Keys
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPOSE = ROOT / "compose.yaml"
+
+
+def test_compose_file_validates_against_the_compose_specification() -> None:
+    command = [sys.executable, "-m", "check_jsonschema", "--builtin-schema", "vendor.compose-spec", str(COMPOSE)]
+    run = subprocess.run(command, capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_default_selection_is_the_allegro_graph_on_loopback() -> None:
+    specs = load_compose(COMPOSE, {})
+    chosen = select(specs)
+    assert [s.name for s in chosen] == ["router", "source", "mapper-allegro", "sim-allegro"]
+    assert chosen[0].environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:7447"
+    for spec in chosen[1:]:
+        assert spec.environment["HANDMAP_CONNECT"] == "tcp/127.0.0.1:7447"
+        assert spec.environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:0"
+        assert spec.restart == "always"
+    assert chosen[2].argv == ["mapper", "--hand", "allegro"]
+
+
+def test_hands_select_their_services_and_variables_interpolate() -> None:
+    specs = load_compose(COMPOSE, {"HANDMAP_ROUTER_PORT": "17001", "HANDMAP_RATE": "250"})
+    chosen = select(specs, hands=["dlr_hit2", "ubhand4"])
+    names = [s.name for s in chosen]
+    assert names == ["router", "source", "mapper-dlr_hit2", "sim-dlr_hit2", "mapper-ubhand4", "sim-ubhand4"]
+    assert chosen[0].environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:17001"
+    assert chosen[1].environment["HANDMAP_RATE"] == "250"
+    assert len(select(specs, profiles=["all-hands"])) == 10
+    with pytest.raises(ComposeError, match="no services for hands"):
+        select(specs, hands=["nonexistent"])
+
+
+def test_interpolation_forms() -> None:
+    env = {"A": "1", "E": ""}
+    assert interpolate("${A}-${B:-x}-${E:-d}-${E-d}-$$", env, "t") == "1-x-d--$"
+    with pytest.raises(ComposeError, match="B is required"):
+        interpolate("${B:?}", env, "t")
+
+
+def test_localize_rewrites_service_hosts_and_wildcards_only() -> None:
+    names = {"router"}
+    assert localize("tcp/router:7447", names) == "tcp/127.0.0.1:7447"
+    assert localize("tcp/0.0.0.0:0,tcp/10.0.0.2:7447", names) == "tcp/127.0.0.1:0,tcp/10.0.0.2:7447"
+
+
+def test_broken_compose_files_name_the_problem(tmp_path: Path) -> None:
+    bad = tmp_path / "compose.yaml"
+    bad.write_text("services: [")
+    with pytest.raises(ComposeError, match="not valid YAML"):
+        load_compose(bad, {})
+    bad.write_text("services:\n  a:\n    entrypoint: [python]\n")
+    with pytest.raises(ComposeError, match="needs the handmap command"):
+        load_compose(bad, {})
+    bad.write_text("services:\n  a:\n    command: [router]\n    depends_on: [b]\n")
+    with pytest.raises(ComposeError, match="unknown services"):
+        load_compose(bad, {})
+    with pytest.raises(ComposeError, match="cannot read"):
+        load_compose(tmp_path / "missing.yaml", {})
+
+
+def _args(**values) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    zconfig.add_arguments(parser)
+    argv = []
+    for key, value in values.items():
+        for v in value if isinstance(value, list) else [value]:
+            argv += [f"--{key.replace('_', '-')}", v]
+    return parser.parse_args(argv)
+
+
+def test_zenoh_defaults_are_loopback_without_multicast() -> None:
+    peer = zconfig.settings_for("mapper", _args(), environ={}).build()
+    assert peer.get_json("mode") == '"peer"'
+    assert peer.get_json("connect/endpoints") == '["tcp/127.0.0.1:7447"]'
+    assert peer.get_json("listen/endpoints") == '["tcp/127.0.0.1:0"]'
+    assert peer.get_json("scouting/multicast/enabled") == "false"
+    router = zconfig.settings_for("router", _args(), environ={}).build()
+    assert router.get_json("listen/endpoints") == '["tcp/127.0.0.1:7447"]'
+
+
+def test_command_line_beats_environment_and_overrides_come_last() -> None:
+    env = {"HANDMAP_CONNECT": "tcp/127.0.0.1:1111", "HANDMAP_ZENOH_SET": "transport/link/tx/lease:3000"}
+    s = zconfig.settings_for("source", _args(connect="tcp/127.0.0.1:2222"), environ=env)
+    assert s.connect == ["tcp/127.0.0.1:2222"]
+    cfg = zconfig.settings_for("source", _args(zenoh_set="transport/link/tx/lease:4000"), environ=env).build()
+    assert cfg.get_json("transport/link/tx/lease") == "4000"
+    assert zconfig.settings_for("source", _args(), environ=env).build().get_json("transport/link/tx/lease") == "3000"
+
+
+@pytest.mark.parametrize(
+    ("settings", "match"),
+    [
+        ({"mode": "sideways"}, "zenoh mode"),
+        ({"overrides": ["no-colon"]}, "expected KEY:VALUE"),
+        ({"config_file": "/nonexistent/zenoh.json5"}, "does not exist"),
+    ],
+)
+def test_bad_zenoh_settings_are_errors(settings: dict, match: str) -> None:
+    with pytest.raises(ParameterError, match=match):
+        zconfig.ZenohSettings(**settings).build()
+
+
+def test_session_and_hand_names_must_be_one_key_chunk() -> None:
+    assert Keys("lab-1").command("allegro") == "handmap/lab-1/th/allegro/command"
+    for bad in ("a/b", "*", "", "x y"):
+        with pytest.raises(HandmapError):
+            Keys(bad)
