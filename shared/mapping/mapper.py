@@ -14,7 +14,10 @@ Per frame, for every TH finger f with gain k_f:
   command continuous.
 - the IK warm start is q_Q + k_f (q_previous − q_Q), so the command tends to q_Q as k_f tends to 0.
 - the thumb's gain: 1 in the distance-based realization (eq. 17); in the workspace-based one the largest pair
-  gain, its target the pair targets' k-weighted mean.
+  gain, its target the k-weighted mean of the pair targets, each first pulled radially into its pair's TH H.
+- IK (ik.py): thumb and active fingers in one problem, the thumb→finger tasks weighted 1 and the thumb's own
+  target `THUMB_WEIGHT`, so the tips meet where both can reach even when the thumb target is out of reach; no
+  joint moves more than `ik_frame_step` from its warm start in one frame.
 - `cartesian` (k ≡ 1) uses the distance-based Cartesian mapping; `joint` is k ≡ 0.
 """
 
