@@ -11,6 +11,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -36,6 +37,16 @@ class Child:
     recent: list[float] = field(default_factory=list)
     exit_codes: list[int] = field(default_factory=list)
     stopping: bool = False
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the launcher dies, so no service outlives it (Linux)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def _router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
@@ -115,6 +126,7 @@ class Supervisor:
             text=True,
             bufsize=1,
             start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the children in order
+            preexec_fn=_die_with_parent if sys.platform == "linux" else None,
         )
         child.process = proc
         threading.Thread(target=self._pump, args=(child.spec.name, proc), daemon=True).start()
