@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from shared.launch.graph import Graph
-from shared.messages import Control, HandState, JointCommand, Stamper, decode
+from shared.messages import Control, HandState, JointCommand, decode
 from shared.transport.channels import Outlet
 
 HAND = "allegro"
@@ -129,14 +129,20 @@ def test_a_killed_mapper_is_restarted_and_commands_resume(graph) -> None:
 def test_a_frame_of_the_wrong_hand_is_rejected_and_not_forwarded(graph) -> None:
     from shared.messages import HandJoints
 
+    # Pause the source, so that the bad frame is not superseded by a good one before the mapper takes it.
+    control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
+    control.put(Control(action=Control.STOP))
+    paused_at = time.time_ns()
+    assert graph.commands.wait_for(lambda c: c.lineage.source_stamp_ns > paused_at, timeout=0.5) is None
     outlet = Outlet(graph.session, graph.keys.ph_joints, "intruder", latest_value=False)
-    outlet.stamper = Stamper("intruder")
     before = len(graph.lines)
     outlet.put(HandJoints(hand="allegro", positions=[0.0] * 16))
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and not any("unknown_hand" in line for line in graph.lines[before:]):
         time.sleep(0.02)
     assert any("rejected ph frame (unknown_hand" in line for line in graph.lines[before:])
+    sent_at = time.time_ns()
+    assert graph.commands.wait_for(lambda c: c.header.stamp_ns > sent_at, timeout=0.5) is None, "it was forwarded"
 
 
 def test_sigterm_stops_every_service_with_exit_code_0(graph) -> None:

@@ -75,7 +75,7 @@ def test_wrong_schema_version_is_rejected() -> None:
 def test_wrong_message_type_is_rejected() -> None:
     m = JointCommand(hand="allegro", positions=[0.0] * 16)
     Stamper("x").stamp(m)
-    with pytest.raises(MessageError, match="expected handmap.HandJoints, got .*JointCommand") as err:
+    with pytest.raises(MessageError, match=r"expected handmap\.HandJoints, got .*JointCommand") as err:
         decode(m.SerializeToString(), HandJoints)
     assert err.value.reason == "wrong_type"
 

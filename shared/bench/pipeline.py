@@ -6,6 +6,10 @@ Stages (all from one command's lineage, as the simulator received it):
     mapper_overhead   mapper received → command published, minus the mapping (decode, checks, encode)
     mapper_to_sim     command published → simulator received it
     end_to_end        PH frame published → simulator received the command
+Rates come from the publishers' stamps. The simulator's state (100 Hz) carries a receipt per command with the
+command's and its PH frame's sequence and stamps, so this process subscribes to the state streams only and takes the PH
+stream's rate from the lineage (the mapping stream is published right after each command, at its rate). Loss on
+the reliable PH stream is checked by its recorded sequence (sessions), not here.
 The floor is a bare two-hop Zenoh relay between processes (this process → relay process → this process) with
 payloads of the PH frame's and the command's sizes, at the same rate, through the same kind of router.
 """
@@ -21,10 +25,11 @@ import threading
 import time
 from collections import defaultdict
 
+import numpy as np
 import zenoh
 
 from shared.launch.graph import Graph
-from shared.messages import HandJoints, HandState, JointCommand, MappingInfo, decode
+from shared.messages import HandJoints, HandState, JointCommand, decode
 from shared.pacing import Ticker
 from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
 from shared.transport.keys import Keys
@@ -90,8 +95,8 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
             alive = threading.Event()
             session = graph.session
             session.liveliness().declare_subscriber(f"{prefix}/alive", lambda s: alive.set(), history=True)
-            if not alive.wait(30):
-                raise RuntimeError("the floor relay did not come up")
+            if not alive.wait(60):
+                raise RuntimeError(f"the floor relay did not come up (exit code {relay.poll()})")
 
             def back(sample: zenoh.Sample) -> None:
                 now = time.time_ns()
@@ -135,10 +140,9 @@ def measure_pipeline(hands: list[str], rate: float, seconds: float, port: int, m
     keys = Keys(session_name)
     capture = Capture()
     with Graph(hands=hands, settings=settings, output=lambda *_: None) as graph:
-        subs = [graph.session.declare_subscriber(keys.ph_joints, capture)]
-        for hand in hands:
-            subs.append(graph.session.declare_subscriber(keys.mapping(hand), capture))
-            subs.append(graph.session.declare_subscriber(keys.state(hand), capture))
+        # Only the state streams (100 Hz): their receipts carry every command's lineage. A subscriber on the PH
+        # stream would cost the source a second send per frame (measured: source→mapper p50 +170 µs at 1 kHz).
+        subs = [graph.session.declare_subscriber(keys.state(hand), capture) for hand in hands]
         time.sleep(WARMUP_S)
         capture.recording = True
         time.sleep(seconds)
@@ -153,33 +157,41 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
     achieved: dict[str, float] = {}
     jitter: dict[str, float] = {}
     drops: dict[str, int] = {}
-    frames = [decode(p, HandJoints) for p in samples.get(keys.ph_joints, [])]
-    stamps = [f.header.stamp_ns for f in frames]
-    achieved["ph/joints"] = rate_hz(stamps)
-    jitter["ph/joints"] = period_jitter_p99_us(stamps, rate)
-    drops["ph/joints"] = sequence_gaps([f.header.seq for f in frames])
     compute: list[int] = []
+    frames: dict[int, int] = {}  # PH frames named in any command's lineage: seq -> stamp
+    superseded = 0
     for hand in hands:
-        infos = [decode(p, MappingInfo) for p in samples.get(keys.mapping(hand), [])]
-        achieved[f"th/{hand}/mapping"] = rate_hz([i.header.stamp_ns for i in infos])
-        drops[f"th/{hand}/mapping"] = sequence_gaps([i.header.seq for i in infos])
-        compute.extend(i.compute_ns for i in infos)
         states = [decode(p, HandState) for p in samples.get(keys.state(hand), [])]
         achieved[f"th/{hand}/state"] = rate_hz([s.header.stamp_ns for s in states])
         drops[f"th/{hand}/state"] = sequence_gaps([s.header.seq for s in states])
         receipts = [r for s in states for r in s.receipts]
         achieved[f"th/{hand}/command"] = rate_hz([r.command_stamp_ns for r in receipts])
+        achieved[f"th/{hand}/mapping"] = achieved[f"th/{hand}/command"]  # published right after each command
         jitter[f"th/{hand}/command"] = period_jitter_p99_us([r.command_stamp_ns for r in receipts], rate)
         drops[f"th/{hand}/command"] = sequence_gaps([r.command_seq for r in receipts])
-        # PH frames the mapper never turned into a command (superseded while it was busy) are lost too.
-        drops[f"th/{hand}/skipped_frames"] = sequence_gaps([r.lineage.source_seq for r in receipts])
+        # PH frames the mapper skipped because a newer one arrived while it was mapping: by design, not a loss
+        # of any stream (the recorder still gets every frame), so counted apart from the drops.
+        superseded += sequence_gaps([r.lineage.source_seq for r in receipts])
+        compute.extend(r.lineage.mapper_compute_ns for r in receipts)
         for r in receipts:
             lin = r.lineage
+            frames[lin.source_seq] = lin.source_stamp_ns
             stages["source_to_mapper"].append(lin.mapper_received_ns - lin.source_stamp_ns)
             stages["mapper_compute"].append(lin.mapper_compute_ns)
             stages["mapper_overhead"].append(r.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns)
             stages["mapper_to_sim"].append(r.received_ns - r.command_stamp_ns)
             stages["end_to_end"].append(r.received_ns - lin.source_stamp_ns)
+    if len(frames) > 1:
+        # The source's rate from its first and last mapped frame (seq and stamp), whatever was skipped between;
+        # its jitter from the periods between consecutive frames that were both mapped.
+        seqs = np.array(sorted(frames))
+        stamps = np.array([frames[q] for q in seqs])
+        span_s = (stamps[-1] - stamps[0]) / 1e9
+        achieved["ph/joints"] = float((seqs[-1] - seqs[0]) / span_s) if span_s > 0 else 0.0
+        consecutive = np.diff(seqs) == 1
+        periods = np.diff(stamps)[consecutive].astype(float)
+        if periods.size:
+            jitter["ph/joints"] = float(np.percentile(np.abs(periods - 1e9 / rate), 99) / 1e3)
     e2e = percentiles_us(stages["end_to_end"])
     return {
         "rate_hz": rate,
@@ -192,6 +204,7 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
         "jitter_p99_us": jitter,
         "drops": int(sum(drops.values())),
         "drops_by_stream": drops,
+        "superseded_frames": superseded,
         "commands": len(stages["end_to_end"]),
         "exit_codes": codes,
     }
