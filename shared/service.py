@@ -9,6 +9,7 @@ signals, with its session closed and its liveliness token gone.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -63,9 +64,48 @@ class ServiceContext:
     rejections: Rejections | None = None
     # Called after the Zenoh session has closed (e.g. joining threads that were blocked receiving).
     on_close: list[Callable[[], object]] = field(default_factory=list)
+    # The service's own counters, published in its status messages: name -> callable giving the current value.
+    counters: dict[str, Callable[[], int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.rejections = Rejections(self.log)
+
+
+class StatusPublisher:
+    """Publishes the service's ServiceStatus once a second and a final one when it stops."""
+
+    PERIOD_S = 1.0
+
+    def __init__(self, ctx: ServiceContext, started: float):
+        from shared.messages import ServiceStatus
+        from shared.transport.channels import Outlet
+
+        self.ctx, self.started, self.kind = ctx, started, ServiceStatus
+        self.outlet = Outlet(ctx.session, ctx.keys.status(ctx.name), ctx.name, latest_value=False)
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="status", daemon=True)
+        self._thread.start()
+
+    def publish(self, final: bool = False) -> None:
+        ctx = self.ctx
+        msg = self.kind(service=ctx.name, uptime_s=time.monotonic() - self.started, final=final)
+        msg.rejected.update(dict(ctx.rejections.counts))
+        for name, read in list(ctx.counters.items()):
+            msg.counters[name] = int(read())
+        self.outlet.put(msg)
+
+    def _run(self) -> None:
+        while not self._done.wait(self.PERIOD_S):
+            try:
+                self.publish()
+            except zenoh.ZError:
+                return
+
+    def stop(self) -> None:
+        self._done.set()
+        self._thread.join()
+        with contextlib.suppress(zenoh.ZError):
+            self.publish(final=True)
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -109,9 +149,11 @@ def run_service(
         with zenoh.open(settings.build()) as session:
             ctx = ServiceContext(name=name, keys=keys, session=session, log=logger, stop=stop)
             token = session.liveliness().declare_token(keys.alive(name))
+            status = StatusPublisher(ctx, started)
             try:
                 serve(ctx, args)
             finally:
+                status.stop()
                 token.undeclare()
         for callback in ctx.on_close:
             callback()

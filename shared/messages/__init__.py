@@ -27,6 +27,7 @@ from shared.messages.handmap_pb2 import (
     Lineage,
     MappingInfo,
     Quaternion,
+    ServiceStatus,
     Vector3,
 )
 
@@ -51,6 +52,7 @@ __all__ = [
     "Lineage",
     "MappingInfo",
     "Quaternion",
+    "ServiceStatus",
     "Stamper",
     "Vector3",
     "decode",

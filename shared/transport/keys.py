@@ -6,6 +6,7 @@ handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingI
 handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
 handmap/<session>/th/<hand>/tf           fingertip poses for viewers    foxglove.FrameTransforms
 handmap/<session>/control                start/stop, parameters         Control       reliable
+handmap/<session>/status/<service>       counters, rejections           ServiceStatus reliable, 1 Hz
 handmap/<session>/alive/<service>        liveliness tokens
 """
 
@@ -18,7 +19,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf.message import Message
 
 from shared.errors import ParameterError
-from shared.messages import Control, HandJoints, HandState, JointCommand, MappingInfo
+from shared.messages import Control, HandJoints, HandState, JointCommand, MappingInfo, ServiceStatus
 
 ROOT = "handmap"
 DEFAULT_SESSION = "default"
@@ -70,6 +71,13 @@ class Keys:
     def alive(self, service: str) -> str:
         return f"{self.prefix}/alive/{check_name(service, 'service name')}"
 
+    def status(self, service: str) -> str:
+        return f"{self.prefix}/status/{check_name(service, 'service name')}"
+
+    @property
+    def status_all(self) -> str:
+        return f"{self.prefix}/status/*"
+
     @property
     def alive_all(self) -> str:
         return f"{self.prefix}/alive/*"
@@ -88,6 +96,8 @@ class Keys:
         if rest == "control":
             return Control
         parts = rest.split("/")
+        if len(parts) == 2 and parts[0] == "status":
+            return ServiceStatus
         if len(parts) == 3 and parts[0] == "th":
             return STREAM_TYPES.get(parts[2])
         return None
