@@ -45,6 +45,17 @@ services:
     depends_on: [router]
     restart: always
 
+  recorder:
+    <<: *image
+    command: ["recorder"]
+    environment:
+      <<: *peer-env
+      HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
+      HANDMAP_RUN_META: ${HANDMAP_RUN_META:-}
+    volumes: ["./recordings:/app/recordings"]
+    depends_on: [router]
+    restart: always
+
   mapper-allegro:
     <<: *image
     command: ["mapper", "--hand", "allegro"]
