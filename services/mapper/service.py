@@ -115,6 +115,7 @@ class MapperLoop:
             compute_ns=result.compute_ns,
             primary_positions=frame.positions,
             parameters_json=self._parameters_json,
+            primary_hand=frame.hand,
         )
         info.lineage.CopyFrom(lineage)
         for i, finger in enumerate(self.session.mapper.fingers):

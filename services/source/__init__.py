@@ -30,7 +30,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=float, default=0.0, help="sensor noise, std of each joint [rad]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
     parser.add_argument("--once", action="store_true", help="play the motion once and hold its last pose")
-    parser.add_argument("--paused", action="store_true", help="publish nothing until a START control message")
+    parser.add_argument(
+        "--paused",
+        action="store_true",
+        default=env("HANDMAP_PAUSED", "") not in ("", "0"),
+        help="publish nothing until a START control message [env HANDMAP_PAUSED]",
+    )
+    add_replay_arguments(parser)
+
+
+def add_replay_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:
+    if positional:
+        parser.add_argument("replay", metavar="FILE.mcap", help="a recorded session")
+    else:
+        parser.add_argument("--replay", metavar="FILE.mcap", help="republish this recording's PH stream instead")
+    parser.add_argument("--speed", type=float, default=1.0, help="replay speed factor [%(default)s]")
+    parser.add_argument("--loop", action="store_true", help="replay again from the start when the recording ends")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import argparse
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
 
-from shared.errors import MessageError
+from shared.errors import MessageError, ParameterError
 from shared.hands import load_hand
 from shared.messages import Control, HandJoints, HandState, decode
 from shared.motions import MOTIONS, make_motion
 from shared.pacing import Ticker
+from shared.recording.reader import iter_recorded
 from shared.service import ServiceContext
 from shared.transport.channels import Outlet
 
@@ -41,11 +44,41 @@ class Feedback:
             self.held.clear()
 
 
+def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: Outlet) -> None:
+    """Republish a recording's PH frames with their recorded timing (divided by --speed), freshly stamped."""
+    if not args.speed > 0:
+        raise ParameterError(f"--speed {args.speed}: expected a positive factor")
+    frames = [HandJoints.FromString(r.data) for r in iter_recorded(Path(args.replay)) if r.topic.endswith("/ph/joints")]
+    if not frames:
+        raise ParameterError(f"{args.replay}: no primary-hand frames recorded")
+    first = frames[0].header.stamp_ns
+    ctx.log.info(
+        "replaying %d frames (%.1f s) at %gx", len(frames), (frames[-1].header.stamp_ns - first) / 1e9, args.speed
+    )
+    while not ctx.stop.is_set():
+        start = time.monotonic_ns()
+        for frame in frames:
+            due = start + (frame.header.stamp_ns - first) / args.speed
+            wait = (due - time.monotonic_ns()) / 1e9
+            if wait > 0 and ctx.stop.wait(wait):
+                break
+            message = HandJoints()
+            message.CopyFrom(frame)
+            outlet.put(message)
+        if not args.loop:
+            break
+    ctx.log.info("replay done: %d frames published", outlet.stamper.seq)
+
+
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
-    if not 0 < args.rate <= 2000:
-        raise ValueError(f"--rate {args.rate}: expected 0 < rate ≤ 2000 Hz")
-    ph = load_hand(args.hand)
     outlet = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+    ctx.counters["frames_published"] = lambda: outlet.stamper.seq
+    if args.replay:
+        replay(ctx, args, outlet)
+        return
+    if not 0 < args.rate <= 2000:
+        raise ParameterError(f"--rate {args.rate}: expected 0 < rate ≤ 2000 Hz")
+    ph = load_hand(args.hand)
     rng = np.random.default_rng(args.seed)
     feedback = Feedback(ph.config.finger_names)
     state = {"scenario": args.scenario, "running": not args.paused}

@@ -100,7 +100,7 @@ class FingerMapping(_message.Message):
     def __init__(self, finger: _Optional[str] = ..., k: _Optional[float] = ..., target: _Optional[_Union[Vector3, _Mapping]] = ..., position_residual_m: _Optional[float] = ..., orientation_residual_rad: _Optional[float] = ...) -> None: ...
 
 class MappingInfo(_message.Message):
-    __slots__ = ("header", "lineage", "hand", "mode", "fingers", "ik_iterations", "converged", "compute_ns", "primary_positions", "parameters_json")
+    __slots__ = ("header", "lineage", "hand", "mode", "fingers", "ik_iterations", "converged", "compute_ns", "primary_positions", "parameters_json", "primary_hand")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     LINEAGE_FIELD_NUMBER: _ClassVar[int]
     HAND_FIELD_NUMBER: _ClassVar[int]
@@ -111,6 +111,7 @@ class MappingInfo(_message.Message):
     COMPUTE_NS_FIELD_NUMBER: _ClassVar[int]
     PRIMARY_POSITIONS_FIELD_NUMBER: _ClassVar[int]
     PARAMETERS_JSON_FIELD_NUMBER: _ClassVar[int]
+    PRIMARY_HAND_FIELD_NUMBER: _ClassVar[int]
     header: Header
     lineage: Lineage
     hand: str
@@ -121,7 +122,8 @@ class MappingInfo(_message.Message):
     compute_ns: int
     primary_positions: _containers.RepeatedScalarFieldContainer[float]
     parameters_json: str
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., hand: _Optional[str] = ..., mode: _Optional[str] = ..., fingers: _Optional[_Iterable[_Union[FingerMapping, _Mapping]]] = ..., ik_iterations: _Optional[int] = ..., converged: _Optional[bool] = ..., compute_ns: _Optional[int] = ..., primary_positions: _Optional[_Iterable[float]] = ..., parameters_json: _Optional[str] = ...) -> None: ...
+    primary_hand: str
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., hand: _Optional[str] = ..., mode: _Optional[str] = ..., fingers: _Optional[_Iterable[_Union[FingerMapping, _Mapping]]] = ..., ik_iterations: _Optional[int] = ..., converged: _Optional[bool] = ..., compute_ns: _Optional[int] = ..., primary_positions: _Optional[_Iterable[float]] = ..., parameters_json: _Optional[str] = ..., primary_hand: _Optional[str] = ...) -> None: ...
 
 class FingerState(_message.Message):
     __slots__ = ("finger", "tip_position", "tip_orientation", "touching", "normal_force_n")
