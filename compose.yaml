@@ -5,7 +5,8 @@
 # depends_on, restart policy and profiles. Hosts named after services (tcp/router:7447) and 0.0.0.0 become
 # 127.0.0.1 for local processes.
 #
-# Default graph: router, source, and a mapper and a simulator for allegro. Other target hands are profiles:
+# Default graph: router, source, recorder, metrics logger, and a mapper and a simulator for allegro. Other
+# target hands are profiles:
 #   handmap up --hand dlr_hit2 --hand ubhand4     or     docker compose --profile all-hands up
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
 # HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT.
@@ -42,6 +43,7 @@ services:
       <<: *peer-env
       HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
+      HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
     depends_on: [router]
     restart: always
 
@@ -52,6 +54,17 @@ services:
       <<: *peer-env
       HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
       HANDMAP_RUN_META: ${HANDMAP_RUN_META:-}
+    volumes: ["./recordings:/app/recordings"]
+    depends_on: [router]
+    restart: always
+
+  metrics:
+    <<: *image
+    command: ["metrics"]
+    environment:
+      <<: *peer-env
+      HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
+      HANDMAP_RATE: ${HANDMAP_RATE:-500}
     volumes: ["./recordings:/app/recordings"]
     depends_on: [router]
     restart: always

@@ -30,7 +30,15 @@ def default_out(session: str) -> Path:
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else default_out(ctx.keys.session)
-    writer = SessionWriter(out / "session.mcap", flush_interval_s=args.flush_ms / 1e3)
+    target = out / "session.mcap"
+    if target.exists():
+        # A recorder restarted into its session (after a crash) must not overwrite what its predecessor wrote.
+        n = 1
+        while (out / f"session.{n}.mcap").exists():
+            n += 1
+        target.rename(out / f"session.{n}.mcap")
+        ctx.log.warning("kept the previous %s as session.%d.mcap (handmap recover repairs it if incomplete)", target, n)
+    writer = SessionWriter(target, flush_interval_s=args.flush_ms / 1e3)
     meta = {
         "session": ctx.keys.session,
         "handmap_version": __version__,

@@ -1,0 +1,158 @@
+"""The figures of a running session, computed from the messages alone: per-stage latency from the lineage
+stamps, achieved rate and period jitter per stream from the publishers' stamps, drops from sequence gaps,
+rejected inputs from the services' status, and the mapping's quality per finger.
+
+`SessionMetrics.add(key, message, log_ns)` takes every decoded message of a session in any order; `summary()`
+gives the summary.json figures. The metrics logger service feeds it; tests feed it recorded messages.
+"""
+
+from __future__ import annotations
+
+from array import array
+from collections import defaultdict
+from collections.abc import Callable
+
+import numpy as np
+from google.protobuf.message import Message
+
+from shared.hands import load_hand
+from shared.messages import HandState, JointCommand, MappingInfo, ServiceStatus
+from shared.quality import Quality, QualityMeans
+from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz
+from shared.transport.keys import Keys
+
+STAGES = ("source_to_mapper", "mapper_compute", "mapper_overhead", "mapper_to_sim", "end_to_end")
+JOIN_WINDOW = 512  # mapping infos kept waiting for their command (and back), per hand
+
+
+class StreamStats:
+    def __init__(self) -> None:
+        self.stamps = array("q")
+        self.last_seq: dict[str, int] = {}
+        self.gaps = 0
+        self.count = 0
+
+    def add(self, publisher: str, seq: int, stamp_ns: int) -> None:
+        self.count += 1
+        self.stamps.append(stamp_ns)
+        last = self.last_seq.get(publisher)
+        if last is not None and seq > last + 1:
+            self.gaps += seq - last - 1
+        self.last_seq[publisher] = seq
+
+
+class SessionMetrics:
+    def __init__(self, keys: Keys, requested_hz: dict[str, float] | None = None, primary: str = "paradigmatic"):
+        self.keys = keys
+        self.requested = requested_hz or {}
+        self.primary = primary
+        self.streams: dict[str, StreamStats] = defaultdict(StreamStats)
+        self.stages: dict[str, array] = {s: array("q") for s in STAGES}
+        self.status: dict[str, ServiceStatus] = {}
+        self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
+        self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
+        self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
+        # Observers of what the metrics see (the viewer): called with (hand, stage values) etc.
+        self.on_receipt: Callable[[str, int, dict[str, float]], None] | None = None
+
+    def stream_name(self, key: str) -> str:
+        return key.removeprefix(self.keys.prefix + "/")
+
+    def add(self, key: str, message: Message, log_ns: int) -> None:
+        name = self.stream_name(key)
+        if hasattr(message, "header"):
+            h = message.header
+            self.streams[name].add(h.publisher, h.seq, h.stamp_ns)
+        else:
+            self.streams[name].add("", 0, log_ns)
+        if isinstance(message, HandState):
+            self._receipts(message)
+        elif isinstance(message, MappingInfo):
+            self._join(message.hand, info=message)
+        elif isinstance(message, JointCommand):
+            self._join(message.hand, command=message)
+        elif isinstance(message, ServiceStatus):
+            self.status[message.service] = message
+
+    def _receipts(self, state: HandState) -> None:
+        for r in state.receipts:
+            lin = r.lineage
+            values = {
+                "source_to_mapper": lin.mapper_received_ns - lin.source_stamp_ns,
+                "mapper_compute": lin.mapper_compute_ns,
+                "mapper_overhead": r.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns,
+                "mapper_to_sim": r.received_ns - r.command_stamp_ns,
+                "end_to_end": r.received_ns - lin.source_stamp_ns,
+            }
+            for stage, v in values.items():
+                self.stages[stage].append(v)
+            if self.on_receipt is not None:
+                self.on_receipt(state.hand, lin.source_stamp_ns, values)
+
+    def _join(self, hand: str, info: MappingInfo | None = None, command: JointCommand | None = None) -> None:
+        msg = info or command
+        key = (msg.header.publisher, msg.lineage.source_seq, msg.lineage.source_stamp_ns)
+        if info is not None:
+            command = self._pending_cmd[hand].pop(key, None)
+            if command is None:
+                self._remember(self._pending_info[hand], key, info)
+                return
+        else:
+            info = self._pending_info[hand].pop(key, None)
+            if info is None:
+                self._remember(self._pending_cmd[hand], key, command)
+                return
+        self._score(hand, info, command)
+
+    @staticmethod
+    def _remember(pending: dict, key: tuple, value: Message) -> None:
+        pending[key] = value
+        if len(pending) > JOIN_WINDOW:
+            pending.pop(next(iter(pending)))
+
+    def _score(self, hand: str, info: MappingInfo, command: JointCommand) -> None:
+        if hand not in self.quality:
+            quality = Quality(load_hand(info.primary_hand or self.primary), load_hand(hand))
+            self.quality[hand] = (quality, QualityMeans(quality.fingers))
+        quality, means = self.quality[hand]
+        k = {f.finger: f.k for f in info.fingers}
+        means.add(quality, np.array(info.primary_positions), np.array(command.positions), k)
+
+    def summary(self, files: dict[str, str] | None = None) -> dict:
+        latency = {s: percentiles_us(v) for s, v in self.stages.items() if len(v)}
+        rates = {}
+        for name, st in sorted(self.streams.items()):
+            requested = self.requested.get(name) or self._requested_for(name)
+            rates[name] = {
+                "requested": requested,
+                "achieved": rate_hz(st.stamps),
+                "jitter_p99_us": period_jitter_p99_us(st.stamps, requested),
+                "messages": st.count,
+            }
+        drops_by_stream = {name: st.gaps for name, st in sorted(self.streams.items()) if st.gaps}
+        rejected: dict[str, int] = defaultdict(int)
+        rejected_by_service = {}
+        for service, status in sorted(self.status.items()):
+            if status.rejected:
+                rejected_by_service[service] = dict(status.rejected)
+            for reason, n in status.rejected.items():
+                rejected[reason] += n
+        return {
+            "latency_us": latency,
+            "rates_hz": rates,
+            "drops": int(sum(drops_by_stream.values())),
+            "drops_by_stream": drops_by_stream,
+            "rejected": int(sum(rejected.values())),
+            "rejected_by_reason": dict(rejected),
+            "rejected_by_service": rejected_by_service,
+            "mapping": {hand: means.means() for hand, (_, means) in sorted(self.quality.items())},
+            "files": files or {},
+        }
+
+    def _requested_for(self, name: str) -> float | None:
+        if name.startswith("status/"):
+            return 1.0
+        if name.endswith(("/command", "/mapping")):
+            return self.requested.get("ph/joints")
+        return None
+
