@@ -1,8 +1,9 @@
 """What every service process does the same way: options, logging, the Zenoh session, liveliness, signals,
 and counting the inputs it rejects.
 
-A service is a module with `NAME`, `add_arguments(parser)` and `serve(ctx, args)`; `serve` runs until
-`ctx.stop` is set (SIGINT or SIGTERM) and returns. `run_service` wraps it so that the process exits 0 on those
+A service is a module with `NAME`, `add_arguments(parser)` and `serve(ctx, args)`; `serve` declares what it
+subscribes to, calls `ctx.ready()` (which declares its liveliness token), runs until `ctx.stop` is set (SIGINT or
+SIGTERM) and returns. `run_service` wraps it so that the process exits 0 on those
 signals, with its session closed and its liveliness token gone.
 """
 
@@ -67,8 +68,17 @@ class ServiceContext:
     # The service's own counters, published in its status messages: name -> callable giving the current value.
     counters: dict[str, Callable[[], int]] = field(default_factory=dict)
 
+    token: zenoh.LivelinessToken | None = None
+
     def __post_init__(self) -> None:
         self.rejections = Rejections(self.log)
+
+    def ready(self) -> None:
+        """Announce the service (its liveliness token) once its subscriptions are declared: whoever waits for the
+        token may then publish to it without losing the first messages."""
+        if self.token is None:
+            self.token = self.session.liveliness().declare_token(self.keys.alive(self.name))
+            self.log.info("ready")
 
 
 class StatusPublisher:
@@ -148,13 +158,13 @@ def run_service(
     try:
         with zenoh.open(settings.build()) as session:
             ctx = ServiceContext(name=name, keys=keys, session=session, log=logger, stop=stop)
-            token = session.liveliness().declare_token(keys.alive(name))
             status = StatusPublisher(ctx, started)
             try:
                 serve(ctx, args)
             finally:
                 status.stop()
-                token.undeclare()
+                if ctx.token is not None:
+                    ctx.token.undeclare()
         for callback in ctx.on_close:
             callback()
     except zenoh.ZError as exc:

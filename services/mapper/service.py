@@ -143,5 +143,6 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     # stop signal, after which run_service closes the session and so ends the receive loop.
     worker = threading.Thread(target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
     worker.start()
+    ctx.ready()
     ctx.stop.wait()
     ctx.on_close.append(lambda: worker.join(5))

@@ -96,6 +96,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     thread = threading.Thread(target=write_loop, name="writer")
     thread.start()
     sub = ctx.session.declare_subscriber(ctx.keys.everything, on_sample)
+    ctx.ready()
     ctx.stop.wait()
     sub.undeclare()
     inbox.put(STOP)

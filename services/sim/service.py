@@ -138,6 +138,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         ctx.session.declare_subscriber(ctx.keys.command(hand.name), inbox),
         ctx.session.declare_subscriber(ctx.keys.control, on_control),
     ]
+    ctx.ready()
     every = max(1, round(args.physics_rate / args.state_rate))
     ticker = Ticker(args.physics_rate)
     steps = 0

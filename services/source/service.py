@@ -74,6 +74,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     outlet = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
     ctx.counters["frames_published"] = lambda: outlet.stamper.seq
     if args.replay:
+        ctx.ready()
         replay(ctx, args, outlet)
         return
     if not 0 < args.rate <= 2000:
@@ -110,6 +111,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
 
     subs = [ctx.session.declare_subscriber(ctx.keys.control, on_control)]
     subs.append(ctx.session.declare_subscriber(ctx.keys.all_th("state"), on_state))
+    ctx.ready()
+    ticker.restart()
     held_q: dict[str, np.ndarray] = {}
     t0 = 0.0
     while ticker.wait(ctx.stop):

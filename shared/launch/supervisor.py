@@ -58,9 +58,12 @@ def _router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
     return None
 
 
-def wait_port(host: str, port: int, timeout: float) -> bool:
+def wait_port(host: str, port: int, timeout: float, process: subprocess.Popen | None = None) -> bool:
+    """True once host:port accepts connections; False after `timeout`, or at once if `process` has exited."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if process is not None and process.poll() is not None:
+            return False
         try:
             with socket.create_connection((host, port), timeout=0.2):
                 return True
@@ -105,7 +108,8 @@ class Supervisor:
     def _wait_up(self, child: Child, alive: Callable[[str, float], bool] | None, timeout: float) -> None:
         endpoint = _router_endpoint(child.env) if child.spec.argv[:1] == ["router"] else None
         if endpoint is not None:
-            ok = wait_port(endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1", endpoint[1], timeout)
+            host = endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1"
+            ok = wait_port(host, endpoint[1], timeout, child.process)
         elif alive is not None:
             ok = alive(child.spec.name, timeout)
         else:

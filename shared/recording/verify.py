@@ -1,9 +1,12 @@
 """`handmap replay FILE --verify`: re-map every recorded frame offline and compare with the recorded commands.
 
-The mapper is a pure function of its inputs and state (parameters, workspace data, the previous command as warm
-start), so replaying the frames a mapper actually mapped — in its order, under the parameters it recorded, with
-its state reset where it restarted or changed parameters — must give the recorded commands bit for bit. Frames
-the live mapper skipped (superseded) are not in its MappingInfo stream and are skipped here too.
+The mapper is a pure function of its inputs and state: the PH frame, the parameters (with the workspace data
+they determine) and the warm start, which is the previous command of the same mapper process. Each recorded
+MappingInfo carries the frame and the parameters; the warm start is the recorded command of the frame that
+process mapped just before (sequence number − 1), or none for the first frame of a process or after a change of
+parameters — exactly what the live mapper used. So every frame is checked on its own, bit for bit, and a
+recording that starts mid-session (a recorder restarted after a crash) verifies too: only frames whose
+predecessor is missing cannot be checked, and are counted as such.
 """
 
 from __future__ import annotations
@@ -15,60 +18,66 @@ from pathlib import Path
 import numpy as np
 
 from shared.hands import load_hand
-from shared.mapping import Mapper, MappingSession, resolve_parameters
+from shared.mapping import Mapper, resolve_parameters
 from shared.messages import JointCommand, MappingInfo
 from shared.recording.reader import iter_recorded
 
 
 def verify(path: Path) -> dict:
-    infos: dict[str, list[MappingInfo]] = defaultdict(list)
-    commands: dict[tuple[str, str, int, int], np.ndarray] = {}
+    infos: dict[tuple[str, str], dict[int, MappingInfo]] = defaultdict(dict)  # (hand, publisher) -> seq -> info
+    commands: dict[tuple, np.ndarray] = {}
     for record in iter_recorded(path):
         parts = record.topic.split("/")
         if len(parts) != 5 or parts[2] != "th":
             continue
         if parts[4] == "mapping":
-            infos[parts[3]].append(MappingInfo.FromString(record.data))
+            info = MappingInfo.FromString(record.data)
+            infos[(parts[3], info.header.publisher)][info.header.seq] = info
         elif parts[4] == "command":
             c = JointCommand.FromString(record.data)
-            commands[(c.hand, c.header.publisher, c.lineage.source_seq, c.lineage.source_stamp_ns)] = np.array(
-                c.positions
-            )
-    frames = mismatches = unmatched = 0
+            key = (c.hand, c.header.publisher, c.lineage.source_seq, c.lineage.source_stamp_ns)
+            commands[key] = np.array(c.positions)
+    mappers: dict[tuple[str, str, str], Mapper] = {}
+    frames = mismatches = unmatched = unverifiable = 0
     max_diff = 0.0
-    per_hand: dict[str, dict] = {}
-    for hand, stream in infos.items():
-        stream.sort(key=lambda m: (m.header.publisher, m.header.stamp_ns))
-        session: MappingSession | None = None
-        key_state: tuple | None = None
-        last_seq: dict[str, int] = {}
-        hand_frames = hand_mismatches = 0
-        for info in stream:
-            publisher = info.header.publisher
-            restarted = info.header.seq <= last_seq.get(publisher, 0)
-            last_seq[publisher] = info.header.seq
-            state = (publisher, info.primary_hand, info.parameters_json)
-            if session is None or restarted or state != key_state:
+    per_hand: dict[str, dict[str, int]] = defaultdict(lambda: {"frames": 0, "mismatches": 0})
+
+    def command_of(hand: str, info: MappingInfo) -> np.ndarray | None:
+        lin = info.lineage
+        return commands.get((hand, info.header.publisher, lin.source_seq, lin.source_stamp_ns))
+
+    for (hand, _publisher), stream in sorted(infos.items()):
+        for seq in sorted(stream):
+            info = stream[seq]
+            previous = stream.get(seq - 1)
+            if seq == 1 or (previous is not None and previous.parameters_json != info.parameters_json):
+                warm = None
+            elif previous is not None and (warm := command_of(hand, previous)) is not None:
+                pass
+            else:
+                unverifiable += 1
+                continue
+            key = (info.primary_hand, hand, info.parameters_json)
+            if key not in mappers:
                 params = resolve_parameters(None, json.loads(info.parameters_json))
-                session = MappingSession(Mapper(load_hand(info.primary_hand), load_hand(hand), params))
-                key_state = state
-            q = session.step(np.array(info.primary_positions)).q
-            recorded = commands.get((hand, publisher, info.lineage.source_seq, info.lineage.source_stamp_ns))
-            frames += 1
-            hand_frames += 1
+                mappers[key] = Mapper(load_hand(info.primary_hand), load_hand(hand), params)
+            recorded = command_of(hand, info)
             if recorded is None:
                 unmatched += 1
                 continue
+            q = mappers[key].solve(np.array(info.primary_positions), warm).q
+            frames += 1
+            per_hand[hand]["frames"] += 1
             diff = float(np.abs(q - recorded).max())
             max_diff = max(max_diff, diff)
             if diff != 0.0:
                 mismatches += 1
-                hand_mismatches += 1
-        per_hand[hand] = {"frames": hand_frames, "mismatches": hand_mismatches}
+                per_hand[hand]["mismatches"] += 1
     return {
         "frames": frames,
         "mismatches": mismatches,
         "max_abs_diff_rad": max_diff,
         "unmatched": unmatched,
-        "hands": per_hand,
+        "unverifiable": unverifiable,
+        "hands": dict(per_hand),
     }

@@ -1,0 +1,110 @@
+"""The metrics logger's process body; its options are in services/metrics/__init__.py.
+
+The subscriber callback only queues the bytes, so however slow the figures or Rerun get, no publisher waits and
+the command path never slows; a worker thread decodes and processes in arrival order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from services.recorder.service import default_out
+from shared.errors import MessageError
+from shared.messages import HandJoints, HandState, MappingInfo, decode
+from shared.service import ServiceContext
+from shared.session_metrics import SessionMetrics
+
+STOP = object()
+RATE_LOG_PERIOD_S = 1.0
+
+
+def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
+    out = Path(args.out) if args.out else default_out(ctx.keys.session)
+    out.mkdir(parents=True, exist_ok=True)
+    requested = {"ph/joints": args.requested_rate} if args.requested_rate else {}
+    metrics = SessionMetrics(ctx.keys, requested, primary=args.primary)
+    viewer = None
+    rrd = out / "session.rrd"
+    if not args.no_viewer:
+        from shared.viewer import open_viewer
+
+        viewer = open_viewer(args, default_rrd=rrd, primary=args.primary)
+
+        def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
+            for stage, ns in values.items():
+                viewer.log_latency(stage, t_ns, ns / 1e3)
+
+        metrics.on_receipt = on_receipt
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    processed = {"n": 0, "backlog_max": 0}
+    ctx.counters["messages_processed"] = lambda: processed["n"]
+    ctx.counters["backlog_max"] = lambda: processed["backlog_max"]
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+
+    def work() -> None:
+        last_rates = time.monotonic()
+        while True:
+            item = inbox.get()
+            if item is STOP:
+                return
+            key, payload, log_ns = item
+            kind = ctx.keys.message_type(key)
+            if kind is None or not hasattr(kind(), "header"):
+                continue
+            try:
+                message = decode(payload, kind)
+            except MessageError as exc:
+                ctx.rejections.reject(exc, f"message on {key}")
+                continue
+            metrics.add(key, message, log_ns)
+            processed["n"] += 1
+            processed["backlog_max"] = max(processed["backlog_max"], inbox.qsize())
+            if viewer is not None:
+                show(viewer, message)
+                now = time.monotonic()
+                if now - last_rates >= RATE_LOG_PERIOD_S:
+                    last_rates = now
+                    stamp = time.time_ns()
+                    for name, st in metrics.streams.items():
+                        window = np.asarray(st.stamps[-2000:])
+                        window = window[window > stamp - 2_000_000_000]
+                        if window.size > 1:
+                            viewer.log_rate(name, stamp, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
+
+    thread = threading.Thread(target=work, name="metrics")
+    thread.start()
+    sub = ctx.session.declare_subscriber(ctx.keys.everything, on_sample)
+    ctx.ready()
+    ctx.stop.wait()
+    sub.undeclare()
+    inbox.put(STOP)
+    thread.join()
+    files = {"mcap": str(out / "session.mcap"), "rrd": str(rrd) if viewer is not None else None}
+    if viewer is not None:
+        viewer.close()
+    summary = metrics.summary(files)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    e2e = summary["latency_us"].get("end_to_end", {})
+    ctx.log.info("wrote %s (end to end p50 %s us)", out / "summary.json", round(e2e.get("p50", float("nan"))))
+
+
+def show(viewer, message) -> None:
+    """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate)."""
+    if isinstance(message, HandJoints):
+        viewer.log_primary(message.header.stamp_ns, np.array(message.positions))
+    elif isinstance(message, HandState):
+        viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
+    elif isinstance(message, MappingInfo):
+        t = message.lineage.source_stamp_ns
+        viewer.log_gains(message.hand, t, {f.finger: f.k for f in message.fingers})
+        viewer.log_targets(message.hand, t, np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers]))

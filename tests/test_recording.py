@@ -1,0 +1,108 @@
+"""Recording for real: the recorder service writes every stream; a recorder killed mid-session leaves a file that
+`handmap recover` turns into a readable one; replay --verify re-maps it bit for bit."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from shared.launch.graph import Graph
+from shared.messages import Control
+from shared.recording.reader import session_info
+from shared.transport.channels import Outlet
+
+SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """A 2 s tip-to-tip session at 300 Hz, and a recorder SIGKILLed 1.5 s into it (then restarted)."""
+    out = tmp_path_factory.mktemp("session")
+    settings = {
+        "HANDMAP_SESSION": f"rec{os.getpid()}",
+        "HANDMAP_ROUTER_PORT": str(free_port()),
+        "HANDMAP_RATE": "300",
+        "HANDMAP_PAUSED": "1",
+        "HANDMAP_OUT_DIR": str(out),
+    }
+    lines: list[str] = []
+    graph = Graph(services=SERVICES, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}"))
+    with graph:
+        control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
+        control.put(Control(action=Control.START, scenario="tip_to_tip"))
+        time.sleep(1.5)
+        killed_ns = time.time_ns()
+        os.kill(graph.supervisor.pid("recorder"), signal.SIGKILL)
+        assert graph.alive.wait("recorder", 10, present=False)
+        assert graph.alive.wait("recorder", 60), "\n".join(lines[-20:])
+        time.sleep(1.0)
+        control.put(Control(action=Control.STOP))
+        time.sleep(0.3)
+    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), graph.exit_codes
+    return {"out": out, "killed_ns": killed_ns, "lines": lines}
+
+
+def test_the_killed_recorders_file_is_unreadable_until_recovered(recorded: dict, tmp_path: Path) -> None:
+    broken = recorded["out"] / "session.1.mcap"
+    assert broken.is_file(), "the restarted recorder must keep its predecessor's file"
+    with broken.open("rb") as f, pytest.raises(Exception):  # noqa: B017 (any reader error: no footer)
+        make_reader(f).get_summary().statistics  # noqa: B018
+    fixed = tmp_path / "fixed.mcap"
+    run = handmap("recover", str(broken), str(fixed))
+    assert run.returncode == 0, run.stderr
+    info = session_info(fixed)
+    assert info.channels["handmap/" + info.session.get("session", "") + "/ph/joints"]["messages"] > 100
+    # All but the chunk open at the kill: chunks close every 50 ms, so the data ends within ~100 ms of the kill.
+    lost_ms = (recorded["killed_ns"] - info.end_ns) / 1e6
+    assert -5 < lost_ms < 150, lost_ms
+
+
+def test_every_channel_decodes_with_its_schema(recorded: dict) -> None:
+    path = recorded["out"] / "session.mcap"
+    counts: dict[str, int] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert decoded is not None
+    kinds = {t.split("/", 2)[2] for t in counts}
+    assert {"ph/joints", "th/allegro/command", "th/allegro/mapping", "th/allegro/state", "th/allegro/tf"} <= kinds
+    assert counts[next(t for t in counts if t.endswith("ph/joints"))] > 100
+
+
+def test_replay_verify_finds_no_mismatch_on_a_fresh_recording(recorded: dict) -> None:
+    run = handmap("replay", str(recorded["out"] / "session.mcap"), "--verify", "--json")
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = json.loads(run.stdout)
+    assert out["frames"] > 100 and out["mismatches"] == 0 and out["max_abs_diff_rad"] == 0.0
+
+
+def test_recover_refuses_what_is_not_an_mcap(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    run = handmap("recover", str(junk), str(tmp_path / "out.mcap"))
+    assert run.returncode == 2 and "not an MCAP" in run.stderr and "Traceback" not in run.stderr
+    run = handmap("recover", str(tmp_path / "missing.mcap"), str(tmp_path / "out.mcap"))
+    assert run.returncode == 2 and "no such file" in run.stderr
