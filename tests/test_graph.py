@@ -64,7 +64,8 @@ def graph():
         "HANDMAP_SCENARIO": "tip_to_tip",
         "HANDMAP_MODE": "workspace",
     }
-    g = Graph(hands=[HAND], settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
+    services = ["router", "source", f"mapper-{HAND}", f"sim-{HAND}"]
+    g = Graph(services=services, settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
     g.lines = lines
     with g:
         g.states = Inbox(HandState)
@@ -91,10 +92,16 @@ def test_tip_to_tip_makes_the_simulated_thumb_and_index_touch(graph) -> None:
     started = time.time_ns()
     control.put(Control(action=Control.START, scenario="tip_to_tip"))
     # The thumb meets the index 1.5 s into the motion and holds for 0.5 s.
-    state = graph.states.wait_for(lambda s: s.header.stamp_ns > started and thumb_touches_index(s), timeout=20)
-    assert state is not None, "the simulated thumb never touched the index:\n" + "\n".join(graph.lines[-30:])
-    tips = {f.finger: np.array([f.tip_position.x, f.tip_position.y, f.tip_position.z]) for f in state.fingers}
-    assert np.linalg.norm(tips["thumb"] - tips["index"]) < 0.03  # tip spheres of 12 mm radius that touch
+    def gap(s: HandState) -> float:
+        tips = {f.finger: np.array([f.tip_position.x, f.tip_position.y, f.tip_position.z]) for f in s.fingers}
+        return float(np.linalg.norm(tips["thumb"] - tips["index"]))
+
+    # The fingertip points themselves meet (not only the tip spheres' sides): within 3 mm in the simulation.
+    state = graph.states.wait_for(
+        lambda s: s.header.stamp_ns > started and thumb_touches_index(s) and gap(s) < 0.003, timeout=20
+    )
+    closest = min((gap(s) for s in graph.states.items if s.header.stamp_ns > started), default=None)
+    assert state is not None, f"the simulated thumb and index tips never met (closest {closest} m)"
     assert state.receipts, "states carry a receipt per command received"
     receipt = state.receipts[-1]
     assert 0 < receipt.received_ns - receipt.lineage.source_stamp_ns < 1e9  # end-to-end latency under a second

@@ -27,23 +27,24 @@ def test_compose_file_validates_against_the_compose_specification() -> None:
 def test_default_selection_is_the_allegro_graph_on_loopback() -> None:
     specs = load_compose(COMPOSE, {})
     chosen = select(specs)
-    assert [s.name for s in chosen] == ["router", "source", "mapper-allegro", "sim-allegro"]
+    assert [s.name for s in chosen] == ["router", "source", "recorder", "metrics", "mapper-allegro", "sim-allegro"]
     assert chosen[0].environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:7447"
     for spec in chosen[1:]:
         assert spec.environment["HANDMAP_CONNECT"] == "tcp/127.0.0.1:7447"
         assert spec.environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:0"
         assert spec.restart == "always"
-    assert chosen[2].argv == ["mapper", "--hand", "allegro"]
+    assert chosen[4].argv == ["mapper", "--hand", "allegro"]
 
 
 def test_hands_select_their_services_and_variables_interpolate() -> None:
     specs = load_compose(COMPOSE, {"HANDMAP_ROUTER_PORT": "17001", "HANDMAP_RATE": "250"})
     chosen = select(specs, hands=["dlr_hit2", "ubhand4"])
     names = [s.name for s in chosen]
-    assert names == ["router", "source", "mapper-dlr_hit2", "sim-dlr_hit2", "mapper-ubhand4", "sim-ubhand4"]
+    assert names[:4] == ["router", "source", "recorder", "metrics"]
+    assert names[4:] == ["mapper-dlr_hit2", "sim-dlr_hit2", "mapper-ubhand4", "sim-ubhand4"]
     assert chosen[0].environment["HANDMAP_LISTEN"] == "tcp/127.0.0.1:17001"
     assert chosen[1].environment["HANDMAP_RATE"] == "250"
-    assert len(select(specs, profiles=["all-hands"])) == 10
+    assert len(select(specs, profiles=["all-hands"])) == 12
     with pytest.raises(ComposeError, match="no services for hands"):
         select(specs, hands=["nonexistent"])
 
