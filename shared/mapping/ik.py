@@ -34,9 +34,13 @@ from shared.mapping.tips import TipKinematics
 
 STALL = 0.998  # an accepted step that keeps more than this share of the weighted squared error is the last
 MAX_STEP = 0.15  # [rad] largest joint change of one iteration: a trust region near singular configurations
-THUMB_WEIGHT = 0.01  # [-] weight of the thumb's own position target while some finger follows the thumb
+THUMB_WEIGHT = 0.1  # [-] weight of the thumb's own position target while some finger follows the thumb
 MAX_DAMPING_GROWTH = 1e4  # [-] a step rejected with the damping raised this much ends the iteration
 LIMIT_EPS = 1e-9  # [rad] a joint this close to a limit counts as at the limit
+SECONDARY_ITERATIONS = 1  # [-] iterations per frame at most once every position is within tolerance
+SECONDARY_MAX_STEP = 0.03  # [rad] largest joint change of the secondary task in one iteration
+SECONDARY_DAMPING = 1e-3  # [-] damping of the secondary (orientation) solve
+SECONDARY_TOLERANCE = 1e-3  # [rad] a secondary step smaller than this (every position within tolerance) ends it
 
 
 class IKResult(NamedTuple):
@@ -100,103 +104,156 @@ class FingertipIK:
         max_iterations: int,
         orientation_weight: float,
         frame_step: float = np.inf,
+        posture: np.ndarray | None = None,
+        posture_weight: np.ndarray | None = None,
     ) -> IKResult:
         """Move the `active` fingers (F,) bool from q0 [rad] towards the position targets base + coupling · thumb
-        tip (F, 3) [m], (F,) [-] and the orientation targets `rotation` (F, 3, 3), hand frame. Inactive fingers keep
-        q0 exactly; the thumb's coupling must be 0. No joint ends further than `frame_step` [rad] from q0."""
+        tip (F, 3) [m], (F,) [-], each finger's joints towards `posture` (nq,) [rad] with `posture_weight` (F,)
+        [m/rad] (default: none), and, in what these leave free, towards the orientation targets `rotation`
+        (F, 3, 3), hand frame. Inactive fingers keep q0 exactly; the thumb's coupling must be 0. No joint ends
+        further than `frame_step` [rad] from q0."""
         hand = self.hand
         rows = np.flatnonzero(active)
         q = q0.copy()
         n_f = len(hand.fingers)
         pos_err, rot_err = np.zeros(n_f), np.zeros(n_f)
-        if len(rows) == 0:
+        n_a = len(rows)
+        if n_a == 0:
             return IKResult(q, np.zeros((n_f, 3)), pos_err, rot_err, 0, True)
         cols = np.concatenate([self.groups[r] for r in rows])
         n = len(cols)
         box_lo = np.maximum(hand.lower[cols], q0[cols] - frame_step)  # joint limits ∩ the per-frame trust region
         box_hi = np.minimum(hand.upper[cols], q0[cols] + frame_step)
-        lo, hi = box_lo + LIMIT_EPS, box_hi - LIMIT_EPS
         c = coupling[rows]
-        followers = bool(np.any(c > 0.0))
-        weight = np.ones(len(rows))
-        weight[rows == self.thumb] = THUMB_WEIGHT if followers else 1.0
+        followers = bool(c.max() > 0.0)
+        weight = np.ones(n_a)
+        # The thumb's own target weighs less the more the fingers follow the thumb: THUMB_WEIGHT at coupling 1,
+        # 1 at coupling 0 (continuous in k).
+        weight[rows == self.thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
         w3 = np.repeat(weight, 3)
+        # Convergence: every task's error within tolerance, the thumb's own target's scaled by its weight² (a
+        # thumb target out of reach while the fingers follow the thumb does not hold the IK up).
+        scale3 = np.repeat(weight * weight, 3)
+        if posture_weight is None:
+            pw = None
+        else:
+            pw = np.repeat(posture_weight[rows], [len(self.groups[r]) for r in rows])
+            if not pw.any():
+                pw = None
+            else:
+                rest = posture[cols]
+                pw2 = pw * pw
         rot_t = rotation[rows]
         eye = self._identity(n)
-        lam_o = (damping + 1e-3) * eye
+        reg = SECONDARY_DAMPING * eye
         use_o = orientation_weight > 0
-        n_a = len(rows)
         need = [int(r) for r in rows]  # the fingers whose tips the IK reads: the active ones and the thumb
         if self.thumb not in need:
             need.append(self.thumb)
         thumb = need.index(self.thumb)
+        base_a = base[rows]
         wc = (weight * c)[:, None, None]  # (A, 1, 1)
+        tol2 = tolerance * tolerance
         best, best_q, mu = np.inf, q, 1.0
-        iterations = 0
-        converged = False
+        iterations = secondary = 0
+        qc = q[cols]
         while True:
-            pos, rot, jac = self.tips.poses_and_jacobians(q, need)
-            e_p = (base[rows] + c[:, None] * pos[thumb]) - pos[:n_a]
-            sq = np.einsum("ij,ij->i", e_p, e_p)
+            pos, rot, jsel = self.tips.poses_and_jacobians(q, need, cols)
+            e_p = (base_a + c[:, None] * pos[thumb]) - pos[:n_a]
             ew = w3 * e_p.ravel()
-            cost = float(ew @ ew)
-            if cost < best:  # accepted: continue from here, with less damping
+            sq = ew * ew
+            cost = float(sq.sum())
+            within = float((sq * scale3).reshape(-1, 3).sum(axis=1).max()) < tol2
+            if pw is not None:
+                e_r = pw * (rest - qc)
+                c_r = float(e_r @ e_r)
+                cost += c_r
+                within = within and c_r < tol2
+            if cost < best or within:  # accepted (inside the tolerance, the orientation step may cost position)
                 stalled = cost > STALL * best
-                best, best_q, state = cost, q, (pos, rot, jac, sq, ew)
+                best, best_q, best_qc, state = cost, q, qc, (pos, rot, jsel, e_p, ew, within)
+                if pw is not None:
+                    best_er = e_r
                 mu = max(mu / 3.0, 1.0)
-                if sq.max() < tolerance * tolerance:
-                    converged = True
-                    break
-                if stalled:
+                if secondary >= SECONDARY_ITERATIONS if within else stalled:
                     break
             else:  # rejected: back to the best point, more damping (Levenberg–Marquardt)
-                q = best_q
-                pos, rot, jac, sq, ew = state
+                q, qc = best_q, best_qc
+                pos, rot, jsel, e_p, ew, within = state
+                if pw is not None:
+                    e_r = best_er
                 cost = best
                 mu *= 8.0
                 if mu > MAX_DAMPING_GROWTH:
                     break
             if iterations >= max_iterations:
                 break
-            iterations += 1
-            jsel = jac[:, :, cols]
             aw3 = weight[:, None, None] * jsel[:n_a, :3]  # (A, 3, n) weighted task Jacobians
             if followers:
                 aw3 -= wc * jsel[thumb, :3]  # d(p_f − c_f p_thumb)/dq
             aw = aw3.reshape(-1, n)
             lam = mu * (0.5 * cost + damping) + 1e-12  # Sugihara: E + w̄, raised after a rejected step
-            qc = q[cols]
-            limited = (qc <= lo) | (qc >= hi)
-            frozen = None
-            for _ in range(3):  # active set: freeze the joints the step would push out of their limits
-                grad = aw.T @ ew
-                ata = aw.T @ aw
+            orient = use_o and mu <= 1.0  # after a rejected step, a pure position step
+            if orient:
+                jo0 = jo = jsel[:n_a, 3:].reshape(-1, n)  # (3A, n), a copy (fancy indexing)
+                e_o = _vee_skew(rot_t @ rot[:n_a].transpose(0, 2, 1)).ravel()
+            grad = aw.T @ ew
+            ata = aw.T @ aw
+            if pw is not None:
+                grad += pw * e_r
+                ata[np.diag_indices(n)] += pw2
+            frozen = fixed = None  # the joints held at the box, and their steps onto it
+            for _ in range(4):  # active set: joints the step would take out of the box stop at the box
                 dq, null = _spd_solve_with_projector(ata + lam * eye, grad, ata, eye)
-                if not limited.any():
-                    break
-                outward = ((qc <= lo) & (dq < 0.0)) | ((qc >= hi) & (dq > 0.0))
+                if fixed is not None:
+                    dq += fixed
+                if orient:
+                    # The orientation in the damped null space of the position (and posture) tasks.
+                    if frozen is not None:
+                        null[:, frozen] = 0.0
+                    jon = jo @ null
+                    z = _spd_solve(jon.T @ jon + reg, jon.T @ (e_o - jo0 @ dq))
+                    d2 = orientation_weight * (null @ z)
+                    peak = np.abs(d2).max()
+                    if peak > SECONDARY_MAX_STEP:
+                        d2 *= SECONDARY_MAX_STEP / peak
+                    dq += d2
+                reach = qc + dq
+                outward = (reach < box_lo) | (reach > box_hi)
                 if not outward.any():
                     break
-                frozen = outward if frozen is None else frozen | outward
+                if frozen is None:
+                    frozen, fixed = outward, np.zeros(n)
+                    if orient:
+                        jo = jo0.copy()
+                else:
+                    frozen = frozen | outward
+                fixed[outward] = np.minimum(np.maximum(reach[outward], box_lo[outward]), box_hi[outward]) - qc[outward]
+                aw = aw.copy()
                 aw[:, frozen] = 0.0
-                limited &= ~frozen
-            if use_o and mu <= 1.0:  # after a rejected step, a pure position step
-                jo = jsel[:n_a, 3:].reshape(-1, n)  # (3A, n), a copy (fancy indexing)
-                if frozen is not None:
-                    jo[:, frozen] = 0.0
-                e_o = _vee_skew(rot_t @ rot[:n_a].transpose(0, 2, 1)).ravel()
-                jon = jo @ null
-                dq_o = _spd_solve(jon.T @ jon + lam_o, jon.T @ (e_o - jo @ dq))
-                dq = dq + orientation_weight * (null @ dq_o)
+                if orient:
+                    jo[:, outward] = 0.0
+                r = ew - aw3.reshape(-1, n) @ fixed
+                grad = aw.T @ r
+                ata = aw.T @ aw
+                if pw is not None:
+                    free = ~frozen
+                    grad += free * pw * (e_r - pw * fixed)
+                    ata[np.diag_indices(n)] += free * pw2
+            if within:  # every task holds: at most SECONDARY_ITERATIONS more for the orientation, while it moves
+                if not use_o or np.abs(dq).max() < SECONDARY_TOLERANCE:
+                    break
+                secondary += 1
             peak = np.abs(dq).max()
             if peak > MAX_STEP:
                 dq *= MAX_STEP / peak
+            iterations += 1
             q = q.copy()
-            q[cols] = np.minimum(np.maximum(qc + dq, box_lo), box_hi)
+            qc = np.minimum(np.maximum(qc + dq, box_lo), box_hi)
+            q[cols] = qc
         q = best_q
-        pos, rot, _, sq, _ = state
-        norm_p = np.sqrt(sq)
-        pos_err[rows] = norm_p
+        pos, rot, _, e_p, _, within = state
+        pos_err[rows] = np.sqrt((e_p * e_p).sum(axis=1))
         rot_err[rows] = _angle(rot_t @ rot[:n_a].transpose(0, 2, 1))
         target = base + coupling[:, None] * pos[thumb]
-        return IKResult(q, target, pos_err, rot_err, iterations, converged)
+        return IKResult(q, target, pos_err, rot_err, iterations, bool(within))

@@ -38,6 +38,8 @@ from shared.mapping.parameters import MappingParameters
 from shared.mapping.tips import TipKinematics
 from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
 
+POSTURE_WEIGHT = 0.3  # [m/rad] a finger's pull towards q_Q in the IK at k = 0, falling linearly to 0 at k = 1
+
 
 class MappingResult(NamedTuple):
     """One frame's output. Rows follow the TH's fingers (`Mapper.fingers`)."""
@@ -121,13 +123,14 @@ class Mapper:
         partial = np.flatnonzero(active & ~full)
         if len(partial):
             rotation[partial] = rotations.blend(th_rot[partial], ph_rot[self._sources[partial]], k[partial])
-        # Warm start between the joint map and the previous command, by k: as k → 0 the IK starts (and, its
-        # input tending to p_Q, stays) at q_Q, so leaving the Cartesian phase never jumps to the joint map.
+        # Warm start: the previous command (so that no joint moves more than ik_frame_step in a frame); the IK's
+        # secondary task pulls towards q_Q, to which the input tends as k → 0, so leaving the Cartesian phase
+        # converges to the joint map continuously.
         q0 = q_q.copy()
         if warm_start is not None:
             for row in np.flatnonzero(active):
                 cols = self._finger_cols[row]
-                q0[cols] = q_q[cols] + k[row] * (warm_start[cols] - q_q[cols])
+                q0[cols] = warm_start[cols]
         p = self.params
         res = self.ik.solve(
             q0,
@@ -140,6 +143,8 @@ class Mapper:
             max_iterations=p.ik_max_iterations,
             orientation_weight=p.orientation_weight,
             frame_step=p.ik_frame_step,
+            posture=q_q,
+            posture_weight=POSTURE_WEIGHT * (1.0 - k),
         )
         q = self.target.clamp(res.q)
         if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise

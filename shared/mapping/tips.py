@@ -48,15 +48,16 @@ class TipKinematics:
         return (h[:, :3, 3] - self.origin) @ self.r_t.T, self.r_t @ h[:, :3, :3]
 
     def poses_and_jacobians(
-        self, q: np.ndarray, rows: list[int] | None = None
+        self, q: np.ndarray, rows: list[int] | None = None, cols: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions (R, 3) [m], rotations (R, 3, 3) and Jacobians (R, 6, nq) [m/rad; rad/rad] at q, hand frame,
-        of the fingers `rows` (default: all, R = F)."""
+        """Positions (R, 3) [m], rotations (R, 3, 3) and Jacobians (R, 6, C) [m/rad; rad/rad] at q, hand frame,
+        of the fingers `rows` (default: all, R = F), columns the joints `cols` (default: all, C = nq)."""
         model, data = self.model, self.data
         ids = self.tip_ids if rows is None else [self.tip_ids[i] for i in rows]
         self.q_pin[self.to_pin] = q
         pin.computeJointJacobians(model, data, self.q_pin)  # includes the forward-kinematics pass
         pos, rot = self._placements(ids)  # also updates the tip placements getFrameJacobian needs
-        jac = np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, self.to_pin]
+        pick = self.to_pin if cols is None else self.to_pin[cols]
+        jac = np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
         jac = (self.r_t @ jac.reshape(2 * len(ids), 3, -1)).reshape(len(ids), 6, -1)
         return pos, rot, jac
