@@ -65,6 +65,7 @@ services:
       <<: *peer-env
       HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
+      HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
     volumes: ["./recordings:/app/recordings"]
     depends_on: [router]
     restart: always

@@ -132,10 +132,23 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     zconfig.add_arguments(parser)
 
 
+OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
+
+
 def run_service(
-    name: str, args: argparse.Namespace, serve: Callable[[ServiceContext, argparse.Namespace], None], role: str = "peer"
+    name: str,
+    args: argparse.Namespace,
+    serve: Callable[[ServiceContext, argparse.Namespace], None],
+    role: str = "peer",
+    niceness: int = 0,
 ) -> int:
-    """Open the session, announce liveliness, log the effective config once, serve until a signal; exit code."""
+    """Open the session, announce liveliness, log the effective config once, serve until a signal; exit code.
+
+    `niceness` > 0 lowers the process's CPU priority: the observers (recorder, metrics logger) take what the
+    command path leaves, so on a busy machine they fall behind (their queues absorb it) rather than delay it.
+    """
+    if niceness:
+        os.nice(niceness)
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)

@@ -33,6 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the source's requested rate [Hz], to judge the achieved one [env HANDMAP_RATE]",
     )
     parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand")
+    parser.add_argument(
+        "--hand",
+        dest="hands",
+        action="append",
+        default=[h for h in (env("HANDMAP_HANDS") or "").split(",") if h],
+        help="target hand to show (repeatable) [env HANDMAP_HANDS, comma-separated]",
+    )
     add_rerun_arguments(parser)
 
 
@@ -52,6 +59,6 @@ def add_rerun_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.metrics.service import serve
-    from shared.service import run_service
+    from shared.service import OBSERVER_NICENESS, run_service
 
-    return run_service(NAME, args, serve)
+    return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS)

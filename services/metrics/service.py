@@ -34,9 +34,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     viewer = None
     rrd = out / "session.rrd"
     if not args.no_viewer:
-        from shared.viewer import open_viewer
-
-        viewer = open_viewer(args, default_rrd=rrd, primary=args.primary)
+        viewer, rrd = open_viewer(args, rrd, [args.primary, *args.hands])
 
         def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
             for stage, ns in values.items():
@@ -66,11 +64,18 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             except MessageError as exc:
                 ctx.rejections.reject(exc, f"message on {key}")
                 continue
-            metrics.add(key, message, log_ns)
+            try:
+                metrics.add(key, message, log_ns)
+                if viewer is not None:
+                    show(viewer, message)
+            except Exception as exc:  # a figure or a view failing must not end the logger: count it, go on
+                ctx.rejections.reject(
+                    MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}"
+                )
+                continue
             processed["n"] += 1
             processed["backlog_max"] = max(processed["backlog_max"], inbox.qsize())
             if viewer is not None:
-                show(viewer, message)
                 now = time.monotonic()
                 if now - last_rates >= RATE_LOG_PERIOD_S:
                     last_rates = now
@@ -89,7 +94,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     sub.undeclare()
     inbox.put(STOP)
     thread.join()
-    files = {"mcap": str(out / "session.mcap"), "rrd": str(rrd) if viewer is not None else None}
+    files = {"mcap": str(out / "session.mcap"), "rrd": str(rrd) if viewer is not None and rrd else None}
     if viewer is not None:
         viewer.close()
     summary = metrics.summary(files)
@@ -98,13 +103,43 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.log.info("wrote %s (end to end p50 %s us)", out / "summary.json", round(e2e.get("p50", float("nan"))))
 
 
+def open_viewer(args: argparse.Namespace, default_rrd: Path, hands: list[str]):
+    """The HandViewer of `hands` on the sink the Rerun flags ask for; returns it and the .rrd path (None when the
+    views go only to a viewer). Zenoh owns `--connect`, so Rerun's is `--rerun-connect` here."""
+    import rerun as rr
+
+    from shared.hands import load_hand
+    from shared.viewer import HandViewer, start_recording
+
+    sink = argparse.Namespace(
+        headless=True,
+        connect=args.rerun_connect,
+        serve=args.serve,
+        url=args.url,
+        save=args.save,
+        stdout=args.stdout,
+    )
+    streaming = sink.connect or sink.serve or sink.stdout or sink.url
+    rrd = Path(args.save) if args.save else (None if streaming else default_rrd)
+    rec = start_recording(sink, "handmap", default_rrd)
+    if args.spawn:  # a local viewer as well as the file
+        rec.spawn(connect=False)
+        sinks = [rr.GrpcSink()] + ([rr.FileSink(str(rrd))] if rrd else [])
+        rec.set_sinks(*sinks)
+    unique = list(dict.fromkeys(hands))
+    return HandViewer([load_hand(h) for h in unique], rec), rrd
+
+
 def show(viewer, message) -> None:
-    """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate)."""
+    """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate). Hands the viewer was
+    not opened with are skipped."""
+    if getattr(message, "hand", None) not in viewer.hand_names:
+        return
     if isinstance(message, HandJoints):
-        viewer.log_primary(message.header.stamp_ns, np.array(message.positions))
+        viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
     elif isinstance(message, HandState):
         viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
     elif isinstance(message, MappingInfo):
         t = message.lineage.source_stamp_ns
-        viewer.log_gains(message.hand, t, {f.finger: f.k for f in message.fingers})
+        viewer.log_gains(message.hand, t, [f.k for f in message.fingers])
         viewer.log_targets(message.hand, t, np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers]))

@@ -32,6 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.recorder.service import serve
-    from shared.service import run_service
+    from shared.service import OBSERVER_NICENESS, run_service
 
-    return run_service(NAME, args, serve)
+    return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-SERVICES = ("router", "source", "mapper", "sim", "recorder")
+SERVICES = ("router", "source", "mapper", "sim", "recorder", "metrics")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -59,6 +59,9 @@ class Graph:
     ):
         self.compose_file = Path(compose_file or default_compose_file())
         self.env = {**os.environ, **(settings or {})}
+        chosen = select(load_compose(self.compose_file, self.env), hands=hands, profiles=profiles, names=services)
+        # The services that show or judge every hand (the metrics logger) learn which hands run.
+        self.env.setdefault("HANDMAP_HANDS", ",".join(sorted({s.hand for s in chosen if s.hand})))
         specs = load_compose(self.compose_file, self.env)
         self.specs = select(specs, hands=hands, profiles=profiles, names=services)
         self.keys = Keys(self.env.get("HANDMAP_SESSION", "default"))

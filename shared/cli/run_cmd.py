@@ -1,0 +1,213 @@
+"""`handmap run`: the main job — bring the graph up, run a scenario, stop cleanly, summarize.
+
+The source starts paused and is started by a Control message once every service (recorder and metrics logger
+included) holds its liveliness token, so the recording and the figures cover the whole scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from shared import __version__
+from shared.cli.up_cmd import add_graph_arguments, graph_settings
+from shared.errors import HandmapError
+
+DEFAULT_HAND = "allegro"
+DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder and metrics
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a scenario through the whole graph, record it, and summarize (the main job)",
+        description="Bring up router, source, a mapper and a simulator per hand, the metrics logger and the "
+        "recorder; run the scenario; stop everything; print the summary and the paths of the MCAP, .rrd and "
+        "summary.json.",
+    )
+    add_graph_arguments(p)
+    p.add_argument("--hand", action="append", help=f"target hand (repeatable) [{DEFAULT_HAND}]")
+    p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
+    p.add_argument("--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random")
+    p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
+    p.add_argument("--seconds", type=float, default=10.0, help="scenario duration [s] [%(default)s]")
+    p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
+    p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
+    p.set_defaults(func=run)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _check(args: argparse.Namespace) -> None:
+    from shared.hands import load_hand
+    from shared.mapping.parameters import MODES
+    from shared.motions import MOTIONS
+
+    if args.mode not in MODES:
+        raise HandmapError(f"--mode {args.mode!r}: expected one of {', '.join(MODES)}")
+    if args.scenario not in MOTIONS:
+        raise HandmapError(f"--scenario {args.scenario!r}: expected one of {', '.join(MOTIONS)}")
+    if not 0 < args.rate <= 2000:
+        raise HandmapError(f"--rate {args.rate}: expected 0 < rate ≤ 2000 Hz")
+    if not args.seconds > 0:
+        raise HandmapError(f"--seconds {args.seconds}: expected a positive duration")
+    for hand in args.hand:
+        if load_hand(hand).config.role != "target":
+            raise HandmapError(f"--hand {hand}: not a target hand")
+
+
+def _run_meta(args: argparse.Namespace) -> dict:
+    from shared.hands import load_hand
+    from shared.mapping import resolve_parameters
+
+    return {
+        "hands": args.hand,
+        "mode": args.mode,
+        "scenario": args.scenario,
+        "rate_hz": args.rate,
+        "seconds": args.seconds,
+        "parameters": {
+            h: resolve_parameters(load_hand(h).config.mapping, {"mode": args.mode}).as_dict() for h in args.hand
+        },
+        "handmap_version": __version__,
+        "command": " ".join(["handmap", *sys.argv[1:]]),
+    }
+
+
+class Progress:
+    """One line of progress from the services' status messages: time, frames, commands, written, rejected."""
+
+    def __init__(self, graph, seconds: float, quiet: bool):
+        from shared.messages import ServiceStatus, decode
+
+        self.status: dict[str, ServiceStatus] = {}
+        self.seconds, self.quiet = seconds, quiet
+        self.tty = sys.stderr.isatty()
+
+        def on_status(sample) -> None:
+            try:
+                msg = decode(sample.payload.to_bytes(), ServiceStatus)
+            except HandmapError:
+                return
+            self.status[msg.service] = msg
+
+        self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)
+
+    def line(self, elapsed: float) -> str:
+        frames = self.status.get("source")
+        recorder = self.status.get("recorder")
+        rejected = sum(sum(s.rejected.values()) for s in self.status.values())
+        parts = [f"{min(elapsed, self.seconds):5.1f}/{self.seconds:g} s"]
+        if frames:
+            parts.append(f"{frames.counters.get('frames_published', 0)} frames")
+        if recorder:
+            parts.append(f"{recorder.counters.get('messages_written', 0)} recorded")
+        parts.append(f"{rejected} rejected")
+        return "  ".join(parts)
+
+    def show(self, elapsed: float) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            print("\r" + self.line(elapsed), end="", file=sys.stderr, flush=True)
+        else:
+            print(self.line(elapsed), file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        if self.tty and not self.quiet:
+            print(file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shared.launch.graph import Graph
+    from shared.messages import Control
+    from shared.transport.channels import Outlet
+
+    args.hand = args.hand or [DEFAULT_HAND]
+    _check(args)
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{args.scenario}").resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    args.router_port = args.router_port or _free_port()
+    args.session = args.session or "run"
+    settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
+    settings.update(
+        {"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), "HANDMAP_RUN_META": json.dumps(_run_meta(args))}
+    )
+    log_path = out / "services.log"
+    log = log_path.open("w")
+    lock = threading.Lock()
+
+    def output(name: str, line: str) -> None:
+        with lock:
+            log.write(f"{name:<18}| {line}\n")
+
+    print(
+        f"handmap run: {', '.join(args.hand)} / {args.mode} / {args.scenario} at {args.rate:g} Hz, "
+        f"{args.seconds:g} s → {out}",
+        file=sys.stderr,
+        flush=True,
+    )
+    graph = Graph(compose_file=args.file, hands=args.hand, settings=settings, output=output)
+    try:
+        with graph:
+            progress = Progress(graph, args.seconds, quiet=args.json)
+            control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
+            control.put(Control(action=Control.START, scenario=args.scenario))
+            started = time.monotonic()
+            while (elapsed := time.monotonic() - started) < args.seconds:
+                progress.show(elapsed)
+                time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
+            control.put(Control(action=Control.STOP))
+            progress.show(args.seconds)
+            time.sleep(DRAIN_S)
+            progress.close()
+    finally:
+        log.close()
+    bad = {n: c for n, c in graph.exit_codes.items() if c not in (0, None)}
+    summary_path = out / "summary.json"
+    if not summary_path.is_file():
+        raise HandmapError(f"no summary was written (see {log_path}); exit codes {graph.exit_codes}")
+    summary = json.loads(summary_path.read_text())
+    summary["files"]["summary"] = str(summary_path)
+    summary["files"]["log"] = str(log_path)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print_summary(summary, args)
+    if bad:
+        print(f"handmap run: services exited non-zero: {bad} (see {log_path})", file=sys.stderr)
+    return 1 if bad else 0
+
+
+def print_summary(summary: dict, args: argparse.Namespace) -> None:
+    lat = summary["latency_us"]
+    print("latency [µs]            p50      p99      max")
+    for stage, v in lat.items():
+        print(f"  {stage:<18} {v['p50']:8.0f} {v['p99']:8.0f} {v['max']:8.0f}")
+    print("streams                 requested  achieved  jitter p99 [µs]")
+    for name, r in summary["rates_hz"].items():
+        if name.startswith("status/"):
+            continue
+        req = f"{r['requested']:.0f}" if r["requested"] else "-"
+        print(f"  {name:<22} {req:>9} {r['achieved']:9.1f}  {r['jitter_p99_us']:10.0f}")
+    print(f"drops {summary['drops']}   rejected {summary['rejected']}")
+    for hand, fingers in summary["mapping"].items():
+        cells = []
+        for finger, v in fingers.items():
+            j, c = v["joint_error_rad"], v["cartesian_error_norm"]
+            cells.append(f"{finger} {'-' if j is None else f'{j:.3f}'} rad / {'-' if c is None else f'{c:.3f}'}")
+        print(f"mapping {hand} (joint error at k=1 / Cartesian error at k=0): " + "; ".join(cells))
+    for name, path in summary["files"].items():
+        print(f"{name:>8}: {path}")

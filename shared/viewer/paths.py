@@ -1,0 +1,101 @@
+"""Every Rerun entity path and transform-frame name handmap writes, in one place.
+
+Entity tree of a recording (all under the `time` timeline, a wall-clock timestamp taken from the messages):
+
+    /hands/<hand>                           root of one hand (the URDF loader's CoordinateFrame, static)
+    /hands/<hand>/collision_geometries/...  the URDF's boxes, cylinders and spheres (static, from Rerun's loader)
+    /hands/<hand>/tf_static                 the URDF's joint origins as named-frame transforms (static)
+    /hands/<hand>/placement                 world -> hand frame -> URDF root link (static)
+    /hands/<hand>/joints                    one Transform3D row per revolute joint per pose update (temporal)
+    /hands/<hand>/tip_targets               fingertip target points, in the hand frame (temporal)
+    /hands/<hand>/label                     the hand's title next to it (static)
+    /gains/<hand>/<finger>                  transition gain k [1] (scalar)
+    /latency/<stage>                        stage latency [µs] (scalar)
+    /rates/<stream>                         achieved stream rate [Hz] (scalar)
+
+Transform frames are named `<hand>/<link>` for URDF links and `<hand>/hand_frame` for the hand frame of hand.toml
+(x along the knuckles towards the index, y towards the fingers, z out of the palm); `tf#/` is Rerun's implicit
+frame of the entity root `/`, which the 3D view is drawn in.
+"""
+
+from __future__ import annotations
+
+import re
+
+from shared.errors import ParameterError
+
+TIMELINE = "time"  # Rerun timeline: wall-clock timestamps [ns] carried by the messages
+WORLD_FRAME = "tf#/"  # Rerun's implicit frame of the entity root "/"
+
+HANDS = "/hands"
+GAINS = "/gains"
+LATENCY = "/latency"
+RATES = "/rates"
+
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def _part(name: str, what: str) -> str:
+    """`name` if it is usable as one entity-path part and frame-name part, else `ParameterError`."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ParameterError(f"{what} {name!r} must be a non-empty name of letters, digits, '_', '.' or '-'")
+    return name
+
+
+def hand(hand_name: str) -> str:
+    return f"{HANDS}/{_part(hand_name, 'hand name')}"
+
+
+def hand_geometry(hand_name: str) -> str:
+    """Where Rerun's URDF loader puts the link geometry of a hand."""
+    return f"{hand(hand_name)}/collision_geometries"
+
+
+def hand_tf_static(hand_name: str) -> str:
+    return f"{hand(hand_name)}/tf_static"
+
+
+def hand_placement(hand_name: str) -> str:
+    return f"{hand(hand_name)}/placement"
+
+
+def hand_joints(hand_name: str) -> str:
+    return f"{hand(hand_name)}/joints"
+
+
+def tip_targets(hand_name: str) -> str:
+    return f"{hand(hand_name)}/tip_targets"
+
+
+def hand_label(hand_name: str) -> str:
+    return f"{hand(hand_name)}/label"
+
+
+def gain(hand_name: str, finger: str) -> str:
+    return f"{GAINS}/{_part(hand_name, 'hand name')}/{_part(finger, 'finger name')}"
+
+
+def latency(stage: str) -> str:
+    return f"{LATENCY}/{_part(stage, 'latency stage')}"
+
+
+def rate(stream: str) -> str:
+    """A stream is named by its key below the session (e.g. `th/allegro/state`): one entity part per key part."""
+    parts = stream.split("/") if isinstance(stream, str) else [stream]
+    return "/".join([RATES, *(_part(p, "stream name part") for p in parts)])
+
+
+# --- transform frames ------------------------------------------------------------------------------------
+
+
+def frame_prefix(hand_name: str) -> str:
+    """Prefix of every frame of a hand, so that several hands (even two copies of one URDF) never share a frame."""
+    return f"{_part(hand_name, 'hand name')}/"
+
+
+def link_frame(hand_name: str, link: str) -> str:
+    return f"{frame_prefix(hand_name)}{link}"
+
+
+def hand_frame(hand_name: str) -> str:
+    return f"{frame_prefix(hand_name)}hand_frame"

@@ -1,0 +1,100 @@
+"""`handmap run`, the main job, for real: the whole graph as processes, a recording, Rerun views and a summary
+that agrees with the recorded messages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+from rerun.chunk import RrdReader
+
+from shared.messages import HandState
+from shared.recording.reader import decode_recorded, iter_recorded
+
+SECONDS = 4.0
+RATE = 300
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    out = tmp_path_factory.mktemp("run") / "session"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "shared.cli.main",
+            "run",
+            "--seconds",
+            str(SECONDS),
+            "--rate",
+            str(RATE),
+            "--out",
+            str(out),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return {"out": out, "summary": json.loads(proc.stdout), "stderr": proc.stderr}
+
+
+def test_summary_is_complete(run: dict) -> None:
+    s = run["summary"]
+    for stage in ("source_to_mapper", "mapper_compute", "mapper_to_sim", "end_to_end"):
+        v = s["latency_us"][stage]
+        assert 0 < v["p50"] <= v["p99"] <= v["max"] < 1e6, (stage, v)
+    ph = s["rates_hz"]["ph/joints"]
+    assert ph["requested"] == RATE and abs(ph["achieved"] - RATE) < 0.1 * RATE
+    assert ph["jitter_p99_us"] >= 0
+    assert s["drops"] == 0 and s["rejected"] == 0
+    assert set(s["mapping"]["allegro"]) == {"index", "middle", "ring"}
+    for name in ("mcap", "rrd", "summary"):
+        assert Path(s["files"][name]).is_file(), name
+    assert json.loads((run["out"] / "summary.json").read_text())["latency_us"] == s["latency_us"]
+
+
+def test_every_recorded_channel_decodes_with_its_schema(run: dict) -> None:
+    counts: dict[str, int] = {}
+    with (run["out"] / "session.mcap").open("rb") as f:
+        for _, channel, _, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            assert decoded is not None, channel.topic
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    kinds = {t.split("/", 2)[2] for t in counts}
+    assert {"ph/joints", "th/allegro/command", "th/allegro/mapping", "th/allegro/state"} <= kinds
+    assert counts["handmap/run/ph/joints"] > 0.8 * SECONDS * RATE
+
+
+def test_rrd_holds_the_hands_gains_and_latencies(run: dict) -> None:
+    entities = set(RrdReader(str(run["out"] / "session.rrd")).store().schema().entity_paths())
+    expected = {
+        "/hands/paradigmatic/joints",
+        "/hands/allegro/joints",
+        "/hands/allegro/tip_targets",
+        "/gains/allegro/index",
+        "/latency/end_to_end",
+        "/latency/mapper_compute",
+        "/rates/ph/joints",
+    }
+    assert expected <= entities, expected - entities
+
+
+def test_latency_figures_agree_with_the_recorded_receipts(run: dict) -> None:
+    """The end-to-end figures, recomputed from the receipts inside the recorded state messages."""
+    e2e = []
+    for rec in iter_recorded(run["out"] / "session.mcap"):
+        if rec.topic.endswith("/state"):
+            state = decode_recorded(rec)
+            assert isinstance(state, HandState)
+            e2e += [(r.received_ns - r.lineage.source_stamp_ns) / 1e3 for r in state.receipts]
+    summary = run["summary"]["latency_us"]["end_to_end"]
+    assert len(e2e) > 0.5 * SECONDS * RATE
+    assert summary["p50"] == pytest.approx(float(np.percentile(e2e, 50)), rel=0.05)
+    assert summary["max"] == pytest.approx(max(e2e), rel=0.05)
