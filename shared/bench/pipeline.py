@@ -21,15 +21,17 @@ import socket
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import defaultdict
 
 import numpy as np
+import psutil
 import zenoh
 
 from shared.launch.graph import Graph
-from shared.messages import HandJoints, HandState, JointCommand, decode
+from shared.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
 from shared.pacing import Ticker
 from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
 from shared.transport.keys import Keys
@@ -128,9 +130,18 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
     return {"p50": percentiles_us(latencies)["p50"], "p99": percentiles_us(latencies)["p99"], "n": len(latencies)}
 
 
-def measure_pipeline(hands: list[str], rate: float, seconds: float, port: int, mode: str, scenario: str) -> dict:
+def measure_pipeline(
+    hands: list[str], rate: float, seconds: float, port: int, mode: str, scenario: str, observers: bool = False
+) -> dict:
+    """The command path alone (router, source, a mapper and a simulator per hand) or, with `observers`, with the
+    recorder and the metrics logger too (writing to a temporary folder), whose CPU share and backlog it reports."""
     session_name = f"bench{os.getpid()}"
+    names = ["router", "source", *(f"{kind}-{hand}" for hand in hands for kind in ("mapper", "sim"))]
+    if observers:
+        names += ["recorder", "metrics"]
+    scratch = tempfile.TemporaryDirectory(prefix="handmap-bench-")
     settings = {
+        "HANDMAP_OUT_DIR": scratch.name,
         "HANDMAP_SESSION": session_name,
         "HANDMAP_ROUTER_PORT": str(port),
         "HANDMAP_RATE": str(rate),
@@ -139,17 +150,35 @@ def measure_pipeline(hands: list[str], rate: float, seconds: float, port: int, m
     }
     keys = Keys(session_name)
     capture = Capture()
-    with Graph(hands=hands, settings=settings, output=lambda *_: None) as graph:
+    status: dict[str, ServiceStatus] = {}
+
+    def on_status(sample) -> None:
+        message = decode(sample.payload.to_bytes(), ServiceStatus)
+        status[message.service] = message
+
+    with scratch, Graph(services=names, settings=settings, output=lambda *_: None) as graph:
+        status_sub = graph.session.declare_subscriber(keys.status_all, on_status)
+        watched = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         # Only the state streams (100 Hz): their receipts carry every command's lineage. A subscriber on the PH
         # stream would cost the source a second send per frame (measured: source→mapper p50 +170 µs at 1 kHz).
         subs = [graph.session.declare_subscriber(keys.state(hand), capture) for hand in hands]
         time.sleep(WARMUP_S)
+        cpu_start = {n: sum(p.cpu_times()[:2]) for n, p in watched.items()}
         capture.recording = True
         time.sleep(seconds)
         capture.recording = False
+        cpu = {n: round(100 * (sum(p.cpu_times()[:2]) - cpu_start[n]) / seconds, 1) for n, p in watched.items()}
         for sub in subs:
             sub.undeclare()
-    return analyse(capture.samples, keys, hands, rate, seconds, graph.exit_codes)
+        time.sleep(1.2)  # one more status round
+        status_sub.undeclare()
+    out = analyse(capture.samples, keys, hands, rate, seconds, graph.exit_codes)
+    out["cpu_percent"] = cpu  # per process over the measured window [% of one core]
+    if observers:
+        out["observers"] = {
+            n: {k: v for k, v in status[n].counters.items()} for n in ("recorder", "metrics") if n in status
+        }
+    return out
 
 
 def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate: float, seconds: float, codes) -> dict:
@@ -217,10 +246,11 @@ def run(
     mode: str = "workspace",
     scenario: str = "tip_to_tip",
     floor_seconds: float | None = None,
+    observers: bool = False,
 ) -> dict:
     sizes = payload_sizes(hands[0])
     floor = measure_floor(rate, floor_seconds or min(seconds, 10.0), sizes, free_port())
-    out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario)
+    out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario, observers)
     out["floor_two_hop_us"] = {"p50": floor["p50"], "p99": floor["p99"]}
     out["ratio_p50"] = out["end_to_end_us"]["p50"] / (floor["p50"] + out["mapper_compute_us"]["p50"])
     out["payload_bytes"] = {"ph_frame": sizes[0], "command": sizes[1]}

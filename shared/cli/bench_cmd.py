@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", choices=MODES, default="workspace")
     p.add_argument("--scenario", default="tip_to_tip", help="source scenario (default tip_to_tip)")
     p.add_argument("--floor-seconds", type=float, help="duration of the floor measurement [s] (default ≤ 10)")
+    p.add_argument(
+        "--observers", action="store_true", help="run the recorder and the metrics logger too; report their load"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_pipeline)
 
@@ -55,7 +58,7 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
 
     if not 0 < args.rate <= 2000 or not args.seconds > 0:
         raise SystemExit("handmap bench pipeline: expected 0 < --rate ≤ 2000 and --seconds > 0")
-    out = run(args.hand, args.rate, args.seconds, args.mode, args.scenario, args.floor_seconds)
+    out = run(args.hand, args.rate, args.seconds, args.mode, args.scenario, args.floor_seconds, args.observers)
     if args.json:
         print(json.dumps(out))
         return 0
@@ -69,4 +72,7 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
     for stream, hz in out["achieved_hz"].items():
         print(f"  {stream:<24} {hz:8.1f} Hz")
     print(f"  drops: {out['drops']} {out['drops_by_stream']}")
+    print(f"  CPU [% of a core]: {out['cpu_percent']}")
+    for name, counters in out.get("observers", {}).items():
+        print(f"  {name}: {counters}")
     return 0
