@@ -106,3 +106,15 @@ def test_recover_refuses_what_is_not_an_mcap(tmp_path: Path) -> None:
     assert run.returncode == 2 and "not an MCAP" in run.stderr and "Traceback" not in run.stderr
     run = handmap("recover", str(tmp_path / "missing.mcap"), str(tmp_path / "out.mcap"))
     assert run.returncode == 2 and "no such file" in run.stderr
+
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
+
+
+def test_replay_verify_finds_no_mismatch_on_the_example_session() -> None:
+    """The session shipped in the repo re-maps bit for bit with today's mapper (regenerate it when the mapping
+    changes on purpose: `handmap run --seconds 2 --rate 200 --out recordings/example`)."""
+    run = handmap("replay", str(EXAMPLE), "--verify", "--json")
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = json.loads(run.stdout)
+    assert out["frames"] >= 300 and out["mismatches"] == 0 and out["unverifiable"] == 0
