@@ -132,6 +132,17 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     zconfig.add_arguments(parser)
 
 
+def add_stale_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """`--stale-after`: shared by the mapper and the simulator, which both hold their output when input stops."""
+    parser.add_argument(
+        "--stale-after",
+        type=float,
+        default=float(os.environ.get("HANDMAP_STALE_AFTER_MS") or 50.0),
+        metavar="MS",
+        help=f"no {what} for this long [ms] marks the input stale: the output holds [env HANDMAP_STALE_AFTER_MS; 50]",
+    )
+
+
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 

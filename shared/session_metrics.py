@@ -155,4 +155,3 @@ class SessionMetrics:
         if name.endswith(("/command", "/mapping")):
             return self.requested.get("ph/joints")
         return None
-

@@ -91,6 +91,7 @@ def test_tip_to_tip_makes_the_simulated_thumb_and_index_touch(graph) -> None:
     control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
     started = time.time_ns()
     control.put(Control(action=Control.START, scenario="tip_to_tip"))
+
     # The thumb meets the index 1.5 s into the motion and holds for 0.5 s.
     def gap(s: HandState) -> float:
         tips = {f.finger: np.array([f.tip_position.x, f.tip_position.y, f.tip_position.z]) for f in s.fingers}
@@ -140,6 +141,8 @@ def test_a_frame_of_the_wrong_hand_is_rejected_and_not_forwarded(graph) -> None:
     control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
     control.put(Control(action=Control.STOP))
     paused_at = time.time_ns()
+    time.sleep(0.1)  # the STOP on its way; then no new frame may be mapped (held stale commands map none)
+    paused_at = time.time_ns()
     assert graph.commands.wait_for(lambda c: c.lineage.source_stamp_ns > paused_at, timeout=0.5) is None
     outlet = Outlet(graph.session, graph.keys.ph_joints, "intruder", latest_value=False)
     before = len(graph.lines)
@@ -149,7 +152,8 @@ def test_a_frame_of_the_wrong_hand_is_rejected_and_not_forwarded(graph) -> None:
         time.sleep(0.02)
     assert any("rejected ph frame (unknown_hand" in line for line in graph.lines[before:])
     sent_at = time.time_ns()
-    assert graph.commands.wait_for(lambda c: c.header.stamp_ns > sent_at, timeout=0.5) is None, "it was forwarded"
+    fresh = graph.commands.wait_for(lambda c: c.header.stamp_ns > sent_at and not c.stale, timeout=0.5)
+    assert fresh is None, "it was forwarded"
 
 
 def test_sigterm_stops_every_service_with_exit_code_0(graph) -> None:

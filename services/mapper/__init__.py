@@ -2,7 +2,9 @@
 
 Frames are taken newest-first: if mapping ever falls behind, older frames are skipped, never queued. Every
 published command is finite and inside the target hand's limits (the mapping library guarantees it and the
-command is checked again here before it leaves).
+command is checked again here before it leaves), and moves no joint faster than the mapping's
+`max_joint_velocity`. When frames stop for `--stale-after` ms, the mapper republishes its last command marked
+stale (every 100 ms while it lasts) and resumes from it, velocity-limited, when frames return.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments
+from shared.service import add_common_arguments, add_stale_argument
 
 NAME = "mapper"
 HELP = "map primary-hand frames to one target hand's joint commands"
@@ -29,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
     )
+    add_stale_argument(parser, "PH frame")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import threading
+import time
 
 import numpy as np
 import zenoh
@@ -16,6 +17,8 @@ from shared.messages import Control, HandJoints, JointCommand, MappingInfo, deco
 from shared.messages.checks import FrameCheck
 from shared.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
+
+STALE_REPEAT_S = 0.1  # while the input is stale, the held command is republished this often
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:
@@ -45,6 +48,35 @@ class MapperLoop:
         self.info = Outlet(ctx.session, keys.mapping(self.hand.name), ctx.name, latest_value=False)
         self.pending_control: Control | None = None
         self._parameters_json = json.dumps(self.session.mapper.params.as_dict(), sort_keys=True)
+        self.publish_lock = threading.Lock()  # the mapping thread and the stale watchdog both publish commands
+        self.last_command: JointCommand | None = None
+        self.last_frame_s = time.monotonic()
+        self.stale = False
+        self.stale_holds = 0
+        ctx.counters["stale_holds"] = lambda: self.stale_holds
+
+    def watch_staleness(self) -> None:
+        """Hold the last command, marked stale, while no frame arrives for `--stale-after` ms."""
+        limit = self.args.stale_after / 1e3
+        last_repeat = 0.0
+        while not self.ctx.stop.wait(min(limit / 5, 0.01)):
+            now = time.monotonic()
+            with self.publish_lock:
+                if self.last_command is None or now - self.last_frame_s < limit:
+                    continue
+                if not self.stale:
+                    self.stale, last_repeat = True, 0.0
+                    self.stale_holds += 1
+                    self.ctx.log.warning("no PH frame for %.0f ms: holding the last command", 1e3 * limit)
+                if now - last_repeat >= STALE_REPEAT_S:
+                    last_repeat = now
+                    held = JointCommand()
+                    held.CopyFrom(self.last_command)
+                    held.stale = True
+                    try:
+                        self.commands.put(held)
+                    except zenoh.ZError:  # the session closes at shutdown
+                        return
 
     def on_control(self, sample) -> None:
         try:
@@ -93,7 +125,7 @@ class MapperLoop:
         except MessageError as exc:
             self.ctx.rejections.reject(exc, "ph frame")
             return
-        result = self.session.step(q_primary)
+        result = self.session.step(q_primary, frame.header.stamp_ns)
         q = result.q
         if not (np.all(np.isfinite(q)) and np.all(q >= self.hand.lower) and np.all(q <= self.hand.upper)):
             # Unreachable by construction; a last gate so that no bad command ever leaves this process.
@@ -106,7 +138,15 @@ class MapperLoop:
         lineage.source_stamp_ns = frame.header.stamp_ns
         lineage.mapper_received_ns = received_ns
         lineage.mapper_compute_ns = result.compute_ns
-        self.commands.put(command)
+        with self.publish_lock:
+            if self.stale:
+                self.stale = False
+                self.ctx.log.info(
+                    "PH frames back after %.0f ms: resuming", 1e3 * (time.monotonic() - self.last_frame_s)
+                )
+            self.last_frame_s = time.monotonic()
+            self.commands.put(command)
+            self.last_command = command
         info = MappingInfo(
             hand=self.hand.name,
             mode=self.session.mapper.params.mode,
@@ -143,6 +183,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     # stop signal, after which run_service closes the session and so ends the receive loop.
     worker = threading.Thread(target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
     worker.start()
+    watchdog = threading.Thread(target=loop.watch_staleness, name="stale-watchdog", daemon=True)
+    watchdog.start()
     ctx.ready()
     ctx.stop.wait()
     ctx.on_close.append(lambda: worker.join(5))

@@ -30,6 +30,7 @@ class CommandInbox:
         self.receipts: list[CommandReceipt] = []
         self.sequence = SequenceCheck()
         self.last_received_ns = 0
+        self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
 
     def __call__(self, sample) -> None:
         received_ns = time.time_ns()
@@ -39,14 +40,22 @@ class CommandInbox:
         except MessageError as exc:
             self.ctx.rejections.reject(exc, "command")
             return
-        receipt = CommandReceipt(
-            command_seq=command.header.seq, command_stamp_ns=command.header.stamp_ns, received_ns=received_ns
-        )
-        receipt.lineage.CopyFrom(command.lineage)
         with self.lock:
             self.newest = q
-            self.receipts.append(receipt)
             self.last_received_ns = received_ns
+            self.upstream_stale = command.stale
+            if command.stale:  # a held command maps no new frame: no receipt, no latency figure
+                return
+            receipt = CommandReceipt(
+                command_seq=command.header.seq, command_stamp_ns=command.header.stamp_ns, received_ns=received_ns
+            )
+            receipt.lineage.CopyFrom(command.lineage)
+            self.receipts.append(receipt)
+
+    def stale(self, now_ns: int, limit_ns: int) -> bool:
+        """Whether the commands went stale: none for `limit_ns`, or the newest one is the mapper's held command."""
+        with self.lock:
+            return self.last_received_ns > 0 and (self.upstream_stale or now_ns - self.last_received_ns > limit_ns)
 
     def _check(self, command: JointCommand) -> np.ndarray:
         hand = self.hand
@@ -143,6 +152,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ticker = Ticker(args.physics_rate)
     steps = 0
     receipts: list[CommandReceipt] = []
+    stale_ns = round(args.stale_after * 1e6)
+    was_stale = False
     try:
         while ticker.wait(ctx.stop):
             if scenario["pending"]:
@@ -155,7 +166,16 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             sim.step()
             steps += 1
             if steps % every == 0:
-                state = HandState(hand=hand.name, physics_steps=steps, sim_time_s=steps * settings.timestep)
+                stale = inbox.stale(time.time_ns(), stale_ns)
+                if stale != was_stale:
+                    was_stale = stale
+                    if stale:
+                        ctx.log.warning("commands went stale: holding the last one")
+                    else:
+                        ctx.log.info("commands back: following them")
+                state = HandState(
+                    hand=hand.name, physics_steps=steps, sim_time_s=steps * settings.timestep, command_stale=stale
+                )
                 state.receipts.extend(receipts)
                 receipts.clear()
                 positions, quats = fill_state(state, sim)

@@ -38,6 +38,7 @@ from shared.mapping.parameters import MappingParameters
 from shared.mapping.tips import TipKinematics
 from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
 
+LIMIT_DT_MAX = 0.02  # [s] the velocity limit's time step at most: after a pause the command resumes in steps
 POSTURE_WEIGHT = 0.3  # [m/rad] a finger's pull towards q_Q in the IK at k = 0, falling linearly to 0 at k = 1
 
 
@@ -95,8 +96,19 @@ class Mapper:
         k = self.distance.gains(ph_tips) if mode == "distance" else np.ones(len(self.fingers))
         return k, thumb, offsets
 
-    def solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None = None) -> MappingResult:
-        """Map one PH joint vector; `warm_start` is the previous command (None: start from the joint map)."""
+    def solve(
+        self, q_primary: np.ndarray, warm_start: np.ndarray | None = None, dt: float | None = None
+    ) -> MappingResult:
+        """Map one PH joint vector; `warm_start` is the previous command (None: start from the joint map). With
+        `dt` [s], the time since the previous command's PH frame, the command is velocity-limited against it."""
+        result = self._solve(q_primary, warm_start)
+        if warm_start is None or dt is None:
+            return result
+        step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
+        q = self.target.clamp(np.clip(result.q, warm_start - step, warm_start + step))
+        return result._replace(q=q)
+
+    def _solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None) -> MappingResult:
         started = time.perf_counter_ns()
         q_ph = self.primary.check(q_primary)
         q_q = self.joint_map(q_ph)
@@ -167,12 +179,17 @@ class MappingSession:
     def __init__(self, mapper: Mapper):
         self.mapper = mapper
         self.previous: MappingResult | None = None
+        self.previous_stamp_ns: int | None = None
 
-    def step(self, q_primary: np.ndarray) -> MappingResult:
+    def step(self, q_primary: np.ndarray, stamp_ns: int | None = None) -> MappingResult:
+        """Map the next frame; with its stamp [ns] (and the previous frame's), the command is velocity-limited."""
         warm = self.previous.q if self.previous is not None else None
-        result = self.mapper.solve(q_primary, warm)
-        self.previous = result
+        dt = None
+        if stamp_ns is not None and self.previous_stamp_ns is not None:
+            dt = (stamp_ns - self.previous_stamp_ns) / 1e9
+        result = self.mapper.solve(q_primary, warm, dt)
+        self.previous, self.previous_stamp_ns = result, stamp_ns
         return result
 
     def reset(self) -> None:
-        self.previous = None
+        self.previous = self.previous_stamp_ns = None

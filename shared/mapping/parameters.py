@@ -34,6 +34,10 @@ class MappingParameters:
     orientation_weight [-]: step gain of the orientation task in the position task's null space (0 disables it).
     ik_frame_step [rad]: largest change of any joint the IK makes in one frame, from its warm start: a per-frame
         trust region, so that the command never jumps further than the warm start moves plus this.
+    max_joint_velocity [rad/s]: a safety limit on every joint of the command, applied against the previous command
+        over the time between the two PH frames (their stamps; at most 20 ms, `mapper.LIMIT_DT_MAX`, so that input returning
+        after a pause resumes smoothly). Only where frames carry time (the services, replay): the stateless solve
+        and the benchmark map frames without time.
     """
 
     mode: str = "workspace"
@@ -48,6 +52,7 @@ class MappingParameters:
     ik_max_iterations: int = 8
     orientation_weight: float = 0.3
     ik_frame_step: float = 0.05
+    max_joint_velocity: float = 10.0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -63,6 +68,7 @@ class MappingParameters:
             "ik_tolerance",
             "orientation_weight",
             "ik_frame_step",
+            "max_joint_velocity",
         ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
@@ -83,6 +89,8 @@ class MappingParameters:
             raise ParameterError("ik_damping and orientation_weight must be >= 0, ik_tolerance > 0")
         if self.ik_frame_step <= 0:
             raise ParameterError(f"ik_frame_step must be > 0 [rad], got {self.ik_frame_step}")
+        if self.max_joint_velocity <= 0:
+            raise ParameterError(f"max_joint_velocity must be > 0 [rad/s], got {self.max_joint_velocity}")
 
     def replace(self, **changes: Any) -> MappingParameters:
         return dataclasses.replace(self, **changes)

@@ -4,7 +4,8 @@ The mapper is a pure function of its inputs and state: the PH frame, the paramet
 they determine) and the warm start, which is the previous command of the same mapper process. Each recorded
 MappingInfo carries the frame and the parameters; the warm start is the recorded command of the frame that
 process mapped just before (sequence number − 1), or none for the first frame of a process or after a change of
-parameters — exactly what the live mapper used. So every frame is checked on its own, bit for bit, and a
+parameters — exactly what the live mapper used; the velocity limit's time step is the difference of the two
+frames' stamps, as live. So every frame is checked on its own, bit for bit, and a
 recording that starts mid-session (a recorder restarted after a crash) verifies too: only frames whose
 predecessor is missing cannot be checked, and are counted as such.
 """
@@ -65,7 +66,8 @@ def verify(path: Path) -> dict:
             if recorded is None:
                 unmatched += 1
                 continue
-            q = mappers[key].solve(np.array(info.primary_positions), warm).q
+            dt = None if warm is None else (info.lineage.source_stamp_ns - previous.lineage.source_stamp_ns) / 1e9
+            q = mappers[key].solve(np.array(info.primary_positions), warm, dt).q
             frames += 1
             per_hand[hand]["frames"] += 1
             diff = float(np.abs(q - recorded).max())
