@@ -135,7 +135,7 @@ def show(viewer, message) -> None:
     not opened with are skipped."""
     if getattr(message, "hand", None) not in viewer.hand_names:
         return
-    if isinstance(message, HandJoints) or isinstance(message, HandState):
+    if isinstance(message, HandJoints | HandState):
         viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
     elif isinstance(message, MappingInfo):
         t = message.lineage.source_stamp_ns
