@@ -90,7 +90,8 @@ def test_dlr_little_cannot_reach_the_thumb() -> None:
             "workspace",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="k falls from 1 to 0 in ~20 frames on release: the IK moves at its 0.05 rad trust region and catches up the joint map by up to 0.3 rad when k reaches 0",
+                reason="k falls from 1 to 0 in ~20 frames on release: the IK moves at its 0.05 rad trust region "
+                "and catches up the joint map by up to 0.3 rad when k reaches 0",
             ),
         ),
         "distance",

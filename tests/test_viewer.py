@@ -190,7 +190,7 @@ def test_recorded_transforms_put_the_fingertips_where_pinocchio_does(
     edges = _edges(chunks[paths.hand_tf_static(kin.name)], None)
     edges |= _edges(chunks[paths.hand_placement(kin.name)], None)
     edges |= _edges(chunks[paths.hand_joints(kin.name)], t)  # the pose overrides the URDF's zero pose
-    expected = kin.tip_positions(session["q"][kin.name][i]) + [index * SPACING, 0.0, 0.0]
+    expected = kin.tip_positions(session["q"][kin.name][i]) + [index * SPACING, 0.0, 0.0]  # noqa: RUF005 (numpy broadcast)
     for finger, want in zip(kin.config.fingers, expected):
         frame, world_from_tip = paths.link_frame(kin.name, finger.tip), np.eye(4)
         while frame != paths.WORLD_FRAME:
@@ -221,7 +221,7 @@ def test_bad_input_is_reported(hands: list[HandKinematics], tmp_path: Path) -> N
     rec = rr.RecordingStream("handmap_test_errors")
     rec.save(tmp_path / "errors.rrd")
     viewer = HandViewer(hands, rec)
-    with pytest.raises(ParameterError, match="unknown|not shown"):
+    with pytest.raises(ParameterError, match=r"unknown|not shown"):
         viewer.log_target("dlr_hit2", T0_NS, np.zeros(3))
     with pytest.raises(JointVectorError, match="shape"):
         viewer.log_target("allegro", T0_NS, np.zeros(3))

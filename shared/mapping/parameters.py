@@ -36,8 +36,8 @@ class MappingParameters:
         trust region, so that the command never jumps further than the warm start moves plus this.
     max_joint_velocity [rad/s]: a safety limit on every joint of the command, applied against the previous
         command over the time between the two PH frames (their stamps; at most 20 ms, `mapper.LIMIT_DT_MAX`, so
-        that input returning after a pause resumes smoothly). Only where frames carry time (the services, replay): the stateless solve
-        and the benchmark map frames without time.
+        that input returning after a pause resumes smoothly). Only where frames carry time (the services,
+        replay): the stateless solve and the benchmark map frames without time.
     """
 
     mode: str = "workspace"
