@@ -7,51 +7,17 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
-import threading
 import time
-from collections import deque
 
 import numpy as np
 import pytest
 
 from shared.launch.graph import Graph
-from shared.messages import Control, HandState, JointCommand, decode
+from shared.messages import Control, HandState, JointCommand
 from shared.transport.channels import Outlet
+from tests.support import Inbox, free_port
 
 HAND = "allegro"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Inbox:
-    """Decoded messages of one key, and a way to wait for one that satisfies a predicate."""
-
-    def __init__(self, kind):
-        self.kind = kind
-        self.items: deque = deque(maxlen=5000)
-        self.cond = threading.Condition()
-
-    def __call__(self, sample) -> None:
-        msg = decode(sample.payload.to_bytes(), self.kind)
-        with self.cond:
-            self.items.append(msg)
-            self.cond.notify_all()
-
-    def wait_for(self, predicate, timeout: float):
-        found = []
-
-        def check() -> bool:
-            found[:] = [m for m in self.items if predicate(m)]
-            return bool(found)
-
-        with self.cond:
-            self.cond.wait_for(check, timeout)
-        return found[0] if found else None
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,20 +17,9 @@ from shared.launch.graph import Graph
 from shared.messages import Control
 from shared.recording.reader import session_info
 from shared.transport.channels import Outlet
+from tests.support import free_port, handmap
 
 SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout
-    )
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,54 @@
+"""What the tests of real processes share: free ports, the CLI as a subprocess, and inboxes of decoded messages."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import threading
+from collections import deque
+
+from shared.messages import decode
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    """The `handmap` CLI in a subprocess (this interpreter), output captured as text."""
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+class Inbox:
+    """Decoded messages of one key, and a way to wait for one that satisfies a predicate."""
+
+    def __init__(self, kind, maxlen: int = 5000):
+        self.kind = kind
+        self.items: deque = deque(maxlen=maxlen)
+        self.cond = threading.Condition()
+
+    def __call__(self, sample) -> None:
+        msg = decode(sample.payload.to_bytes(), self.kind)
+        with self.cond:
+            self.items.append(msg)
+            self.cond.notify_all()
+
+    def wait_for(self, predicate, timeout: float):
+        found = []
+
+        def check() -> bool:
+            found[:] = [m for m in self.items if predicate(m)]
+            return bool(found)
+
+        with self.cond:
+            self.cond.wait_for(check, timeout)
+        return found[0] if found else None
+
+    def snapshot(self) -> list:
+        with self.cond:
+            return list(self.items)
