@@ -1,0 +1,58 @@
+"""Bad arguments and bad files given to the CLI: a non-zero exit and one line naming the problem, never a
+traceback."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.support import handmap
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    tmp = tmp_path_factory.mktemp("bad")
+    truncated, garbage, empty = tmp / "truncated.mcap", tmp / "garbage.mcap", tmp / "empty"
+    truncated.write_bytes(EXAMPLE.read_bytes()[:5000])
+    garbage.write_text("not an mcap\n")
+    empty.mkdir()
+    broken_hand = tmp / "broken_hand"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "hands" / "allegro", broken_hand)
+    (broken_hand / "hand.urdf").write_text("<robot name='x'><link name='a'>")  # cut off
+    return {
+        "truncated": str(truncated),
+        "garbage": str(garbage),
+        "empty": str(empty),
+        "broken_hand": str(broken_hand),
+        "out": str(tmp / "out.mcap"),
+    }
+
+
+CASES = {
+    "replay a missing file": (["replay", "{tmp}/none.mcap"], "none.mcap"),
+    "verify a truncated recording": (["replay", "{truncated}", "--verify"], "truncated.mcap"),
+    "verify what is not an MCAP": (["replay", "{garbage}", "--verify"], "not a valid MCAP"),
+    "show a folder without a session": (["sessions", "show", "{empty}"], "no session.mcap"),
+    "recover a missing file": (["recover", "{tmp}/none.mcap", "{out}"], "none.mcap"),
+    "run an unknown hand": (["run", "--hand", "nosuch", "--seconds", "1"], "unknown hand 'nosuch'"),
+    "run an unknown mode": (["run", "--mode", "sideways"], "--mode 'sideways'"),
+    "run an unknown scenario": (["run", "--scenario", "juggle"], "--scenario 'juggle'"),
+    "bench an unknown hand": (["bench", "mapper", "--hand", "nosuch"], "unknown hand 'nosuch'"),
+    "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
+    "show a broken URDF": (["hands", "show", "{broken_hand}"], "hand.urdf"),
+    "map to a broken URDF": (["bench", "mapper", "--hand", "{broken_hand}", "--frames", "10"], "hand.urdf"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_arguments_exit_non_zero_with_a_message(case: str, files: dict[str, str]) -> None:
+    args, expected = CASES[case]
+    tmp = str(Path(files["empty"]).parent)
+    run = handmap(*(a.format(tmp=tmp, **files) for a in args), timeout=120)
+    assert run.returncode != 0, run.stdout
+    assert "Traceback" not in run.stderr, run.stderr
+    assert expected in run.stderr, run.stderr
