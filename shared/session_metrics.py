@@ -8,8 +8,8 @@ gives the summary.json figures. The metrics logger service feeds it; tests feed 
 
 from __future__ import annotations
 
-from array import array
-from collections import defaultdict
+import math
+from collections import defaultdict, deque
 from collections.abc import Callable
 
 import numpy as np
@@ -18,7 +18,7 @@ from google.protobuf.message import Message
 from shared.hands import load_hand
 from shared.messages import HandState, JointCommand, MappingInfo, ServiceStatus
 from shared.quality import Quality, QualityMeans
-from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz
+from shared.stats import Histogram, weighted_percentile
 from shared.transport.keys import Keys
 
 STAGES = ("source_to_mapper", "mapper_compute", "mapper_overhead", "mapper_to_sim", "end_to_end")
@@ -26,19 +26,49 @@ JOIN_WINDOW = 512  # mapping infos kept waiting for their command (and back), pe
 
 
 class StreamStats:
+    """One stream's count, span, periods (per publisher, consecutive stamps) and sequence gaps, in constant memory:
+    the logger of a long session keeps figures, not samples."""
+
+    RECENT = 2048  # stamps kept for the live rate
+
     def __init__(self) -> None:
-        self.stamps = array("q")
+        self.recent: deque[int] = deque(maxlen=self.RECENT)
+        self.periods = Histogram()
         self.last_seq: dict[str, int] = {}
+        self.last_stamp: dict[str, int] = {}
+        self.first_ns = self.last_ns = 0
         self.gaps = 0
         self.count = 0
 
     def add(self, publisher: str, seq: int, stamp_ns: int) -> None:
+        if self.count == 0 or stamp_ns < self.first_ns:
+            self.first_ns = stamp_ns
+        self.last_ns = max(self.last_ns, stamp_ns)
         self.count += 1
-        self.stamps.append(stamp_ns)
+        self.recent.append(stamp_ns)
+        previous = self.last_stamp.get(publisher)
+        if previous is not None and stamp_ns > previous:
+            self.periods.add(stamp_ns - previous)
+        self.last_stamp[publisher] = stamp_ns
         last = self.last_seq.get(publisher)
         if last is not None and seq > last + 1:
             self.gaps += seq - last - 1
         self.last_seq[publisher] = seq
+
+    def rate_hz(self) -> float:
+        span = self.last_ns - self.first_ns
+        return (self.count - 1) / (span / 1e9) if self.count > 1 and span > 0 else 0.0
+
+    def jitter_p99_us(self, requested_hz: float | None) -> float:
+        """p99 of |period − nominal| [µs]; nominal = 1/requested rate, else the median period."""
+        h = self.periods
+        if h.count < 2:
+            return 0.0
+        nominal = 1e9 / requested_hz if requested_hz else h.percentile(50)
+        centers = h.centers()
+        deviation = np.abs(centers - nominal)
+        used = h.counts > 0
+        return weighted_percentile(deviation[used], h.counts[used], 99, 0.0, math.inf) / 1e3
 
 
 class SessionMetrics:
@@ -47,7 +77,7 @@ class SessionMetrics:
         self.requested = requested_hz or {}
         self.primary = primary
         self.streams: dict[str, StreamStats] = defaultdict(StreamStats)
-        self.stages: dict[str, array] = {s: array("q") for s in STAGES}
+        self.stages: dict[str, Histogram] = {s: Histogram() for s in STAGES}
         self.status: dict[str, ServiceStatus] = {}
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
@@ -85,7 +115,7 @@ class SessionMetrics:
                 "end_to_end": r.received_ns - lin.source_stamp_ns,
             }
             for stage, v in values.items():
-                self.stages[stage].append(v)
+                self.stages[stage].add(v)
             if self.on_receipt is not None:
                 self.on_receipt(state.hand, lin.source_stamp_ns, values)
 
@@ -119,14 +149,14 @@ class SessionMetrics:
         means.add(quality, np.array(info.primary_positions), np.array(command.positions), k)
 
     def summary(self, files: dict[str, str] | None = None) -> dict:
-        latency = {s: percentiles_us(v) for s, v in self.stages.items() if len(v)}
+        latency = {s: h.percentiles_us() for s, h in self.stages.items() if h.count}
         rates = {}
         for name, st in sorted(self.streams.items()):
             requested = self.requested.get(name) or self._requested_for(name)
             rates[name] = {
                 "requested": requested,
-                "achieved": rate_hz(st.stamps),
-                "jitter_p99_us": period_jitter_p99_us(st.stamps, requested),
+                "achieved": st.rate_hz(),
+                "jitter_p99_us": st.jitter_p99_us(requested),
                 "messages": st.count,
             }
         drops_by_stream = {name: st.gaps for name, st in sorted(self.streams.items()) if st.gaps}

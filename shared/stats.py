@@ -6,6 +6,7 @@ of stamps along a message's lineage; arrival order and arrival times play no par
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -44,3 +45,56 @@ def sequence_gaps(seqs: Sequence[int] | np.ndarray) -> int:
         return 0
     d = np.diff(s)
     return int(np.sum(d[d > 1] - 1))
+
+
+class Histogram:
+    """Durations [ns] in logarithmic bins of 0.5 % width: percentiles within 0.25 % in constant memory, so that a
+    logger running for hours keeps its figures without keeping its samples. Values below 1 ns share the first
+    bin; the exact maximum and minimum are kept beside."""
+
+    RATIO = 1.005
+    TOP_NS = 1e12  # values above (17 min) share the last bin
+
+    def __init__(self) -> None:
+        self._inv = 1.0 / math.log(self.RATIO)
+        self.counts = np.zeros(int(math.log(self.TOP_NS) * self._inv) + 2, dtype=np.int64)
+        self.count = 0
+        self.max = -math.inf
+        self.min = math.inf
+
+    def add(self, value_ns: float) -> None:
+        self.count += 1
+        value_ns = float(value_ns)
+        if value_ns > self.max:
+            self.max = value_ns
+        if value_ns < self.min:
+            self.min = value_ns
+        if value_ns < 1.0:
+            self.counts[0] += 1
+        else:
+            self.counts[min(int(math.log(value_ns) * self._inv) + 1, len(self.counts) - 1)] += 1
+
+    def centers(self) -> np.ndarray:
+        """The value each bin stands for [ns]: 0 for the first, the geometric middle of the others."""
+        i = np.arange(len(self.counts), dtype=float)
+        return np.where(i == 0, 0.0, self.RATIO ** (i - 0.5))
+
+    def percentile(self, q: float) -> float:
+        if self.count == 0:
+            return math.nan
+        return weighted_percentile(self.centers(), self.counts, q, lo=self.min, hi=self.max)
+
+    def percentiles_us(self) -> dict[str, float]:
+        """{"p50", "p99", "max"} [µs], as `percentiles_us` gives for the samples themselves."""
+        if self.count == 0:
+            return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+        return {"p50": self.percentile(50) / 1e3, "p99": self.percentile(99) / 1e3, "max": self.max / 1e3}
+
+
+def weighted_percentile(values: np.ndarray, weights: np.ndarray, q: float, lo: float, hi: float) -> float:
+    """The q-th percentile of `values` counted `weights` times, kept within the observed range [lo, hi]."""
+    order = np.argsort(values, kind="stable")
+    v, w = values[order], weights[order]
+    cumulative = np.cumsum(w)
+    rank = q / 100.0 * (cumulative[-1] - 1)
+    return float(min(max(v[np.searchsorted(cumulative, rank, side="right")], lo), hi))

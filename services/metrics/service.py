@@ -81,7 +81,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                     last_rates = now
                     stamp = time.time_ns()
                     for name, st in metrics.streams.items():
-                        window = np.asarray(st.stamps[-2000:])
+                        window = np.asarray(st.recent)
                         window = window[window > stamp - 2_000_000_000]
                         if window.size > 1:
                             viewer.log_rate(name, stamp, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
