@@ -9,7 +9,7 @@ from shared.mapping import MODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")
@@ -33,6 +33,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_pipeline)
+
+    p = bsub.add_parser(
+        "soak",
+        help="the whole graph (recorder, metrics) for minutes: drops, latency over time, rejections, memory",
+    )
+    p.add_argument("--minutes", type=float, default=10.0, help="measured duration [min] (default 10)")
+    p.add_argument("--hand", action="append", help="target hand (repeatable; default allegro)")
+    p.add_argument("--rate", type=float, default=1000.0, help="source rate [Hz] (default 1000)")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--window", type=float, default=30.0, help="latency window [s] (default 30)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_soak)
+
+
+def cmd_soak(args: argparse.Namespace) -> int:
+    from shared.bench.soak import run
+
+    if not args.minutes > 0 or not 0 < args.rate <= 2000 or not args.window > 0:
+        raise SystemExit("handmap bench soak: expected --minutes > 0, 0 < --rate ≤ 2000 and --window > 0")
+    out = run(args.hand or ["allegro"], args.minutes, args.rate, args.mode, args.window, progress=not args.json)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"soak {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['minutes']:g} min")
+    print(f"  drops on reliable streams: {out['drops_reliable']}  (by stream: {out['drops_by_stream']})")
+    print(f"  rejected inputs: {out['rejected']}   restarts: {out['restarts'] or 'none'}")
+    e = out["latency_us"].get("end_to_end", {})
+    print(f"  end to end over the run [us]: p50 {e.get('p50', 0):.0f}  p99 {e.get('p99', 0):.0f}", end="")
+    print(f"  max {e.get('max', 0):.0f}")
+    print("  memory [MiB]        start      end   growth")
+    for name, m in out["memory_mb"].items():
+        print(f"    {name:<16} {m['start']:8.1f} {m['end']:8.1f} {m['growth_percent']:7.2f} %")
+    return 0
 
 
 def cmd_mapper(args: argparse.Namespace) -> int:
