@@ -32,6 +32,9 @@ DEFAULT_PEER_LISTEN = "tcp/127.0.0.1:0"
 MODES = ("peer", "client", "router")
 
 
+RECONNECT = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
+
+
 @dataclass
 class ZenohSettings:
     mode: str = "peer"
@@ -59,6 +62,8 @@ class ZenohSettings:
             _insert(config, "scouting/gossip/enabled", True)
         if self.connect:
             _insert(config, "connect/endpoints", self.connect)
+        # A restarted router is back in well under a second: retry from 100 ms (Zenoh's default: 1 s), at most 1 s.
+        _insert(config, "connect/retry", RECONNECT)
         if self.listen:
             _insert(config, "listen/endpoints", self.listen)
         for item in self.overrides:
