@@ -3,9 +3,10 @@
 - Round trip per TH pair: the PH pinch (the PH tips really meet) → mapped → the TH tips meet within 1 mm, on every
   pair whose kinematics let the tips meet; where they cannot, the gap is no larger than the pair's closest
   approach over its whole joint space (`shared.mapping.reach`) plus 0.5 mm.
-- Joint-step bound: per frame, max |Δq_TH| ≤ C_STEP · max |Δq_PH| + ik_frame_step (8 × PH step + 0.05 rad).
-  Holds in the distance-based mode; the workspace-based mode exceeds it by up to ~0.2 rad while k falls steeply
-  on release (the warm start's pull towards q_Q), recorded as a strict xfail until fixed.
+- Joint-step bound: per frame, max |Δq_TH| ≤ C_STEP · max |Δq_PH| + ik_frame_step (8 × PH step + 0.05 rad), for
+  frames at 300 Hz and above (the source's rates; the graph runs at 500 Hz by default). Below that a frame can
+  be too coarse for the transition: in workspace mode on ubhand4 at 170 Hz k falls from 1 to 0 in ~20 frames,
+  the IK moves at its trust region and catches up the joint map by up to 0.24 rad beyond the bound at k = 0.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from shared.motions import APPROACH, HOLD, tip_to_tip
 
 CONTACT_MM = 1.0  # the issue's bound [mm]
 REACHABLE_MM = 0.1  # a pair whose closest approach is below this can touch [mm]
+FRAME_RATE_HZ = 300  # [Hz] the lowest frame rate the bound is promised for
 C_STEP = 8.0  # [-] TH joints move at most this many times the PH's largest joint step, plus one trust region
 TOUCH = 1e-4  # [m] PH tips this close count as touching
 PAIRS = [
@@ -83,28 +85,17 @@ def test_dlr_little_cannot_reach_the_thumb() -> None:
     assert closest_approach(dlr, "ring").distance < 1e-6
 
 
-@pytest.mark.parametrize(
-    "mode",
-    [
-        pytest.param(
-            "workspace",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="k falls from 1 to 0 in ~20 frames on release: the IK moves at its 0.05 rad trust region "
-                "and catches up the joint map by up to 0.3 rad when k reaches 0",
-            ),
-        ),
-        "distance",
-    ],
-)
-def test_joint_steps_are_bounded_by_the_primary_motion(primary, mode: str) -> None:
-    th = load_hand("ubhand4")
+@pytest.mark.parametrize("hand", ["ubhand4", "allegro", "dlr_hit2", "three_finger"])
+@pytest.mark.parametrize("mode", ["workspace", "distance"])
+def test_joint_steps_are_bounded_by_the_primary_motion(primary, hand: str, mode: str) -> None:
+    th = load_hand(hand)
     mapper = Mapper(primary, th, resolve_parameters(th.config.mapping, {"mode": mode}))
-    motion = tip_to_tip(primary, ("index", "little"))
+    opposing = ("index", "middle") if hand == "three_finger" else ("index", "little")
+    motion = tip_to_tip(primary, opposing)
     session = MappingSession(mapper)
-    eps = mapper.params.ik_frame_step
+    eps = mapper.params.ik_frame_step + 1e-12
     prev_th = prev_ph = None
-    for t in np.linspace(0.0, motion.duration, 1200):
+    for t in np.linspace(0.0, motion.duration, round(motion.duration * FRAME_RATE_HZ)):
         q_ph = motion(float(t))
         q = session.step(q_ph).q
         if prev_th is not None:

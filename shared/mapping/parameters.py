@@ -49,7 +49,7 @@ class MappingParameters:
     rbf_kernel: str = "thin_plate_spline"
     ik_damping: float = 1e-5
     ik_tolerance: float = 1e-4
-    ik_max_iterations: int = 8
+    ik_max_iterations: int = 4
     orientation_weight: float = 0.3
     ik_frame_step: float = 0.05
     max_joint_velocity: float = 10.0
