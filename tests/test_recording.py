@@ -104,3 +104,41 @@ def test_replay_verify_finds_no_mismatch_on_the_example_session() -> None:
     assert run.returncode == 0, run.stdout + run.stderr
     out = json.loads(run.stdout)
     assert out["frames"] >= 300 and out["mismatches"] == 0 and out["unverifiable"] == 0
+
+
+def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path) -> None:
+    """The example session republished at 10× into a live graph: its frames keep their relative timing (scaled),
+    the mapper maps them again, and the new recording re-maps bit for bit."""
+    port = free_port()
+    settings = {
+        "HANDMAP_SESSION": f"replay{os.getpid()}",
+        "HANDMAP_ROUTER_PORT": str(port),
+        "HANDMAP_OUT_DIR": str(tmp_path),
+    }
+    services = ["router", "mapper-allegro", "sim-allegro", "recorder"]
+    with Graph(services=services, settings=settings, output=lambda *_: None):
+        started = time.monotonic()
+        run = handmap(
+            "replay",
+            str(EXAMPLE),
+            "--speed",
+            "10",
+            "--session",
+            settings["HANDMAP_SESSION"],
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+        )
+        wall = time.monotonic() - started
+        assert run.returncode == 0, run.stderr
+        time.sleep(0.5)
+    original, again = session_info(EXAMPLE), session_info(tmp_path / "session.mcap")
+
+    def count(info, suffix: str) -> int:
+        return next(v["messages"] for k, v in info.channels.items() if k.endswith(suffix))
+
+    assert count(again, "ph/joints") == count(original, "ph/joints")
+    assert count(again, "/command") > 0.3 * count(original, "ph/joints")
+    assert wall < original.duration_s  # 10× faster than recorded, start-up included
+    verify = handmap("replay", str(tmp_path / "session.mcap"), "--verify", "--json")
+    out = json.loads(verify.stdout)
+    assert out["frames"] > 100 and out["mismatches"] == 0, out
