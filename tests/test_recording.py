@@ -62,7 +62,8 @@ def test_the_killed_recorders_file_is_unreadable_until_recovered(recorded: dict,
     assert info.channels["handmap/" + info.session.get("session", "") + "/ph/joints"]["messages"] > 100
     # All but the chunk open at the kill: chunks close every 50 ms, so the data ends within ~100 ms of the kill.
     lost_ms = (recorded["killed_ns"] - info.end_ns) / 1e6
-    assert -5 < lost_ms < 150, lost_ms
+    print(f"recorder SIGKILL: {lost_ms:.1f} ms of data lost after recover")
+    assert -5 < lost_ms < 100, lost_ms
 
 
 def test_every_channel_decodes_with_its_schema(recorded: dict) -> None:
