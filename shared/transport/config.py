@@ -1,8 +1,9 @@
 """The one place a Zenoh configuration is built, for every service, the launcher, the benchmarks and the tests.
 
-Precedence, lowest first: handmap's defaults for the role < a Zenoh config file < `HANDMAP_*` environment
-variables < command-line options; `KEY:VALUE` overrides (Zenoh config paths, JSON5 values) are applied last,
-environment first. Defaults keep everything on loopback with multicast scouting off, so nothing listens beyond
+A Zenoh config file (TLS, access control, tuning) is the base; on top of it handmap always sets the topology —
+mode, connect and listen endpoints, each from the command line, else the `HANDMAP_*` environment variable, else
+the role's default — so a file's own `mode`/`connect`/`listen` are replaced: give those as options or variables.
+`KEY:VALUE` overrides (Zenoh config paths, JSON5 values) are applied last, environment first. Defaults keep everything on loopback with multicast scouting off, so nothing listens beyond
 this machine and parallel runs never find each other by accident.
 
     HANDMAP_ZENOH_MODE    peer | client | router         --zenoh-mode
