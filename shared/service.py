@@ -143,6 +143,15 @@ def add_stale_argument(parser: argparse.ArgumentParser, what: str) -> None:
     )
 
 
+CLOSE_TIMEOUT_S = 3.0  # [s] the Zenoh session's close may take this long at most
+
+
+def _exit_hung(logger: logging.Logger) -> None:
+    logger.warning("the zenoh session did not close within %.0f s; exiting", CLOSE_TIMEOUT_S)
+    logging.shutdown()
+    os._exit(0)
+
+
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 
@@ -186,9 +195,16 @@ def run_service(
             try:
                 serve(ctx, args)
             finally:
+                # Everything of value is done (files closed); the goodbye (final status, token) and Zenoh's close
+                # are best effort: if they hang (seen when the routers go at the same moment), end the process
+                # rather than outlive the launcher's SIGTERM grace period.
+                guard = threading.Timer(CLOSE_TIMEOUT_S, _exit_hung, args=(logger,))
+                guard.daemon = True
+                guard.start()
                 status.stop()
                 if ctx.token is not None:
                     ctx.token.undeclare()
+        guard.cancel()
         for callback in ctx.on_close:
             callback()
     except zenoh.ZError as exc:
