@@ -54,7 +54,10 @@ def test_summary_is_complete(run: dict) -> None:
     ph = s["rates_hz"]["ph/joints"]
     assert ph["requested"] == RATE and abs(ph["achieved"] - RATE) < 0.1 * RATE
     assert ph["jitter_p99_us"] >= 0
-    assert s["drops"] == 0 and s["rejected"] == 0
+    # Commands are latest-value (dropped when congested, by design); every other stream is reliable.
+    reliable = {k: v for k, v in s["drops_by_stream"].items() if not k.endswith("/command")}
+    assert reliable == {} and s["rejected"] == 0, (s["drops_by_stream"], s["rejected"])
+    assert s["drops"] == sum(s["drops_by_stream"].values())
     assert set(s["mapping"]["allegro"]) == {"index", "middle", "ring"}
     for name in ("mcap", "rrd", "summary"):
         assert Path(s["files"][name]).is_file(), name
