@@ -11,13 +11,17 @@ from shared.motions import tip_to_tip
 TOUCH = 1e-4  # [m] PH thumb–finger tip distance under which the PH tips count as touching
 
 
-def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic") -> dict:
+def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic", rate: float | None = None) -> dict:
+    """With `rate` [Hz] the frames are stamped `rate` apart (as the source does), so the session applies the
+    velocity limit as the mapper service does; without, frames carry no time and the mapping alone is measured."""
     ph, th = load_hand(primary), load_hand(hand)
     params = resolve_parameters(th.config.mapping, {"mode": mode})
     mapper = Mapper(ph, th, params)
     session = MappingSession(mapper)
     opposing = tuple(th.config.finger(f).source for f in th.fingers if f != "thumb")
     motion = tip_to_tip(ph, tuple(f for f in ("index", "middle", "ring", "little") if f in opposing))
+    if rate:
+        frames = max(2, round(motion.duration * rate))
     times = np.linspace(0.0, motion.duration, frames)
     compute = np.empty(frames)
     gap = {f: np.inf for f in th.fingers if f != "thumb"}
@@ -28,7 +32,7 @@ def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic") -> dic
     sources = {f: ph.fingers.index(th.config.finger(f).source) for f in gap}
     for i, t in enumerate(times):
         q_ph = motion(float(t))
-        result = session.step(q_ph)
+        result = session.step(q_ph, round(t * 1e9) if rate else None)
         compute[i] = result.compute_ns / 1e3
         ph_tips = ph.tip_positions(q_ph)
         th_tips = th.tip_positions(result.q)
@@ -47,6 +51,7 @@ def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic") -> dic
         "hand": hand,
         "mode": mode,
         "frames": frames,
+        "rate_hz": rate,
         "compute_us": {
             "median": float(np.median(compute)),
             "p99": float(np.percentile(compute, 99)),

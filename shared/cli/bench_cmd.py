@@ -15,6 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hand", required=True, help="target hand name or folder")
     p.add_argument("--mode", choices=MODES, default="workspace")
     p.add_argument("--frames", type=int, default=5000, help="frames over the motion (default 5000)")
+    p.add_argument(
+        "--rate", type=float, help="stamp frames this many per second and apply the velocity limit (sets --frames)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_mapper)
 
@@ -73,7 +76,9 @@ def cmd_mapper(args: argparse.Namespace) -> int:
 
     if args.frames < 2:
         raise SystemExit("handmap bench mapper: --frames must be at least 2")
-    out = run(args.hand, args.mode, args.frames)
+    if args.rate is not None and not 0 < args.rate <= 10000:
+        raise SystemExit("handmap bench mapper: expected 0 < --rate ≤ 10000")
+    out = run(args.hand, args.mode, args.frames, rate=args.rate)
     if args.json:
         print(json.dumps(out))
         return 0
