@@ -21,7 +21,7 @@ from shared.errors import HandmapError  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from shared.cli import bench_cmd, hands_cmd, run_cmd, services_cmd, sessions_cmd, up_cmd
+    from shared.cli import bench_cmd, eval_cmd, hands_cmd, run_cmd, services_cmd, sessions_cmd, up_cmd
 
     parser = argparse.ArgumentParser(
         prog="handmap",
@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"handmap {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (run_cmd, hands_cmd, up_cmd, sessions_cmd, bench_cmd, services_cmd):
+    for module in (run_cmd, hands_cmd, up_cmd, sessions_cmd, bench_cmd, services_cmd, eval_cmd):
         module.register(sub)
     return parser
 

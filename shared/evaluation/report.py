@@ -1,0 +1,254 @@
+"""report.md: the results as tables, the figures, and the exact definitions behind every number."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from shared.evaluation import plots
+from shared.evaluation.metrics import METRICS, PHASE_METRICS, UNITS
+from shared.hands import load_hand
+
+DEFINITIONS = """\
+All errors use `shared.quality` (the definitions of the live metrics logger), per TH finger other than the thumb:
+
+- **joint error** of finger f [rad]: ‖q_TH,f − JointMap(q_PH)_f‖₂ over the finger's actuated joints — how far the
+  finger's shape departs from the joint map.
+- **Cartesian error** of finger f [-]: ‖(p_TH,f − p_TH,thumb) − c_s (p_PH,f − p_PH,thumb)‖₂ / d_open, the TH
+  thumb→fingertip vector against the PH's scaled by c_s (TH thumb length / PH thumb length), normalized by the TH's
+  thumb–index tip distance in the open hand (the joint-mapped open PH pose), so hands of different size compare.
+
+The four metrics (Figure 6 of the paper):
+
+- `joint_error_cartesian_phase` [rad], tip_to_tip: per finger, the mean joint error over the frames where the
+  finger's gain k = 1 exactly (the Cartesian mapping enforced).
+- `cartesian_error_joint_phase` [-], tip_to_tip: per finger, the mean Cartesian error over the frames where k = 0
+  exactly (the joint mapping enforced).
+- `sphere_cartesian_error` [-], sphere: per finger (every non-thumb finger), the Cartesian error at the grasp.
+- `cylinder_joint_error` [rad], cylinder: the index's joint error at the grasp (the finger that pinches; the other
+  fingers take no part in the grasp).
+
+- A metric's `value` is the mean of its per-finger values (each finger counts once, however many frames its
+  window has); a finger whose window is empty is `null` and left out of the mean, with a `note`.
+- **Windows.** The hybrids (distance, workspace) use their own gains. The baselines have no gain of their own
+  (joint: k ≡ 0, cartesian: k ≡ 1), so they are measured on the frames where the **distance-based** gain of the
+  same PH frame (a distance-mode mapper with the hand's default r_in, r_out) is 1 or 0: the same frames for both
+  baselines, and the distance hybrid's frames.
+- **Command and simulation.** `value` is computed from the mapper's command (what the mapping asks for; the joint
+  baseline's joint error is 0 by construction); `value_sim` from the simulator's joint positions after the frame's
+  physics steps (what the simulated robot reached: tracking lag, and where an object blocks a finger, the
+  object's push).
+- **The grasp** is the last frame of the run: for the sphere, the closed PH held `settle` seconds after its
+  4 s closing (so that the simulated fingers come to rest); for the cylinder, the end of the 0.5 s hold of the
+  thumb–index pinch. A PH finger stops (holds the joint values of the frame whose command made the contact) as soon
+  as its TH finger, any link of it, touches the object in the simulator; in the sphere every finger stops, in the
+  cylinder the thumb and the index. `grasped`: the thumb and the metric's fingers touch the object at the last frame.
+- **Objects.** The sphere is the scenario's (`shared.scenarios.grasp_object`: centred on the joint-mapped closed
+  hand's fingertips, so the same for every mapping). The cylinder keeps the scenario's size, but is placed for each
+  TH *and mapping* where that mapping puts the TH thumb and index tips when the PH tips meet (a mapper-only run of
+  the pinch to the contact; the midpoint of the two tips). The scenario's placement solves the pinch with the pure
+  Cartesian mapping from the joint map, which is not where the hybrids' tips meet, so their pinch would miss it.
+- **Motions.** tip_to_tip: the PH thumb meets index, middle, ring and little in turn (1.5 s in, 0.5 s held, 1.5 s
+  out each); every TH gets the whole PH motion, its fingers following the PH fingers that drive them (3-fingered:
+  index, middle; Allegro: index, middle, ring). sphere: every PH flexion joint closes uniformly over 4 s. cylinder:
+  the thumb–index pinch alone.
+- **Tip contact** (a diagnostic): while the PH thumb and finger tips touch (closer than `ph_touch_m`), how far apart
+  the TH thumb and finger tips are [mm].
+- **Lock-step.** Each PH frame is mapped, the command applied and the simulator stepped `steps_per_frame` times
+  before the next frame; the simulator's contacts are read after the steps. No clock, no transport: a run is
+  deterministic and as fast as the CPU allows. The sensitivity sweep maps tip-to-tip without the simulator (no
+  object there, so the simulator cannot change the metrics, which come from the command).
+"""
+
+
+def fmt(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
+    """A markdown table and the blank line after it."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return [*lines, ""]
+
+
+def summary_rows(results: dict[str, Any], key: str = "value") -> list[list[Any]]:
+    """hand, mapping, then each metric's value: the main results table."""
+    index = {(e["hand"], e["mapping"], e["metric"]): e for e in results["results"]}
+    metrics = [m for m in METRICS if any(e["metric"] == m for e in results["results"])]
+    rows = []
+    for hand in results["hands"]:
+        for mapping in results["mappings"]:
+            rows.append([hand, mapping, *[index.get((hand, mapping, m), {}).get(key) for m in metrics]])
+    return rows
+
+
+def summary_header(results: dict[str, Any]) -> list[str]:
+    metrics = [m for m in METRICS if any(e["metric"] == m for e in results["results"])]
+    return ["hand", "mapping", *[f"{m} [{UNITS[m]}]" for m in metrics]]
+
+
+def write_figures(results: dict[str, Any], raw: dict[str, Any], out: Path) -> dict[str, Path]:
+    hands, mappings = results["hands"], results["mappings"]
+    figures: dict[str, Path] = {}
+    series = {(r["hand"], r["mapping"]): r["series"] for r in raw["main"] if r["series"]}
+    if series:
+        figures["gains"] = plots.gains_figure(series, hands, mappings, out / "gains.png")
+    figures["metrics"] = plots.metrics_figure(results["results"], hands, mappings, out / "metrics.png")
+    for hand in hands:  # drawn by the jobs (in the workers); any a job did not draw is drawn here
+        for mapping in mappings:
+            result = next((r for r in raw["main"] if (r["hand"], r["mapping"]) == (hand, mapping)), None)
+            if result is None or not result["snapshots"]:
+                continue
+            path = Path(result["figure"]) if result.get("figure") else None
+            if path is None or not path.is_file():
+                path = plots.hands_figure(
+                    load_hand(hand), mapping, result["snapshots"], out / f"hands_{hand}_{mapping}.png"
+                )
+            figures[f"hands_{hand}_{mapping}"] = path
+    sweep = results.get("sweep")
+    if sweep and sweep["points"]:
+        hand_params = results["parameters"]["mapping"].get(sweep["hand"], {})
+        defaults = next(iter(hand_params.values()), {}) if hand_params else {}
+        figures["sweep"] = plots.sweep_figure(sweep["points"], defaults, out / "sweep.png")
+    return figures
+
+
+def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path) -> Path:
+    ev = results["parameters"]["evaluation"]
+    t = results["timing"]
+    lines = [
+        "# handmap evaluation: the seed paper's Section 3 protocol",
+        "",
+        f"Hands: {', '.join(results['hands'])}. Mappings: {', '.join(results['mappings'])}. "
+        f"Experiments: {', '.join(results['experiments'])}. Primary hand: {ev['primary']}.",
+        "",
+        f"Lock-step at {ev['frame_rate']:g} PH frames per second of motion time, {ev['steps_per_frame']} physics "
+        f"steps of {1e3 / ev['physics_rate']:g} ms per frame. Wall time {t['wall_s']:.1f} s on {t['jobs']} "
+        "process(es), workspace precompute included where the cache was cold.",
+        "",
+        "## Results (from the mapper's command)",
+        "",
+        *_table(summary_header(results), summary_rows(results)),
+        "## Results (from the simulated joints)",
+        "",
+        *_table(summary_header(results), summary_rows(results, "value_sim")),
+    ]
+    if "metrics" in figures:
+        lines += ["![the four metrics](metrics.png)", ""]
+    if "gains" in figures:
+        lines += ["## Transition gains (tip-to-tip)", "", "![gains over time](gains.png)", ""]
+    lines += ["## Per finger", ""]
+    for metric in METRICS:
+        entries = [e for e in results["results"] if e["metric"] == metric]
+        if not entries:
+            continue
+        fingers = list(dict.fromkeys(f for e in entries for f in e["per_finger"]))
+        rows = [
+            [
+                e["hand"],
+                e["mapping"],
+                *[e["per_finger"].get(f) for f in fingers],
+                ", ".join(f"{f} {n}" for f, n in e["frames"].items()) if metric.endswith("phase") else "",
+                e.get("note", ""),
+            ]
+            for e in entries
+        ]
+        lines += [f"### {metric} [{UNITS[metric]}]", ""]
+        lines += _table(["hand", "mapping", *fingers, "frames per finger", "note"], rows)
+    grasps = [e for e in results["results"] if e["experiment"] in ("sphere", "cylinder")]
+    if grasps:
+        lines += ["## Grasps: which TH fingers touched the object, and when", ""]
+        rows = [
+            [
+                e["experiment"],
+                e["hand"],
+                e["mapping"],
+                ", ".join(f"{f} {t:.2f} s" for f, t in e["contact_time_s"].items()) or "none",
+                ", ".join(e["final_contacts"]) or "none",
+                "yes" if e["grasped"] else "no",
+            ]
+            for e in grasps
+        ]
+        lines += _table(["experiment", "hand", "mapping", "first contact", "touching at the grasp", "grasped"], rows)
+    if results["tip_contacts"]:
+        lines += ["## Tip contact (tip-to-tip): TH thumb–finger tip distance while the PH tips touch [mm]", ""]
+        rows = [
+            [
+                c["hand"],
+                c["mapping"],
+                c["finger"],
+                c["frames"],
+                c["gap_command_mm_min"],
+                c["gap_command_mm_mean"],
+                c["gap_command_mm_max"],
+                c["gap_sim_mm_mean"],
+                c["gap_sim_mm_max"],
+            ]
+            for c in results["tip_contacts"]
+        ]
+        header = [
+            "hand",
+            "mapping",
+            "finger",
+            "frames",
+            "command min",
+            "command mean",
+            "command max",
+            "sim mean",
+            "sim max",
+        ]
+        lines += _table(header, rows)
+    hand_figures = [k for k in figures if k.startswith("hands_")]
+    if hand_figures:
+        lines += [
+            "## The hands at contact and grasp",
+            "",
+            "Solid: the simulated hand; dotted grey: the commanded pose; brown: the object.",
+            "",
+        ]
+        for hand in results["hands"]:
+            shown = [k for k in hand_figures if k.startswith(f"hands_{hand}_")]
+            if shown:
+                lines += [f"### {hand}", ""] + [f"![{k[6:]}]({figures[k].name})" for k in shown] + [""]
+    sweep = results.get("sweep")
+    if sweep and sweep["points"]:
+        lines += [
+            f"## Sensitivity ({sweep['hand']}, tip-to-tip, mapper only)",
+            "",
+            "Each parameter varied alone, the others at the hand's defaults.",
+            "",
+        ]
+        rows = [
+            [
+                p["parameter"],
+                p["value"],
+                p["mapping"],
+                p["joint_error_cartesian_phase"],
+                p["cartesian_error_joint_phase"],
+            ]
+            for p in sweep["points"]
+        ]
+        header = ["parameter", "value", "mapping", *(f"{m} [{UNITS[m]}]" for m in PHASE_METRICS)]
+        lines += _table(header, rows)
+        if "sweep" in figures:
+            lines += ["![sensitivity sweep](sweep.png)", ""]
+    lines += ["## Definitions", "", DEFINITIONS, "## Parameters", ""]
+    params = results["parameters"]["mapping"]
+    names = list(dict.fromkeys(k for per_hand in params.values() for p in per_hand.values() for k in p))
+    rows = [
+        [hand, mapping, *[p.get(n) for n in names if n != "mode"]]
+        for hand, per_hand in params.items()
+        for mapping, p in per_hand.items()
+    ]
+    lines += _table(["hand", "mapping", *[n for n in names if n != "mode"]], rows)
+    lines += ["Evaluation: " + ", ".join(f"{k} = {v}" for k, v in ev.items() if k != "sweep_values"), ""]
+    lines += ["## Software", "", *[f"- {k}: {v}" for k, v in results["software"].items()], ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,128 @@
+"""results.json: what was measured, with what parameters and software, in one JSON document.
+
+Written with `allow_nan=False`: a value that is not finite is a bug to surface, not a number to store; a metric
+without frames is `null` with a `note` saying why.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+import sys
+from dataclasses import asdict
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shared import __version__
+from shared.evaluation.metrics import CYLINDER_FINGERS, METRICS, PH_TOUCH, UNITS
+from shared.evaluation.suite import EvalConfig, ordered_entries, sweep_table
+
+DISTRIBUTIONS = ("numpy", "scipy", "pin", "pybullet", "matplotlib")
+
+
+def software() -> dict[str, Any]:
+    versions = {}
+    for name in DISTRIBUTIONS:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    repo = Path(__file__).resolve().parents[2]
+    commit, dirty = None, None
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout
+        dirty = bool(status.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "handmap": __version__,
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        **versions,
+    }
+
+
+def build_results(config: EvalConfig, raw: dict[str, Any], command: str | None = None) -> dict[str, Any]:
+    main = raw["main"]
+    mapping_params: dict[str, dict[str, Any]] = {}
+    for r in main:
+        mapping_params.setdefault(r["hand"], {})[r["mapping"]] = r["parameters"]
+    sweep = None
+    if config.sweep:
+        sweep = {
+            "hand": config.sweep_hand,
+            "experiment": "tip_to_tip",
+            "simulated": False,
+            "points": sweep_table(config, raw),
+        }
+    settings = config.settings
+    runs = [
+        {
+            "hand": r["hand"],
+            "mapping": r["mapping"],
+            "overrides": r["overrides"],
+            "seconds": r["seconds"],
+            "workspace_from_cache": r["workspace_from_cache"],
+            "experiments": r["runs"],
+        }
+        for r in [*main, *raw["sweep_runs"]]
+    ]
+    return {
+        "hands": list(config.hands),
+        "mappings": list(config.mappings),
+        "experiments": list(config.experiments),
+        "metrics": {m: {"unit": UNITS[m]} for m in METRICS},
+        "results": ordered_entries(config, main),
+        "tip_contacts": sorted(
+            (c for r in main for c in r["tip_contacts"]),
+            key=lambda c: (config.hands.index(c["hand"]), config.mappings.index(c["mapping"])),
+        ),
+        "sweep": sweep,
+        "parameters": {
+            "mapping": mapping_params,
+            "evaluation": {
+                **asdict(settings),
+                "steps_per_frame": settings.steps_per_frame,
+                "ph_touch_m": PH_TOUCH,
+                "cylinder_metric_fingers": list(CYLINDER_FINGERS),
+                "sweep_values": {p: {"mapping": m, "values": list(v)} for p, (m, v) in config.sweep_values.items()}
+                if config.sweep
+                else None,
+            },
+        },
+        "software": software(),
+        "timing": {"wall_s": raw["wall_s"], "jobs": config.jobs, "runs": runs},
+        "command": command,
+    }
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def write_results(results: dict[str, Any], path: Path) -> Path:
+    path.write_text(json.dumps(_plain(results), indent=1, allow_nan=False) + "\n")
+    return path

@@ -1,0 +1,242 @@
+"""Lock-step runs of one experiment on one target hand with one mapping.
+
+Each PH frame is mapped, the command applied to the simulator and the physics stepped, and the simulator's contacts
+fed back to the PH motion, before the next frame is produced: the same mapper and simulator code as the services,
+but a run is a deterministic function of its inputs and goes as fast as the CPU allows (no clock, no transport).
+
+The simulator is the services' (the same class and gains), and motion time and physics time agree: the frame rate
+sets how many physics steps separate two commands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shared.errors import ParameterError
+from shared.evaluation.hold import FingerHold, object_contacts
+from shared.hands import HandKinematics, load_hand
+from shared.mapping import Mapper, MappingSession, resolve_parameters
+from shared.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, tip_to_tip
+from shared.scenarios import GraspObject, grasp_object
+from shared.simulation import SimulatedHand, SimulationSettings
+
+EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How finely the experiments are run.
+
+    frame_rate [Hz]: PH frames per second of motion time (the services' source runs 500 Hz; the evaluation is
+        coarser to fit its time budget: at 200 Hz the tip-to-tip metrics are within ~2 % of 500 Hz, at 100 Hz up
+        to ~15 % off, the IK having half the iterations per second of motion to follow the transitions).
+    physics_rate [Hz]: simulator steps per second of motion time. The sim service steps at 1 kHz; 400 Hz (2.5 ms,
+        finer than PyBullet's default 4.2 ms) keeps the evaluation within its time budget, the physics being ~40 %
+        of its CPU. It changes when fingers touch the objects by ~10 ms and the simulated grasp poses (`value_sim`)
+        a little; the metrics from the command, barely (`handmap eval --physics-rate 1000` to compare).
+    settle [s]: after the sphere's closing motion ends, the PH holds its last pose this long before the grasp is
+        measured, so that the simulated fingers come to rest.
+    simulate: run the simulator; off only where it cannot change the result (tip-to-tip has no object, so no
+        feedback: the sensitivity sweep maps without it).
+    """
+
+    frame_rate: float = 200.0
+    physics_rate: float = 400.0
+    settle: float = 0.5
+    primary: str = "paradigmatic"
+    simulate: bool = True
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.frame_rate <= self.physics_rate:
+            raise ParameterError(f"frame_rate must be within [1, physics_rate], got {self.frame_rate}")
+        steps = self.physics_rate / self.frame_rate
+        if abs(steps - round(steps)) > 1e-9:
+            raise ParameterError(
+                f"physics_rate / frame_rate must be an integer (physics steps per frame), got {steps:g}"
+            )
+
+    @property
+    def steps_per_frame(self) -> int:
+        return round(self.physics_rate / self.frame_rate)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What an experiment plays: the PH motion, for how long, which TH fingers stop on contact, which object."""
+
+    experiment: str
+    motion: Callable[[float], np.ndarray]
+    duration: float  # [s]
+    stopping: tuple[str, ...]  # TH fingers
+    obj: GraspObject | None
+    snapshots: dict[str, float]  # label -> time [s] of a moment to draw (contact, grasp)
+
+
+def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
+    """The protocol of Section 3 (experiments.md) as a motion, a duration, a stopping rule and an object."""
+    primary, target = mapper.primary, mapper.target
+    if experiment == "tip_to_tip":
+        # The whole PH motion on every TH (the same PH input for all); TH fingers follow their PH source fingers.
+        motion = tip_to_tip(primary)
+        period = APPROACH + HOLD + RELEASE
+        snapshots = {}
+        for f in target.fingers:
+            source = target.config.finger(f).source
+            if f != "thumb" and source in OPPOSING:
+                snapshots[f"thumb–{f} contact"] = OPPOSING.index(source) * period + APPROACH + HOLD / 2
+        return Plan(experiment, motion, motion.duration, (), None, snapshots)
+    if experiment == "sphere":
+        motion = closing(primary)
+        duration = motion.duration + settings.settle
+        obj = grasp_object("sphere", target.name, primary.name)
+        return Plan(experiment, motion, duration, target.fingers, obj, {"sphere grasp": duration})
+    if experiment == "cylinder":
+        # The thumb–index pinch in to contact and held (its release is not part of the grasp).
+        motion = tip_to_tip(primary, ("index",))
+        obj = place_cylinder(mapper, motion, settings)
+        return Plan(experiment, motion, APPROACH + HOLD, ("thumb", "index"), obj, {"cylinder grasp": APPROACH + HOLD})
+    raise ParameterError(f"unknown experiment {experiment!r}: known experiments are {', '.join(EXPERIMENTS)}")
+
+
+def place_cylinder(mapper: Mapper, pinch: Callable[[float], np.ndarray], settings: RunSettings) -> GraspObject:
+    """The thin cylinder where this TH's thumb and index tips are when the PH tips meet, under this mapping.
+
+    Found by mapping the pinch up to the PH contact (no simulator, no object: up to the first touch the run with
+    the object follows the same path). The scenario's own placement (`shared.scenarios.grasp_object`) solves the
+    pinch from the joint map with the pure Cartesian mapping, which is not where the hybrids' tips meet (their
+    IK starts elsewhere and is pulled towards the joint map): the object would be missed. Its size is kept.
+    """
+    target = mapper.target
+    session = MappingSession(mapper)
+    frames = round(APPROACH * settings.frame_rate)
+    for i in range(frames + 1):
+        t = i / settings.frame_rate
+        result = session.step(pinch(t), round(t * 1e9))
+    tips = target.tip_positions(result.q)
+    centre = 0.5 * (tips[target.fingers.index("thumb")] + tips[target.fingers.index("index")])
+    size = grasp_object("cylinder", target.name, mapper.primary.name)
+    assert size is not None
+    return GraspObject("cylinder", "cylinder", tuple(float(v) for v in centre), size.radius, size.length)
+
+
+@dataclass
+class Trace:
+    """Everything one run produced, frame by frame (N frames); rows of k follow `fingers` (the TH's)."""
+
+    hand: str
+    mapping: str
+    experiment: str
+    fingers: tuple[str, ...]
+    parameters: dict[str, Any]
+    t: np.ndarray  # (N,) motion time [s]
+    q_primary: np.ndarray  # (N, nq_PH) the PH frame as mapped (held fingers applied) [rad]
+    q_command: np.ndarray  # (N, nq_TH) the mapper's command [rad]
+    q_sim: np.ndarray | None  # (N, nq_TH) simulated joint positions after the frame's physics steps [rad]
+    k: np.ndarray  # (N, F) the mapping's own gains (joint: 0, cartesian: 1)
+    k_reference: np.ndarray  # (N, F) the distance-based gains of the same PH frame (the baselines' windows)
+    converged: np.ndarray  # (N,) bool, the IK's flag
+    compute_us: np.ndarray  # (N,) mapper compute per frame [µs]
+    contact_time: dict[str, float] = field(default_factory=dict)  # TH finger -> first time touching the object [s]
+    held: tuple[str, ...] = ()  # TH fingers whose PH finger was stopped by a contact
+    final_contacts: tuple[str, ...] = ()  # TH fingers touching the object at the last frame
+    obj: GraspObject | None = None
+    snapshots: dict[str, int] = field(default_factory=dict)  # label -> frame index
+
+
+def make_mapper(
+    primary: HandKinematics, target: HandKinematics, mapping: str, overrides: Mapping[str, Any] | None = None
+) -> Mapper:
+    params = resolve_parameters(target.config.mapping, {**(overrides or {}), "mode": mapping})
+    return Mapper(primary, target, params)
+
+
+def run(
+    mapper: Mapper,
+    reference: Mapper,
+    experiment: str,
+    settings: RunSettings,
+) -> Trace:
+    """Run one experiment in lock-step. `reference`: a distance-mode mapper of the same hands (for its gains only)."""
+    primary, target = mapper.primary, mapper.target
+    p = plan(experiment, mapper, settings)
+    times = np.arange(round(p.duration * settings.frame_rate) + 1) / settings.frame_rate
+    n, n_f = len(times), len(target.fingers)
+    q_ph = np.empty((n, primary.nq))
+    q_cmd = np.empty((n, target.nq))
+    q_sim = np.empty((n, target.nq)) if settings.simulate else None
+    k, k_ref = np.empty((n, n_f)), np.empty((n, n_f))
+    converged, compute = np.empty(n, dtype=bool), np.empty(n)
+    session = MappingSession(mapper)
+    hold = FingerHold(primary, target, p.stopping)
+    contact_time: dict[str, float] = {}
+    touching: set[str] = set()
+    sim = None
+    if settings.simulate:
+        sim = SimulatedHand(target, SimulationSettings(timestep=1.0 / settings.physics_rate))
+    try:
+        if sim is not None and p.obj is not None:
+            sim.add_object(p.obj.name, p.obj.shape, np.array(p.obj.position), p.obj.radius, p.obj.length)
+        for i, t in enumerate(times):
+            q = hold.apply(p.motion(float(t)))
+            result = session.step(q, round(float(t) * 1e9))  # stamped: velocity-limited as in the services
+            q_ph[i], q_cmd[i], k[i] = q, result.q, result.k
+            k_ref[i] = reference.gains_and_targets(reference.ph_tips.poses(q)[0])[0]
+            converged[i], compute[i] = result.converged, result.compute_ns / 1e3
+            if sim is not None:
+                if i == 0:
+                    sim.reset(result.q)  # start at rest on the first command: no transient from elsewhere
+                else:
+                    sim.command(result.q)
+                sim.step(settings.steps_per_frame)
+                q_sim[i] = sim.joint_positions()
+                if p.obj is not None:
+                    touching = object_contacts(sim)
+                    for finger in touching:
+                        contact_time.setdefault(finger, float(t))
+                    hold.update(touching, q)
+    finally:
+        if sim is not None:
+            sim.close()
+    snapshots = {label: int(np.argmin(np.abs(times - at))) for label, at in p.snapshots.items()}
+    return Trace(
+        hand=target.name,
+        mapping=mapper.params.mode,
+        experiment=experiment,
+        fingers=target.fingers,
+        parameters=mapper.params.as_dict(),
+        t=times,
+        q_primary=q_ph,
+        q_command=q_cmd,
+        q_sim=q_sim,
+        k=k,
+        k_reference=k_ref,
+        converged=converged,
+        compute_us=compute,
+        contact_time=contact_time,
+        held=tuple(f for f in target.fingers if f in hold.held),
+        final_contacts=tuple(f for f in target.fingers if f in touching),
+        obj=p.obj,
+        snapshots=snapshots,
+    )
+
+
+def run_named(
+    hand: str,
+    mapping: str,
+    experiment: str,
+    settings: RunSettings | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> Trace:
+    """`run` by names: loads the hands and builds the mappers (workspace data from the cache, or built)."""
+    settings = settings or RunSettings()
+    primary, target = load_hand(settings.primary), load_hand(hand)
+    return run(
+        make_mapper(primary, target, mapping, overrides),
+        make_mapper(primary, target, "distance"),
+        experiment,
+        settings,
+    )
