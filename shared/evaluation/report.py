@@ -129,8 +129,9 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path) -
         f"Experiments: {', '.join(results['experiments'])}. Primary hand: {ev['primary']}.",
         "",
         f"Lock-step at {ev['frame_rate']:g} PH frames per second of motion time, {ev['steps_per_frame']} physics "
-        f"steps of {1e3 / ev['physics_rate']:g} ms per frame. Wall time {t['wall_s']:.1f} s on {t['jobs']} "
-        "process(es), workspace precompute included where the cache was cold.",
+        f"steps of {1e3 / ev['physics_rate']:g} ms per frame. Wall time {t.get('total_s', t['wall_s']):.1f} s "
+        f"(the runs {t['wall_s']:.1f} s on {t['jobs']} process(es), workspace precompute included where the cache "
+        "was cold; the rest, figures and files).",
         "",
         "## Results (from the mapper's command)",
         "",

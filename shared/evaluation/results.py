@@ -59,9 +59,8 @@ def software() -> dict[str, Any]:
 
 def build_results(config: EvalConfig, raw: dict[str, Any], command: str | None = None) -> dict[str, Any]:
     main = raw["main"]
-    mapping_params: dict[str, dict[str, Any]] = {}
-    for r in main:
-        mapping_params.setdefault(r["hand"], {})[r["mapping"]] = r["parameters"]
+    by_pair = {(r["hand"], r["mapping"]): r["parameters"] for r in main}
+    mapping_params = {h: {m: by_pair[(h, m)] for m in config.mappings if (h, m) in by_pair} for h in config.hands}
     sweep = None
     if config.sweep:
         sweep = {
