@@ -137,12 +137,9 @@ def test_sweep_in_worker_processes(tmp_path: Path) -> None:
     assert figures["sweep"].read_bytes()[:8] == PNG_SIGNATURE
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the pure Cartesian baseline (k ≡ 1 on every finger) leaves Allegro's thumb and index ~65 mm apart while "
-    "the PH tips touch: every finger's thumb-relative task is active at once and the far ones pull the thumb away",
-)
 def test_allegro_cartesian_baseline_closes_the_pinch() -> None:
+    """Every finger follows the thumb at once (k ≡ 1); the thumb still meets the finger it is pinching (the
+    IK weighs each finger's task by its PH proximity to the thumb)."""
     from shared.evaluation.runner import RunSettings, run_named
     from shared.hands import load_hand
 

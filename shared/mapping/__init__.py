@@ -20,6 +20,7 @@ def __getattr__(name: str):
         return getattr(mapper, name)
     raise AttributeError(f"module 'shared.mapping' has no attribute {name!r}")
 
+
 __all__ = [
     "MODES",
     "Mapper",

@@ -34,7 +34,7 @@ from shared.mapping.tips import TipKinematics
 
 STALL = 0.998  # an accepted step that keeps more than this share of the weighted squared error is the last
 MAX_STEP = 0.15  # [rad] largest joint change of one iteration: a trust region near singular configurations
-THUMB_WEIGHT = 0.1  # [-] weight of the thumb's own position target while some finger follows the thumb
+THUMB_WEIGHT = 0.01  # [-] weight of the thumb's own position target while some finger follows the thumb
 MAX_DAMPING_GROWTH = 1e4  # [-] a step rejected with the damping raised this much ends the iteration
 LIMIT_EPS = 1e-9  # [rad] a joint this close to a limit counts as at the limit
 SECONDARY_ITERATIONS = 1  # [-] iterations per frame at most once every position is within tolerance
@@ -106,6 +106,7 @@ class FingertipIK:
         frame_step: float = np.inf,
         posture: np.ndarray | None = None,
         posture_weight: np.ndarray | None = None,
+        task_weight: np.ndarray | None = None,
     ) -> IKResult:
         """Move the `active` fingers (F,) bool from q0 [rad] towards the position targets base + coupling · thumb
         tip (F, 3) [m], (F,) [-], each finger's joints towards `posture` (nq,) [rad] with `posture_weight` (F,)
@@ -126,7 +127,7 @@ class FingertipIK:
         box_hi = np.minimum(hand.upper[cols], q0[cols] + frame_step)
         c = coupling[rows]
         followers = bool(c.max() > 0.0)
-        weight = np.ones(n_a)
+        weight = np.ones(n_a) if task_weight is None else task_weight[rows].astype(float)
         # The thumb's own target weighs less the more the fingers follow the thumb: THUMB_WEIGHT at coupling 1,
         # 1 at coupling 0 (continuous in k).
         weight[rows == self.thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())

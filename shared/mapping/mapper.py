@@ -39,6 +39,8 @@ from shared.mapping.tips import TipKinematics
 from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
 
 LIMIT_DT_MAX = 0.02  # [s] the velocity limit's time step at most: after a pause the command resumes in steps
+TASK_WEIGHT_EPS = 0.002  # [m] regularizes the ratio: fingers within a few mm of the nearest weigh alike
+TASK_WEIGHT_MIN = 0.01  # [-] the weight of the task of a finger far from the thumb, relative to the nearest
 POSTURE_WEIGHT = 0.3  # [m/rad] a finger's pull towards q_Q in the IK at k = 0, falling linearly to 0 at k = 1
 
 
@@ -83,6 +85,7 @@ class Mapper:
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
+        self._ph_thumb = ph_index["thumb"]
         self._finger_cols = [target.finger_joint_index[f] for f in target.fingers]
 
     def gains_and_targets(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,6 +98,16 @@ class Mapper:
         thumb, offsets = self.distance.thumb_target(ph_tips), self.distance.offsets(ph_tips)
         k = self.distance.gains(ph_tips) if mode == "distance" else np.ones(len(self.fingers))
         return k, thumb, offsets
+
+    def _task_weights(self, ph_tips: np.ndarray) -> np.ndarray:
+        """Each finger's position task weighs by how near its PH finger is to the PH thumb, relative to the nearest
+        (1 for the nearest, down to TASK_WEIGHT_MIN): when several fingers follow the thumb at once (the Cartesian
+        baseline, a grasp), the thumb goes to the finger it is meeting instead of a compromise between all."""
+        d = np.linalg.norm(ph_tips[self._sources] - ph_tips[self._ph_thumb], axis=1)
+        d[self._thumb] = np.inf
+        w = np.clip((d.min() + TASK_WEIGHT_EPS) / (d + TASK_WEIGHT_EPS), TASK_WEIGHT_MIN, 1.0)
+        w[self._thumb] = 1.0
+        return w
 
     def solve(
         self, q_primary: np.ndarray, warm_start: np.ndarray | None = None, dt: float | None = None
@@ -157,6 +170,7 @@ class Mapper:
             frame_step=p.ik_frame_step,
             posture=q_q,
             posture_weight=POSTURE_WEIGHT * (1.0 - k),
+            task_weight=self._task_weights(ph_pos),
         )
         q = self.target.clamp(res.q)
         if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise

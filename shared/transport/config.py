@@ -3,8 +3,9 @@
 A Zenoh config file (TLS, access control, tuning) is the base; on top of it handmap always sets the topology —
 mode, connect and listen endpoints, each from the command line, else the `HANDMAP_*` environment variable, else
 the role's default — so a file's own `mode`/`connect`/`listen` are replaced: give those as options or variables.
-`KEY:VALUE` overrides (Zenoh config paths, JSON5 values) are applied last, environment first. Defaults keep everything on loopback with multicast scouting off, so nothing listens beyond
-this machine and parallel runs never find each other by accident.
+`KEY:VALUE` overrides (Zenoh config paths, JSON5 values) are applied last, environment first. Defaults keep
+everything on loopback with multicast scouting off, so nothing listens beyond this machine and parallel runs
+never find each other by accident.
 
     HANDMAP_ZENOH_MODE    peer | client | router         --zenoh-mode
     HANDMAP_CONNECT       comma-separated endpoints       --connect
