@@ -187,25 +187,41 @@ class _HandVisual:
         self.q_origin = _quat_from_rpy(np.array([j.origin_rpy for j in joints], dtype=float))  # (N, 4)
         # Joint rotation: q_origin ⊗ [axis sin(θ/2), cos(θ/2)] = cos(θ/2) q_origin + sin(θ/2) (q_origin ⊗ [axis, 0]).
         self.q_axis = _quat_mul(self.q_origin, np.hstack([axes, np.zeros((n, 1))]))
-        self.constant_columns = list(
-            rr.Transform3D.columns(
-                translation=np.array([j.origin_xyz for j in joints], dtype=float),
-                parent_frame=[paths.link_frame(self.name, j.parent_link) for j in joints],
-                child_frame=[paths.link_frame(self.name, j.child_link) for j in joints],
-            )
-        )
+        self.translations = np.array([j.origin_xyz for j in joints], dtype=float)
+        self.parent_frames = [paths.link_frame(self.name, j.parent_link) for j in joints]
+        self.child_frames = [paths.link_frame(self.name, j.child_link) for j in joints]
         self.n_joints = n
-        self.offsets = _unit_offsets(n)
+        self.poses: list[tuple[int, np.ndarray]] = []  # (t_ns, (N, 4) quaternions) not yet sent
+        self.targets: list[tuple[int, np.ndarray]] = []  # (t_ns, (F, 3)) not yet sent
         self.joints_path = paths.hand_joints(self.name)
         self.targets_path = paths.tip_targets(self.name)
         self.gain_paths = [paths.gain(self.name, f) for f in kin.fingers]
-        self.targets_offsets = np.array([0, len(kin.fingers)], dtype=np.int32)  # one row of F points
         self.pose_gate = _Decimator(period_ns)
         self.targets_gate = _Decimator(period_ns)
 
     def quaternions(self, q_full: np.ndarray) -> np.ndarray:
         half = 0.5 * q_full[:, None]
         return np.cos(half) * self.q_origin + np.sin(half) * self.q_axis
+
+    def pose_columns(self, poses: list[tuple[int, np.ndarray]]) -> tuple[_Times, list]:
+        """Rows of every joint for several poses: one Rerun chunk instead of one per pose."""
+        k, n = len(poses), self.n_joints
+        times = _Times(np.repeat(np.array([t for t, _ in poses], dtype=np.int64), n))
+        quats = np.concatenate([qs for _, qs in poses])
+        constant = rr.Transform3D.columns(
+            translation=np.tile(self.translations, (k, 1)),
+            parent_frame=self.parent_frames * k,
+            child_frame=self.child_frames * k,
+        )
+        quaternions = _column(_QUATERNION[0], _vectors(quats, _QUATERNION[1]), _unit_offsets(k * n))
+        return times, [*constant, quaternions]
+
+    def target_columns(self, targets: list[tuple[int, np.ndarray]]) -> tuple[_Times, list]:
+        f = len(self.kin.fingers)
+        times = _Times(np.array([t for t, _ in targets], dtype=np.int64))
+        points = np.concatenate([p for _, p in targets])
+        offsets = np.arange(len(targets) + 1, dtype=np.int32) * f
+        return times, [_column(_POSITIONS[0], _vectors(points, _POSITIONS[1]), offsets)]
 
 
 class HandViewer:
@@ -359,10 +375,10 @@ class HandViewer:
         hv = self._hand(hand)
         if not self._admit(hv.pose_gate, t_ns):
             return False
-        q_full = hv.kin.full_positions(hv.kin.check(q))
-        quaternions = _column(_QUATERNION[0], _vectors(hv.quaternions(q_full), _QUATERNION[1]), hv.offsets)
-        times = _Times(np.full(hv.n_joints, int(t_ns), dtype=np.int64))
-        self.recording.send_columns(hv.joints_path, indexes=[times], columns=[*hv.constant_columns, quaternions])
+        quaternions = hv.quaternions(hv.kin.full_positions(hv.kin.check(q)))
+        with self._lock:
+            hv.poses.append((int(t_ns), quaternions))
+        self._flush_if_due()
         return True
 
     def log_targets(self, hand: str, t_ns: int, tip_targets: np.ndarray) -> bool:
@@ -373,10 +389,9 @@ class HandViewer:
         targets = np.asarray(tip_targets, dtype=float)
         if targets.shape != (len(hv.kin.fingers), 3):
             raise ParameterError(f"{hand}: tip targets have shape {targets.shape}, expected ({len(hv.kin.fingers)}, 3)")
-        positions = _column(_POSITIONS[0], _vectors(targets, _POSITIONS[1]), hv.targets_offsets)
-        self.recording.send_columns(
-            hv.targets_path, indexes=[_Times(np.array([int(t_ns)], dtype=np.int64))], columns=[positions]
-        )
+        with self._lock:
+            hv.targets.append((int(t_ns), targets.copy()))
+        self._flush_if_due()
         return True
 
     # --- scalars -------------------------------------------------------------------------------------------
@@ -396,6 +411,12 @@ class HandViewer:
             self._pending += len(series)
             self._scalar_rows += len(series)
             due = self._pending >= self._flush_rows or now - self._last_flush >= self._flush_period_ns
+        if due:
+            self.flush()
+
+    def _flush_if_due(self) -> None:
+        with self._lock:
+            due = time.monotonic_ns() - self._last_flush >= self._flush_period_ns
         if due:
             self.flush()
 
@@ -424,8 +445,18 @@ class HandViewer:
             self._series = {}
             self._pending = 0
             self._last_flush = time.monotonic_ns()
-            if batches:
+            visuals = []
+            for hv in self._hands.values():
+                if hv.poses:
+                    visuals.append((hv.joints_path, *hv.pose_columns(hv.poses)))
+                    hv.poses = []
+                if hv.targets:
+                    visuals.append((hv.targets_path, *hv.target_columns(hv.targets)))
+                    hv.targets = []
+            if batches or visuals:
                 self._flushes += 1
+        for path, times, columns in visuals:
+            self.recording.send_columns(path, indexes=[times], columns=columns)
         for path, ts, vs in batches:
             values = _column(_SCALARS[0], pa.array(vs, type=pa.float64()), _unit_offsets(len(vs)))
             self.recording.send_columns(path, indexes=[_Times(np.array(ts, dtype=np.int64))], columns=[values])
