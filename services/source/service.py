@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shared.errors import MessageError, ParameterError
+from shared.errors import HandmapError, MessageError, ParameterError
 from shared.hands import load_hand
 from shared.messages import Control, HandJoints, HandState, decode
 from shared.motions import MOTIONS, make_motion
@@ -22,19 +22,34 @@ FEEDBACK_SCENARIOS = ("sphere", "cylinder")
 
 
 class Feedback:
-    """Which PH fingers to hold because their target-hand finger touches the scenario's object."""
+    """Which PH fingers to hold because the target-hand finger they drive touches the scenario's object.
+
+    A TH finger is matched to its PH finger through the TH's hand config (`finger.source`), so hands whose finger
+    names differ from the PH's hold the right finger."""
 
     def __init__(self, finger_names: tuple[str, ...]):
         self.finger_names = set(finger_names)
         self.held: set[str] = set()
         self.lock = threading.Lock()
+        self._sources: dict[str, dict[str, str]] = {}  # TH hand -> TH finger -> PH finger
+
+    def _sources_of(self, hand: str) -> dict[str, str]:
+        if hand not in self._sources:
+            config = load_hand(hand).config
+            self._sources[hand] = {f.name: f.source for f in config.fingers}
+        return self._sources[hand]
 
     def on_state(self, state: HandState) -> None:
+        try:
+            sources = self._sources_of(state.hand)
+        except HandmapError:  # a hand this machine does not know: nothing to hold by
+            return
         touching = {
-            f.finger
+            sources[f.finger]
             for f in state.fingers
-            if f.finger in self.finger_names and any(t not in self.finger_names for t in f.touching)
+            if f.finger in sources and any(t not in sources for t in f.touching)
         }
+        touching &= self.finger_names
         if touching - self.held:
             with self.lock:
                 self.held |= touching
