@@ -24,6 +24,9 @@ from shared.session_metrics import SessionMetrics
 
 STOP = object()
 RATE_LOG_PERIOD_S = 1.0
+# Rerun keeps an index entry per chunk until the .rrd closes (a chunk per series and flush): flushing every
+# second, not every 100 ms, keeps that growth to ~20 KB/s at 1 kHz, at the price of views up to 1 s behind.
+VIEW_FLUSH_S = 1.0
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
@@ -127,7 +130,7 @@ def open_viewer(args: argparse.Namespace, default_rrd: Path, hands: list[str]):
         sinks = [rr.GrpcSink()] + ([rr.FileSink(str(rrd))] if rrd else [])
         rec.set_sinks(*sinks)
     unique = list(dict.fromkeys(hands))
-    return HandViewer([load_hand(h) for h in unique], rec), rrd
+    return HandViewer([load_hand(h) for h in unique], rec, flush_period_s=VIEW_FLUSH_S), rrd
 
 
 def show(viewer, message) -> None:

@@ -41,6 +41,8 @@ from shared.viewer import paths
 
 log = logging.getLogger(__name__)
 
+DRAIN_PERIOD_NS = 500_000_000  # how often the SDK is made to catch up with what was sent
+DRAIN_TIMEOUT_S = 5.0
 PRIMARY_COLOR = (230, 185, 150)  # the human hand
 TARGET_COLORS = ((120, 160, 220), (140, 200, 140), (220, 170, 100), (185, 145, 220), (200, 200, 120))
 TIP_TARGET_COLOR = (255, 60, 40)
@@ -279,7 +281,7 @@ class HandViewer:
 
         self._series: dict[str, tuple[list[int], list[float]]] = {}
         self._pending = 0
-        self._last_flush = time.monotonic_ns()
+        self._last_flush = self._last_drain = time.monotonic_ns()
         self._visuals_logged = self._visuals_decimated = 0
         self._scalar_rows = self._flushes = self._after_close = 0
 
@@ -460,6 +462,13 @@ class HandViewer:
         for path, ts, vs in batches:
             values = _column(_SCALARS[0], pa.array(vs, type=pa.float64()), _unit_offsets(len(vs)))
             self.recording.send_columns(path, indexes=[_Times(np.array(ts, dtype=np.int64))], columns=[values])
+        now = time.monotonic_ns()
+        if now - self._last_drain >= DRAIN_PERIOD_NS:
+            # Wait for Rerun's own threads to write what was sent: on a busy machine (the logger runs niced) they
+            # fall behind and the SDK's queue would grow without bound; waiting here moves the backlog to the
+            # logger's own inbox, which its status reports.
+            self._last_drain = now
+            self.recording.flush(timeout_sec=DRAIN_TIMEOUT_S)
         return sum(len(ts) for _, ts, _ in batches)
 
     # --- lifetime ------------------------------------------------------------------------------------------
