@@ -3,7 +3,7 @@
 Reports what degrades only with time: drops per stream (from the metrics logger's summary of the session, which
 sees every stream), end-to-end latency per window (from the simulator's receipts, decoded as they come so that
 the benchmark's own memory stays flat), rejected inputs, and the resident memory of every process after the
-warm-up and at the end.
+warm-up, after the first window (the start growth is judged from) and at the end of every window.
 """
 
 from __future__ import annotations
@@ -86,12 +86,14 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         processes = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         subs = [graph.session.declare_subscriber(graph.keys.state(h), windows) for h in hands]
         time.sleep(WARMUP_S)
-        memory_start = rss_mb(processes)
+        memory_samples = [rss_mb(processes)]
         windows.active, windows.started = True, time.monotonic()
         end = time.monotonic() + 60.0 * minutes
         while (now := time.monotonic()) < end:
             time.sleep(min(window_s, end - now))
             row = windows.close_window()
+            row["memory_mb"] = rss_mb(processes)
+            memory_samples.append(row["memory_mb"])
             if progress:
                 e = row["end_to_end_us"]
                 print(
@@ -100,7 +102,10 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
                     file=sys.stderr,
                     flush=True,
                 )
-        memory_end = rss_mb(processes)
+        memory_end = memory_samples[-1]
+        # Allocator pools and caches fill during the first minutes (Python never returns its heap): growth is
+        # judged from the end of the first window, the warm-up's reading kept beside it.
+        memory_start = memory_samples[1] if len(memory_samples) > 2 else memory_samples[0]
         restarts = dict(Counter(name for name, _, _ in graph.supervisor.restart_log))
         for sub in subs:
             sub.undeclare()
@@ -119,6 +124,7 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         "rates_hz": {k: v for k, v in summary["rates_hz"].items() if not k.startswith("status/")},
         "memory_mb": {
             n: {
+                "after_warmup": memory_samples[0][n],
                 "start": memory_start[n],
                 "end": memory_end[n],
                 "growth_percent": round(100 * (memory_end[n] - memory_start[n]) / memory_start[n], 2),
