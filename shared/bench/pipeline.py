@@ -37,6 +37,8 @@ from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence
 from shared.transport.keys import Keys
 
 WARMUP_S = 1.0
+RELAY_ATTEMPTS = 3
+RELAY_START_S = 15.0
 
 
 def free_port() -> int:
@@ -78,27 +80,21 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
     env = {"HANDMAP_SESSION": session_name, "HANDMAP_ROUTER_PORT": str(port)}
     with Graph(services=["router"], settings=env, output=lambda *_: None) as graph:
         endpoint = f"tcp/127.0.0.1:{port}"
-        relay = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "shared.bench.relay",
-                "--prefix",
-                prefix,
-                "--size",
-                str(sizes[1]),
-                "--connect",
-                endpoint,
-            ],
-            stdout=subprocess.DEVNULL,
-        )
+        argv = [sys.executable, "-m", "shared.bench.relay", "--prefix", prefix, "--size", str(sizes[1])]
+        alive = threading.Event()
+        session = graph.session
+        session.liveliness().declare_subscriber(f"{prefix}/alive", lambda s: alive.set(), history=True)
+        # Seen now and then on this machine: a relay whose liveliness token never shows; such a relay is replaced.
+        for _ in range(RELAY_ATTEMPTS):
+            relay = subprocess.Popen([*argv, "--connect", endpoint], stdout=subprocess.DEVNULL)
+            if alive.wait(RELAY_START_S):
+                break
+            relay.kill()
+            relay.wait(10)
+        else:
+            raise RuntimeError(f"the floor relay did not come up in {RELAY_ATTEMPTS} attempts")
         try:
             latencies: list[int] = []
-            alive = threading.Event()
-            session = graph.session
-            session.liveliness().declare_subscriber(f"{prefix}/alive", lambda s: alive.set(), history=True)
-            if not alive.wait(60):
-                raise RuntimeError(f"the floor relay did not come up (exit code {relay.poll()})")
 
             def back(sample: zenoh.Sample) -> None:
                 now = time.time_ns()
