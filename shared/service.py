@@ -210,6 +210,13 @@ def run_service(
     except zenoh.ZError as exc:
         raise HandmapError(f"{name}: zenoh session failed: {exc}") from None
     logger.info("stopped after %.1f s", time.monotonic() - started)
+    stuck = [t.name for t in threading.enumerate() if t is not threading.current_thread() and not t.daemon]
+    if stuck:
+        # A receive loop that the closed session did not wake (seen with client sessions): the interpreter would
+        # wait for it forever at exit. Everything is finished, so leave now.
+        logger.warning("threads %s still blocked after the session closed; exiting", stuck)
+        logging.shutdown()
+        os._exit(0)
     return 0
 
 
