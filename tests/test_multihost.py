@@ -4,7 +4,6 @@ first "host", mapper and simulator as clients of the second. Commands cross the 
 from __future__ import annotations
 
 import os
-import socket
 import threading
 
 import pytest
@@ -16,12 +15,7 @@ from shared.launch.supervisor import Supervisor
 from shared.messages import HandState, decode
 from shared.transport.config import settings_for
 from shared.transport.keys import Keys
-
-
-def free_port(host: str) -> int:
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
+from tests.support import free_port
 
 
 def test_services_on_two_hosts_talk_through_their_routers() -> None:

@@ -35,6 +35,7 @@ from shared.launch.graph import AliveWatch
 from shared.messages import HandState, decode
 from shared.transport.config import DEFAULT_PEER_LISTEN, DEFAULT_ROUTER_ENDPOINT, ZenohSettings, settings_for
 from shared.transport.keys import Keys
+from tests.support import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 SECURE = ROOT / "deploy" / "secure"
@@ -50,12 +51,6 @@ LEAKY_ENV = (
     "HANDMAP_SERVICE_NAME",
 )
 READY_S = 30.0
-
-
-def free_port(host: str) -> int:
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
 
 
 def second_host() -> str:
