@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import threading
 from collections import deque
 
+from shared.launch.supervisor import free_port
 from shared.messages import decode
 
-
-def free_port(host: str = "127.0.0.1") -> int:
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
+__all__ = ["Inbox", "free_port", "handmap"]
 
 
 def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -17,7 +17,6 @@ payloads of the PH frame's and the command's sizes, at the same rate, through th
 from __future__ import annotations
 
 import os
-import socket
 import struct
 import subprocess
 import sys
@@ -31,6 +30,7 @@ import psutil
 import zenoh
 
 from shared.launch.graph import Graph
+from shared.launch.supervisor import free_port
 from shared.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
 from shared.pacing import Ticker
 from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
@@ -39,12 +39,6 @@ from shared.transport.keys import Keys
 WARMUP_S = 1.0
 RELAY_ATTEMPTS = 3
 RELAY_START_S = 15.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Capture:

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import psutil
 
-from shared.bench.pipeline import free_port
 from shared.launch.graph import Graph
+from shared.launch.supervisor import free_port
 from shared.messages import HandState, decode
 from shared.stats import Histogram
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import sys
 import threading
 import time
@@ -40,12 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
     p.set_defaults(func=run)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -131,6 +124,7 @@ class Progress:
 
 def run(args: argparse.Namespace) -> int:
     from shared.launch.graph import Graph
+    from shared.launch.supervisor import free_port
     from shared.messages import Control
     from shared.transport.channels import Outlet
 
@@ -139,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{args.scenario}").resolve()
     out.mkdir(parents=True, exist_ok=True)
-    args.router_port = args.router_port or _free_port()
+    args.router_port = args.router_port or free_port()
     args.session = args.session or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(

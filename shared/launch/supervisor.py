@@ -58,6 +58,13 @@ def _router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
     return None
 
 
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port nobody listens on at the moment, for a router of one's own (tests, benchmarks, `handmap run`)."""
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
 def wait_port(host: str, port: int, timeout: float, process: subprocess.Popen | None = None) -> bool:
     """True once host:port accepts connections; False after `timeout`, or at once if `process` has exited."""
     deadline = time.monotonic() + timeout
