@@ -37,8 +37,7 @@ from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence
 from shared.transport.keys import Keys
 
 WARMUP_S = 1.0
-RELAY_ATTEMPTS = 3
-RELAY_START_S = 15.0
+RELAY_START_S = 60.0
 
 
 class Capture:
@@ -74,19 +73,21 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
     env = {"HANDMAP_SESSION": session_name, "HANDMAP_ROUTER_PORT": str(port)}
     with Graph(services=["router"], settings=env, output=lambda *_: None) as graph:
         endpoint = f"tcp/127.0.0.1:{port}"
-        argv = [sys.executable, "-m", "shared.bench.relay", "--prefix", prefix, "--size", str(sizes[1])]
-        alive = threading.Event()
+        relay = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "shared.bench.relay",
+                "--prefix",
+                prefix,
+                "--size",
+                str(sizes[1]),
+                "--connect",
+                endpoint,
+            ],
+            stdout=subprocess.DEVNULL,
+        )
         session = graph.session
-        session.liveliness().declare_subscriber(f"{prefix}/alive", lambda s: alive.set(), history=True)
-        # Seen now and then on this machine: a relay whose liveliness token never shows; such a relay is replaced.
-        for _ in range(RELAY_ATTEMPTS):
-            relay = subprocess.Popen([*argv, "--connect", endpoint], stdout=subprocess.DEVNULL)
-            if alive.wait(RELAY_START_S):
-                break
-            relay.kill()
-            relay.wait(10)
-        else:
-            raise RuntimeError(f"the floor relay did not come up in {RELAY_ATTEMPTS} attempts")
         try:
             latencies: list[int] = []
 
@@ -103,6 +104,14 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
                 express=True,
                 reliability=zenoh.Reliability.RELIABLE,
             )
+            # The relay is up when it echoes. (A liveliness token declared right after the relay opens its
+            # session was missed by this side about one time in three: the data path is the test that counts.)
+            deadline = time.monotonic() + RELAY_START_S
+            while not latencies:
+                if time.monotonic() > deadline or relay.poll() is not None:
+                    raise RuntimeError(f"the floor relay did not answer (exit code {relay.poll()})")
+                pub.put(struct.pack("<q", time.time_ns()))
+                time.sleep(0.05)
             pad = bytes(max(0, sizes[0] - 8))
             stop = threading.Event()
             ticker = Ticker(rate)

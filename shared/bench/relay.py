@@ -38,7 +38,6 @@ def main() -> None:
             pub.put(sample.payload.to_bytes()[:8] + pad)
 
         session.declare_subscriber(f"{args.prefix}/in", relay)
-        session.liveliness().declare_token(f"{args.prefix}/alive")
         stop.wait()
 
 
