@@ -143,4 +143,5 @@ def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path
     assert wall < original.duration_s  # 10× faster than recorded, start-up included
     verify = handmap("replay", str(tmp_path / "session.mcap"), "--verify", "--json")
     out = json.loads(verify.stdout)
-    assert out["frames"] > 100 and out["mismatches"] == 0, out
+    # Every command the replay produced is checked; how many there are depends on the machine's load (above).
+    assert out["frames"] > 0.1 * count(original, "ph/joints") - 10 and out["mismatches"] == 0, out
