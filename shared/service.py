@@ -25,6 +25,8 @@ from types import ModuleType
 
 import zenoh
 
+from shared import cpu_latency
+from shared.blas import use_one_blas_thread
 from shared.errors import HandmapError, MessageError
 from shared.transport import config as zconfig
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
@@ -132,6 +134,18 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     zconfig.add_arguments(parser)
 
 
+def add_cpu_latency_argument(parser: argparse.ArgumentParser) -> None:
+    """`--cpu-latency-us` of the command-path services (source, mapper, simulator): see shared/cpu_latency.py."""
+    parser.add_argument(
+        "--cpu-latency-us",
+        type=int,
+        default=int(os.environ.get("HANDMAP_CPU_LATENCY_US") or cpu_latency.DEFAULT_US),
+        metavar="US",
+        help="hold the CPUs' wakeup latency at most this many µs while running; negative: no request "
+        f"[env HANDMAP_CPU_LATENCY_US; {cpu_latency.DEFAULT_US}]",
+    )
+
+
 def add_stale_argument(parser: argparse.ArgumentParser, what: str) -> None:
     """`--stale-after`: shared by the mapper and the simulator, which both hold their output when input stops."""
     parser.add_argument(
@@ -169,6 +183,7 @@ def run_service(
     """
     if niceness:
         os.nice(niceness)
+    use_one_blas_thread()  # (the mapper's Mapper applies it again once scipy's BLAS is loaded)
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)
@@ -182,6 +197,8 @@ def run_service(
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     effective = {k: v for k, v in vars(args).items() if k != "func"}
+    if getattr(args, "cpu_latency_us", -1) >= 0:
+        effective["cpu_latency"] = cpu_latency.hold_cpu_latency(args.cpu_latency_us)
     logger.info("config %s", json.dumps({"service": name, **effective, "zenoh": settings.describe()}, default=str))
     zenoh.init_log_from_env_or("error")
     # Zenoh delivers samples on its own threads; a short GIL switch interval bounds how long they wait for a busy

@@ -355,13 +355,8 @@ class WorkspaceCartesian:
         corners = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.intp)
         self.corners = corners
         both = np.concatenate([np.arange(len(ws.pairs))] * 2)  # evaluate's points: every pair's thumb, then finger
-        self._pattern = (
-            self.origins[both],
-            1.0 / self.steps[both, None],
-            self.shapes[both] - 1,
-            self.starts[both],
-            self.strides[both],
-        )
+        self._pattern = self._layout(both)
+        self._points = np.concatenate([np.full(len(ws.pairs), self.ph_thumb), self.ph_rows])  # PH tip rows of those
         # The TH hulls' facets, padded to one (P, m, 4) array, for projecting the thumb targets into TH H.
         hulls = [p.th_hull for p in ws.pairs]
         m = max((len(h.equations) for h in hulls if h is not None), default=1)
@@ -384,33 +379,39 @@ class WorkspaceCartesian:
 
     def transition(self, points: np.ndarray, pair_rows: np.ndarray) -> np.ndarray:
         """f of each point (N, 3) in its pair's grid (pair_rows (N,)), trilinear; 0 outside the grid."""
-        return self._transition(
-            points,
+        return self._transition(points, *self._layout(pair_rows))
+
+    def _layout(self, pair_rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per point: its grid's origin, inverse step, last cell, flat start, strides and 8 corner offsets."""
+        stride = self.strides[pair_rows]
+        return (
             self.origins[pair_rows],
             1.0 / self.steps[pair_rows, None],
             self.shapes[pair_rows] - 1,
             self.starts[pair_rows],
-            self.strides[pair_rows],
+            stride,
+            stride @ self.corners.T,
         )
 
-    def _transition(self, points, origin, inv_step, last, start, stride) -> np.ndarray:
+    def _transition(self, points, origin, inv_step, last, start, stride, corner_offsets) -> np.ndarray:
         rel = (points - origin) * inv_step
         cell = np.floor(rel)
         frac = rel - cell
         cell = cell.astype(np.intp)
-        inside = np.all((cell >= 0) & (cell < last), axis=1)
+        inside = ((cell >= 0) & (cell < last)).all(axis=1)
         cell *= inside[:, None]
-        base = start + np.einsum("nd,nd->n", cell, stride)
-        vals = self.flat[base[:, None] + np.einsum("kd,nd->nk", self.corners, stride)]  # (N, 8)
-        wx, wy, wz = (np.stack([1.0 - frac[:, d], frac[:, d]], axis=1) for d in range(3))
-        w = (wx[:, :, None, None] * wy[:, None, :, None] * wz[:, None, None, :]).reshape(-1, 8)  # corners' order
-        return np.einsum("nk,nk->n", vals, w) * inside
+        v = self.flat[(start + (cell * stride).sum(axis=1))[:, None] + corner_offsets]  # (N, 8), corners x-major
+        # Trilinear: interpolate along x, then y, then z (corner index = 4 dx + 2 dy + dz).
+        fx, fy, fz = frac[:, 0:1], frac[:, 1:2], frac[:, 2:3]
+        v = v[:, :4] + fx * (v[:, 4:] - v[:, :4])
+        v = v[:, :2] + fy * (v[:, 2:] - v[:, :2])
+        return (v[:, 0] + fz[:, 0] * (v[:, 1] - v[:, 0])) * inside
 
     def evaluate(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(thumb target (3,), finger offsets from the thumb (F_TH, 3), k (F_TH,)) for the PH tips (F_PH, 3)."""
         n = len(self.ph_rows)
         p_thumb, p_finger = ph_tips[self.ph_thumb], ph_tips[self.ph_rows]
-        f = self._transition(np.vstack([np.broadcast_to(p_thumb, (n, 3)), p_finger]), *self._pattern)
+        f = self._transition(ph_tips[self._points], *self._pattern)
         k_pair = workspace_gain(np.minimum(f[:n], f[n:]))  # eqs. 21-22
         thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
         k = np.zeros(self.n_fingers)
