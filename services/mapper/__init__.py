@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments, add_stale_argument
+from shared.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "mapper"
 HELP = "map primary-hand frames to one target hand's joint commands"
@@ -30,6 +30,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
+    )
+    add_cpu_latency_argument(parser)
+    parser.add_argument(
+        "--spin-us",
+        type=float,
+        default=float(env("HANDMAP_SPIN_US") or 0.0),
+        metavar="US",
+        help="after each frame, poll this long for the next one before sleeping: lower latency for up to a core "
+        "[env HANDMAP_SPIN_US; 0]",
     )
     add_stale_argument(parser, "PH frame")
 

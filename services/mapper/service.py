@@ -7,7 +7,6 @@ import json
 import threading
 import time
 
-import numpy as np
 import zenoh
 
 from shared.errors import HandmapError, MessageError
@@ -127,7 +126,7 @@ class MapperLoop:
             return
         result = self.session.step(q_primary, frame.header.stamp_ns)
         q = result.q
-        if not (np.all(np.isfinite(q)) and np.all(q >= self.hand.lower) and np.all(q <= self.hand.upper)):
+        if not ((q >= self.hand.lower) & (q <= self.hand.upper)).all():  # (NaN fails the comparison too)
             # Unreachable by construction; a last gate so that no bad command ever leaves this process.
             self.ctx.rejections.reject(MessageError("bad_command", f"mapper produced {q}"), "command")
             self.session.reset()
@@ -181,7 +180,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.session.declare_subscriber(ctx.keys.control, loop.on_control)
     # Mapping runs in its own thread, blocked in the receive of the newest frame; the main thread waits for the
     # stop signal, after which run_service closes the session and so ends the receive loop.
-    worker = threading.Thread(target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
+    worker = threading.Thread(
+        target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints, args.spin_us / 1e6),), name="mapper"
+    )
     worker.start()
     watchdog = threading.Thread(target=loop.watch_staleness, name="stale-watchdog", daemon=True)
     watchdog.start()

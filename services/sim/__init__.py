@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments, add_stale_argument
+from shared.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "sim"
 HELP = "simulate one target hand in PyBullet, driven by its joint commands"
@@ -30,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true", help="open PyBullet's GUI (needs a display)")
     parser.add_argument("--position-gain", type=float, default=0.3, help="PyBullet position gain [%(default)s]")
     parser.add_argument("--velocity-gain", type=float, default=1.0, help="PyBullet velocity gain [%(default)s]")
+    add_cpu_latency_argument(parser)
     add_stale_argument(parser, "command")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments
+from shared.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "source"
 HELP = "play a primary-hand motion (glove emulator) on ph/joints"
@@ -17,6 +17,7 @@ HELP = "play a primary-hand motion (glove emulator) on ph/joints"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
+    add_cpu_latency_argument(parser)
     env = os.environ.get
     parser.add_argument("--hand", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
     parser.add_argument(

@@ -34,6 +34,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--observers", action="store_true", help="run the recorder and the metrics logger too; report their load"
     )
+    p.add_argument(
+        "--cpu-latency-us",
+        type=int,
+        default=0,
+        metavar="US",
+        help="CPU wakeup latency the command path holds (see the services' option); negative: none (default 0)",
+    )
+    p.add_argument(
+        "--spin-us",
+        type=float,
+        default=0.0,
+        metavar="US",
+        help="the mappers poll this long for the next frame before sleeping (their --spin-us; default 0)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_pipeline)
 
@@ -96,7 +110,17 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
 
     if not 0 < args.rate <= 2000 or not args.seconds > 0:
         raise SystemExit("handmap bench pipeline: expected 0 < --rate ≤ 2000 and --seconds > 0")
-    out = run(args.hand, args.rate, args.seconds, args.mode, args.scenario, args.floor_seconds, args.observers)
+    out = run(
+        args.hand,
+        args.rate,
+        args.seconds,
+        args.mode,
+        args.scenario,
+        args.floor_seconds,
+        args.observers,
+        args.cpu_latency_us,
+        args.spin_us,
+    )
     if args.json:
         print(json.dumps(out))
         return 0
@@ -110,7 +134,7 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
     for stream, hz in out["achieved_hz"].items():
         print(f"  {stream:<24} {hz:8.1f} Hz")
     print(f"  drops: {out['drops']} {out['drops_by_stream']}")
-    print(f"  CPU [% of a core]: {out['cpu_percent']}")
+    print(f"  CPU [% of a core]: {out['cpu_percent']}   CPU wakeup latency: {out['cpu_latency']}")
     for name, counters in out.get("observers", {}).items():
         print(f"  {name}: {counters}")
     return 0

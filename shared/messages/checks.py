@@ -64,11 +64,11 @@ class FrameCheck:
             raise MessageError("joint_names", f"{detail}; expected {self._names}")
         if len(frame.positions) != hand.nq:
             raise MessageError("joint_count", f"{len(frame.positions)} joint values, {hand.name} has {hand.nq}")
-        finite_or_raise(frame.positions, "positions")
         q = np.array(frame.positions, dtype=float)
-        outside = np.flatnonzero((q < self._low) | (q > self._high))
-        if outside.size:
-            i = int(outside[0])
+        # One comparison per joint catches both cases (NaN compares false): the details only on the error path.
+        if not ((q >= self._low) & (q <= self._high)).all():
+            finite_or_raise(q, "positions")
+            i = int(np.flatnonzero((q < self._low) | (q > self._high))[0])
             raise MessageError(
                 "out_of_range",
                 f"{self._names[i]} = {q[i]:.3f} rad is beyond its limits [{hand.lower[i]:.3f}, {hand.upper[i]:.3f}] "
