@@ -6,15 +6,20 @@ kinematics, so in the tip-to-tip and pinch motions the PH thumb and finger tips 
 
 from __future__ import annotations
 
+import json
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from scipy.optimize import least_squares
 
+from shared.cache import cache_dir, model_digest, write_atomically
 from shared.errors import ParameterError
 from shared.hands import HandKinematics, load_hand
+
+log = logging.getLogger("handmap.motions")
+CONTACT_FORMAT_VERSION = 1  # bump when how contact poses are solved changes
 
 OPPOSING = ("index", "middle", "ring", "little")
 APPROACH, HOLD, RELEASE = 1.5, 0.5, 1.5  # [s] each tip-to-tip contact: in, held, out
@@ -52,8 +57,31 @@ def open_pose(hand: HandKinematics) -> np.ndarray:
 
 @cache
 def contact_pose(hand_name: str, finger: str) -> tuple[float, ...]:
-    """A natural PH pose in which the thumb tip touches `finger`'s tip (least squares, deterministic)."""
+    """A natural PH pose in which the thumb tip touches `finger`'s tip (least squares, deterministic).
+
+    Solved once per hand model and cached with the workspaces (shared/cache.py): the solve takes ~0.1 s a finger,
+    which a restarted glove emulator would otherwise spend before its first frame.
+    """
     hand = load_hand(hand_name)
+    key = model_digest((hand,), f"contact:{finger}:v{CONTACT_FORMAT_VERSION}".encode()).hexdigest()[:32]
+    path = cache_dir() / "motions" / f"{hand.name}--{finger}--{key}.json"
+    try:
+        q = json.loads(path.read_text())
+        if len(q) == hand.nq and all(isinstance(v, float) for v in q):
+            return tuple(q)
+    except (OSError, ValueError):
+        pass
+    q = _solve_contact_pose(hand, finger)
+    try:
+        write_atomically(path, json.dumps(q).encode())  # floats round-trip exactly through JSON
+    except OSError as exc:
+        log.warning("cannot write the contact pose cache %s (%s); continuing without it", path, exc)
+    return q
+
+
+def _solve_contact_pose(hand: HandKinematics, finger: str) -> tuple[float, ...]:
+    from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
+
     q_open = open_pose(hand)
     idx = np.concatenate([hand.finger_joint_index["thumb"], hand.finger_joint_index[finger]])
     row = hand.fingers.index(finger)

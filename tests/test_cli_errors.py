@@ -45,6 +45,10 @@ CASES = {
     "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
     "show a broken URDF": (["hands", "show", "{broken_hand}"], "hand.urdf"),
     "map to a broken URDF": (["bench", "mapper", "--hand", "{broken_hand}", "--frames", "10"], "hand.urdf"),
+    "log views to an impossible file": (
+        ["metrics", "--connect", "tcp/127.0.0.1:1", "--save", "/proc/none/x.rrd", "--out", "{tmp}/m"],
+        "cannot open the Rerun views",
+    ),
 }
 
 

@@ -10,6 +10,10 @@ import time
 
 import pytest
 
+from shared.launch.graph import Graph
+from shared.launch.supervisor import free_port
+from shared.messages import JointCommand
+from tests.support import Inbox
 from tests.test_faults import frame, graph, publish  # noqa: F401 (graph: this module gets its own)
 
 
@@ -32,3 +36,30 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(graph, service: 
         if mapped and simulated:
             return
     pytest.fail(f"the graph does not map after {service} was restarted")
+
+
+def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) -> None:
+    """The source is left out of the graph above (there the test publishes the frames); here it plays at 200 Hz."""
+    settings = {
+        "HANDMAP_SESSION": f"restart{os.getpid()}",
+        "HANDMAP_ROUTER_PORT": str(free_port()),
+        "HANDMAP_MODE": "joint",
+        "HANDMAP_RATE": "200",
+        "HANDMAP_OUT_DIR": str(tmp_path),
+    }
+    lines: list[str] = []
+    services = ["router", "source", "mapper-allegro"]
+    with Graph(services=services, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}")) as g:
+        commands = Inbox(JointCommand)
+        g.session.declare_subscriber(g.keys.command("allegro"), commands)
+        assert commands.wait_for(lambda c: True, timeout=30) is not None, "\n".join(lines[-15:])
+        pid = g.supervisor.pid("source")
+        killed_ns, killed = time.time_ns(), time.monotonic()
+        os.kill(pid, signal.SIGKILL)
+        assert g.alive.wait("source", 10, present=False)
+        assert g.alive.wait("source", 30), "\n".join(lines[-15:])
+        print(f"source back after {time.monotonic() - killed:.2f} s")
+        # A frame of the new source process (its sequence starts again at 1) is mapped.
+        fresh = commands.wait_for(lambda c: c.lineage.source_stamp_ns > killed_ns and not c.stale, timeout=20)
+        assert fresh is not None, "\n".join(lines[-15:])
+        print(f"source's frames mapped again after {time.monotonic() - killed:.2f} s")

@@ -17,7 +17,7 @@ import numpy as np
 import zenoh
 
 from services.recorder.service import default_out
-from shared.errors import MessageError
+from shared.errors import HandmapError, MessageError
 from shared.messages import HandJoints, HandState, MappingInfo, decode
 from shared.service import ServiceContext
 from shared.session_metrics import SessionMetrics
@@ -34,16 +34,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out.mkdir(parents=True, exist_ok=True)
     requested = {"ph/joints": args.requested_rate} if args.requested_rate else {}
     metrics = SessionMetrics(ctx.keys, requested, primary=args.primary)
-    viewer = None
     rrd = out / "session.rrd"
-    if not args.no_viewer:
-        viewer, rrd = open_viewer(args, rrd, [args.primary, *args.hands])
-
-        def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
-            for stage, ns in values.items():
-                viewer.log_latency(stage, t_ns, ns / 1e3)
-
-        metrics.on_receipt = on_receipt
+    viewers: list = []  # the worker's HandViewer, once open
+    failed: list[HandmapError] = []  # why the worker could not open it
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     processed = {"n": 0, "backlog_max": 0}
     ctx.counters["messages_processed"] = lambda: processed["n"]
@@ -53,6 +46,24 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
     def work() -> None:
+        # Opening the viewer (Rerun, the hand models) takes a few hundred ms: the service is ready before, its
+        # subscriber queuing what arrives meanwhile, so a restarted metrics logger is back at once.
+        nonlocal rrd
+        viewer = None
+        if not args.no_viewer:
+            try:
+                viewer, rrd = open_viewer(args, rrd, [args.primary, *args.hands])
+            except Exception as exc:  # e.g. a Rerun sink that cannot open: the service stops with this error
+                failed.append(HandmapError(f"cannot open the Rerun views: {exc}"))
+                ctx.stop.set()
+                return
+            viewers.append(viewer)
+
+            def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
+                for stage, ns in values.items():
+                    viewer.log_latency(stage, t_ns, ns / 1e3)
+
+            metrics.on_receipt = on_receipt
         last_rates = time.monotonic()
         while True:
             item = inbox.get()
@@ -97,8 +108,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     sub.undeclare()
     inbox.put(STOP)
     thread.join()
-    files = {"mcap": str(out / "session.mcap"), "rrd": str(rrd) if viewer is not None and rrd else None}
-    if viewer is not None:
+    if failed:
+        raise failed[0]
+    files = {"mcap": str(out / "session.mcap"), "rrd": str(rrd) if viewers and rrd else None}
+    for viewer in viewers:
         viewer.close()
     summary = metrics.summary(files)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

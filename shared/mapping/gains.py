@@ -17,4 +17,4 @@ def distance_gain(delta: np.ndarray, r_in: float, r_out: float) -> np.ndarray:
 
 def workspace_gain(f: np.ndarray) -> np.ndarray:
     """Eq. 22: k = ½(1 − cos(π f)), f ∈ [0, 1] the transition function (1 on H, 0 on H_s)."""
-    return 0.5 * (1.0 - np.cos(np.pi * np.clip(f, 0.0, 1.0)))
+    return 0.5 * (1.0 - np.cos(np.pi * np.minimum(np.maximum(f, 0.0), 1.0)))

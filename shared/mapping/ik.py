@@ -73,8 +73,10 @@ def _spd_solve_with_projector(h, grad, ata, eye) -> tuple[np.ndarray, np.ndarray
     return sol[:, 0], eye - sol[:, 1:]
 
 
-def _angle(r: np.ndarray) -> np.ndarray:
-    return np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles [rad] of the rotations a_i b_iᵀ (A, 3, 3), from trace(a bᵀ) = Σ a ⊙ b (no matrix product)."""
+    cos = (np.einsum("aij,aij->a", a, b) - 1.0) / 2.0
+    return np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))
 
 
 class FingertipIK:
@@ -255,6 +257,6 @@ class FingertipIK:
         q = best_q
         pos, rot, _, e_p, _, within = state
         pos_err[rows] = np.sqrt((e_p * e_p).sum(axis=1))
-        rot_err[rows] = _angle(rot_t @ rot[:n_a].transpose(0, 2, 1))
+        rot_err[rows] = _angle_between(rot_t, rot[:n_a])
         target = base + coupling[:, None] * pos[thumb]
         return IKResult(q, target, pos_err, rot_err, iterations, bool(within))

@@ -105,9 +105,10 @@ class Mapper:
         """Each finger's position task weighs by how near its PH finger is to the PH thumb, relative to the nearest
         (1 for the nearest, down to TASK_WEIGHT_MIN): when several fingers follow the thumb at once (the Cartesian
         baseline, a grasp), the thumb goes to the finger it is meeting instead of a compromise between all."""
-        d = np.linalg.norm(ph_tips[self._sources] - ph_tips[self._ph_thumb], axis=1)
+        rel = ph_tips[self._sources] - ph_tips[self._ph_thumb]
+        d = np.sqrt(np.einsum("fd,fd->f", rel, rel)) + TASK_WEIGHT_EPS
         d[self._thumb] = np.inf
-        w = np.clip((d.min() + TASK_WEIGHT_EPS) / (d + TASK_WEIGHT_EPS), TASK_WEIGHT_MIN, 1.0)
+        w = np.maximum(d.min() / d, TASK_WEIGHT_MIN)  # ≤ 1 by construction
         w[self._thumb] = 1.0
         return w
 

@@ -15,11 +15,9 @@ Choices (documented in docs of the mapper):
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,13 +26,13 @@ import numpy as np
 from scipy.interpolate import RBFInterpolator
 from scipy.spatial import ConvexHull, QhullError
 
+from shared.cache import cache_dir, model_digest, write_atomically
 from shared.hands import HandKinematics
 from shared.mapping.gains import workspace_gain
 from shared.mapping.parameters import MappingParameters
 
 log = logging.getLogger(__name__)
 
-CACHE_ENV = "HANDMAP_CACHE_DIR"
 FORMAT_VERSION = 2  # bump when what is cached, or how it is computed, changes
 SAMPLE_BUDGET_JOINTS = 4  # a finger gets about samples_per_joint ** 4 samples, whatever its number of joints
 G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, the palm normal
@@ -212,21 +210,9 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
 # --- cache ----------------------------------------------------------------------------------------------------
 
 
-def cache_dir() -> Path:
-    """`HANDMAP_CACHE_DIR`, else `$XDG_CACHE_HOME/handmap`, else `~/.cache/handmap` (read at call time)."""
-    if explicit := os.environ.get(CACHE_ENV):
-        return Path(explicit)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "handmap"
-
-
 def workspace_key(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> str:
-    digest = hashlib.sha256()
-    for hand in (primary, target):
-        digest.update(hand.config.urdf.read_bytes())
-        digest.update((hand.config.folder / "hand.toml").read_bytes())
-    digest.update(json.dumps({"v": FORMAT_VERSION, **params.workspace_key()}, sort_keys=True).encode())
-    return digest.hexdigest()[:32]
+    fields = json.dumps({"v": FORMAT_VERSION, **params.workspace_key()}, sort_keys=True).encode()
+    return model_digest((primary, target), fields).hexdigest()[:32]
 
 
 def _hull_arrays(prefix: str, hull: Hull | None) -> dict[str, np.ndarray]:
@@ -266,12 +252,9 @@ def save(ws: Workspaces, path: Path) -> None:
         arrays[f"p{i}_origin"] = p.grid_origin
         arrays[f"p{i}_grid"] = p.grid
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(buffer.getvalue())
-    tmp.replace(path)  # atomic: a concurrent reader sees the old file or the whole new one
+    write_atomically(path, buffer.getvalue())
 
 
 def load(path: Path) -> Workspaces:

@@ -60,6 +60,9 @@ class ZenohSettings:
             config = zenoh.Config()
         _insert(config, "mode", self.mode)
         _insert(config, "scouting/multicast/enabled", False)
+        # Zenoh waits `scouting/delay` (500 ms for a router) for multicast replies before open returns; with
+        # multicast off that is a pure wait, and half of a restarted router's time to come back.
+        _insert(config, "scouting/delay", 0)
         if self.mode != "client":
             _insert(config, "scouting/gossip/enabled", True)
         if self.connect:
