@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import BinaryIO
 
 from google.protobuf.message import Message
+from mcap.data_stream import RecordBuilder
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, Writer
 
 from shared.errors import HandmapError
@@ -27,6 +29,34 @@ class RecordingError(HandmapError):
     """A recording that cannot be written (directory not writable, disk full) or read."""
 
 
+class PackedChunkIndexes:
+    """Stands in for the mcap Writer's list of chunk indexes, which it keeps until the summary is written.
+
+    A chunk closes every 50 ms, and each ChunkIndex object with its per-channel offsets costs ~900 B of Python
+    objects: +11 MB over a 10-minute session. Kept here as the serialized records they become in the summary
+    (~150 B each), appended to one buffer; the summary writes them back byte for byte.
+    """
+
+    def __init__(self) -> None:
+        self._records = bytearray()
+        self._count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._records += builder.end()
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self):
+        yield self  # the summary calls write() on each item: one item writes them all
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(bytes(self._records))
+
+
 class SessionWriter:
     def __init__(self, path: Path, flush_interval_s: float = FLUSH_INTERVAL_S, chunk_size: int = CHUNK_SIZE):
         self.path = Path(path)
@@ -36,6 +66,8 @@ class SessionWriter:
         except OSError as exc:
             raise RecordingError(f"cannot write the recording {self.path}: {exc.strerror}") from None
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        if isinstance(getattr(self._writer, "_Writer__chunk_indices", None), list):  # mcap 1.x's private list
+            self._writer._Writer__chunk_indices = PackedChunkIndexes()
         self._writer.start(profile=PROFILE, library="handmap")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
