@@ -24,9 +24,12 @@ from shared.session_metrics import SessionMetrics
 
 STOP = object()
 RATE_LOG_PERIOD_S = 1.0
-# Rerun keeps an index entry per chunk until the .rrd closes (a chunk per series and flush): flushing every
-# second, not every 100 ms, keeps that growth to ~20 KB/s at 1 kHz, at the price of views up to 1 s behind.
+# Rerun's file sink keeps a few KB per chunk (a chunk per series and flush) until the .rrd closes. The views are
+# flushed every second, and not earlier by row count: at 1 kHz the SDK's default of a flush per 2000 rows made
+# ~3 flushes a second and grew the logger by ~4.5 MB a minute (measured in-process, 12 series); a flush a second
+# costs ~0.5 MB a minute, with views up to 1 s behind.
 VIEW_FLUSH_S = 1.0
+VIEW_FLUSH_ROWS = 100_000  # a backstop only: 1 s of 1 kHz rows of 12 series is 12 000
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
@@ -143,7 +146,7 @@ def open_viewer(args: argparse.Namespace, default_rrd: Path, hands: list[str]):
         sinks = [rr.GrpcSink()] + ([rr.FileSink(str(rrd))] if rrd else [])
         rec.set_sinks(*sinks)
     unique = list(dict.fromkeys(hands))
-    return HandViewer([load_hand(h) for h in unique], rec, flush_period_s=VIEW_FLUSH_S), rrd
+    return HandViewer([load_hand(h) for h in unique], rec, flush_period_s=VIEW_FLUSH_S, flush_rows=VIEW_FLUSH_ROWS), rrd
 
 
 def show(viewer, message) -> None:
