@@ -25,7 +25,7 @@ from types import ModuleType
 
 import zenoh
 
-from shared import cpu_latency
+from shared import cpu_latency, heap
 from shared.blas import use_one_blas_thread
 from shared.errors import HandmapError, MessageError
 from shared.transport import config as zconfig
@@ -175,11 +175,13 @@ def run_service(
     serve: Callable[[ServiceContext, argparse.Namespace], None],
     role: str = "peer",
     niceness: int = 0,
+    trim_heap: bool = False,
 ) -> int:
     """Open the session, announce liveliness, log the effective config once, serve until a signal; exit code.
 
     `niceness` > 0 lowers the process's CPU priority: the observers (recorder, metrics logger) take what the
     command path leaves, so on a busy machine they fall behind (their queues absorb it) rather than delay it.
+    `trim_heap` returns freed heap to the OS every few seconds (shared/heap.py), for those same observers.
     """
     if niceness:
         os.nice(niceness)
@@ -189,6 +191,8 @@ def run_service(
     keys = Keys(args.session)
     settings = zconfig.settings_for(role, args)
     stop = threading.Event()
+    if trim_heap:
+        heap.start_trimming(stop)
 
     def on_signal(signum: int, _frame: object) -> None:
         logger.info("received %s, stopping", signal.Signals(signum).name)

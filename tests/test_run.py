@@ -81,9 +81,8 @@ def test_rrd_holds_the_hands_gains_and_latencies(run: dict) -> None:
         "/hands/paradigmatic/joints",
         "/hands/allegro/joints",
         "/hands/allegro/tip_targets",
-        "/gains/allegro/index",
-        "/latency/end_to_end",
-        "/latency/mapper_compute",
+        "/gains/allegro",  # one series per finger
+        "/latency",  # one series per stage
         "/rates/ph/joints",
     }
     assert expected <= entities, expected - entities

@@ -58,8 +58,7 @@ def session(hands: list[HandKinematics], tmp_path_factory: pytest.TempPathFactor
             logged["allegro"].append(i)
         viewer.log_targets("allegro", t, allegro.tip_positions(q_al[i]))
         viewer.log_gains("allegro", t, np.full(len(allegro.fingers), i / n))
-        for stage in STAGES:
-            viewer.log_latency(stage, t, 100.0 + i)
+        viewer.log_latencies(t, {stage: 100.0 + i for stage in STAGES})
         viewer.log_rate("ph", t, 1000.0)
     viewer.close()
     stats = viewer.stats
@@ -92,6 +91,17 @@ def _temporal_rows(chunks: list) -> tuple[int, np.ndarray]:
     return len(t), t
 
 
+def _scalar_count(chunks: list) -> int:
+    """Scalar values in the temporal chunks of an entity (several series per row where an entity has several)."""
+    total = 0
+    for c in chunks:
+        if not c.is_static:
+            batch = c.to_record_batch()
+            column = next(name for name in batch.schema.names if name.lower().endswith("scalars"))
+            total += len(batch.column(column).flatten())
+    return total
+
+
 def test_file_is_complete_and_lists_the_expected_entities(session: dict, hands: list[HandKinematics]) -> None:
     reader = RrdReader(session["path"])
     assert len(reader.recordings()) == 1
@@ -108,10 +118,8 @@ def test_file_is_complete_and_lists_the_expected_entities(session: dict, hands: 
         for finger in kin.config.fingers:
             assert finger.tip in links_with_geometry, f"{name}: fingertip link {finger.tip} has no geometry"
     assert paths.tip_targets("allegro") in entities
-    for finger in hands[1].fingers:
-        assert paths.gain("allegro", finger) in entities
-    for stage in STAGES:
-        assert paths.latency(stage) in entities
+    assert paths.gains("allegro") in entities
+    assert paths.latencies(STAGES) in entities
     assert paths.rate("ph") in entities
 
 
@@ -131,11 +139,12 @@ def test_visuals_are_decimated_and_scalars_all_there(session: dict, hands: list[
     rows, _ = _temporal_rows(chunks[paths.tip_targets("allegro")])
     assert 0.95 * expected_updates <= rows <= expected_updates + 1
 
-    series = [paths.gain("allegro", f) for f in hands[1].fingers] + [paths.latency(s) for s in STAGES]
-    for path in [*series, paths.rate("ph")]:
+    widths = {paths.gains("allegro"): len(hands[1].fingers), paths.latencies(STAGES): len(STAGES), paths.rate("ph"): 1}
+    for path, width in widths.items():
         rows, stamps = _temporal_rows(chunks[path])
         assert rows == n, path
         np.testing.assert_array_equal(stamps, session["times"])  # message time, not arrival time
+        assert _scalar_count(chunks[path]) == n * width, path
     stats = session["stats"]
     assert stats.scalar_rows == n * (len(hands[1].fingers) + len(STAGES) + 1)
     assert stats.scalar_rows_pending == 0
@@ -230,7 +239,7 @@ def test_bad_input_is_reported(hands: list[HandKinematics], tmp_path: Path) -> N
     with pytest.raises(ParameterError, match="gains"):
         viewer.log_gains("allegro", T0_NS, [0.5])
     with pytest.raises(ParameterError, match="latency stage"):
-        viewer.log_latency("source to mapper", T0_NS, 1.0)
+        viewer.log_latencies(T0_NS, {"source to mapper": 1.0})
     with pytest.raises(ParameterError, match="distinct"):
         HandViewer([hands[0], hands[0]], rec)
     viewer.close()

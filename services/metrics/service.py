@@ -23,7 +23,7 @@ from shared.service import ServiceContext
 from shared.session_metrics import SessionMetrics
 
 STOP = object()
-RATE_LOG_PERIOD_S = 1.0
+RATE_LOG_PERIOD_S = 5.0  # each stream's rate is its own series (a Rerun chunk each per flush): sampled sparsely
 # Rerun's file sink keeps a few KB per chunk (a chunk per series and flush) until the .rrd closes. The views are
 # flushed every second, and not earlier by row count: at 1 kHz the SDK's default of a flush per 2000 rows made
 # ~3 flushes a second and grew the logger by ~4.5 MB a minute (measured in-process, 12 series); a flush a second
@@ -63,11 +63,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             viewers.append(viewer)
 
             def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
-                for stage, ns in values.items():
-                    viewer.log_latency(stage, t_ns, ns / 1e3)
+                viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()})
 
             metrics.on_receipt = on_receipt
-        last_rates = time.monotonic()
+        last_rates = time.monotonic() - RATE_LOG_PERIOD_S + 1.0  # the first rates after a second
         while True:
             item = inbox.get()
             if item is STOP:

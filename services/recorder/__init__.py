@@ -34,4 +34,4 @@ def run(args: argparse.Namespace) -> int:
     from services.recorder.service import serve
     from shared.service import OBSERVER_NICENESS, run_service
 
-    return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS)
+    return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS, trim_heap=True)

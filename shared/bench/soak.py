@@ -14,7 +14,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections import Counter
+from collections import Counter, defaultdict, deque
 from pathlib import Path
 
 import psutil
@@ -26,6 +26,7 @@ from shared.stats import Histogram
 
 WARMUP_S = 20.0  # imports, caches and allocator pools settle before the first memory reading
 COMMAND_STREAMS = ("/command",)  # latest-value by design: a superseded command is not a loss
+LOG_TAIL_LINES = 40  # per process, kept for the report of one that failed
 
 
 class Windows:
@@ -82,7 +83,12 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
     }
     names = ["router", "source", "recorder", "metrics", *(f"{k}-{h}" for h in hands for k in ("mapper", "sim"))]
     windows = Windows(window_s)
-    with scratch, Graph(services=names, settings=settings, output=lambda *_: None) as graph:
+    logs: dict[str, deque[str]] = defaultdict(lambda: deque(maxlen=LOG_TAIL_LINES))
+
+    def keep(name: str, line: str) -> None:
+        logs[name].append(line)
+
+    with scratch, Graph(services=names, settings=settings, output=keep) as graph:
         processes = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         subs = [graph.session.declare_subscriber(graph.keys.state(h), windows) for h in hands]
         time.sleep(WARMUP_S)
@@ -133,4 +139,6 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         },
         "restarts": restarts,
         "exit_codes": codes,
+        # The last lines of every process that did not exit 0 (or restarted): why, without a rerun.
+        "log_tail": {n: list(logs[n]) for n in names if codes.get(n) != 0 or n in restarts},
     }

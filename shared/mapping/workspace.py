@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import RBFInterpolator
-from scipy.spatial import ConvexHull, QhullError
 
 from shared.cache import cache_dir, model_digest, write_atomically
 from shared.hands import HandKinematics
@@ -106,6 +104,8 @@ def _hull(cells: set[tuple[int, int, int]], voxel: float) -> Hull:
         * voxel
     )
     corners = np.unique(corners, axis=0)
+    from scipy.spatial import ConvexHull  # build time only: a service that loads cached workspaces skips 0.1 s
+
     hull = ConvexHull(corners)
     eq = hull.equations
     verts = corners[hull.vertices]
@@ -136,6 +136,8 @@ def _transition_grid(hull: Hull, s: float, step: float, kernel: str) -> tuple[np
     values = np.concatenate([np.ones(len(inner) * 3), np.zeros(len(outer) * 2)])
     sites, unique = np.unique(sites, axis=0, return_index=True)
     values = values[unique]
+    from scipy.interpolate import RBFInterpolator  # build time only (as ConvexHull)
+
     rbf = RBFInterpolator(sites, values, kernel=kernel, degree=1, smoothing=1e-9)
     lo = outer.min(axis=0) - step
     hi = outer.max(axis=0) + step
@@ -159,6 +161,8 @@ def _closest_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
 
 def build_workspaces(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> Workspaces:
     """Sample, voxelize, intersect, hull and tabulate every thumb–finger pair of both hands."""
+    from scipy.spatial import QhullError  # build time only (as ConvexHull)
+
     started = time.perf_counter()
     per_joint, voxel = params.samples_per_joint, params.voxel
     ph_thumb = finger_samples(primary, "thumb", per_joint)

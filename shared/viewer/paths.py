@@ -9,8 +9,8 @@ Entity tree of a recording (all under the `time` timeline, a wall-clock timestam
     /hands/<hand>/joints                    one Transform3D row per revolute joint per pose update (temporal)
     /hands/<hand>/tip_targets               fingertip target points, in the hand frame (temporal)
     /hands/<hand>/label                     the hand's title next to it (static)
-    /gains/<hand>/<finger>                  transition gain k [1] (scalar)
-    /latency/<stage>                        stage latency [µs] (scalar)
+    /gains/<hand>                           transition gain k [1], one series per finger (named in legend)
+    /latency                                stage latency [µs], one series per stage (named in legend)
     /rates/<stream>                         achieved stream rate [Hz] (scalar)
 
 Transform frames are named `<hand>/<link>` for URDF links and `<hand>/hand_frame` for the hand frame of hand.toml
@@ -71,12 +71,16 @@ def hand_label(hand_name: str) -> str:
     return f"{hand(hand_name)}/label"
 
 
-def gain(hand_name: str, finger: str) -> str:
-    return f"{GAINS}/{_part(hand_name, 'hand name')}/{_part(finger, 'finger name')}"
+def gains(hand_name: str) -> str:
+    """One entity for all of a hand's gains: a row of F scalars per mapping (one chunk per flush, not F)."""
+    return f"{GAINS}/{_part(hand_name, 'hand name')}"
 
 
-def latency(stage: str) -> str:
-    return f"{LATENCY}/{_part(stage, 'latency stage')}"
+def latencies(stages: tuple[str, ...]) -> str:
+    """One entity for every stage's latency (checking the stage names, which name its series)."""
+    for stage in stages:
+        _part(stage, "latency stage")
+    return LATENCY
 
 
 def rate(stream: str) -> str:

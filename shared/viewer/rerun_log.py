@@ -197,7 +197,7 @@ class _HandVisual:
         self.targets: list[tuple[int, np.ndarray]] = []  # (t_ns, (F, 3)) not yet sent
         self.joints_path = paths.hand_joints(self.name)
         self.targets_path = paths.tip_targets(self.name)
-        self.gain_paths = [paths.gain(self.name, f) for f in kin.fingers]
+        self.gains_path = paths.gains(self.name)
         self.pose_gate = _Decimator(period_ns)
         self.targets_gate = _Decimator(period_ns)
 
@@ -279,7 +279,9 @@ class HandViewer:
                 target_index += 1
             self._hands[kin.name] = self._log_hand_model(kin, offset_x=i * spacing, color=color)
 
-        self._series: dict[str, tuple[list[int], list[float]]] = {}
+        # Per entity: (times, values, width): `width` scalars a row (one series each), flat in `values`.
+        self._series: dict[str, tuple[list[int], list[float], int]] = {}
+        self._named: set[str] = set()  # multi-series entities whose series names were logged
         self._pending = 0
         self._last_flush = self._last_drain = time.monotonic_ns()
         self._visuals_logged = self._visuals_decimated = 0
@@ -398,21 +400,29 @@ class HandViewer:
 
     # --- scalars -------------------------------------------------------------------------------------------
 
-    def _add_scalars(self, t_ns: int, series: Sequence[tuple[str, float]]) -> None:
+    def _add_scalars(self, t_ns: int, path: str, values: Sequence[float], names: Sequence[str] | None = None) -> None:
+        """One row of `len(values)` series on one entity: several series per entity make one Rerun chunk per flush
+        instead of one per series (Rerun keeps a few hundred bytes to kilobytes per chunk until the file closes)."""
         now = time.monotonic_ns()
         with self._lock:
             if self._closed:
                 self._after_close += 1
                 return
-            for path, value in series:
-                buf = self._series.get(path)
-                if buf is None:
-                    buf = self._series[path] = ([], [])
-                buf[0].append(int(t_ns))
-                buf[1].append(float(value))
-            self._pending += len(series)
-            self._scalar_rows += len(series)
+            buf = self._series.get(path)
+            if buf is None:
+                buf = self._series[path] = ([], [], len(values))
+            elif len(values) != buf[2]:
+                raise ParameterError(f"{path}: {len(values)} values, this series has {buf[2]}")
+            buf[0].append(int(t_ns))
+            buf[1].extend(float(v) for v in values)
+            self._pending += len(values)
+            self._scalar_rows += len(values)
             due = self._pending >= self._flush_rows or now - self._last_flush >= self._flush_period_ns
+            name_it = names is not None and path not in self._named
+            if name_it:
+                self._named.add(path)
+        if name_it:
+            self.recording.log(path, rr.SeriesLines(names=list(names)), static=True)
         if due:
             self.flush()
 
@@ -425,17 +435,18 @@ class HandViewer:
     def log_gains(self, hand: str, t_ns: int, k: Sequence[float] | np.ndarray) -> None:
         """Transition gain k [1] per finger (F,), hand.toml order: 0 = joint mapping, 1 = Cartesian."""
         hv = self._hand(hand)
-        if len(k) != len(hv.gain_paths):
-            raise ParameterError(f"{hand}: {len(k)} gains, expected one per finger ({len(hv.gain_paths)})")
-        self._add_scalars(t_ns, list(zip(hv.gain_paths, k)))
+        if len(k) != len(hv.kin.fingers):
+            raise ParameterError(f"{hand}: {len(k)} gains, expected one per finger ({len(hv.kin.fingers)})")
+        self._add_scalars(t_ns, hv.gains_path, k, hv.kin.fingers)
 
-    def log_latency(self, stage: str, t_ns: int, us: float) -> None:
-        """Latency [µs] of a stage (e.g. source_to_mapper, mapper_compute, mapper_to_sim, end_to_end)."""
-        self._add_scalars(t_ns, [(paths.latency(stage), us)])
+    def log_latencies(self, t_ns: int, us: dict[str, float]) -> None:
+        """Latency [µs] of each stage of one command (e.g. source_to_mapper, ..., end_to_end), one row."""
+        stages = tuple(us)
+        self._add_scalars(t_ns, paths.latencies(stages), list(us.values()), stages)
 
     def log_rate(self, stream: str, t_ns: int, hz: float) -> None:
         """Achieved rate [Hz] of a stream."""
-        self._add_scalars(t_ns, [(paths.rate(stream), hz)])
+        self._add_scalars(t_ns, paths.rate(stream), [hz])
 
     def flush(self) -> int:
         """Send every buffered scalar row now; returns the number of rows sent.
@@ -443,7 +454,7 @@ class HandViewer:
         Called by the scalar methods when a batch is due; call it periodically when messages may stop arriving.
         """
         with self._lock:
-            batches = [(path, ts, vs) for path, (ts, vs) in self._series.items() if ts]
+            batches = [(path, ts, vs, width) for path, (ts, vs, width) in self._series.items() if ts]
             self._series = {}
             self._pending = 0
             self._last_flush = time.monotonic_ns()
@@ -459,8 +470,9 @@ class HandViewer:
                 self._flushes += 1
         for path, times, columns in visuals:
             self.recording.send_columns(path, indexes=[times], columns=columns)
-        for path, ts, vs in batches:
-            values = _column(_SCALARS[0], pa.array(vs, type=pa.float64()), _unit_offsets(len(vs)))
+        for path, ts, vs, width in batches:
+            offsets = np.arange(len(ts) + 1, dtype=np.int32) * width
+            values = _column(_SCALARS[0], pa.array(vs, type=pa.float64()), offsets)
             self.recording.send_columns(path, indexes=[_Times(np.array(ts, dtype=np.int64))], columns=[values])
         now = time.monotonic_ns()
         if now - self._last_drain >= DRAIN_PERIOD_NS:
@@ -469,7 +481,7 @@ class HandViewer:
             # logger's own inbox, which its status reports.
             self._last_drain = now
             self.recording.flush(timeout_sec=DRAIN_TIMEOUT_S)
-        return sum(len(ts) for _, ts, _ in batches)
+        return sum(len(vs) for _, _, vs, _ in batches)
 
     # --- lifetime ------------------------------------------------------------------------------------------
 
