@@ -79,19 +79,52 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))
 
 
+class _Pattern(NamedTuple):
+    """What depends only on which fingers are active: computed once per set of active fingers."""
+
+    rows: np.ndarray  # the active fingers
+    cols: np.ndarray  # their joints
+    lower: np.ndarray  # their joint limits
+    upper: np.ndarray
+    group_sizes: list[int]  # joints per active finger
+    need: list[int]  # the fingers whose tips the IK reads: the active ones, then the thumb if inactive
+    thumb: int  # the thumb's row in `need`
+    is_thumb: np.ndarray  # (A,) bool: which active row is the thumb
+    eye: np.ndarray
+    reg: np.ndarray
+
+
 class FingertipIK:
     def __init__(self, hand: HandKinematics, tips: TipKinematics | None = None):
         self.hand = hand
         self.tips = tips if tips is not None else TipKinematics(hand)
         self.groups = [np.asarray(hand.finger_joint_index[f], dtype=np.intp) for f in hand.fingers]
         self.thumb = hand.fingers.index("thumb")
-        self._eye: dict[int, np.ndarray] = {}
+        self._patterns: dict[bytes, _Pattern] = {}
 
-    def _identity(self, n: int) -> np.ndarray:
-        eye = self._eye.get(n)
-        if eye is None:
-            eye = self._eye[n] = np.eye(n)
-        return eye
+    def pattern(self, active: np.ndarray) -> _Pattern:
+        key = active.tobytes()
+        pattern = self._patterns.get(key)
+        if pattern is None:
+            rows = np.flatnonzero(active)
+            cols = np.concatenate([self.groups[r] for r in rows])
+            need = [int(r) for r in rows]
+            if self.thumb not in need:
+                need.append(self.thumb)
+            eye = np.eye(len(cols))
+            pattern = self._patterns[key] = _Pattern(
+                rows,
+                cols,
+                self.hand.lower[cols],
+                self.hand.upper[cols],
+                [len(self.groups[r]) for r in rows],
+                need,
+                need.index(self.thumb),
+                rows == self.thumb,
+                eye,
+                SECONDARY_DAMPING * eye,
+            )
+        return pattern
 
     def solve(
         self,
@@ -116,23 +149,30 @@ class FingertipIK:
         (F, 3, 3), hand frame. Inactive fingers keep q0 exactly; the thumb's coupling must be 0. No joint ends
         further than `frame_step` [rad] from q0."""
         hand = self.hand
-        rows = np.flatnonzero(active)
         q = q0.copy()
         n_f = len(hand.fingers)
         pos_err, rot_err = np.zeros(n_f), np.zeros(n_f)
-        n_a = len(rows)
-        if n_a == 0:
+        if not active.any():
             return IKResult(q, np.zeros((n_f, 3)), pos_err, rot_err, 0, True)
-        cols = np.concatenate([self.groups[r] for r in rows])
-        n = len(cols)
-        box_lo = np.maximum(hand.lower[cols], q0[cols] - frame_step)  # joint limits ∩ the per-frame trust region
-        box_hi = np.minimum(hand.upper[cols], q0[cols] + frame_step)
+        pattern = self.pattern(active)
+        rows, cols, need, thumb, eye, reg = (
+            pattern.rows,
+            pattern.cols,
+            pattern.need,
+            pattern.thumb,
+            pattern.eye,
+            pattern.reg,
+        )
+        n_a, n = len(rows), len(cols)
+        q0c = q0[cols]
+        box_lo = np.maximum(pattern.lower, q0c - frame_step)  # joint limits ∩ the per-frame trust region
+        box_hi = np.minimum(pattern.upper, q0c + frame_step)
         c = coupling[rows]
         followers = bool(c.max() > 0.0)
         weight = np.ones(n_a) if task_weight is None else task_weight[rows].astype(float)
         # The thumb's own target weighs less the more the fingers follow the thumb: THUMB_WEIGHT at coupling 1,
         # 1 at coupling 0 (continuous in k).
-        weight[rows == self.thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
+        weight[pattern.is_thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
         w3 = np.repeat(weight, 3)
         # Convergence: every task's error within tolerance, the thumb's own target's scaled by its weight² (a
         # thumb target out of reach while the fingers follow the thumb does not hold the IK up).
@@ -140,26 +180,20 @@ class FingertipIK:
         if posture_weight is None:
             pw = None
         else:
-            pw = np.repeat(posture_weight[rows], [len(self.groups[r]) for r in rows])
+            pw = np.repeat(posture_weight[rows], pattern.group_sizes)
             if not pw.any():
                 pw = None
             else:
                 rest = posture[cols]
                 pw2 = pw * pw
         rot_t = rotation[rows]
-        eye = self._identity(n)
-        reg = SECONDARY_DAMPING * eye
         use_o = orientation_weight > 0
-        need = [int(r) for r in rows]  # the fingers whose tips the IK reads: the active ones and the thumb
-        if self.thumb not in need:
-            need.append(self.thumb)
-        thumb = need.index(self.thumb)
         base_a = base[rows]
         wc = (weight * c)[:, None, None]  # (A, 1, 1)
         tol2 = tolerance * tolerance
         best, best_q, mu = np.inf, q, 1.0
         iterations = secondary = 0
-        qc = q[cols]
+        qc = q0c
         while True:
             pos, rot, jsel = self.tips.poses_and_jacobians(q, need, cols)
             e_p = (base_a + c[:, None] * pos[thumb]) - pos[:n_a]
@@ -204,7 +238,7 @@ class FingertipIK:
             ata = aw.T @ aw
             if pw is not None:
                 grad += pw * e_r
-                ata[np.diag_indices(n)] += pw2
+                ata.flat[:: n + 1] += pw2
             frozen = fixed = None  # the joints held at the box, and their steps onto it
             for _ in range(4):  # active set: joints the step would take out of the box stop at the box
                 dq, null = _spd_solve_with_projector(ata + lam * eye, grad, ata, eye)
@@ -242,7 +276,7 @@ class FingertipIK:
                 if pw is not None:
                     free = ~frozen
                     grad += free * pw * (e_r - pw * fixed)
-                    ata[np.diag_indices(n)] += free * pw2
+                    ata.flat[:: n + 1] += free * pw2
             if within:  # every task holds: at most SECONDARY_ITERATIONS more for the orientation, while it moves
                 if not use_o or np.abs(dq).max() < SECONDARY_TOLERANCE:
                     break

@@ -88,7 +88,6 @@ class Mapper:
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
         self._ph_thumb = ph_index["thumb"]
-        self._finger_cols = [target.finger_joint_index[f] for f in target.fingers]
 
     def gains_and_targets(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(k (F,), thumb target (3,), finger offsets from the thumb (F, 3)) for the PH fingertips."""
@@ -156,9 +155,8 @@ class Mapper:
         # converges to the joint map continuously.
         q0 = q_q.copy()
         if warm_start is not None:
-            for row in np.flatnonzero(active):
-                cols = self._finger_cols[row]
-                q0[cols] = warm_start[cols]
+            cols = self.ik.pattern(active).cols
+            q0[cols] = warm_start[cols]
         p = self.params
         res = self.ik.solve(
             q0,
