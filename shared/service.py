@@ -26,7 +26,6 @@ from types import ModuleType
 import zenoh
 
 from shared import cpu_latency, heap
-from shared.blas import use_one_blas_thread
 from shared.errors import HandmapError, MessageError
 from shared.transport import config as zconfig
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
@@ -185,7 +184,6 @@ def run_service(
     """
     if niceness:
         os.nice(niceness)
-    use_one_blas_thread()  # (the mapper's Mapper applies it again once scipy's BLAS is loaded)
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)

@@ -32,14 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
     )
     add_cpu_latency_argument(parser)
-    parser.add_argument(
-        "--spin-us",
-        type=float,
-        default=float(env("HANDMAP_SPIN_US") or 0.0),
-        metavar="US",
-        help="after each frame, poll this long for the next one before sleeping: lower latency for up to a core "
-        "[env HANDMAP_SPIN_US; 0]",
-    )
     add_stale_argument(parser, "PH frame")
 
 

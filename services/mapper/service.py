@@ -180,9 +180,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.session.declare_subscriber(ctx.keys.control, loop.on_control)
     # Mapping runs in its own thread, blocked in the receive of the newest frame; the main thread waits for the
     # stop signal, after which run_service closes the session and so ends the receive loop.
-    worker = threading.Thread(
-        target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints, args.spin_us / 1e6),), name="mapper"
-    )
+    worker = threading.Thread(target=loop.run, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
     worker.start()
     watchdog = threading.Thread(target=loop.watch_staleness, name="stale-watchdog", daemon=True)
     watchdog.start()

@@ -139,7 +139,6 @@ def measure_pipeline(
     scenario: str,
     observers: bool = False,
     cpu_latency_us: int = cpu_latency.DEFAULT_US,
-    spin_us: float = 0.0,
 ) -> dict:
     """The command path alone (router, source, a mapper and a simulator per hand) or, with `observers`, with the
     recorder and the metrics logger too (writing to a temporary folder), whose CPU share and backlog it reports."""
@@ -156,7 +155,6 @@ def measure_pipeline(
         "HANDMAP_MODE": mode,
         "HANDMAP_SCENARIO": scenario,
         "HANDMAP_CPU_LATENCY_US": str(cpu_latency_us),
-        "HANDMAP_SPIN_US": str(spin_us),
     }
     keys = Keys(session_name)
     capture = Capture()
@@ -258,16 +256,14 @@ def run(
     floor_seconds: float | None = None,
     observers: bool = False,
     cpu_latency_us: int = cpu_latency.DEFAULT_US,
-    spin_us: float = 0.0,
 ) -> dict:
     """With `cpu_latency_us` ≥ 0 the command-path services hold that CPU wakeup latency (shared/cpu_latency.py);
     this process holds it too, so that the floor is measured in the same machine state."""
     sizes = payload_sizes(hands[0])
     with cpu_latency.cpu_latency(cpu_latency_us) as held:
         floor = measure_floor(rate, floor_seconds or min(seconds, 10.0), sizes, free_port())
-        out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario, observers, cpu_latency_us, spin_us)
+        out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario, observers, cpu_latency_us)
     out["cpu_latency"] = held
-    out["mapper_spin_us"] = spin_us
     out["floor_two_hop_us"] = {"p50": floor["p50"], "p99": floor["p99"]}
     out["ratio_p50"] = out["end_to_end_us"]["p50"] / (floor["p50"] + out["mapper_compute_us"]["p50"])
     out["payload_bytes"] = {"ph_frame": sizes[0], "command": sizes[1]}

@@ -41,13 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="US",
         help="CPU wakeup latency the command path holds (see the services' option); negative: none (default 0)",
     )
-    p.add_argument(
-        "--spin-us",
-        type=float,
-        default=0.0,
-        metavar="US",
-        help="the mappers poll this long for the next frame before sleeping (their --spin-us; default 0)",
-    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_pipeline)
 
@@ -119,7 +112,6 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         args.floor_seconds,
         args.observers,
         args.cpu_latency_us,
-        args.spin_us,
     )
     if args.json:
         print(json.dumps(out))

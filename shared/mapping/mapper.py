@@ -28,7 +28,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.blas import use_one_blas_thread
 from shared.errors import ParameterError
 from shared.hands import HandKinematics
 from shared.mapping import rotations
@@ -70,7 +69,6 @@ class Mapper:
             raise ParameterError(f"{primary.name!r} is not a primary hand (role = {primary.config.role!r})")
         if target.config.role != "target":
             raise ParameterError(f"{target.name!r} is not a target hand (role = {target.config.role!r})")
-        use_one_blas_thread()
         self.primary, self.target, self.params = primary, target, params
         self.fingers = target.fingers
         self.joint_map = JointMap(primary, target)

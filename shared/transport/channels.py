@@ -67,31 +67,16 @@ class Newest:
     """A subscriber that keeps only the newest sample, in Zenoh's own ring buffer (no Python callback, no GIL on
     the receive path), for one consumer thread that blocks in `__iter__` until the session closes.
 
-    With `spin_s` > 0 the consumer polls for the next sample that long before it blocks: a thread that blocks
-    gives its core to the other processes, and after the wakeup its work runs on cold caches (measured at 1 kHz
-    on 2 cores: the mapper's compute p50 153 → 87 µs, source → simulator p50 527 → 316 µs). It costs up to a
-    core while samples keep coming.
-
     Undeclaring a subscriber while a thread blocks in it fails, so the consumer ends when the session is closed.
     """
 
-    def __init__(self, session: zenoh.Session, key: str, spin_s: float = 0.0):
+    def __init__(self, session: zenoh.Session, key: str):
         self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
-        self._spin_s = spin_s
-
-    def _next(self) -> zenoh.Sample:
-        if self._spin_s > 0:
-            until = time.perf_counter() + self._spin_s
-            while time.perf_counter() < until:
-                sample = self._sub.try_recv()
-                if sample is not None:
-                    return sample
-        return self._sub.recv()
 
     def __iter__(self) -> Iterator[Received]:
         while True:
             try:
-                sample = self._next()
+                sample = self._sub.recv()
             except zenoh.ZError:  # the session closed
                 return
             yield Received(sample.payload.to_bytes(), time.time_ns(), str(sample.key_expr))
