@@ -32,6 +32,7 @@ from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
 SWITCH_INTERVAL_S = 0.0002
+STOP_POLL_S = 0.1  # [s] how soon the main thread sees a signal that another thread received
 
 
 class Rejections:
@@ -80,6 +81,16 @@ class ServiceContext:
         if self.token is None:
             self.token = self.session.liveliness().declare_token(self.keys.alive(self.name))
             self.log.info("ready")
+
+    def wait_for_stop(self) -> None:
+        """Block until a signal (or the service itself) asks to stop.
+
+        In short waits, never one untimed wait: the kernel delivers SIGTERM to any thread of the process, and when
+        one of Zenoh's or Rerun's threads takes it, Python runs the handler only once the main thread wakes. An
+        untimed wait slept through it: 1 stop in 3 of a 1 kHz graph ended with an observer SIGKILLed.
+        """
+        while not self.stop.wait(STOP_POLL_S):
+            pass
 
 
 class StatusPublisher:

@@ -128,3 +128,23 @@ def test_sigterm_stops_every_service_with_exit_code_0(graph) -> None:
     codes = graph.close()
     assert codes == dict.fromkeys(codes, 0), codes
     assert set(codes) == {s.name for s in graph.specs}
+
+
+def test_every_stop_of_a_busy_graph_ends_with_exit_code_0(tmp_path) -> None:
+    """SIGTERM reaches a random thread of each process; an untimed wait in the main thread once slept through it
+    (1 stop in 3 at 1 kHz ended with an observer SIGKILLed). Three stops in a row, each within the grace time."""
+    for attempt in range(3):
+        settings = {
+            "HANDMAP_SESSION": f"stops{os.getpid()}{attempt}",
+            "HANDMAP_ROUTER_PORT": str(free_port()),
+            "HANDMAP_RATE": "1000",
+            "HANDMAP_OUT_DIR": str(tmp_path / str(attempt)),
+        }
+        services = ["router", "source", "mapper-allegro", "sim-allegro", "recorder", "metrics"]
+        graph = Graph(services=services, settings=settings, output=lambda *_: None)
+        with graph:
+            time.sleep(2.0)
+            stopping = time.monotonic()
+        took = time.monotonic() - stopping
+        assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), (attempt, graph.exit_codes)
+        assert took < 8.0, f"stop {attempt} took {took:.1f} s"

@@ -185,5 +185,5 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     watchdog = threading.Thread(target=loop.watch_staleness, name="stale-watchdog", daemon=True)
     watchdog.start()
     ctx.ready()
-    ctx.stop.wait()
+    ctx.wait_for_stop()
     ctx.on_close.append(lambda: worker.join(5))

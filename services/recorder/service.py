@@ -97,7 +97,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     thread.start()
     sub = ctx.session.declare_subscriber(ctx.keys.everything, on_sample)
     ctx.ready()
-    ctx.stop.wait()
+    ctx.wait_for_stop()
     sub.undeclare()
     inbox.put(STOP)
     thread.join()

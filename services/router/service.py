@@ -10,4 +10,4 @@ from shared.service import ServiceContext
 def serve(ctx: ServiceContext, _args: argparse.Namespace) -> None:
     ctx.log.info("routing as zenoh id %s", ctx.session.info.zid())
     ctx.ready()
-    ctx.stop.wait()
+    ctx.wait_for_stop()

@@ -38,7 +38,8 @@ def main() -> None:
             pub.put(sample.payload.to_bytes()[:8] + pad)
 
         session.declare_subscriber(f"{args.prefix}/in", relay)
-        stop.wait()
+        while not stop.wait(0.1):  # timed: a signal taken by a Zenoh thread runs the handler when this wakes
+            pass
 
 
 if __name__ == "__main__":

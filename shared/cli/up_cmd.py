@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import threading
+import time
 from pathlib import Path
 
 
@@ -55,7 +56,11 @@ def run(args: argparse.Namespace) -> int:
     with graph:
         names = ", ".join(s.name for s in graph.specs)
         print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
-        stop.wait(args.seconds)
+        # Timed waits: a signal taken by another thread runs its handler only when this thread wakes.
+        deadline = None if args.seconds is None else time.monotonic() + args.seconds
+        while not stop.wait(0.1):
+            if deadline is not None and time.monotonic() >= deadline:
+                break
     codes = graph.exit_codes
     bad = {n: c for n, c in codes.items() if c not in (0, None)}
     print(f"handmap up: stopped ({'all exited 0' if not bad else f'non-zero exits: {bad}'})", flush=True)
