@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from shared import cpu_latency
 from shared.mapping import MODES
 
 
@@ -37,9 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--cpu-latency-us",
         type=int,
-        default=0,
+        default=cpu_latency.DEFAULT_US,
         metavar="US",
-        help="CPU wakeup latency the command path holds (see the services' option); negative: none (default 0)",
+        help="CPU wakeup latency the command path holds (see the services' option); negative: none "
+        f"(default {cpu_latency.DEFAULT_US})",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_pipeline)

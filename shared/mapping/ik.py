@@ -79,7 +79,7 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))
 
 
-class _Pattern(NamedTuple):
+class ActiveSet(NamedTuple):
     """What depends only on which fingers are active: computed once per set of active fingers."""
 
     rows: np.ndarray  # the active fingers
@@ -100,19 +100,19 @@ class FingertipIK:
         self.tips = tips if tips is not None else TipKinematics(hand)
         self.groups = [np.asarray(hand.finger_joint_index[f], dtype=np.intp) for f in hand.fingers]
         self.thumb = hand.fingers.index("thumb")
-        self._patterns: dict[bytes, _Pattern] = {}
+        self._active_sets: dict[bytes, ActiveSet] = {}
 
-    def pattern(self, active: np.ndarray) -> _Pattern:
+    def active_set(self, active: np.ndarray) -> ActiveSet:
         key = active.tobytes()
-        pattern = self._patterns.get(key)
-        if pattern is None:
+        aset = self._active_sets.get(key)
+        if aset is None:
             rows = np.flatnonzero(active)
             cols = np.concatenate([self.groups[r] for r in rows])
             need = [int(r) for r in rows]
             if self.thumb not in need:
                 need.append(self.thumb)
             eye = np.eye(len(cols))
-            pattern = self._patterns[key] = _Pattern(
+            aset = self._active_sets[key] = ActiveSet(
                 rows,
                 cols,
                 self.hand.lower[cols],
@@ -124,7 +124,7 @@ class FingertipIK:
                 eye,
                 SECONDARY_DAMPING * eye,
             )
-        return pattern
+        return aset
 
     def solve(
         self,
@@ -154,25 +154,25 @@ class FingertipIK:
         pos_err, rot_err = np.zeros(n_f), np.zeros(n_f)
         if not active.any():
             return IKResult(q, np.zeros((n_f, 3)), pos_err, rot_err, 0, True)
-        pattern = self.pattern(active)
+        aset = self.active_set(active)
         rows, cols, need, thumb, eye, reg = (
-            pattern.rows,
-            pattern.cols,
-            pattern.need,
-            pattern.thumb,
-            pattern.eye,
-            pattern.reg,
+            aset.rows,
+            aset.cols,
+            aset.need,
+            aset.thumb,
+            aset.eye,
+            aset.reg,
         )
         n_a, n = len(rows), len(cols)
         q0c = q0[cols]
-        box_lo = np.maximum(pattern.lower, q0c - frame_step)  # joint limits ∩ the per-frame trust region
-        box_hi = np.minimum(pattern.upper, q0c + frame_step)
+        box_lo = np.maximum(aset.lower, q0c - frame_step)  # joint limits ∩ the per-frame trust region
+        box_hi = np.minimum(aset.upper, q0c + frame_step)
         c = coupling[rows]
         followers = bool(c.max() > 0.0)
         weight = np.ones(n_a) if task_weight is None else task_weight[rows].astype(float)
         # The thumb's own target weighs less the more the fingers follow the thumb: THUMB_WEIGHT at coupling 1,
         # 1 at coupling 0 (continuous in k).
-        weight[pattern.is_thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
+        weight[aset.is_thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
         w3 = np.repeat(weight, 3)
         # Convergence: every task's error within tolerance, the thumb's own target's scaled by its weight² (a
         # thumb target out of reach while the fingers follow the thumb does not hold the IK up).
@@ -180,7 +180,7 @@ class FingertipIK:
         if posture_weight is None:
             pw = None
         else:
-            pw = np.repeat(posture_weight[rows], pattern.group_sizes)
+            pw = np.repeat(posture_weight[rows], aset.group_sizes)
             if not pw.any():
                 pw = None
             else:

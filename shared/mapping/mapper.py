@@ -153,7 +153,7 @@ class Mapper:
         # converges to the joint map continuously.
         q0 = q_q.copy()
         if warm_start is not None:
-            cols = self.ik.pattern(active).cols
+            cols = self.ik.active_set(active).cols
             q0[cols] = warm_start[cols]
         p = self.params
         res = self.ik.solve(
