@@ -48,6 +48,17 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     def on_sample(sample: zenoh.Sample) -> None:
         inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
+    def log_rates(viewer) -> bool:
+        """Each stream's rate over its last 2 s; whether any stream had one."""
+        stamp, logged = time.time_ns(), False
+        for name, st in metrics.streams.items():
+            window = np.asarray(st.recent)
+            window = window[window > stamp - 2_000_000_000]
+            if window.size > 1:
+                viewer.log_rate(name, stamp, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
+                logged = True
+        return logged
+
     def work() -> None:
         # Opening the viewer (Rerun, the hand models) takes a few hundred ms: the service is ready before, its
         # subscriber queuing what arrives meanwhile, so a restarted metrics logger is back at once.
@@ -70,6 +81,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         while True:
             item = inbox.get()
             if item is STOP:
+                if viewer is not None:
+                    log_rates(viewer)  # every stream's last rate, however short the session
                 return
             key, payload, log_ns = item
             kind = ctx.keys.message_type(key)
@@ -93,14 +106,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             processed["backlog_max"] = max(processed["backlog_max"], inbox.qsize())
             if viewer is not None:
                 now = time.monotonic()
-                if now - last_rates >= RATE_LOG_PERIOD_S:
-                    last_rates = now
-                    stamp = time.time_ns()
-                    for name, st in metrics.streams.items():
-                        window = np.asarray(st.recent)
-                        window = window[window > stamp - 2_000_000_000]
-                        if window.size > 1:
-                            viewer.log_rate(name, stamp, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
+                if now - last_rates >= RATE_LOG_PERIOD_S and log_rates(viewer):
+                    last_rates = now  # (until a stream has two samples, it tries again at the next message)
 
     thread = threading.Thread(target=work, name="metrics")
     thread.start()

@@ -196,7 +196,8 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             continue
         req = f"{r['requested']:.0f}" if r["requested"] else "-"
         print(f"  {name:<22} {req:>9} {r['achieved']:9.1f}  {r['jitter_p99_us']:10.0f}")
-    print(f"drops {summary['drops']}   rejected {summary['rejected']}")
+    by_stream = ", ".join(f"{name} {n}" for name, n in summary["drops_by_stream"].items())
+    print(f"drops {summary['drops']}{f' ({by_stream})' if by_stream else ''}   rejected {summary['rejected']}")
     for hand, fingers in summary["mapping"].items():
         cells = []
         for finger, v in fingers.items():
