@@ -22,7 +22,8 @@ _held: list[int] = []  # the open requests: closing one would withdraw it
 
 
 def hold_cpu_latency(max_us: int) -> str:
-    """Request a CPU wakeup latency of at most `max_us` µs for this process's lifetime; a description for the log."""
+    """Request a CPU wakeup latency of at most `max_us` µs (negative: none) for this process's lifetime; a
+    description for the log."""
     fd, description = _request(max_us)
     if fd is not None:
         _held.append(fd)
@@ -32,7 +33,7 @@ def hold_cpu_latency(max_us: int) -> str:
 @contextlib.contextmanager
 def cpu_latency(max_us: int) -> Iterator[str]:
     """The same request for the duration of a `with` block (negative `max_us`: none); yields the description."""
-    fd, description = _request(max_us) if max_us >= 0 else (None, "not requested")
+    fd, description = _request(max_us)
     try:
         yield description
     finally:
@@ -41,6 +42,8 @@ def cpu_latency(max_us: int) -> Iterator[str]:
 
 
 def _request(max_us: int) -> tuple[int | None, str]:
+    if max_us < 0:
+        return None, "not requested"
     try:
         fd = os.open(DEVICE, os.O_WRONLY)
     except FileNotFoundError:

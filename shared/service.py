@@ -27,12 +27,12 @@ import zenoh
 
 from shared import cpu_latency, heap
 from shared.errors import HandmapError, MessageError
+from shared.pacing import wait_for_signal
 from shared.transport import config as zconfig
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
 SWITCH_INTERVAL_S = 0.0002
-STOP_POLL_S = 0.1  # [s] how soon the main thread sees a signal that another thread received
 
 
 class Rejections:
@@ -83,14 +83,8 @@ class ServiceContext:
             self.log.info("ready")
 
     def wait_for_stop(self) -> None:
-        """Block until a signal (or the service itself) asks to stop.
-
-        In short waits, never one untimed wait: the kernel delivers SIGTERM to any thread of the process, and when
-        one of Zenoh's or Rerun's threads takes it, Python runs the handler only once the main thread wakes. An
-        untimed wait slept through it: 1 stop in 3 of a 1 kHz graph ended with an observer SIGKILLed.
-        """
-        while not self.stop.wait(STOP_POLL_S):
-            pass
+        """Block until a signal (or the service itself) asks to stop (see `pacing.wait_for_signal`)."""
+        wait_for_signal(self.stop)
 
 
 class StatusPublisher:
@@ -210,7 +204,7 @@ def run_service(
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     effective = {k: v for k, v in vars(args).items() if k != "func"}
-    if getattr(args, "cpu_latency_us", -1) >= 0:
+    if hasattr(args, "cpu_latency_us"):  # the command-path services
         effective["cpu_latency"] = cpu_latency.hold_cpu_latency(args.cpu_latency_us)
     logger.info("config %s", json.dumps({"service": name, **effective, "zenoh": settings.describe()}, default=str))
     zenoh.init_log_from_env_or("error")

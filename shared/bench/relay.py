@@ -13,6 +13,7 @@ import threading
 
 import zenoh
 
+from shared.pacing import wait_for_signal
 from shared.transport import config as zconfig
 
 
@@ -38,8 +39,7 @@ def main() -> None:
             pub.put(sample.payload.to_bytes()[:8] + pad)
 
         session.declare_subscriber(f"{args.prefix}/in", relay)
-        while not stop.wait(0.1):  # timed: a signal taken by a Zenoh thread runs the handler when this wakes
-            pass
+        wait_for_signal(stop)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import signal
 import threading
-import time
 from pathlib import Path
 
 
@@ -45,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from shared.launch.graph import Graph
+    from shared.pacing import wait_for_signal
 
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     stop = threading.Event()
@@ -56,11 +56,7 @@ def run(args: argparse.Namespace) -> int:
     with graph:
         names = ", ".join(s.name for s in graph.specs)
         print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
-        # Timed waits: a signal taken by another thread runs its handler only when this thread wakes.
-        deadline = None if args.seconds is None else time.monotonic() + args.seconds
-        while not stop.wait(0.1):
-            if deadline is not None and time.monotonic() >= deadline:
-                break
+        wait_for_signal(stop, args.seconds)
     codes = graph.exit_codes
     bad = {n: c for n, c in codes.items() if c not in (0, None)}
     print(f"handmap up: stopped ({'all exited 0' if not bad else f'non-zero exits: {bad}'})", flush=True)
