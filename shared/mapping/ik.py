@@ -11,15 +11,17 @@ Per iteration:
   `THUMB_WEIGHT` while some finger follows the thumb (so a thumb target out of reach costs the thumb–finger
   contact at most ~THUMB_WEIGHT² of the thumb's error), else 1;
 - joint limits as an active set: a joint at a limit whose gradient pushes it outwards is frozen for the step
-  (so a contact that lies at a joint limit, as on the three-finger hand, is still reached), and every step is
+  from the start, and a joint that the step would take past a limit stops there while the others are solved
+  again (so a contact that lies at a joint limit, as on the three-finger hand, is still reached); every step is
   projected into the limits;
 - the step is damped least squares with λ = E + w̄ (E = ½|W e|², w̄ the bias damping; Sugihara 2009);
 - the orientation tasks act only in the (damped) null space of the stacked position tasks, so where position and
   orientation cannot both hold, the position holds and the orientation is the closest admissible one;
 - a trust region `MAX_STEP` caps the largest joint change of one iteration.
 The iteration stops when every active position error is within tolerance, at the iteration cap, or when an
-iteration no longer reduces the weighted error (a target out of reach): the next frame continues from there
-(warm start).
+iteration reduces the weighted squared error by less than 1 − STALL (a target out of reach, or moving faster
+than the joints may follow): the next frame continues from there (warm start). The work happens in the root
+link's frame, where Pinocchio computes; the targets are moved there once per frame.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ from scipy.linalg.lapack import dposv
 from shared.hands import HandKinematics
 from shared.mapping.tips import TipKinematics
 
-STALL = 0.998  # an accepted step that keeps more than this share of the weighted squared error is the last
+STALL = 0.95  # an accepted step that keeps more than this share of the weighted squared error is the last
+# of the frame: a step that gains under 5 % is not worth its ~100 µs inside the frame, the next frame goes on
 MAX_STEP = 0.15  # [rad] largest joint change of one iteration: a trust region near singular configurations
 THUMB_WEIGHT = 0.01  # [-] weight of the thumb's own position target while some finger follows the thumb
 MAX_DAMPING_GROWTH = 1e4  # [-] a step rejected with the damping raised this much ends the iteration
@@ -75,7 +78,7 @@ def _spd_solve_with_projector(h, grad, ata, eye) -> tuple[np.ndarray, np.ndarray
 
 def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angles [rad] of the rotations a_i b_iᵀ (A, 3, 3), from trace(a bᵀ) = Σ a ⊙ b (no matrix product)."""
-    cos = (np.einsum("aij,aij->a", a, b) - 1.0) / 2.0
+    cos = ((a * b).sum(axis=(1, 2)) - 1.0) / 2.0
     return np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))
 
 
@@ -86,7 +89,8 @@ class ActiveSet(NamedTuple):
     cols: np.ndarray  # their joints
     lower: np.ndarray  # their joint limits
     upper: np.ndarray
-    group_sizes: list[int]  # joints per active finger
+    joint_rows: np.ndarray  # (n,) each joint's finger (a row of the hand's fingers)
+    row3: np.ndarray  # (3A,) each position-task row's active finger
     need: list[int]  # the fingers whose tips the IK reads: the active ones, then the thumb if inactive
     thumb: int  # the thumb's row in `need`
     is_thumb: np.ndarray  # (A,) bool: which active row is the thumb
@@ -117,7 +121,8 @@ class FingertipIK:
                 cols,
                 self.hand.lower[cols],
                 self.hand.upper[cols],
-                [len(self.groups[r]) for r in rows],
+                np.repeat(rows, [len(self.groups[r]) for r in rows]),
+                np.repeat(np.arange(len(rows)), 3),
                 need,
                 need.index(self.thumb),
                 rows == self.thumb,
@@ -168,34 +173,37 @@ class FingertipIK:
         box_lo = np.maximum(aset.lower, q0c - frame_step)  # joint limits ∩ the per-frame trust region
         box_hi = np.minimum(aset.upper, q0c + frame_step)
         c = coupling[rows]
-        followers = bool(c.max() > 0.0)
+        c_max = float(c.max())
+        followers = c_max > 0.0
         weight = np.ones(n_a) if task_weight is None else task_weight[rows].astype(float)
         # The thumb's own target weighs less the more the fingers follow the thumb: THUMB_WEIGHT at coupling 1,
         # 1 at coupling 0 (continuous in k).
-        weight[aset.is_thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * float(c.max())
-        w3 = np.repeat(weight, 3)
+        weight[aset.is_thumb] = 1.0 - (1.0 - THUMB_WEIGHT) * c_max
+        w3 = weight[aset.row3]
         # Convergence: every task's error within tolerance, the thumb's own target's scaled by its weight² (a
         # thumb target out of reach while the fingers follow the thumb does not hold the IK up).
-        scale3 = np.repeat(weight * weight, 3)
+        scale3 = w3 * w3
         if posture_weight is None:
             pw = None
         else:
-            pw = np.repeat(posture_weight[rows], aset.group_sizes)
+            pw = posture_weight[aset.joint_rows]
             if not pw.any():
                 pw = None
             else:
                 rest = posture[cols]
                 pw2 = pw * pw
-        rot_t = rotation[rows]
+        # The IK works in the root link's frame (as Pinocchio does): the targets move there once.
+        tips = self.tips
+        rot_t = tips.r_t.T @ rotation[rows]
         use_o = orientation_weight > 0
-        base_a = base[rows]
+        base_a = base[rows] @ tips.r_t + (1.0 - c)[:, None] * tips.origin  # e_root = base_a + c p_thumb − p_f
         wc = (weight * c)[:, None, None]  # (A, 1, 1)
         tol2 = tolerance * tolerance
         best, best_q, mu = np.inf, q, 1.0
         iterations = secondary = 0
         qc = q0c
         while True:
-            pos, rot, jsel = self.tips.poses_and_jacobians(q, need, cols)
+            pos, rot, jsel = tips.root_poses_and_jacobians(q, need, cols)
             e_p = (base_a + c[:, None] * pos[thumb]) - pos[:n_a]
             ew = w3 * e_p.ravel()
             sq = ew * ew
@@ -239,14 +247,27 @@ class FingertipIK:
             if pw is not None:
                 grad += pw * e_r
                 ata.flat[:: n + 1] += pw2
-            frozen = fixed = None  # the joints held at the box, and their steps onto it
-            for _ in range(4):  # active set: joints the step would take out of the box stop at the box
+            # Active set: joints at the box that the gradient pushes outwards are held there from the start; a
+            # joint that a step would take out of the box stops at the box, and the rest is solved again.
+            frozen = ((qc <= box_lo + LIMIT_EPS) & (grad < 0.0)) | ((qc >= box_hi - LIMIT_EPS) & (grad > 0.0))
+            fixed = np.zeros(n)  # the frozen joints' steps onto the box
+            changed = frozen.any()
+            for _ in range(4):
+                if changed:
+                    aw = aw3.reshape(-1, n) * ~frozen
+                    if orient:
+                        jo = jo0 * ~frozen
+                    grad = aw.T @ (ew - aw3.reshape(-1, n) @ fixed)
+                    ata = aw.T @ aw
+                    if pw is not None:
+                        free = ~frozen
+                        grad += free * pw * (e_r - pw * fixed)
+                        ata.flat[:: n + 1] += free * pw2
                 dq, null = _spd_solve_with_projector(ata + lam * eye, grad, ata, eye)
-                if fixed is not None:
-                    dq += fixed
+                dq += fixed
                 if orient:
                     # The orientation in the damped null space of the position (and posture) tasks.
-                    if frozen is not None:
+                    if changed:
                         null[:, frozen] = 0.0
                     jon = jo @ null
                     z = _spd_solve(jon.T @ jon + reg, jon.T @ (e_o - jo0 @ dq))
@@ -259,24 +280,9 @@ class FingertipIK:
                 outward = (reach < box_lo) | (reach > box_hi)
                 if not outward.any():
                     break
-                if frozen is None:
-                    frozen, fixed = outward, np.zeros(n)
-                    if orient:
-                        jo = jo0.copy()
-                else:
-                    frozen = frozen | outward
+                changed = True
+                frozen = frozen | outward
                 fixed[outward] = np.minimum(np.maximum(reach[outward], box_lo[outward]), box_hi[outward]) - qc[outward]
-                aw = aw.copy()
-                aw[:, frozen] = 0.0
-                if orient:
-                    jo[:, outward] = 0.0
-                r = ew - aw3.reshape(-1, n) @ fixed
-                grad = aw.T @ r
-                ata = aw.T @ aw
-                if pw is not None:
-                    free = ~frozen
-                    grad += free * pw * (e_r - pw * fixed)
-                    ata.flat[:: n + 1] += free * pw2
             if within:  # every task holds: at most SECONDARY_ITERATIONS more for the orientation, while it moves
                 if not use_o or np.abs(dq).max() < SECONDARY_TOLERANCE:
                     break
@@ -292,5 +298,5 @@ class FingertipIK:
         pos, rot, _, e_p, _, within = state
         pos_err[rows] = np.sqrt((e_p * e_p).sum(axis=1))
         rot_err[rows] = _angle_between(rot_t, rot[:n_a])
-        target = base + coupling[:, None] * pos[thumb]
+        target = base + coupling[:, None] * tips.to_hand(pos[thumb])
         return IKResult(q, target, pos_err, rot_err, iterations, bool(within))

@@ -43,21 +43,38 @@ class TipKinematics:
 
     def _placements(self, ids: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The tips' placements after a forward-kinematics pass, into the hand frame."""
+        pos, rot = self._root_placements(ids or self.tip_ids)
+        return self.to_hand(pos), self.r_t @ rot
+
+    def _root_placements(self, ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The tips' placements after a forward-kinematics pass, in the root link's frame."""
         model, data, update = self.model, self.data, pin.updateFramePlacement
-        h = np.array([update(model, data, i).homogeneous for i in ids or self.tip_ids])  # (F, 4, 4), root link
-        return (h[:, :3, 3] - self.origin) @ self.r_t.T, self.r_t @ h[:, :3, :3]
+        h = np.array([update(model, data, i).homogeneous for i in ids])  # (R, 4, 4)
+        return h[:, :3, 3], h[:, :3, :3]
+
+    def to_hand(self, points: np.ndarray) -> np.ndarray:
+        """Points (..., 3) [m] from the root link's frame into the hand frame."""
+        return (points - self.origin) @ self.r_t.T
 
     def poses_and_jacobians(
         self, q: np.ndarray, rows: list[int] | None = None, cols: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (R, 3) [m], rotations (R, 3, 3) and Jacobians (R, 6, C) [m/rad; rad/rad] at q, hand frame,
         of the fingers `rows` (default: all, R = F), columns the joints `cols` (default: all, C = nq)."""
+        pos, rot, jac = self.root_poses_and_jacobians(q, rows, cols)
+        jac = (self.r_t @ jac.reshape(2 * len(pos), 3, -1)).reshape(len(pos), 6, -1)
+        return self.to_hand(pos), self.r_t @ rot, jac
+
+    def root_poses_and_jacobians(
+        self, q: np.ndarray, rows: list[int] | None = None, cols: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As `poses_and_jacobians`, in the root link's frame: the IK works there, so that each iteration saves
+        rotating every pose and Jacobian into the hand frame (its targets are moved to the root frame once)."""
         model, data = self.model, self.data
         ids = self.tip_ids if rows is None else [self.tip_ids[i] for i in rows]
         self.q_pin[self.to_pin] = q
         pin.computeJointJacobians(model, data, self.q_pin)  # includes the forward-kinematics pass
-        pos, rot = self._placements(ids)  # also updates the tip placements getFrameJacobian needs
+        pos, rot = self._root_placements(ids)  # also updates the tip placements getFrameJacobian needs
         pick = self.to_pin if cols is None else self.to_pin[cols]
         jac = np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
-        jac = (self.r_t @ jac.reshape(2 * len(ids), 3, -1)).reshape(len(ids), 6, -1)
         return pos, rot, jac
