@@ -1,7 +1,9 @@
-"""What the tests of real processes share: free ports, the CLI as a subprocess, and inboxes of decoded messages."""
+"""What the tests of real processes share: free ports and graph settings, the CLI as a subprocess, and inboxes of
+decoded messages."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -10,7 +12,13 @@ from collections import deque
 from shared.launch.supervisor import free_port
 from shared.messages import decode
 
-__all__ = ["Inbox", "free_port", "handmap"]
+__all__ = ["Inbox", "free_port", "graph_settings", "handmap"]
+
+
+def graph_settings(name: str, **settings: str) -> dict[str, str]:
+    """The environment of a test's own graph: a session name and a router port of its own (so that tests running
+    side by side never meet), plus `settings` (HANDMAP_* variables)."""
+    return {"HANDMAP_SESSION": f"{name}{os.getpid()}", "HANDMAP_ROUTER_PORT": str(free_port()), **settings}
 
 
 def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -21,7 +21,7 @@ from shared.launch.graph import Graph
 from shared.messages import SCHEMA_VERSION, HandJoints, HandState, JointCommand, ServiceStatus
 from shared.motions import open_pose
 from shared.transport.channels import Outlet
-from tests.support import Inbox, free_port
+from tests.support import Inbox, graph_settings
 
 HAND = "allegro"
 SERVICES = ["router", f"mapper-{HAND}", f"sim-{HAND}", "recorder", "metrics"]
@@ -31,12 +31,7 @@ SERVICES = ["router", f"mapper-{HAND}", f"sim-{HAND}", "recorder", "metrics"]
 def graph(tmp_path_factory: pytest.TempPathFactory):
     lines: list[str] = []
     out = tmp_path_factory.mktemp("faults")
-    settings = {
-        "HANDMAP_SESSION": f"faults{os.getpid()}",
-        "HANDMAP_ROUTER_PORT": str(free_port()),
-        "HANDMAP_MODE": "joint",
-        "HANDMAP_OUT_DIR": str(out),
-    }
+    settings = graph_settings("faults", HANDMAP_MODE="joint", HANDMAP_OUT_DIR=str(out))
     g = Graph(services=SERVICES, settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
     g.lines, g.out = lines, out
     with g:

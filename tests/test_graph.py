@@ -15,7 +15,7 @@ import pytest
 from shared.launch.graph import Graph
 from shared.messages import Control, HandState, JointCommand
 from shared.transport.channels import Outlet
-from tests.support import Inbox, free_port
+from tests.support import Inbox, graph_settings
 
 HAND = "allegro"
 
@@ -23,13 +23,7 @@ HAND = "allegro"
 @pytest.fixture(scope="module")
 def graph():
     lines: list[str] = []
-    settings = {
-        "HANDMAP_SESSION": f"test{os.getpid()}",
-        "HANDMAP_ROUTER_PORT": str(free_port()),
-        "HANDMAP_RATE": "400",
-        "HANDMAP_SCENARIO": "tip_to_tip",
-        "HANDMAP_MODE": "workspace",
-    }
+    settings = graph_settings("test", HANDMAP_RATE="400", HANDMAP_SCENARIO="tip_to_tip", HANDMAP_MODE="workspace")
     services = ["router", "source", f"mapper-{HAND}", f"sim-{HAND}"]
     g = Graph(services=services, settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
     g.lines = lines
@@ -134,12 +128,7 @@ def test_every_stop_of_a_busy_graph_ends_with_exit_code_0(tmp_path) -> None:
     """SIGTERM reaches a random thread of each process; an untimed wait in the main thread once slept through it
     (1 stop in 3 at 1 kHz ended with an observer SIGKILLed). Three stops in a row, each within the grace time."""
     for attempt in range(3):
-        settings = {
-            "HANDMAP_SESSION": f"stops{os.getpid()}{attempt}",
-            "HANDMAP_ROUTER_PORT": str(free_port()),
-            "HANDMAP_RATE": "1000",
-            "HANDMAP_OUT_DIR": str(tmp_path / str(attempt)),
-        }
+        settings = graph_settings(f"stops{attempt}", HANDMAP_RATE="1000", HANDMAP_OUT_DIR=str(tmp_path / str(attempt)))
         services = ["router", "source", "mapper-allegro", "sim-allegro", "recorder", "metrics"]
         graph = Graph(services=services, settings=settings, output=lambda *_: None)
         with graph:

@@ -17,7 +17,7 @@ from shared.launch.graph import Graph
 from shared.messages import Control
 from shared.recording.reader import session_info
 from shared.transport.channels import Outlet
-from tests.support import free_port, handmap
+from tests.support import free_port, graph_settings, handmap
 
 SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
 
@@ -26,13 +26,7 @@ SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     """A 2 s tip-to-tip session at 300 Hz, and a recorder SIGKILLed 1.5 s into it (then restarted)."""
     out = tmp_path_factory.mktemp("session")
-    settings = {
-        "HANDMAP_SESSION": f"rec{os.getpid()}",
-        "HANDMAP_ROUTER_PORT": str(free_port()),
-        "HANDMAP_RATE": "300",
-        "HANDMAP_PAUSED": "1",
-        "HANDMAP_OUT_DIR": str(out),
-    }
+    settings = graph_settings("rec", HANDMAP_RATE="300", HANDMAP_PAUSED="1", HANDMAP_OUT_DIR=str(out))
     lines: list[str] = []
     graph = Graph(services=SERVICES, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}"))
     with graph:

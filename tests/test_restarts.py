@@ -11,9 +11,8 @@ import time
 import pytest
 
 from shared.launch.graph import Graph
-from shared.launch.supervisor import free_port
 from shared.messages import JointCommand
-from tests.support import Inbox
+from tests.support import Inbox, graph_settings
 from tests.test_faults import frame, graph, publish  # noqa: F401 (graph: this module gets its own)
 
 
@@ -40,13 +39,7 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(graph, service: 
 
 def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) -> None:
     """The source is left out of the graph above (there the test publishes the frames); here it plays at 200 Hz."""
-    settings = {
-        "HANDMAP_SESSION": f"restart{os.getpid()}",
-        "HANDMAP_ROUTER_PORT": str(free_port()),
-        "HANDMAP_MODE": "joint",
-        "HANDMAP_RATE": "200",
-        "HANDMAP_OUT_DIR": str(tmp_path),
-    }
+    settings = graph_settings("restart", HANDMAP_MODE="joint", HANDMAP_RATE="200", HANDMAP_OUT_DIR=str(tmp_path))
     lines: list[str] = []
     services = ["router", "source", "mapper-allegro"]
     with Graph(services=services, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}")) as g:
