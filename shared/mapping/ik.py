@@ -236,7 +236,7 @@ class FingertipIK:
             aw3 = weight[:, None, None] * jsel[:n_a, :3]  # (A, 3, n) weighted task Jacobians
             if followers:
                 aw3 -= wc * jsel[thumb, :3]  # d(p_f − c_f p_thumb)/dq
-            aw = aw3.reshape(-1, n)
+            aw = aw_all = aw3.reshape(-1, n)
             lam = mu * (0.5 * cost + damping) + 1e-12  # Sugihara: E + w̄, raised after a rejected step
             orient = use_o and mu <= 1.0  # after a rejected step, a pure position step
             if orient:
@@ -254,13 +254,13 @@ class FingertipIK:
             changed = frozen.any()
             for _ in range(4):
                 if changed:
-                    aw = aw3.reshape(-1, n) * ~frozen
+                    free = ~frozen
+                    aw = aw_all * free
                     if orient:
-                        jo = jo0 * ~frozen
-                    grad = aw.T @ (ew - aw3.reshape(-1, n) @ fixed)
+                        jo = jo0 * free
+                    grad = aw.T @ (ew - aw_all @ fixed)
                     ata = aw.T @ aw
                     if pw is not None:
-                        free = ~frozen
                         grad += free * pw * (e_r - pw * fixed)
                         ata.flat[:: n + 1] += free * pw2
                 dq, null = _spd_solve_with_projector(ata + lam * eye, grad, ata, eye)
