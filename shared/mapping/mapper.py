@@ -113,29 +113,29 @@ class Mapper:
         self, q_primary: np.ndarray, warm_start: np.ndarray | None = None, dt: float | None = None
     ) -> MappingResult:
         """Map one PH joint vector; `warm_start` is the previous command (None: start from the joint map). With
-        `dt` [s], the time since the previous command's PH frame, the command is velocity-limited against it."""
+        `dt` [s], the time since the previous command's PH frame, the command is velocity-limited against it.
+        `compute_ns` is the whole of this call: the velocity limit is part of what the command costs."""
+        started = time.perf_counter_ns()
         result = self._solve(q_primary, warm_start)
-        if warm_start is None or dt is None:
-            return result
-        step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
-        q = self.target.clamp(np.clip(result.q, warm_start - step, warm_start + step))
-        return result._replace(q=q)
+        q = result.q
+        if warm_start is not None and dt is not None:
+            step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
+            q = self.target.clamp(np.minimum(np.maximum(q, warm_start - step), warm_start + step))
+        return result._replace(q=q, compute_ns=time.perf_counter_ns() - started)
 
     def _solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None) -> MappingResult:
-        started = time.perf_counter_ns()
+        """The mapping before the velocity limit (`compute_ns` 0: `solve` times the whole)."""
         q_ph = self.primary.check(q_primary)
         q_q = self.joint_map(q_ph)
         n_f = len(self.fingers)
         zeros = np.zeros(n_f)
         if self.params.mode == "joint":
-            return MappingResult(
-                q_q, zeros, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started
-            )
+            return MappingResult(q_q, zeros, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         ph_pos, ph_rot = self.ph_tips.poses(q_ph)
         k, thumb_target, offsets = self.gains_and_targets(ph_pos)
         active = k > 0.0
         if not active.any():
-            return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, time.perf_counter_ns() - started)
+            return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         th_pos, th_rot = self.th_tips.poses(q_q)
         base = (1.0 - k)[:, None] * th_pos + k[:, None] * offsets
         coupling = k.copy()
@@ -182,7 +182,7 @@ class Mapper:
             res.orientation_error,
             res.iterations,
             res.converged,
-            time.perf_counter_ns() - started,
+            0,
         )
 
 
