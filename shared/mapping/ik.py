@@ -203,7 +203,7 @@ class FingertipIK:
         iterations = secondary = 0
         qc = q0c
         while True:
-            pos, rot, jsel = tips.root_poses_and_jacobians(q, need, cols)
+            pos, rot = tips.root_poses(q, need)  # the Jacobians only once the iteration steps from q
             e_p = (base_a + c[:, None] * pos[thumb]) - pos[:n_a]
             ew = w3 * e_p.ravel()
             sq = ew * ew
@@ -216,15 +216,16 @@ class FingertipIK:
                 within = within and c_r < tol2
             if cost < best or within:  # accepted (inside the tolerance, the orientation step may cost position)
                 stalled = cost > STALL * best
-                best, best_q, best_qc, state = cost, q, qc, (pos, rot, jsel, e_p, ew, within)
+                best, best_q, best_qc, state = cost, q, qc, (pos, rot, e_p, ew, within)
+                jsel = None
                 if pw is not None:
                     best_er = e_r
                 mu = max(mu / 3.0, 1.0)
                 if secondary >= SECONDARY_ITERATIONS if within else stalled:
                     break
             else:  # rejected: back to the best point, more damping (Levenberg–Marquardt)
-                q, qc = best_q, best_qc
-                pos, rot, jsel, e_p, ew, within = state
+                q, qc = best_q, best_qc  # (jsel is still the best point's: the step was from there)
+                pos, rot, e_p, ew, within = state
                 if pw is not None:
                     e_r = best_er
                 cost = best
@@ -233,6 +234,8 @@ class FingertipIK:
                     break
             if iterations >= max_iterations:
                 break
+            if jsel is None:  # (the pinocchio.Data holds the forward kinematics of q: the last evaluation's)
+                jsel = tips.root_jacobians(need, cols)
             aw3 = weight[:, None, None] * jsel[:n_a, :3]  # (A, 3, n) weighted task Jacobians
             if followers:
                 aw3 -= wc * jsel[thumb, :3]  # d(p_f − c_f p_thumb)/dq
@@ -295,7 +298,7 @@ class FingertipIK:
             qc = np.minimum(np.maximum(qc + dq, box_lo), box_hi)
             q[cols] = qc
         q = best_q
-        pos, rot, _, e_p, _, within = state
+        pos, rot, e_p, _, within = state
         pos_err[rows] = np.sqrt((e_p * e_p).sum(axis=1))
         rot_err[rows] = _angle_between(rot_t, rot[:n_a])
         target = base + coupling[:, None] * tips.to_hand(pos[thumb])

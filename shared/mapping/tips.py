@@ -70,11 +70,21 @@ class TipKinematics:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As `poses_and_jacobians`, in the root link's frame: the IK works there, so that each iteration saves
         rotating every pose and Jacobian into the hand frame (its targets are moved to the root frame once)."""
+        pos, rot = self.root_poses(q, rows)
+        return pos, rot, self.root_jacobians(rows, cols)
+
+    def root_poses(self, q: np.ndarray, rows: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (R, 3) [m] and rotations (R, 3, 3) of the fingers `rows` at q, root link's frame. The IK reads
+        these first and asks for the Jacobians (`root_jacobians`) only if it steps from q."""
+        self.q_pin[self.to_pin] = q
+        pin.forwardKinematics(self.model, self.data, self.q_pin)
+        return self._root_placements(self.tip_ids if rows is None else [self.tip_ids[i] for i in rows])
+
+    def root_jacobians(self, rows: list[int] | None = None, cols: np.ndarray | None = None) -> np.ndarray:
+        """Jacobians (R, 6, C) at the configuration of the last `root_poses` call (whose tip placements
+        getFrameJacobian reads), for the same `rows`."""
         model, data = self.model, self.data
         ids = self.tip_ids if rows is None else [self.tip_ids[i] for i in rows]
-        self.q_pin[self.to_pin] = q
-        pin.computeJointJacobians(model, data, self.q_pin)  # includes the forward-kinematics pass
-        pos, rot = self._root_placements(ids)  # also updates the tip placements getFrameJacobian needs
+        pin.computeJointJacobians(model, data)  # on the forward-kinematics pass already done
         pick = self.to_pin if cols is None else self.to_pin[cols]
-        jac = np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
-        return pos, rot, jac
+        return np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
