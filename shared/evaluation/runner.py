@@ -184,7 +184,7 @@ def run(
             q = hold.apply(p.motion(float(t)))
             result = session.step(q, round(float(t) * 1e9))  # stamped: velocity-limited as in the services
             q_ph[i], q_cmd[i], k[i] = q, result.q, result.k
-            k_ref[i] = reference.gains_and_targets(reference.ph_tips.poses(q)[0])[0]
+            k_ref[i] = reference.gains(reference.ph_tips.poses(q)[0])
             converged[i], compute[i] = result.converged, result.compute_ns / 1e3
             if sim is not None:
                 if i == 0:

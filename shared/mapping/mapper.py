@@ -87,16 +87,20 @@ class Mapper:
         self._thumb = target.fingers.index("thumb")
         self._ph_thumb = ph_index["thumb"]
 
-    def gains_and_targets(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(k (F,), thumb target (3,), finger offsets from the thumb (F, 3)) for the PH fingertips."""
+    def gains(self, ph_tips: np.ndarray) -> np.ndarray:
+        """k (F,) for the PH fingertips (F_PH, 3): all a frame needs when every k is 0 (the joint phase)."""
         mode = self.params.mode
         if mode == "workspace":
             assert self.workspace is not None
-            thumb, offsets, k = self.workspace.evaluate(ph_tips)
-            return k, thumb, offsets
-        thumb, offsets = self.distance.thumb_target(ph_tips), self.distance.offsets(ph_tips)
-        k = self.distance.gains(ph_tips) if mode == "distance" else np.ones(len(self.fingers))
-        return k, thumb, offsets
+            return self.workspace.gains(ph_tips)
+        return self.distance.gains(ph_tips) if mode == "distance" else np.ones(len(self.fingers))
+
+    def targets(self, ph_tips: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(thumb target (3,), finger offsets from the thumb (F, 3)) for the PH fingertips and their gains k."""
+        if self.params.mode == "workspace":
+            assert self.workspace is not None
+            return self.workspace.targets(ph_tips, k)
+        return self.distance.thumb_target(ph_tips), self.distance.offsets(ph_tips)
 
     def _task_weights(self, ph_tips: np.ndarray) -> np.ndarray:
         """Each finger's position task weighs by how near its PH finger is to the PH thumb, relative to the nearest
@@ -132,10 +136,11 @@ class Mapper:
         if self.params.mode == "joint":
             return MappingResult(q_q, zeros, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         ph_pos, ph_rot = self.ph_tips.poses(q_ph)
-        k, thumb_target, offsets = self.gains_and_targets(ph_pos)
+        k = self.gains(ph_pos)
         active = k > 0.0
         if not active.any():
             return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
+        thumb_target, offsets = self.targets(ph_pos, k)
         th_pos, th_rot = self.th_tips.poses(q_q)
         base = (1.0 - k)[:, None] * th_pos + k[:, None] * offsets
         coupling = k.copy()

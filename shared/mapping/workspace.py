@@ -336,6 +336,11 @@ class WorkspaceCartesian:
         sizes = np.prod(self.shapes, axis=1)
         self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
         self.flat = np.concatenate([p.grid.ravel() for p in ws.pairs])
+        for p in ws.pairs:  # the look-up relies on it (the grid spans H_s's bounding box and a step more)
+            g = p.grid
+            border = (g[0], g[-1], g[:, 0], g[:, -1], g[:, :, 0], g[:, :, -1])
+            if any(face.any() for face in border):
+                raise ValueError(f"workspace grid of pair {p.finger!r}: nonzero f on the grid's border")
         self.strides = np.stack(
             [self.shapes[:, 1] * self.shapes[:, 2], self.shapes[:, 2], np.ones(len(ws.pairs), dtype=np.intp)], axis=1
         )
@@ -369,44 +374,49 @@ class WorkspaceCartesian:
         return self._transition(points, *self._layout(pair_rows))
 
     def _layout(self, pair_rows: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Per point: its grid's origin, inverse step, last cell, flat start, strides and 8 corner offsets."""
+        """Per point: its grid's origin, inverse step, last node index (float), flat start, strides and 8 corner
+        offsets."""
         stride = self.strides[pair_rows]
         return (
             self.origins[pair_rows],
             1.0 / self.steps[pair_rows, None],
-            self.shapes[pair_rows] - 1,
+            (self.shapes[pair_rows] - 1).astype(float),
             self.starts[pair_rows],
             stride,
             stride @ self.corners.T,
         )
 
     def _transition(self, points, origin, inv_step, last, start, stride, corner_offsets) -> np.ndarray:
-        rel = (points - origin) * inv_step
-        cell = np.floor(rel)
+        # A point outside its grid is clamped onto the grid's border, whose nodes are all 0 (checked in __init__):
+        # f is exactly 0 there with no mask, and a point inside reads the same cell and fraction as unclamped.
+        rel = np.minimum(np.maximum((points - origin) * inv_step, 0.0), last)
+        cell = np.minimum(np.floor(rel), last - 1.0)
         frac = rel - cell
-        cell = cell.astype(np.intp)
-        inside = ((cell >= 0) & (cell < last)).all(axis=1)
-        cell *= inside[:, None]
-        v = self.flat[(start + (cell * stride).sum(axis=1))[:, None] + corner_offsets]  # (N, 8), corners x-major
+        v = self.flat[(start + (cell.astype(np.intp) * stride).sum(axis=1))[:, None] + corner_offsets]  # (N, 8)
         # Trilinear: interpolate along x, then y, then z (corner index = 4 dx + 2 dy + dz).
-        fx, fy, fz = frac[:, 0:1], frac[:, 1:2], frac[:, 2:3]
+        fx, fy, fz = frac[:, 0:1], frac[:, 1:2], frac[:, 2]
         v = v[:, :4] + fx * (v[:, 4:] - v[:, :4])
         v = v[:, :2] + fy * (v[:, 2:] - v[:, :2])
-        return (v[:, 0] + fz[:, 0] * (v[:, 1] - v[:, 0])) * inside
+        return v[:, 0] + fz * (v[:, 1] - v[:, 0])
 
-    def evaluate(self, ph_tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(thumb target (3,), finger offsets from the thumb (F_TH, 3), k (F_TH,)) for the PH tips (F_PH, 3)."""
+    def gains(self, ph_tips: np.ndarray) -> np.ndarray:
+        """k (F_TH,) for the PH tips (F_PH, 3): each finger's its pair's (eqs. 21-22), the thumb's the largest."""
         n = len(self.ph_rows)
-        p_thumb, p_finger = ph_tips[self.ph_thumb], ph_tips[self.ph_rows]
         f = self._transition(ph_tips[self._points], *self._pattern)
-        k_pair = workspace_gain(np.minimum(f[:n], f[n:]))  # eqs. 21-22
-        thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
+        k_pair = workspace_gain(np.minimum(f[:n], f[n:]))
         k = np.zeros(self.n_fingers)
         k[self.th_rows] = k_pair
-        total = k_pair.sum()
         k[self.th_thumb] = k_pair.max(initial=0.0)
+        return k
+
+    def targets(self, ph_tips: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(thumb target (3,), finger offsets from the thumb (F_TH, 3)) for the PH tips and their gains `k`."""
+        p_thumb = ph_tips[self.ph_thumb]
+        thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
+        k_pair = k[self.th_rows]
+        total = k_pair.sum()
         # The thumb: its pair targets, each pulled into its TH H, k-weighted (unused where every k is 0).
         thumb = (k_pair @ self.project(thumb_targets)) / total if total > 0 else thumb_targets.mean(axis=0)
         offsets = np.zeros((self.n_fingers, 3))
-        offsets[self.th_rows] = self.b[:, None] * (p_finger - p_thumb)
-        return thumb, offsets, k
+        offsets[self.th_rows] = self.b[:, None] * (ph_tips[self.ph_rows] - p_thumb)
+        return thumb, offsets
