@@ -50,6 +50,24 @@ def test_workspace_transition_is_one_inside_zero_outside_and_continuous(primary)
     assert np.abs(np.diff(f)).max() < 0.05  # no jump along the ray
 
 
+def test_workspace_transition_is_zero_far_outside_its_grid_and_refuses_a_grid_without_zero_border(primary) -> None:
+    import dataclasses
+
+    from shared.mapping.workspace import WorkspaceCartesian
+
+    target = load_hand("allegro")
+    mapper = Mapper(primary, target, MappingParameters(mode="workspace"))
+    ws = mapper.workspace
+    pair = ws.ws.pairs[0]
+    far = pair.ph_hull.centroid + np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
+    assert np.all(ws.transition(far, np.zeros(len(far), dtype=np.intp)) == 0.0)  # clamped onto the zero border
+    grid = pair.grid.copy()
+    grid[0, grid.shape[1] // 2, grid.shape[2] // 2] = 0.5
+    broken = dataclasses.replace(ws.ws, pairs=(dataclasses.replace(pair, grid=grid), *ws.ws.pairs[1:]))
+    with pytest.raises(ValueError, match="border"):
+        WorkspaceCartesian(primary, target, broken)
+
+
 @pytest.mark.parametrize("hand", TARGETS)
 def test_joint_mode_is_the_joint_map_exactly(primary, hand: str) -> None:
     mapper = Mapper(primary, load_hand(hand), MappingParameters(mode="joint"))
