@@ -17,7 +17,7 @@ from shared.launch.graph import Graph
 from shared.messages import Control
 from shared.recording.reader import session_info
 from shared.transport.channels import Outlet
-from tests.support import free_port, graph_settings, handmap
+from tests.support import graph_settings, handmap
 
 SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
 
@@ -104,12 +104,7 @@ def test_replay_verify_finds_no_mismatch_on_the_example_session() -> None:
 def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path) -> None:
     """The example session republished at 10× into a live graph: its frames keep their relative timing (scaled),
     the mapper maps them again, and the new recording re-maps bit for bit."""
-    port = free_port()
-    settings = {
-        "HANDMAP_SESSION": f"replay{os.getpid()}",
-        "HANDMAP_ROUTER_PORT": str(port),
-        "HANDMAP_OUT_DIR": str(tmp_path),
-    }
+    settings = graph_settings("replay", HANDMAP_OUT_DIR=str(tmp_path))
     services = ["router", "mapper-allegro", "sim-allegro", "recorder"]
     with Graph(services=services, settings=settings, output=lambda *_: None):
         started = time.monotonic()
@@ -121,7 +116,7 @@ def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path
             "--session",
             settings["HANDMAP_SESSION"],
             "--connect",
-            f"tcp/127.0.0.1:{port}",
+            f"tcp/127.0.0.1:{settings['HANDMAP_ROUTER_PORT']}",
         )
         wall = time.monotonic() - started
         assert run.returncode == 0, run.stderr
