@@ -2,7 +2,7 @@
 
 Stages (all from one command's lineage, as the simulator received it):
     source_to_mapper  PH frame published → mapper received it
-    mapper_compute    the mapping itself
+    mapper_compute    the mapping itself (`Mapper.solve`, the velocity limit included)
     mapper_overhead   mapper received → command published, minus the mapping (decode, checks, encode)
     mapper_to_sim     command published → simulator received it
     end_to_end        PH frame published → simulator received the command
