@@ -172,6 +172,7 @@ class FingertipIK:
         q0c = q0[cols]
         box_lo = np.maximum(aset.lower, q0c - frame_step)  # joint limits ∩ the per-frame trust region
         box_hi = np.minimum(aset.upper, q0c + frame_step)
+        at_lo, at_hi = box_lo + LIMIT_EPS, box_hi - LIMIT_EPS
         c = coupling[rows]
         c_max = float(c.max())
         followers = c_max > 0.0
@@ -252,7 +253,7 @@ class FingertipIK:
                 ata.flat[:: n + 1] += pw2
             # Active set: joints at the box that the gradient pushes outwards are held there from the start; a
             # joint that a step would take out of the box stops at the box, and the rest is solved again.
-            frozen = ((qc <= box_lo + LIMIT_EPS) & (grad < 0.0)) | ((qc >= box_hi - LIMIT_EPS) & (grad > 0.0))
+            frozen = ((qc <= at_lo) & (grad < 0.0)) | ((qc >= at_hi) & (grad > 0.0))
             fixed = np.zeros(n)  # the frozen joints' steps onto the box
             changed = frozen.any()
             for _ in range(4):
@@ -285,7 +286,7 @@ class FingertipIK:
                     break
                 changed = True
                 frozen = frozen | outward
-                fixed[outward] = np.minimum(np.maximum(reach[outward], box_lo[outward]), box_hi[outward]) - qc[outward]
+                fixed = np.where(outward, np.minimum(np.maximum(reach, box_lo), box_hi) - qc, fixed)
             if within:  # every task holds: at most SECONDARY_ITERATIONS more for the orientation, while it moves
                 if not use_o or np.abs(dq).max() < SECONDARY_TOLERANCE:
                     break
