@@ -31,4 +31,7 @@ def test_bench_pipeline_json_has_every_field() -> None:
     assert 150 < out["achieved_hz"]["ph/joints"] < 250
     assert 50 < out["achieved_hz"]["th/allegro/command"] < 250
     assert isinstance(out["drops"], int) and out["drops"] >= 0
+    # At 200 Hz the mapper (≤ a few ms per frame) is idle when most frames arrive.
+    assert 0.0 <= out["queueing"]["share"] < 0.5
+    assert 1 <= out["queueing"]["source_to_mapper_unqueued_us"]["p50"] < 1e6
     assert out["exit_codes"] == dict.fromkeys(out["exit_codes"], 0)

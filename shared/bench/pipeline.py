@@ -6,6 +6,8 @@ Stages (all from one command's lineage, as the simulator received it):
     mapper_overhead   mapper received → command published, minus the mapping (decode, checks, encode)
     mapper_to_sim     command published → simulator received it
     end_to_end        PH frame published → simulator received the command
+`queueing` tells the mapper's waiting apart from the transport: the share of mapped PH frames that the source
+published while the mapper was still mapping the previous one, and source→mapper over the other frames alone.
 Rates come from the publishers' stamps. The simulator's state (100 Hz) carries a receipt per command with the
 command's and its PH frame's sequence and stamps, so this process subscribes to the state streams only and takes the PH
 stream's rate from the lineage (the mapping stream is published right after each command, at its rate). Loss on
@@ -16,6 +18,7 @@ payloads of the PH frame's and the command's sizes, at the same rate, through th
 
 from __future__ import annotations
 
+import itertools
 import os
 import struct
 import subprocess
@@ -197,6 +200,8 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
     compute: list[int] = []
     frames: dict[int, int] = {}  # PH frames named in any command's lineage: seq -> stamp
     superseded = 0
+    queued = 0
+    unqueued_hop: list[int] = []
     for hand in hands:
         states = [decode(p, HandState) for p in samples.get(keys.state(hand), [])]
         achieved[f"th/{hand}/state"] = rate_hz([s.header.stamp_ns for s in states])
@@ -210,6 +215,14 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
         # of any stream (the recorder still gets every frame), so counted apart from the drops.
         superseded += sequence_gaps([r.lineage.source_seq for r in receipts])
         compute.extend(r.lineage.mapper_compute_ns for r in receipts)
+        # A PH frame published before the mapper had published the previous command waited for the mapper: its
+        # source→mapper time is partly queueing, not transport (the mapper is busy during long IK frames).
+        ordered = sorted(receipts, key=lambda r: r.command_seq)
+        for previous, r in itertools.pairwise(ordered):
+            if r.lineage.source_stamp_ns < previous.command_stamp_ns:
+                queued += 1
+            else:
+                unqueued_hop.append(r.lineage.mapper_received_ns - r.lineage.source_stamp_ns)
         for r in receipts:
             lin = r.lineage
             frames[lin.source_seq] = lin.source_stamp_ns
@@ -242,6 +255,10 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
         "drops": int(sum(drops.values())),
         "drops_by_stream": drops,
         "superseded_frames": superseded,
+        "queueing": {
+            "share": queued / max(1, queued + len(unqueued_hop)),
+            "source_to_mapper_unqueued_us": {k: percentiles_us(unqueued_hop)[k] for k in ("p50", "p99")},
+        },
         "commands": len(stages["end_to_end"]),
         "exit_codes": codes,
     }

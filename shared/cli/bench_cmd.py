@@ -125,6 +125,11 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         print(f"  {stage:<17} [us]: p50 {v['p50']:.0f}  p99 {v['p99']:.0f}")
     print(f"  floor, bare two-hop Zenoh relay [us]: p50 {f['p50']:.0f}  p99 {f['p99']:.0f}")
     print(f"  ratio_p50 (end to end / (floor + compute)): {out['ratio_p50']:.2f}")
+    q = out["queueing"]
+    print(
+        f"  PH frames that waited for the mapper: {100 * q['share']:.1f} %; source_to_mapper of the others [us]: "
+        f"p50 {q['source_to_mapper_unqueued_us']['p50']:.0f}  (superseded: {out['superseded_frames']})"
+    )
     for stream, hz in out["achieved_hz"].items():
         print(f"  {stream:<24} {hz:8.1f} Hz")
     print(f"  drops: {out['drops']} {out['drops_by_stream']}")
