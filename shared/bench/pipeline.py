@@ -243,6 +243,7 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
         if periods.size:
             jitter["ph/joints"] = float(np.percentile(np.abs(periods - 1e9 / rate), 99) / 1e3)
     e2e = percentiles_us(stages["end_to_end"])
+    unqueued = percentiles_us(unqueued_hop)
     return {
         "rate_hz": rate,
         "seconds": seconds,
@@ -257,7 +258,7 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
         "superseded_frames": superseded,
         "queueing": {
             "share": queued / max(1, queued + len(unqueued_hop)),
-            "source_to_mapper_unqueued_us": {k: percentiles_us(unqueued_hop)[k] for k in ("p50", "p99")},
+            "source_to_mapper_unqueued_us": {"p50": unqueued["p50"], "p99": unqueued["p99"]},
         },
         "commands": len(stages["end_to_end"]),
         "exit_codes": codes,
