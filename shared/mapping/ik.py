@@ -236,7 +236,7 @@ class FingertipIK:
             if iterations >= max_iterations:
                 break
             if jsel is None:  # (the pinocchio.Data holds the forward kinematics of q: the last evaluation's)
-                jsel = tips.root_jacobians(need, cols)
+                jsel = tips.root_jacobians(cols)
             aw3 = weight[:, None, None] * jsel[:n_a, :3]  # (A, 3, n) weighted task Jacobians
             if followers:
                 aw3 -= wc * jsel[thumb, :3]  # d(p_f − c_f p_thumb)/dq

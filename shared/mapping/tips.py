@@ -34,6 +34,7 @@ class TipKinematics:
         self.origin = np.asarray(hand.config.frame.origin, dtype=float)
         self.q_pin = np.zeros(model.nq)
         self.n = len(self.tip_ids)
+        self._ids = self.tip_ids  # the frames of the last `root_poses` call, whose Jacobians `root_jacobians` gives
 
     def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (F, 3) [m], rotations (F, 3, 3)) of the fingertips at q (nq,) [rad]."""
@@ -61,30 +62,24 @@ class TipKinematics:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (R, 3) [m], rotations (R, 3, 3) and Jacobians (R, 6, C) [m/rad; rad/rad] at q, hand frame,
         of the fingers `rows` (default: all, R = F), columns the joints `cols` (default: all, C = nq)."""
-        pos, rot, jac = self.root_poses_and_jacobians(q, rows, cols)
+        pos, rot = self.root_poses(q, rows)
+        jac = self.root_jacobians(cols)
         jac = (self.r_t @ jac.reshape(2 * len(pos), 3, -1)).reshape(len(pos), 6, -1)
         return self.to_hand(pos), self.r_t @ rot, jac
 
-    def root_poses_and_jacobians(
-        self, q: np.ndarray, rows: list[int] | None = None, cols: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """As `poses_and_jacobians`, in the root link's frame: the IK works there, so that each iteration saves
-        rotating every pose and Jacobian into the hand frame (its targets are moved to the root frame once)."""
-        pos, rot = self.root_poses(q, rows)
-        return pos, rot, self.root_jacobians(rows, cols)
-
     def root_poses(self, q: np.ndarray, rows: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (R, 3) [m] and rotations (R, 3, 3) of the fingers `rows` at q, root link's frame. The IK reads
-        these first and asks for the Jacobians (`root_jacobians`) only if it steps from q."""
+        """Positions (R, 3) [m] and rotations (R, 3, 3) of the fingers `rows` at q, in the root link's frame, where
+        the IK works (its targets are moved there once per frame). The IK reads these first and asks for the
+        Jacobians (`root_jacobians`) only if it steps from q."""
         self.q_pin[self.to_pin] = q
         pin.forwardKinematics(self.model, self.data, self.q_pin)
-        return self._root_placements(self.tip_ids if rows is None else [self.tip_ids[i] for i in rows])
+        self._ids = self.tip_ids if rows is None else [self.tip_ids[i] for i in rows]
+        return self._root_placements(self._ids)
 
-    def root_jacobians(self, rows: list[int] | None = None, cols: np.ndarray | None = None) -> np.ndarray:
-        """Jacobians (R, 6, C) at the configuration of the last `root_poses` call (whose tip placements
-        getFrameJacobian reads), for the same `rows`."""
+    def root_jacobians(self, cols: np.ndarray | None = None) -> np.ndarray:
+        """Jacobians (R, 6, C) of the fingers and at the configuration of the last `root_poses` call (whose tip
+        placements getFrameJacobian reads), columns the joints `cols` (default: all)."""
         model, data = self.model, self.data
-        ids = self.tip_ids if rows is None else [self.tip_ids[i] for i in rows]
         pin.computeJointJacobians(model, data)  # on the forward-kinematics pass already done
         pick = self.to_pin if cols is None else self.to_pin[cols]
-        return np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
+        return np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in self._ids])[:, :, pick]
