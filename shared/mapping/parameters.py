@@ -30,7 +30,10 @@ class MappingParameters:
     rbf_kernel: kernel of the RBF interpolant f (scipy.interpolate.RBFInterpolator names).
     ik_damping [-]: Sugihara's bias damping w̄ added to the error-dependent damping E = ½|e|².
     ik_tolerance [m]: fingertip position error below which the IK stops.
-    ik_max_iterations [-]: IK iterations per frame at most (warm-started from the previous frame).
+    ik_max_iterations [-]: IK iterations per frame at most (warm-started from the previous frame). 2 by default:
+        the frames that reach the cap are those whose targets run ahead of what the joints may follow in a frame,
+        and the next frame goes on from there, so a lower cap bounds the slowest frames (ubhand4, dlr_hit2: their
+        p99 −15 %) at no cost in the evaluation's figures or the contact gaps (shared/mapping/README.md).
     orientation_weight [-]: step gain of the orientation task in the position task's null space (0 disables it).
     ik_frame_step [rad]: largest change of any joint the IK makes in one frame, from its warm start: a per-frame
         trust region, so that the command never jumps further than the warm start moves plus this.
@@ -49,7 +52,7 @@ class MappingParameters:
     rbf_kernel: str = "thin_plate_spline"
     ik_damping: float = 1e-5
     ik_tolerance: float = 1e-4
-    ik_max_iterations: int = 4
+    ik_max_iterations: int = 2
     orientation_weight: float = 0.3
     ik_frame_step: float = 0.05
     max_joint_velocity: float = 10.0
