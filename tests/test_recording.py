@@ -40,7 +40,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         time.sleep(1.0)
         control.put(Control(action=Control.STOP))
         time.sleep(0.3)
-    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), graph.exit_codes
+    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), (graph.exit_codes, "\n".join(lines[-30:]))
     return {"out": out, "killed_ns": killed_ns, "lines": lines}
 
 
