@@ -54,9 +54,12 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.log.info("recording %s to %s", ctx.keys.everything, writer.path)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     backlog = {"max": 0}
+    accepting = threading.Event()
+    accepting.set()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        if accepting.is_set():
+            inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
     failed: list[RecordingError] = []
 
@@ -95,10 +98,13 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["backlog_max"] = lambda: backlog["max"]
     thread = threading.Thread(target=write_loop, name="writer")
     thread.start()
-    sub = ctx.session.declare_subscriber(ctx.keys.everything, on_sample)
+    ctx.session.declare_subscriber(ctx.keys.everything, on_sample)  # a callback subscriber: lives with the session
     ctx.ready()
     ctx.wait_for_stop()
-    sub.undeclare()
+    # No Zenoh call between the stop and the file's close: the subscriber goes with the session, whose close is
+    # time-guarded (shared/service.py), so a network that hangs at shutdown cannot cost the file its
+    # summary (a restarted recorder was once SIGKILLed at a graph's stop, 10 s after its SIGTERM).
+    accepting.clear()
     inbox.put(STOP)
     thread.join()
     if failed:
