@@ -157,11 +157,20 @@ class MapperLoop:
             primary_hand=frame.hand,
         )
         info.lineage.CopyFrom(lineage)
-        for i, finger in enumerate(self.session.mapper.fingers):
-            fm = info.fingers.add(finger=finger, k=float(result.k[i]))
-            fm.target.x, fm.target.y, fm.target.z = (float(v) for v in result.target_position[i])
-            fm.position_residual_m = float(result.position_residual[i])
-            fm.orientation_residual_rad = float(result.orientation_residual[i])
+        # One tolist() per array rather than a float() per element: this runs on every frame, before the next one.
+        rows = zip(
+            self.session.mapper.fingers,
+            result.k.tolist(),
+            result.target_position.tolist(),
+            result.position_residual.tolist(),
+            result.orientation_residual.tolist(),
+        )
+        for finger, k, (x, y, z), position_residual, orientation_residual in rows:
+            fm = info.fingers.add(
+                finger=finger, k=k, position_residual_m=position_residual, orientation_residual_rad=orientation_residual
+            )
+            target = fm.target
+            target.x, target.y, target.z = x, y, z
         self.info.put(info)
 
 
