@@ -33,6 +33,7 @@ class StreamStats:
 
     def __init__(self) -> None:
         self.recent: deque[int] = deque(maxlen=self.RECENT)
+        self.held = 0  # messages that repeat a held value (stale commands): in the sequence, not in rate or jitter
         self.periods = Histogram()
         self.last_seq: dict[str, int] = {}
         self.last_stamp: dict[str, int] = {}
@@ -40,7 +41,14 @@ class StreamStats:
         self.gaps = 0
         self.count = 0
 
-    def add(self, publisher: str, seq: int, stamp_ns: int) -> None:
+    def add(self, publisher: str, seq: int, stamp_ns: int, held: bool = False) -> None:
+        last = self.last_seq.get(publisher)
+        if last is not None and seq > last + 1:
+            self.gaps += seq - last - 1
+        self.last_seq[publisher] = seq
+        if held:
+            self.held += 1
+            return
         if self.count == 0 or stamp_ns < self.first_ns:
             self.first_ns = stamp_ns
         self.last_ns = max(self.last_ns, stamp_ns)
@@ -50,10 +58,6 @@ class StreamStats:
         if previous is not None and stamp_ns > previous:
             self.periods.add(stamp_ns - previous)
         self.last_stamp[publisher] = stamp_ns
-        last = self.last_seq.get(publisher)
-        if last is not None and seq > last + 1:
-            self.gaps += seq - last - 1
-        self.last_seq[publisher] = seq
 
     def rate_hz(self) -> float:
         span = self.last_ns - self.first_ns
@@ -92,7 +96,10 @@ class SessionMetrics:
         name = self.stream_name(key)
         if hasattr(message, "header"):
             h = message.header
-            self.streams[name].add(h.publisher, h.seq, h.stamp_ns)
+            # A mapper republishes its last command, marked stale, while its input is missing (10 Hz): those
+            # repeats would stretch the command stream's span and lower its achieved rate.
+            held = isinstance(message, JointCommand) and message.stale
+            self.streams[name].add(h.publisher, h.seq, h.stamp_ns, held)
         else:
             self.streams[name].add("", 0, log_ns)
         if isinstance(message, HandState):
@@ -158,6 +165,7 @@ class SessionMetrics:
                 "achieved": st.rate_hz(),
                 "jitter_p99_us": st.jitter_p99_us(requested),
                 "messages": st.count,
+                "held": st.held,
             }
         drops_by_stream = {name: st.gaps for name, st in sorted(self.streams.items()) if st.gaps}
         rejected: dict[str, int] = defaultdict(int)

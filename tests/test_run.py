@@ -54,6 +54,10 @@ def test_summary_is_complete(run: dict) -> None:
     ph = s["rates_hz"]["ph/joints"]
     assert ph["requested"] == RATE and abs(ph["achieved"] - RATE) < 0.1 * RATE
     assert ph["jitter_p99_us"] >= 0
+    # The stale commands a mapper repeats once the source has stopped are counted apart ("held"), so they do not
+    # stretch the command stream's span: its achieved rate is the mapping's.
+    cmd = s["rates_hz"]["th/allegro/command"]
+    assert abs(cmd["achieved"] - RATE) < 0.05 * RATE and cmd["held"] >= 0, cmd
     # Commands are latest-value (dropped when congested, by design); every other stream is reliable.
     reliable = {k: v for k, v in s["drops_by_stream"].items() if not k.endswith("/command")}
     assert reliable == {} and s["rejected"] == 0, (s["drops_by_stream"], s["rejected"])
