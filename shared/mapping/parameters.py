@@ -33,7 +33,8 @@ class MappingParameters:
     ik_max_iterations [-]: IK iterations per frame at most (warm-started from the previous frame). 2 by default:
         the frames that reach the cap are those whose targets run ahead of what the joints may follow in a frame,
         and the next frame goes on from there, so a lower cap bounds the slowest frames (ubhand4, dlr_hit2: their
-        p99 −15 %) at no cost in the evaluation's figures or the contact gaps (shared/mapping/README.md).
+        p99 −15 %), with the same contact gaps and the evaluation's figures unchanged but on ubhand4, whose
+        redundant thumb ends elsewhere in its null space (shared/mapping/README.md).
     orientation_weight [-]: step gain of the orientation task in the position task's null space (0 disables it).
     ik_frame_step [rad]: largest change of any joint the IK makes in one frame, from its warm start: a per-frame
         trust region, so that the command never jumps further than the warm start moves plus this.
