@@ -60,6 +60,13 @@ def test_the_killed_recorders_file_is_unreadable_until_recovered(recorded: dict,
     assert -5 < lost_ms < 100, lost_ms
 
 
+def test_the_restarted_recorder_is_stopped_once_and_in_order(recorded: dict) -> None:
+    # A restarted child's parent is the launcher's watcher thread; its parent-death signal must not fire before
+    # the launcher's own ordered stop (it did, as a second SIGTERM ahead of the others).
+    stops = [line for line in recorded["lines"] if line.startswith("recorder|") and "received SIGTERM" in line]
+    assert len(stops) == 1, stops
+
+
 def test_every_channel_decodes_with_its_schema(recorded: dict) -> None:
     path = recorded["out"] / "session.mcap"
     counts: dict[str, int] = {}

@@ -40,7 +40,8 @@ class Child:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: get SIGTERM when the launcher dies, so no service outlives it (Linux)."""
+    """In the child before exec: get SIGTERM when the launcher dies, so no service outlives it (Linux). The signal
+    follows the thread that spawned the child, not the process: see `Supervisor._watch`."""
     try:
         import ctypes
 
@@ -96,6 +97,8 @@ class Supervisor:
         self.children = {s.name: Child(s, {**base, **s.environment, "HANDMAP_SERVICE_NAME": s.name}) for s in specs}
         self._lock = threading.Lock()
         self._stopping = threading.Event()
+        self._watch_ended = threading.Event()  # the watcher polls and restarts no more
+        self._stopped = threading.Event()  # every child has exited: the watcher thread may end
         self._watcher: threading.Thread | None = None
         self.restart_log: list[tuple[str, float, int]] = []  # (service, time.monotonic(), exit code)
 
@@ -147,6 +150,15 @@ class Supervisor:
             self.output(name, line.rstrip("\n"))
 
     def _watch(self) -> None:
+        try:
+            self._poll_and_restart()
+        finally:
+            self._watch_ended.set()
+        # A child restarted from here has this thread as its parent: its PR_SET_PDEATHSIG fires when this thread
+        # ends. So the thread lives until every child has exited, and `stop` keeps its order for those too.
+        self._stopped.wait()
+
+    def _poll_and_restart(self) -> None:
         while not self._stopping.wait(0.02):
             for child in self.children.values():
                 proc = child.process
@@ -187,7 +199,15 @@ class Supervisor:
         """SIGTERM every child, dependents first; SIGKILL what is still running after `timeout`. Exit codes."""
         self._stopping.set()
         if self._watcher is not None:
-            self._watcher.join()
+            self._watch_ended.wait()  # its round finishes first, a restart in progress included
+        try:
+            return self._stop_children(timeout)
+        finally:
+            self._stopped.set()
+            if self._watcher is not None:
+                self._watcher.join()
+
+    def _stop_children(self, timeout: float) -> dict[str, int | None]:
         codes: dict[str, int | None] = {}
         order = list(self.children.values())[::-1]
         with self._lock:
