@@ -54,12 +54,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.log.info("recording %s to %s", ctx.keys.everything, writer.path)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     backlog = {"max": 0}
-    accepting = threading.Event()
-    accepting.set()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        if accepting.is_set():
-            inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
     failed: list[RecordingError] = []
 
@@ -103,8 +100,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.wait_for_stop()
     # No Zenoh call between the stop and the file's close: the subscriber goes with the session, whose close is
     # time-guarded (shared/service.py), so a network that hangs at shutdown cannot cost the file its
-    # summary (a restarted recorder was once SIGKILLed at a graph's stop, 10 s after its SIGTERM).
-    accepting.clear()
+    # summary (a restarted recorder was once SIGKILLed at a graph's stop, 10 s after its SIGTERM). Samples that
+    # arrive after STOP stay in the queue unwritten until the session goes.
     inbox.put(STOP)
     thread.join()
     if failed:
