@@ -3,8 +3,10 @@ however late single ticks wake (sleep overshoot does not accumulate)."""
 
 from __future__ import annotations
 
+import math
 import threading
 import time
+from collections.abc import Sequence
 
 
 class Ticker:
@@ -18,6 +20,14 @@ class Ticker:
 
     def restart(self) -> None:
         self.start_ns, self.tick = time.monotonic_ns(), 0
+
+    def shift(self, delta_ns: int) -> None:
+        """Move every coming tick by `delta_ns` (the rate stays; one period is that much longer or shorter)."""
+        self.start_ns += delta_ns
+
+    def phase_ns(self, t_ns: int) -> int:
+        """Where the monotonic time `t_ns` falls in this ticker's period: 0 at a tick."""
+        return (t_ns - self.start_ns) % self.period_ns
 
     def wait(self, stop: threading.Event) -> bool:
         """Sleep until the next tick is due; False once `stop` is set."""
@@ -35,6 +45,46 @@ class Ticker:
     @property
     def elapsed_s(self) -> float:
         return self.tick * self.period_ns / 1e9
+
+
+SMOOTHING = 0.05  # weight of the newest adjustment's arrivals in the reported arrival lead
+
+
+class PhaseLock:
+    """Moves a fixed-rate loop's ticks to just after the moments its input usually arrives.
+
+    A loop fed at its own rate (or a divisor of it) by another process keeps whatever phase to its input the
+    start-up set by chance. Where the input tends to arrive while a tick's work holds the process (a simulator's
+    physics step holds Python's lock for ~110 µs), each input waits for that work; where the tick's work falls on
+    the upstream's busy moment, the two compete for the CPUs. On this project's 2-core VM the phase alone moved
+    the pipeline's end-to-end p50 between 445 and 603 µs. Ticking `lead_ns` after the arrivals' mean phase
+    applies each input at the first tick after it and keeps the work out of both ways.
+
+    The rate stays exact: each adjustment moves the ticks by half the error, at most `max_step_ns`, and only
+    while the arrivals are concentrated in phase (their circular mean's length ≥ `min_concentration`); input at
+    a rate that does not divide the loop's spreads over the period, and then nothing moves.
+    """
+
+    def __init__(self, lead_ns: int, max_step_ns: int, min_concentration: float = 0.5):
+        self.lead_ns, self.max_step_ns, self.min_concentration = lead_ns, max_step_ns, min_concentration
+        self.arrival_lead_ns: float | None = None  # how long before a tick the input arrives (moving average)
+
+    def correction_ns(self, ticker: Ticker, arrivals_ns: Sequence[int]) -> int:
+        """The shift of `ticker` that brings its ticks towards `lead_ns` after these arrivals (monotonic ns)."""
+        if not arrivals_ns:
+            return 0
+        period = ticker.period_ns
+        c = s = 0.0
+        for t in arrivals_ns:
+            angle = 2 * math.pi * ticker.phase_ns(t) / period
+            c, s = c + math.cos(angle), s + math.sin(angle)
+        if math.hypot(c, s) < self.min_concentration * len(arrivals_ns):
+            return 0
+        arrival = math.atan2(s, c) * period / (2 * math.pi)  # the mean arrival phase, in (-period/2, period/2]
+        previous = -arrival if self.arrival_lead_ns is None else self.arrival_lead_ns
+        self.arrival_lead_ns = previous + SMOOTHING * (-arrival - previous)
+        error = (arrival + self.lead_ns + period / 2) % period - period / 2  # to the wanted phase, the short way
+        return round(max(-self.max_step_ns, min(self.max_step_ns, error / 2)))
 
 
 SIGNAL_POLL_S = 0.1  # [s] how soon a waiting main thread sees a signal that another thread received

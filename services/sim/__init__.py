@@ -30,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true", help="open PyBullet's GUI (needs a display)")
     parser.add_argument("--position-gain", type=float, default=0.3, help="PyBullet position gain [%(default)s]")
     parser.add_argument("--velocity-gain", type=float, default=1.0, help="PyBullet velocity gain [%(default)s]")
+    parser.add_argument(
+        "--phase-lead-us",
+        type=float,
+        default=float(env("HANDMAP_PHASE_LEAD_US", "150")),
+        help="tick this long after the commands' usual arrival (shared/pacing.py PhaseLock); negative: the ticks "
+        "keep the phase they start with [%(default)s, env HANDMAP_PHASE_LEAD_US]",
+    )
     add_cpu_latency_argument(parser)
     add_stale_argument(parser, "command")
 

@@ -13,7 +13,7 @@ from shared.errors import MessageError
 from shared.hands import load_hand
 from shared.messages import CommandReceipt, Control, HandState, JointCommand, decode, finite_or_raise
 from shared.messages.checks import SequenceCheck
-from shared.pacing import Ticker
+from shared.pacing import PhaseLock, Ticker
 from shared.scenarios import grasp_object
 from shared.service import ServiceContext
 from shared.simulation import SimulatedHand, SimulationSettings
@@ -28,12 +28,13 @@ class CommandInbox:
         self.lock = threading.Lock()
         self.newest: np.ndarray | None = None
         self.receipts: list[CommandReceipt] = []
+        self.arrivals: list[int] = []  # monotonic receive times of the fresh commands since the last take
         self.sequence = SequenceCheck()
         self.last_received_ns = 0
         self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
 
     def __call__(self, sample) -> None:
-        received_ns = time.time_ns()
+        received_ns, arrived_ns = time.time_ns(), time.monotonic_ns()
         try:
             command = decode(sample.payload.to_bytes(), JointCommand)
             q = self._check(command)
@@ -51,6 +52,7 @@ class CommandInbox:
             )
             receipt.lineage.CopyFrom(command.lineage)
             self.receipts.append(receipt)
+            self.arrivals.append(arrived_ns)
 
     def stale(self, now_ns: int, limit_ns: int) -> bool:
         """Whether the commands went stale: none for `limit_ns`, or the newest one is the mapper's held command."""
@@ -76,6 +78,11 @@ class CommandInbox:
             q, self.newest = self.newest, None
             receipts, self.receipts = self.receipts, []
         return q, receipts
+
+    def take_arrivals(self) -> list[int]:
+        with self.lock:
+            arrivals, self.arrivals = self.arrivals, []
+        return arrivals
 
 
 def place_object(sim: SimulatedHand, scenario: str, log) -> None:
@@ -150,6 +157,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.ready()
     every = max(1, round(args.physics_rate / args.state_rate))
     ticker = Ticker(args.physics_rate)
+    lock = None if args.phase_lead_us < 0 else PhaseLock(round(args.phase_lead_us * 1e3), ticker.period_ns // 20)
     steps = 0
     receipts: list[CommandReceipt] = []
     stale_ns = round(args.stale_after * 1e6)
@@ -166,6 +174,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             sim.step()
             steps += 1
             if steps % every == 0:
+                arrivals = inbox.take_arrivals()
+                if lock is not None:
+                    ticker.shift(lock.correction_ns(ticker, arrivals))
                 stale = inbox.stale(time.time_ns(), stale_ns)
                 if stale != was_stale:
                     was_stale = stale
@@ -185,6 +196,13 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         for sub in subs:
             sub.undeclare()
         sim.close()
+    locked = "off" if lock is None else lock.arrival_lead_ns
+    if isinstance(locked, float):
+        locked = f"commands arrived {locked / 1e3:.0f} µs before a tick"
     ctx.log.info(
-        "%d physics steps, %d late ticks; rejected %s", steps, ticker.late, dict(ctx.rejections.counts) or "none"
+        "%d physics steps, %d late ticks; phase lock: %s; rejected %s",
+        steps,
+        ticker.late,
+        locked or "no steady command phase",
+        dict(ctx.rejections.counts) or "none",
     )
