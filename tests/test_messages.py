@@ -5,11 +5,13 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf import descriptor_pb2
 
 from shared.errors import MessageError
+from shared.hands import load_hand
 from shared.messages import (
     MAX_PAYLOAD_BYTES,
     SCHEMA_VERSION,
@@ -22,6 +24,7 @@ from shared.messages import (
     decode,
     file_descriptor_set,
 )
+from shared.messages.checks import PHYSICAL_MARGIN, FrameCheck
 from shared.transport.keys import STREAM_TYPES, Keys
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,3 +134,30 @@ def test_generated_code_is_current(tmp_path: Path) -> None:
         fresh = (tmp_path / name).read_text()
         committed = (ROOT / "shared" / "messages" / name).read_text()
         assert fresh == committed, f"shared/messages/{name} is stale: run python tools/generate_messages.py"
+
+
+def test_frame_check_passes_clamps_and_refuses_joint_values() -> None:
+    hand = load_hand("paradigmatic")
+    check = FrameCheck(hand)
+    stamper = Stamper("source")
+
+    def frame(q) -> HandJoints:
+        message = HandJoints(hand=hand.name, positions=list(q))
+        stamper.stamp(message)
+        return message
+
+    inside = hand.mid_range()
+    assert np.array_equal(check.check(frame(inside)), inside)
+    # Within the physical margin beyond a limit: a sensor's overshoot, clamped onto the limit.
+    over = inside.copy()
+    over[3] = hand.upper[3] + PHYSICAL_MARGIN / 2
+    assert check.check(frame(over))[3] == hand.upper[3]
+    refused = {
+        "out_of_range": np.where(np.arange(hand.nq) == 5, hand.lower - 2 * PHYSICAL_MARGIN, inside),
+        "nonfinite": np.where(np.arange(hand.nq) == 0, np.nan, inside),
+        "joint_count": inside[:-1],
+    }
+    for reason, q in refused.items():
+        with pytest.raises(MessageError) as error:
+            check.check(frame(q))
+        assert error.value.reason == reason, (reason, str(error.value))

@@ -60,7 +60,6 @@ class Outlet:
 class Received(NamedTuple):
     payload: bytes
     received_ns: int  # time.time_ns() when this process took the sample
-    key: str
 
 
 class Newest:
@@ -79,4 +78,4 @@ class Newest:
                 sample = self._sub.recv()
             except zenoh.ZError:  # the session closed
                 return
-            yield Received(sample.payload.to_bytes(), time.time_ns(), str(sample.key_expr))
+            yield Received(sample.payload.to_bytes(), time.time_ns())
