@@ -61,24 +61,30 @@ class PhaseLock:
     applies each input at the first tick after it and keeps the work out of both ways.
 
     The rate stays exact: each adjustment moves the ticks by half the error, at most `max_step_ns`, and only
-    while the arrivals are concentrated in phase (their circular mean's length ≥ `min_concentration`); input at
-    a rate that does not divide the loop's spreads over the period, and then nothing moves.
+    while the arrivals are concentrated in phase (the circular mean of at least `min_arrivals` of them has a
+    length ≥ `min_concentration`); input at a rate that does not divide the loop's spreads over the period, and
+    then nothing moves.
     """
 
-    def __init__(self, lead_ns: int, max_step_ns: int, min_concentration: float = 0.5):
+    def __init__(self, lead_ns: int, max_step_ns: int, min_concentration: float = 0.5, min_arrivals: int = 8):
         self.lead_ns, self.max_step_ns, self.min_concentration = lead_ns, max_step_ns, min_concentration
+        self.min_arrivals = min_arrivals  # judged together: a few arrivals at alternating phases look concentrated
         self.arrival_lead_ns: float | None = None  # how long before a tick the input arrives (moving average)
+        self._phases: list[int] = []
 
     def correction_ns(self, ticker: Ticker, arrivals_ns: Sequence[int]) -> int:
-        """The shift of `ticker` that brings its ticks towards `lead_ns` after these arrivals (monotonic ns)."""
-        if not arrivals_ns:
+        """The shift of `ticker` that brings its ticks towards `lead_ns` after these arrivals (monotonic ns) and
+        the ones not yet judged; 0 until there are `min_arrivals` of them."""
+        self._phases.extend(ticker.phase_ns(t) for t in arrivals_ns)
+        if len(self._phases) < self.min_arrivals:
             return 0
+        phases, self._phases = self._phases, []
         period = ticker.period_ns
         c = s = 0.0
-        for t in arrivals_ns:
-            angle = 2 * math.pi * ticker.phase_ns(t) / period
+        for phase in phases:
+            angle = 2 * math.pi * phase / period
             c, s = c + math.cos(angle), s + math.sin(angle)
-        if math.hypot(c, s) < self.min_concentration * len(arrivals_ns):
+        if math.hypot(c, s) < self.min_concentration * len(phases):
             return 0
         arrival = math.atan2(s, c) * period / (2 * math.pi)  # the mean arrival phase, in (-period/2, period/2]
         previous = -arrival if self.arrival_lead_ns is None else self.arrival_lead_ns

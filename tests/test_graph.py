@@ -6,6 +6,7 @@ Synchronised on liveliness tokens and received messages only; a port and a sessi
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -137,3 +138,27 @@ def test_every_stop_of_a_busy_graph_ends_with_exit_code_0(tmp_path) -> None:
         took = time.monotonic() - stopping
         assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), (attempt, graph.exit_codes)
         assert took < 8.0, f"stop {attempt} took {took:.1f} s"
+
+
+def test_the_simulator_ticks_lock_on_to_the_commands_phase() -> None:
+    """At 1 kHz commands into 1 kHz physics the ticks settle `--phase-lead-us` (150 µs) after the commands'
+    arrival."""
+    lines: list[str] = []
+    settings = graph_settings("phase", HANDMAP_RATE="1000", HANDMAP_SCENARIO="tip_to_tip")
+    graph = Graph(
+        services=["router", "source", f"mapper-{HAND}", f"sim-{HAND}"],
+        settings=settings,
+        output=lambda name, line: lines.append(f"{name}| {line}"),
+    )
+    with graph:
+        states = Inbox(HandState)
+        sub = graph.session.declare_subscriber(graph.keys.state(HAND), states)
+        assert states.wait_for(lambda s: s.physics_steps > 2000, timeout=60), "the simulator did not run 2 s"
+        sub.undeclare()
+    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), graph.exit_codes
+    said = [line for line in lines if line.startswith(f"sim-{HAND}|") and "phase lock:" in line]
+    assert said, "the simulator did not report its phase lock"
+    match = re.search(r"commands arrived (-?\d+) µs before a tick", said[-1])
+    assert match, said[-1]
+    # Loose bounds: this checks that the lock engaged and settled near its lead, not how tightly on a busy host.
+    assert 0 < int(match.group(1)) < 450, said[-1]

@@ -42,6 +42,17 @@ def test_each_adjustment_is_bounded_and_half_the_error() -> None:
     assert lock.correction_ns(ticker, []) == 0
 
 
+def test_too_few_arrivals_wait_for_more() -> None:
+    """400 Hz input into a 1 kHz loop alternates between two opposite phases: any two arrivals judged alone could
+    look concentrated, eight together do not."""
+    ticker, lock = Ticker(1000.0), PhaseLock(lead_ns=0, max_step_ns=50_000, min_arrivals=8)
+    alternating = [int(ticker.start_ns + 100_000 + k * 2_500_000) for k in range(1, 9)]
+    assert lock.correction_ns(ticker, alternating[:2]) == 0  # too few to judge
+    assert lock.correction_ns(ticker, alternating[2:]) == 0  # all eight: phases 100 and 600 µs in turn
+    assert lock.arrival_lead_ns is None
+    assert lock.correction_ns(ticker, arrivals(ticker, 300_000, 8)) == 50_000  # steady input locks
+
+
 def test_input_spread_over_the_period_moves_nothing() -> None:
     ticker, lock = Ticker(1000.0), PhaseLock(lead_ns=150_000, max_step_ns=50_000)
     # 300 Hz input into a 1 kHz loop: the arrivals' phases cycle through the period.
