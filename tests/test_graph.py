@@ -142,9 +142,10 @@ def test_every_stop_of_a_busy_graph_ends_with_exit_code_0(tmp_path) -> None:
 
 def test_the_simulator_ticks_lock_on_to_the_commands_phase() -> None:
     """At 1 kHz commands into 1 kHz physics the ticks settle `--phase-lead-us` (150 µs) after the commands'
-    arrival."""
+    arrival. Joint mode: every frame costs about the same, so the arrivals gather at one phase. (In the hybrid
+    modes IK frames arrive some 400 µs after the others; the lock then follows whichever kind dominates.)"""
     lines: list[str] = []
-    settings = graph_settings("phase", HANDMAP_RATE="1000", HANDMAP_SCENARIO="tip_to_tip")
+    settings = graph_settings("phase", HANDMAP_RATE="1000", HANDMAP_SCENARIO="tip_to_tip", HANDMAP_MODE="joint")
     graph = Graph(
         services=["router", "source", f"mapper-{HAND}", f"sim-{HAND}"],
         settings=settings,
