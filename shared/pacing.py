@@ -58,7 +58,7 @@ class PhaseLock:
     physics step holds Python's lock for ~110 µs), each input waits for that work; where the tick's work falls on
     the upstream's busy moment, the two compete for the CPUs. On this project's 2-core VM the phase alone moved
     the pipeline's end-to-end p50 between 445 and 603 µs. Ticking `lead_ns` after the arrivals' mean phase
-    applies each input at the first tick after it and keeps the work out of both ways.
+    applies each input at the first tick after it, and keeps the tick's work out of the way of both.
 
     The rate stays exact: each adjustment moves the ticks by half the error, at most `max_step_ns`, and only
     while the arrivals are concentrated in phase (the circular mean of at least `min_arrivals` of them has a

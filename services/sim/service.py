@@ -196,13 +196,16 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         for sub in subs:
             sub.undeclare()
         sim.close()
-    locked = "off" if lock is None else lock.arrival_lead_ns
-    if isinstance(locked, float):
-        locked = f"commands arrived {locked / 1e3:.0f} µs before a tick"
+    if lock is None:
+        phase = "off"
+    elif lock.arrival_lead_ns is None:
+        phase = "no steady command phase"
+    else:
+        phase = f"commands arrived {lock.arrival_lead_ns / 1e3:.0f} µs before a tick"
     ctx.log.info(
         "%d physics steps, %d late ticks; phase lock: %s; rejected %s",
         steps,
         ticker.late,
-        locked or "no steady command phase",
+        phase,
         dict(ctx.rejections.counts) or "none",
     )
