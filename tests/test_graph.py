@@ -123,6 +123,11 @@ def test_sigterm_stops_every_service_with_exit_code_0(graph) -> None:
     codes = graph.close()
     assert codes == dict.fromkeys(codes, 0), codes
     assert set(codes) == {s.name for s in graph.specs}
+    # The router, which every other service depends on, is signalled only once they have all stopped.
+    router_signalled = next(i for i, line in enumerate(graph.lines) if line.startswith("router|") and "SIGTERM" in line)
+    for spec in graph.specs[1:]:
+        last = max(i for i, line in enumerate(graph.lines) if line.startswith(f"{spec.name}|"))
+        assert last < router_signalled, (spec.name, graph.lines[last], graph.lines[router_signalled])
 
 
 def test_every_stop_of_a_busy_graph_ends_with_exit_code_0(tmp_path) -> None:

@@ -150,10 +150,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
 
     state_out = Outlet(ctx.session, ctx.keys.state(hand.name), ctx.name, latest_value=False)
     tf_out = Outlet(ctx.session, ctx.keys.tf(hand.name), ctx.name, latest_value=False)
-    subs = [
-        ctx.session.declare_subscriber(ctx.keys.command(hand.name), inbox),
-        ctx.session.declare_subscriber(ctx.keys.control, on_control),
-    ]
+    ctx.session.declare_subscriber(ctx.keys.command(hand.name), inbox)
+    ctx.session.declare_subscriber(ctx.keys.control, on_control)
     ctx.ready()
     every = max(1, round(args.physics_rate / args.state_rate))
     ticker = Ticker(args.physics_rate)
@@ -193,9 +191,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                 state_out.put(state)
                 tf_out.put_raw(frame_transforms(hand.name, hand.fingers, positions, quats, state.header.stamp_ns))
     finally:
-        for sub in subs:
-            sub.undeclare()
-        sim.close()
+        sim.close()  # the subscribers go with the session's close, which run_service bounds in time
     if lock is None:
         phase = "off"
     elif lock.arrival_lead_ns is None:

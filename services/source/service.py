@@ -124,8 +124,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         except MessageError as exc:
             ctx.rejections.reject(exc, "state")
 
-    subs = [ctx.session.declare_subscriber(ctx.keys.control, on_control)]
-    subs.append(ctx.session.declare_subscriber(ctx.keys.all_th("state"), on_state))
+    ctx.session.declare_subscriber(ctx.keys.control, on_control)
+    ctx.session.declare_subscriber(ctx.keys.all_th("state"), on_state)
     ctx.ready()
     ticker.restart()
     held_q: dict[str, np.ndarray] = {}
@@ -152,6 +152,5 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         if args.noise > 0:
             q = ph.clamp(q + rng.normal(0.0, args.noise, q.shape))
         outlet.put(HandJoints(hand=ph.name, positions=q.tolist(), scenario=state["scenario"], scenario_time_s=t))
-    for sub in subs:
-        sub.undeclare()
+    # The subscribers go with the session's close, which run_service bounds in time.
     ctx.log.info("published %d frames, %d late ticks", outlet.stamper.seq, ticker.late)

@@ -196,7 +196,8 @@ class Supervisor:
                 self._spawn(child)
 
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
-        """SIGTERM every child, dependents first; SIGKILL what is still running after `timeout`. Exit codes."""
+        """SIGTERM the children in tiers, dependents first, each tier once the one before has exited; SIGKILL what
+        is still running `timeout` after its SIGTERM. Exit codes."""
         self._stopping.set()
         if self._watcher is not None:
             self._watch_ended.wait()  # its round finishes first, a restart in progress included
@@ -208,26 +209,36 @@ class Supervisor:
                 self._watcher.join()
 
     def _stop_children(self, timeout: float) -> dict[str, int | None]:
+        # A service's Zenoh teardown (undeclarations, the session's close) talks to the router; with the router
+        # stopping at the same moment it can hang until the SIGKILL (seen at 1 kHz: a source and a recorder exited
+        # -9 at the graph's stop). So what others depend on goes only after they have gone.
         codes: dict[str, int | None] = {}
-        order = list(self.children.values())[::-1]
+        remaining = list(self.children.values())
         with self._lock:
-            for child in order:
+            for child in remaining:
                 child.stopping = True
-                if child.process is not None and child.process.poll() is None:
-                    child.process.send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + timeout
-            for child in order:
-                proc = child.process
-                if proc is None:
-                    codes[child.spec.name] = child.exit_codes[-1] if child.exit_codes else None
-                    continue
-                try:
-                    codes[child.spec.name] = proc.wait(max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    codes[child.spec.name] = proc.wait()
-                    self.output(child.spec.name, "did not stop on SIGTERM; killed")
-        return codes
+            while remaining:
+                needed = {dep for child in remaining for dep in child.spec.depends_on}
+                tier = [c for c in remaining if c.spec.name not in needed] or remaining  # (compose refuses cycles)
+                for child in tier[::-1]:
+                    if child.process is not None and child.process.poll() is None:
+                        child.process.send_signal(signal.SIGTERM)
+                deadline = time.monotonic() + timeout
+                for child in tier[::-1]:
+                    codes[child.spec.name] = self._wait_or_kill(child, deadline)
+                remaining = [c for c in remaining if c not in tier]
+        return {name: codes[name] for name in reversed(self.children)}
+
+    def _wait_or_kill(self, child: Child, deadline: float) -> int | None:
+        proc = child.process
+        if proc is None:
+            return child.exit_codes[-1] if child.exit_codes else None
+        try:
+            return proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            self.output(child.spec.name, "did not stop on SIGTERM; killed")
+            return proc.wait()
 
     def pid(self, name: str) -> int | None:
         proc = self.children[name].process
