@@ -7,7 +7,7 @@ import struct
 
 import pytest
 
-from shared.cpu_latency import DEVICE, cpu_latency
+from shared.runtime.cpu_latency import DEVICE, cpu_latency
 
 
 def current_bound_us() -> int:

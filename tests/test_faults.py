@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from shared.hands import load_hand
+from shared.human.motions import open_pose
 from shared.launch.graph import Graph
 from shared.messages import SCHEMA_VERSION, HandJoints, HandState, JointCommand, ServiceStatus
-from shared.motions import open_pose
 from shared.transport.channels import Outlet
 from tests.support import Inbox, graph_settings
 

@@ -7,9 +7,9 @@ import pytest
 
 from shared.errors import JointVectorError, ParameterError
 from shared.hands import load_hand
+from shared.human.motions import tip_to_tip
 from shared.mapping import Mapper, MappingParameters, MappingSession, resolve_parameters
 from shared.mapping.gains import distance_gain, workspace_gain
-from shared.motions import tip_to_tip
 
 TARGETS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
 
@@ -95,7 +95,7 @@ def test_commands_are_finite_within_limits_and_deterministic(primary, mode: str)
 def test_k_zero_fingers_get_the_joint_map_exactly(primary) -> None:
     th = load_hand("dlr_hit2")
     mapper = Mapper(primary, th, MappingParameters(mode="distance"))
-    from shared.motions import open_pose
+    from shared.human.motions import open_pose
 
     q = open_pose(primary)
     result = mapper.solve(q)

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from shared.hands import load_hand
+from shared.human.motions import APPROACH, HOLD, tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
 from shared.mapping.reach import closest_approach
-from shared.motions import APPROACH, HOLD, tip_to_tip
 
 CONTACT_MM = 1.0  # the bound [mm]
 REACHABLE_MM = 0.1  # a pair whose closest approach is below this can touch [mm]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
+from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "mapper"
 HELP = "map primary-hand frames to one target hand's joint commands"
@@ -37,6 +37,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.mapper.service import serve
-    from shared.service import run_service
+    from shared.runtime.service import run_service
 
     return run_service(f"{NAME}-{args.hand}", args, serve)

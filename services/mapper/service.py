@@ -14,7 +14,7 @@ from shared.mapping import build_mapper
 from shared.mapping.mapper import MappingSession
 from shared.messages import Control, HandJoints, JointCommand, MappingInfo, decode
 from shared.messages.checks import FrameCheck
-from shared.service import ServiceContext
+from shared.runtime.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
 
 STALE_REPEAT_S = 0.1  # while the input is stale, the held command is republished this often

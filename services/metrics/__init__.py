@@ -2,7 +2,7 @@
 
 Computes per-stage latency (from the stamps the messages carry), achieved rate and period jitter per stream,
 drops from sequence gaps, rejected inputs (from the services' status) and the mapping's quality per finger
-(`shared/session_metrics.py`). It is the only process that talks to Rerun: the PH and TH hands animated by the
+(`shared/metrics/session.py`). It is the only process that talks to Rerun: the PH and TH hands animated by the
 streamed joints, fingertip targets, gains k, latencies and rates, on the messages' own timestamps. At the end it
 writes summary.json beside the recording.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments
+from shared.runtime.service import add_common_arguments
 
 NAME = "metrics"
 HELP = "session metrics: latency, rates, drops, rejections, mapping quality; Rerun views; summary.json"
@@ -59,6 +59,6 @@ def add_rerun_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.metrics.service import serve
-    from shared.service import OBSERVER_NICENESS, run_service
+    from shared.runtime.service import OBSERVER_NICENESS, run_service
 
     return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS, trim_heap=True)

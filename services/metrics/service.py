@@ -19,8 +19,8 @@ import zenoh
 from services.recorder.service import default_out
 from shared.errors import HandmapError, MessageError
 from shared.messages import HandJoints, HandState, MappingInfo, decode
-from shared.service import ServiceContext
-from shared.session_metrics import SessionMetrics
+from shared.metrics.session import SessionMetrics
+from shared.runtime.service import ServiceContext
 
 STOP = object()
 RATE_LOG_PERIOD_S = 5.0  # each stream's rate is its own series (a Rerun chunk each per flush): sampled sparsely

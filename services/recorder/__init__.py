@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments
+from shared.runtime.service import add_common_arguments
 
 NAME = "recorder"
 HELP = "record every stream of a session to an MCAP file"
@@ -32,6 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.recorder.service import serve
-    from shared.service import OBSERVER_NICENESS, run_service
+    from shared.runtime.service import OBSERVER_NICENESS, run_service
 
     return run_service(NAME, args, serve, niceness=OBSERVER_NICENESS, trim_heap=True)

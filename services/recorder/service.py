@@ -18,7 +18,7 @@ from shared import __version__
 from shared.errors import MessageError
 from shared.messages import decode
 from shared.recording.writer import RecordingError, SessionWriter
-from shared.service import ServiceContext
+from shared.runtime.service import ServiceContext
 
 STOP = object()
 
@@ -99,7 +99,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.ready()
     ctx.wait_for_stop()
     # No Zenoh call between the stop and the file's close: the subscriber goes with the session, whose close is
-    # time-guarded (shared/service.py), so a network that hangs at shutdown cannot cost the file its
+    # time-guarded (shared/runtime/service.py), so a network that hangs at shutdown cannot cost the file its
     # summary (a restarted recorder was once SIGKILLed at a graph's stop, 10 s after its SIGTERM). Samples that
     # arrive after STOP stay in the queue unwritten until the session goes.
     inbox.put(STOP)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from shared.service import add_common_arguments
+from shared.runtime.service import add_common_arguments
 
 NAME = "router"
 HELP = "run the Zenoh router of a session (listens on tcp/127.0.0.1:7447 by default)"
@@ -16,6 +16,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.router.service import serve
-    from shared.service import run_service
+    from shared.runtime.service import run_service
 
     return run_service(NAME, args, serve, role="router")

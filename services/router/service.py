@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from shared.service import ServiceContext
+from shared.runtime.service import ServiceContext
 
 
 def serve(ctx: ServiceContext, _args: argparse.Namespace) -> None:

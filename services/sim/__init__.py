@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
+from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "sim"
 HELP = "simulate one target hand in PyBullet, driven by its joint commands"
@@ -34,8 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--phase-lead-us",
         type=float,
         default=float(env("HANDMAP_PHASE_LEAD_US", "150")),
-        help="tick this long after the commands' usual arrival (shared/pacing.py PhaseLock); negative: the ticks "
-        "keep the phase they start with [%(default)s, env HANDMAP_PHASE_LEAD_US]",
+        help="tick this long after the commands' usual arrival (PhaseLock in shared/runtime/pacing.py); "
+        "negative: the ticks keep the phase they start with [%(default)s, env HANDMAP_PHASE_LEAD_US]",
     )
     add_cpu_latency_argument(parser)
     add_stale_argument(parser, "command")
@@ -43,6 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from services.sim.service import serve
-    from shared.service import run_service
+    from shared.runtime.service import run_service
 
     return run_service(f"{NAME}-{args.hand}", args, serve)

@@ -13,10 +13,10 @@ from shared.errors import MessageError
 from shared.hands import load_hand
 from shared.messages import CommandReceipt, Control, HandState, JointCommand, decode, finite_or_raise
 from shared.messages.checks import SequenceCheck
-from shared.pacing import PhaseLock, Ticker
-from shared.scenarios import grasp_object
-from shared.service import ServiceContext
+from shared.runtime.pacing import PhaseLock, Ticker
+from shared.runtime.service import ServiceContext
 from shared.simulation import SimulatedHand, SimulationSettings
+from shared.simulation.scenarios import grasp_object
 from shared.transport.channels import Outlet
 
 

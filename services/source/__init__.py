@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.service import add_common_arguments, add_cpu_latency_argument
+from shared.runtime.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "source"
 HELP = "play a primary-hand motion (glove emulator) on ph/joints"
@@ -51,6 +51,6 @@ def add_replay_arguments(parser: argparse.ArgumentParser, positional: bool = Fal
 
 def run(args: argparse.Namespace) -> int:
     from services.source.service import serve
-    from shared.service import run_service
+    from shared.runtime.service import run_service
 
     return run_service(NAME, args, serve)

@@ -11,11 +11,11 @@ import numpy as np
 
 from shared.errors import HandmapError, MessageError, ParameterError
 from shared.hands import load_hand
+from shared.human.motions import MOTIONS, make_motion
 from shared.messages import Control, HandJoints, HandState, decode
-from shared.motions import MOTIONS, make_motion
-from shared.pacing import Ticker
 from shared.recording.reader import iter_recorded
-from shared.service import ServiceContext
+from shared.runtime.pacing import Ticker
+from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
 
 FEEDBACK_SCENARIOS = ("sphere", "cylinder")

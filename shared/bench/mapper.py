@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from shared.hands import load_hand
+from shared.human.motions import tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
-from shared.motions import tip_to_tip
 
 TOUCH = 1e-4  # [m] PH thumb–finger tip distance under which the PH tips count as touching
 

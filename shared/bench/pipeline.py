@@ -32,12 +32,12 @@ import numpy as np
 import psutil
 import zenoh
 
-from shared import cpu_latency
 from shared.launch.graph import Graph
 from shared.launch.supervisor import free_port
 from shared.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
-from shared.pacing import Ticker
-from shared.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
+from shared.metrics.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
+from shared.runtime import cpu_latency
+from shared.runtime.pacing import Ticker
 from shared.transport.keys import Keys
 
 WARMUP_S = 1.0
@@ -275,7 +275,7 @@ def run(
     observers: bool = False,
     cpu_latency_us: int = cpu_latency.DEFAULT_US,
 ) -> dict:
-    """With `cpu_latency_us` ≥ 0 the command-path services hold that CPU wakeup latency (shared/cpu_latency.py);
+    """With `cpu_latency_us` ≥ 0 the command-path services hold that CPU wakeup latency (shared/runtime/cpu_latency.py);
     this process holds it too, so that the floor is measured in the same machine state."""
     sizes = payload_sizes(hands[0])
     with cpu_latency.cpu_latency(cpu_latency_us) as held:

@@ -13,7 +13,7 @@ import threading
 
 import zenoh
 
-from shared.pacing import wait_for_signal
+from shared.runtime.pacing import wait_for_signal
 from shared.transport import config as zconfig
 
 

@@ -22,7 +22,7 @@ import psutil
 from shared.launch.graph import Graph
 from shared.launch.supervisor import free_port
 from shared.messages import HandState, decode
-from shared.stats import Histogram
+from shared.metrics.stats import Histogram
 
 WARMUP_S = 20.0  # imports, caches and allocator pools settle before the first memory reading
 COMMAND_STREAMS = ("/command",)  # latest-value by design: a superseded command is not a loss

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from shared import cpu_latency
 from shared.mapping import MODES
+from shared.runtime import cpu_latency
 
 
 def register(sub: argparse._SubParsersAction) -> None:

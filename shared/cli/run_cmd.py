@@ -43,8 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _check(args: argparse.Namespace) -> None:
     from shared.hands import load_hand
+    from shared.human.motions import MOTIONS
     from shared.mapping.parameters import MODES
-    from shared.motions import MOTIONS
 
     if args.mode not in MODES:
         raise HandmapError(f"--mode {args.mode!r}: expected one of {', '.join(MODES)}")

@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from shared.launch.graph import Graph
-    from shared.pacing import wait_for_signal
+    from shared.runtime.pacing import wait_for_signal
 
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     stop = threading.Event()

@@ -1,4 +1,4 @@
-"""The seed paper's Figure 6 metrics over lock-step traces, on the definitions of `shared.quality`.
+"""The seed paper's Figure 6 metrics over lock-step traces, on the definitions of `shared.metrics.quality`.
 
 Per TH finger other than the thumb (the thumb–finger pair is what both errors describe):
 - joint_error_cartesian_phase [rad]: mean over the frames where the finger's gain k = 1 of
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from shared.evaluation.runner import Trace
-from shared.quality import Quality
+from shared.metrics.quality import Quality
 
 PHASE_METRICS = ("joint_error_cartesian_phase", "cartesian_error_joint_phase")
 GRASP_METRICS = {"sphere": "sphere_cartesian_error", "cylinder": "cylinder_joint_error"}

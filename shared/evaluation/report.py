@@ -11,7 +11,7 @@ from shared.evaluation.metrics import METRICS, PHASE_METRICS, UNITS
 from shared.hands import load_hand
 
 DEFINITIONS = """\
-All errors use `shared.quality` (the definitions of the live metrics logger), per TH finger other than the thumb:
+All errors use `shared.metrics.quality` (the live metrics logger's definitions), per TH finger other than the thumb:
 
 - **joint error** of finger f [rad]: ‖q_TH,f − JointMap(q_PH)_f‖₂ over the finger's actuated joints — how far the
   finger's shape departs from the joint map.
@@ -44,8 +44,8 @@ The four metrics (Figure 6 of the paper):
   thumb–index pinch. A PH finger stops (holds the joint values of the frame whose command made the contact) as soon
   as its TH finger, any link of it, touches the object in the simulator; in the sphere every finger stops, in the
   cylinder the thumb and the index. `grasped`: the thumb and the metric's fingers touch the object at the last frame.
-- **Objects.** The sphere is the scenario's (`shared.scenarios.grasp_object`: centred on the joint-mapped closed
-  hand's fingertips, so the same for every mapping). The cylinder keeps the scenario's size, but is placed for each
+- **Objects.** The sphere is the scenario's (`scenarios.grasp_object`: centred on the joint-mapped closed hand's
+  fingertips, so the same for every mapping). The cylinder keeps the scenario's size, but is placed for each
   TH *and mapping* where that mapping puts the TH thumb and index tips when the PH tips meet (a mapper-only run of
   the pinch to the contact; the midpoint of the two tips). The scenario's placement solves the pinch with the pure
   Cartesian mapping from the joint map, which is not where the hybrids' tips meet, so their pinch would miss it.

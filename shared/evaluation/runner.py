@@ -19,10 +19,10 @@ import numpy as np
 from shared.errors import ParameterError
 from shared.evaluation.hold import FingerHold, object_contacts
 from shared.hands import HandKinematics, load_hand
+from shared.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
-from shared.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, tip_to_tip
-from shared.scenarios import GraspObject, grasp_object
 from shared.simulation import SimulatedHand, SimulationSettings
+from shared.simulation.scenarios import GraspObject, grasp_object
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
 
@@ -106,7 +106,7 @@ def place_cylinder(mapper: Mapper, pinch: Callable[[float], np.ndarray], setting
     """The thin cylinder where this TH's thumb and index tips are when the PH tips meet, under this mapping.
 
     Found by mapping the pinch up to the PH contact (no simulator, no object: up to the first touch the run with
-    the object follows the same path). The scenario's own placement (`shared.scenarios.grasp_object`) solves the
+    the object follows the same path). The scenario's own placement (`scenarios.grasp_object`) solves the
     pinch from the joint map with the pure Cartesian mapping, which is not where the hybrids' tips meet (their
     IK starts elsewhere and is pulled towards the joint map): the object would be missed. Its size is kept.
     """

@@ -24,7 +24,7 @@ from shared.evaluation.metrics import PHASE_METRICS, tip_contacts, trace_metrics
 from shared.evaluation.runner import EXPERIMENTS, RunSettings, make_mapper, run
 from shared.hands import load_hand
 from shared.mapping import MODES, resolve_parameters
-from shared.quality import Quality
+from shared.metrics.quality import Quality
 
 HANDS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
 MAPPINGS = ("distance", "workspace", "joint", "cartesian")

@@ -15,10 +15,10 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from shared.c_output import silenced
 from shared.errors import HandConfigError, JointVectorError, UrdfError
 from shared.hands.config import HandConfig
 from shared.hands.urdf import UrdfInfo, read_urdf
+from shared.runtime.c_output import silenced
 
 
 class FingerPoses(NamedTuple):

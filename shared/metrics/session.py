@@ -17,8 +17,8 @@ from google.protobuf.message import Message
 
 from shared.hands import load_hand
 from shared.messages import HandState, JointCommand, MappingInfo, ServiceStatus
-from shared.quality import Quality, QualityMeans
-from shared.stats import Histogram, weighted_percentile
+from shared.metrics.quality import Quality, QualityMeans
+from shared.metrics.stats import Histogram, weighted_percentile
 from shared.transport.keys import Keys
 
 STAGES = ("source_to_mapper", "mapper_compute", "mapper_overhead", "mapper_to_sim", "end_to_end")

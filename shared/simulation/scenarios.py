@@ -16,9 +16,9 @@ from functools import cache
 import numpy as np
 
 from shared.hands import load_hand
+from shared.human.motions import closing, contact_pose, open_pose
 from shared.mapping import build_mapper
 from shared.mapping.joint_map import JointMap
-from shared.motions import closing, contact_pose, open_pose
 
 SHAPES = ("sphere", "cylinder")
 CYLINDER_RADIUS = 0.004  # [m]

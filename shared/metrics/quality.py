@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shared.hands import HandKinematics
+from shared.human.motions import open_pose
 from shared.mapping.distance import thumb_length
 from shared.mapping.joint_map import JointMap
-from shared.motions import open_pose
 
 
 def open_thumb_index_distance(primary: HandKinematics, target: HandKinematics) -> float:

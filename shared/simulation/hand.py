@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 import pybullet
 
-from shared.c_output import silenced
 from shared.errors import UrdfError
 from shared.hands import HandKinematics
+from shared.runtime.c_output import silenced
 
 
 @dataclass(frozen=True)

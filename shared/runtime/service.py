@@ -25,9 +25,9 @@ from types import ModuleType
 
 import zenoh
 
-from shared import cpu_latency, heap
 from shared.errors import HandmapError, MessageError
-from shared.pacing import wait_for_signal
+from shared.runtime import cpu_latency, heap
+from shared.runtime.pacing import wait_for_signal
 from shared.transport import config as zconfig
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
@@ -139,7 +139,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_cpu_latency_argument(parser: argparse.ArgumentParser) -> None:
-    """`--cpu-latency-us` of the command-path services (source, mapper, simulator): see shared/cpu_latency.py."""
+    """`--cpu-latency-us` of the command-path services (source, mapper, simulator): see runtime/cpu_latency.py."""
     parser.add_argument(
         "--cpu-latency-us",
         type=int,
@@ -185,7 +185,7 @@ def run_service(
 
     `niceness` > 0 lowers the process's CPU priority: the observers (recorder, metrics logger) take what the
     command path leaves, so on a busy machine they fall behind (their queues absorb it) rather than delay it.
-    `trim_heap` returns freed heap to the OS every few seconds (shared/heap.py), for those same observers.
+    `trim_heap` returns freed heap to the OS every few seconds (shared/runtime/heap.py), for those same observers.
     """
     if niceness:
         os.nice(niceness)

@@ -1,0 +1,1 @@
+"""What drives the primary (human) hand: the glove emulator's scripted motions, and real keypoints fitted to it."""
