@@ -1,8 +1,9 @@
 """Lock-step runs of one experiment on one target hand with one mapping.
 
 Each PH frame is mapped, the command applied to the simulator and the physics stepped, and the simulator's contacts
-fed back to the PH motion, before the next frame is produced: the same mapper and simulator code as the services,
-but a run is a deterministic function of its inputs and goes as fast as the CPU allows (no clock, no transport).
+fed back to the PH motion, before the next frame is produced: the services' own nodes (source, mapper, simulator)
+driven in lock-step on a simulated clock, so a run is a deterministic function of its inputs, goes as fast as the
+CPU allows, and applies the services' grasp-feedback rule.
 
 The simulator is the services' (the same class and gains), and motion time and physics time agree: the frame rate
 sets how many physics steps separate two commands.
@@ -16,12 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from shared.errors import ParameterError
-from shared.evaluation.hold import FingerHold, object_contacts
+from shared.errors import HandmapError, ParameterError
 from shared.hands import HandKinematics, load_hand
 from shared.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
-from shared.simulation import SimulatedHand, SimulationSettings
+from shared.nodes.grasp import object_touches
+from shared.nodes.lockstep import LockStep
+from shared.nodes.mapper import MapperConfig, MapperNode
+from shared.nodes.sim import SimConfig, SimNode
+from shared.nodes.source import SourceConfig, SourceNode
 from shared.simulation.scenarios import GraspObject, grasp_object
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
@@ -160,48 +164,60 @@ def run(
     experiment: str,
     settings: RunSettings,
 ) -> Trace:
-    """Run one experiment in lock-step. `reference`: a distance-mode mapper of the same hands (for its gains only)."""
+    """Run one experiment in lock-step on the services' nodes (`shared.nodes.lockstep`). `reference`: a
+    distance-mode mapper of the same hands (for its gains only)."""
     primary, target = mapper.primary, mapper.target
     p = plan(experiment, mapper, settings)
-    times = np.arange(round(p.duration * settings.frame_rate) + 1) / settings.frame_rate
-    n, n_f = len(times), len(target.fingers)
+    n = round(p.duration * settings.frame_rate) + 1
+    times = np.arange(n) / settings.frame_rate
     q_ph = np.empty((n, primary.nq))
     q_cmd = np.empty((n, target.nq))
     q_sim = np.empty((n, target.nq)) if settings.simulate else None
+    n_f = len(target.fingers)
     k, k_ref = np.empty((n, n_f)), np.empty((n, n_f))
     converged, compute = np.empty(n, dtype=bool), np.empty(n)
-    session = MappingSession(mapper)
-    hold = FingerHold(primary, target, p.stopping)
-    contact_time: dict[str, float] = {}
-    touching: set[str] = set()
+    stopping = tuple(dict.fromkeys(target.config.finger(f).source for f in p.stopping))
+    source = SourceNode(
+        SourceConfig(hand=primary.name, scenario=experiment, rate_hz=settings.frame_rate, once=True),
+        motion=p.motion,
+        stopping=stopping,
+    )
+    mapper_node = MapperNode(MapperConfig(hand=target.name, primary=primary.name), mapper=mapper)
     sim = None
     if settings.simulate:
-        sim = SimulatedHand(target, SimulationSettings(timestep=1.0 / settings.physics_rate))
+        sim = SimNode(
+            SimConfig(
+                hand=target.name,
+                physics_rate_hz=settings.physics_rate,
+                state_rate_hz=settings.frame_rate,
+                phase_lead_ns=None,
+                start_at_first_command=True,
+            )
+        )
+        sim.place(p.obj)
+    graph = LockStep(source, mapper_node, sim)
+    contact_time: dict[str, float] = {}
+    touching: set[str] = set()
     try:
-        if sim is not None and p.obj is not None:
-            sim.add_object(p.obj.name, p.obj.shape, np.array(p.obj.position), p.obj.radius, p.obj.length)
         for i, t in enumerate(times):
-            q = hold.apply(p.motion(float(t)))
-            result = session.step(q, round(float(t) * 1e9))  # stamped: velocity-limited as in the services
-            q_ph[i], q_cmd[i], k[i] = q, result.q, result.k
-            k_ref[i] = reference.gains(reference.ph_tips.poses(q)[0])
-            converged[i], compute[i] = result.converged, result.compute_ns / 1e3
-            if sim is not None:
-                if i == 0:
-                    sim.reset(result.q)  # start at rest on the first command: no transient from elsewhere
-                else:
-                    sim.command(result.q)
-                sim.step(settings.steps_per_frame)
-                q_sim[i] = sim.joint_positions()
+            step = graph.step()
+            if step is None or step.command is None or step.info is None:
+                raise HandmapError(f"{target.name} {experiment}: frame {i} was not mapped")
+            q_ph[i], q_cmd[i] = step.frame.positions, step.command.positions
+            k[i] = [f.k for f in step.info.fingers]
+            k_ref[i] = reference.gains(reference.ph_tips.poses(q_ph[i])[0])
+            converged[i], compute[i] = step.info.converged, step.info.compute_ns / 1e3
+            if step.state is not None:
+                q_sim[i] = step.state.positions
                 if p.obj is not None:
-                    touching = object_contacts(sim)
+                    touching = object_touches(step.state, target.config)
                     for finger in touching:
                         contact_time.setdefault(finger, float(t))
-                    hold.update(touching, q)
     finally:
         if sim is not None:
             sim.close()
     snapshots = {label: int(np.argmin(np.abs(times - at))) for label, at in p.snapshots.items()}
+    held = {f for f in p.stopping if f in contact_time and target.config.finger(f).source in source.hold.held}
     return Trace(
         hand=target.name,
         mapping=mapper.params.mode,
@@ -217,7 +233,7 @@ def run(
         converged=converged,
         compute_us=compute,
         contact_time=contact_time,
-        held=tuple(f for f in target.fingers if f in hold.held),
+        held=tuple(f for f in target.fingers if f in held),
         final_contacts=tuple(f for f in target.fingers if f in touching),
         obj=p.obj,
         snapshots=snapshots,

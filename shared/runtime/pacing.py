@@ -6,34 +6,56 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 
-class Ticker:
-    def __init__(self, rate_hz: float):
+class Schedule:
+    """Tick k of a fixed-rate loop is due at `start_ns` + k·period, on whatever clock the loop runs: no clock is
+    read here, so a node that owns a schedule runs the same on a fake clock as on a real one."""
+
+    def __init__(self, rate_hz: float, start_ns: int = 0):
         if not rate_hz > 0:
             raise ValueError(f"rate {rate_hz} Hz must be positive")
         self.period_ns = round(1e9 / rate_hz)
-        self.start_ns = time.monotonic_ns()
+        self.start_ns = start_ns
         self.tick = 0
-        self.late = 0  # ticks that woke more than one period after their deadline
 
-    def restart(self) -> None:
-        self.start_ns, self.tick = time.monotonic_ns(), 0
+    def restart(self, start_ns: int) -> None:
+        self.start_ns, self.tick = start_ns, 0
 
     def shift(self, delta_ns: int) -> None:
         """Move every coming tick by `delta_ns` (the rate stays; one period is that much longer or shorter)."""
         self.start_ns += delta_ns
 
     def phase_ns(self, t_ns: int) -> int:
-        """Where the monotonic time `t_ns` falls in this ticker's period: 0 at a tick."""
+        """Where the time `t_ns` falls in this schedule's period: 0 at a tick."""
         return (t_ns - self.start_ns) % self.period_ns
+
+    @property
+    def due_ns(self) -> int:
+        """When the current tick is (was) due."""
+        return self.start_ns + self.tick * self.period_ns
+
+    @property
+    def elapsed_s(self) -> float:
+        return self.tick * self.period_ns / 1e9
+
+
+class Ticker(Schedule):
+    """A `Schedule` on a real clock (monotonic by default) that sleeps until each tick is due."""
+
+    def __init__(self, rate_hz: float, clock: Callable[[], int] = time.monotonic_ns):
+        super().__init__(rate_hz, clock())
+        self.clock = clock
+        self.late = 0  # ticks that woke more than one period after their deadline
+
+    def restart(self, start_ns: int | None = None) -> None:
+        super().restart(self.clock() if start_ns is None else start_ns)
 
     def wait(self, stop: threading.Event) -> bool:
         """Sleep until the next tick is due; False once `stop` is set."""
         self.tick += 1
-        due = self.start_ns + self.tick * self.period_ns
-        remaining = due - time.monotonic_ns()
+        remaining = self.due_ns - self.clock()
         if remaining > 0:
             # Event.wait returns early on stop; its timeout granularity (~50–100 µs) is the pacing jitter.
             if stop.wait(remaining / 1e9):
@@ -41,10 +63,6 @@ class Ticker:
         elif -remaining > self.period_ns:
             self.late += 1
         return not stop.is_set()
-
-    @property
-    def elapsed_s(self) -> float:
-        return self.tick * self.period_ns / 1e9
 
 
 SMOOTHING = 0.05  # weight of the newest adjustment's arrivals in the reported arrival lead
@@ -72,7 +90,7 @@ class PhaseLock:
         self.arrival_lead_ns: float | None = None  # how long before a tick the input arrives (moving average)
         self._phases: list[int] = []
 
-    def correction_ns(self, ticker: Ticker, arrivals_ns: Sequence[int]) -> int:
+    def correction_ns(self, ticker: Schedule, arrivals_ns: Sequence[int]) -> int:
         """The shift of `ticker` that brings its ticks towards `lead_ns` after these arrivals (monotonic ns) and
         the ones not yet judged; 0 until there are `min_arrivals` of them."""
         self._phases.extend(ticker.phase_ns(t) for t in arrivals_ns)

@@ -18,7 +18,6 @@ import signal
 import sys
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -26,6 +25,8 @@ from types import ModuleType
 import zenoh
 
 from shared.errors import HandmapError, MessageError
+from shared.messages import M, decode
+from shared.nodes.base import Rejections
 from shared.runtime import cpu_latency, heap
 from shared.runtime.pacing import wait_for_signal
 from shared.transport import config as zconfig
@@ -33,28 +34,6 @@ from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
 SWITCH_INTERVAL_S = 0.0002
-
-
-class Rejections:
-    """Counts rejected inputs by reason and logs them without flooding: the first few, then one line in 100."""
-
-    FIRST_LOGGED = 5
-
-    def __init__(self, logger: logging.Logger):
-        self.counts: Counter[str] = Counter()
-        self._log = logger
-        self._lock = threading.Lock()
-
-    def reject(self, error: MessageError, where: str) -> None:
-        with self._lock:
-            self.counts[error.reason] += 1
-            n = self.counts[error.reason]
-        if n <= self.FIRST_LOGGED or n % 100 == 0:
-            self._log.warning("rejected %s (%s #%d): %s", where, error.reason, n, error)
-
-    @property
-    def total(self) -> int:
-        return sum(self.counts.values())
 
 
 @dataclass
@@ -85,6 +64,22 @@ class ServiceContext:
     def wait_for_stop(self) -> None:
         """Block until a signal (or the service itself) asks to stop (see `pacing.wait_for_signal`)."""
         wait_for_signal(self.stop)
+
+    def subscribe(self, key: str, kind: type[M], handler: Callable[[M, int], object], what: str) -> None:
+        """Deliver each sample on `key` decoded as `kind`, with its receive time (`time.time_ns()`), to
+        `handler`; what does not decode is rejected as `what` (counted, logged) and goes no further. The
+        subscriber lives as long as the session."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            received_ns = time.time_ns()
+            try:
+                message = decode(sample.payload.to_bytes(), kind)
+            except MessageError as exc:
+                self.rejections.reject(exc, what)
+                return
+            handler(message, received_ns)
+
+        self.session.declare_subscriber(key, on_sample)
 
 
 class StatusPublisher:

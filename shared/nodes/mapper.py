@@ -1,0 +1,180 @@
+"""The mapper's logic: each primary-hand frame checked, mapped to one target hand's joint command, the command
+checked once more before it leaves; the last command held (marked stale) while frames stop; parameters changed
+by control messages between frames."""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from shared.errors import HandmapError, MessageError
+from shared.mapping import build_mapper
+from shared.mapping.mapper import Mapper, MappingResult, MappingSession
+from shared.messages import Control, HandJoints, JointCommand, MappingInfo
+from shared.messages.checks import FrameCheck
+from shared.nodes.base import Rejections
+
+STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
+
+
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """`--param NAME=VALUE` items as parameter overrides (values read as JSON where they parse)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise HandmapError(f"--param {item!r}: expected NAME=VALUE, e.g. r_in=0.02")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+@dataclass(frozen=True)
+class MapperConfig:
+    """hand: the target hand (name or folder); overrides: mapping parameters over the hand's defaults (`mode`
+    among them); stale_after_ns [ns]: no PH frame for this long holds the last command."""
+
+    hand: str
+    primary: str = "paradigmatic"
+    overrides: Mapping[str, object] = field(default_factory=lambda: MappingProxyType({}))
+    stale_after_ns: int = 50_000_000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "overrides", MappingProxyType(dict(self.overrides)))
+
+
+class MapperNode:
+    """`on_frame(frame, now_ns)` → the command to send (None if the frame was rejected), then `mapping_info()`
+    describes how it was made; `poll(now_ns)` → the held command to send again while frames have stopped.
+
+    `now_ns` is the node's clock [ns], the one the frames' stamps are on (wall-clock time in a service)."""
+
+    def __init__(
+        self,
+        config: MapperConfig,
+        rejections: Rejections | None = None,
+        log: logging.Logger | None = None,
+        mapper: Mapper | None = None,
+    ):
+        """`mapper`: one already built for this config (the evaluation builds its own), else built here."""
+        self.config = config
+        self.log = log or logging.getLogger("handmap.mapper")
+        self.rejections = rejections or Rejections(self.log)
+        self.overrides = dict(config.overrides)
+        self.session = MappingSession(mapper or build_mapper(config.primary, config.hand, self.overrides))
+        mapper = self.session.mapper
+        self.hand = mapper.target
+        self.check = FrameCheck(mapper.primary)
+        self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
+        self._pending: Control | None = None
+        self._last: tuple[HandJoints, JointCommand, MappingResult] | None = None
+        self.last_frame_ns: int | None = None
+        self.stale = False
+        self.stale_holds = 0  # times the input went stale
+        self._last_repeat_ns = 0
+
+    def on_control(self, msg: Control) -> None:
+        """Parameters change before the next frame (never during one)."""
+        if msg.action == Control.SET_PARAMETERS and msg.hand in ("", self.hand.name):
+            self._pending = msg
+
+    def _apply(self, msg: Control) -> None:
+        overrides = dict(self.overrides)
+        try:
+            overrides.update(json.loads(msg.parameters_json or "{}"))
+            if msg.mode:
+                overrides["mode"] = msg.mode
+            mapper = build_mapper(self.config.primary, self.hand.name, overrides)
+        except (HandmapError, ValueError) as exc:
+            self.rejections.reject(MessageError("parameters", str(exc)), "control")
+            return
+        self.overrides = overrides
+        self.session = MappingSession(mapper)
+        self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
+        self.log.info("parameters now %s", self._parameters_json)
+
+    def on_frame(self, frame: HandJoints, now_ns: int) -> JointCommand | None:
+        if self._pending is not None:
+            msg, self._pending = self._pending, None
+            self._apply(msg)
+        try:
+            q_primary = self.check.check(frame, now_ns)
+        except MessageError as exc:
+            self.rejections.reject(exc, "ph frame")
+            return None
+        result = self.session.step(q_primary, frame.header.stamp_ns)
+        q = result.q
+        hand = self.hand
+        if not ((q >= hand.lower) & (q <= hand.upper)).all():  # (NaN fails the comparison too)
+            # Unreachable by construction; a last gate so that no bad command ever leaves the node.
+            self.rejections.reject(MessageError("bad_command", f"mapper produced {q}"), "command")
+            self.session.reset()
+            return None
+        command = JointCommand(hand=hand.name, positions=q.tolist())
+        lineage = command.lineage
+        lineage.source_seq = frame.header.seq
+        lineage.source_stamp_ns = frame.header.stamp_ns
+        lineage.mapper_received_ns = now_ns
+        lineage.mapper_compute_ns = result.compute_ns
+        if self.stale:
+            self.stale = False
+            self.log.info("PH frames back after %.0f ms: resuming", (now_ns - (self.last_frame_ns or now_ns)) / 1e6)
+        self.last_frame_ns = now_ns
+        self._last = (frame, command, result)
+        return command
+
+    def mapping_info(self) -> MappingInfo | None:
+        """How the last command was made: gains, targets and residuals per finger (built after the command is
+        sent, so it costs the command path nothing)."""
+        if self._last is None:
+            return None
+        frame, command, result = self._last
+        info = MappingInfo(
+            hand=self.hand.name,
+            mode=self.session.mapper.params.mode,
+            ik_iterations=result.iterations,
+            converged=result.converged,
+            compute_ns=result.compute_ns,
+            primary_positions=frame.positions,
+            parameters_json=self._parameters_json,
+            primary_hand=frame.hand,
+        )
+        info.lineage.CopyFrom(command.lineage)
+        # One tolist() per array rather than a float() per element: this runs on every frame, before the next one.
+        rows = zip(
+            self.session.mapper.fingers,
+            result.k.tolist(),
+            result.target_position.tolist(),
+            result.position_residual.tolist(),
+            result.orientation_residual.tolist(),
+        )
+        for finger, k, (x, y, z), position_residual, orientation_residual in rows:
+            fm = info.fingers.add(
+                finger=finger, k=k, position_residual_m=position_residual, orientation_residual_rad=orientation_residual
+            )
+            target = fm.target
+            target.x, target.y, target.z = x, y, z
+        return info
+
+    def poll(self, now_ns: int) -> JointCommand | None:
+        """While no frame has come for `stale_after_ns`: the last command marked stale, every STALE_REPEAT_NS."""
+        if self._last is None or self.last_frame_ns is None:
+            return None
+        if now_ns - self.last_frame_ns < self.config.stale_after_ns:
+            return None
+        if not self.stale:
+            self.stale, self._last_repeat_ns = True, now_ns - STALE_REPEAT_NS
+            self.stale_holds += 1
+            self.log.warning("no PH frame for %.0f ms: holding the last command", self.config.stale_after_ns / 1e6)
+        if now_ns - self._last_repeat_ns < STALE_REPEAT_NS:
+            return None
+        self._last_repeat_ns = now_ns
+        held = JointCommand()
+        held.CopyFrom(self._last[1])
+        held.stale = True
+        return held

@@ -1,0 +1,251 @@
+"""The simulator's logic: commands checked and the newest one applied at each physics tick, the ticks
+phase-locked to the commands' arrival, and the hand's state (joints, fingertips, contacts, a receipt per command)
+reported at its own rate."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+from shared.errors import MessageError
+from shared.hands import HandKinematics, load_hand
+from shared.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
+from shared.messages.checks import SequenceCheck
+from shared.nodes.base import Rejections
+from shared.runtime.pacing import PhaseLock, Schedule
+from shared.simulation import SimulatedHand, SimulationSettings
+from shared.simulation.scenarios import GraspObject, grasp_object
+
+LIMIT_TOLERANCE = 1e-9  # [rad] a command this far outside a limit is rounding, not an error
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """physics_rate_hz [Hz]: physics steps a second; state_rate_hz [Hz]: state messages a second; phase_lead_ns
+    [ns]: tick this long after the commands' usual arrival (None: the ticks keep their phase); stale_after_ns
+    [ns]: no command for this long reports the commands stale; start_at_first_command: the hand starts at rest in
+    the first command's pose rather than moving there (the evaluation's runs start without a transient)."""
+
+    hand: str
+    physics_rate_hz: float = 1000.0
+    state_rate_hz: float = 100.0
+    scenario: str = "tip_to_tip"
+    position_gain: float = 0.3
+    velocity_gain: float = 1.0
+    gui: bool = False
+    phase_lead_ns: int | None = 150_000
+    stale_after_ns: int = 50_000_000
+    start_at_first_command: bool = False
+
+
+class SimOutput(NamedTuple):
+    state: HandState
+    transforms: bytes  # foxglove.FrameTransforms of the fingertips (no handmap header)
+
+
+class CommandInbox:
+    """The command stream's receiving side: checks each command, keeps the newest and a receipt of each.
+
+    Commands arrive on the transport's threads while the ticks run on another, hence the lock."""
+
+    def __init__(self, hand: HandKinematics, rejections: Rejections):
+        self.hand, self.rejections = hand, rejections
+        self.lock = threading.Lock()
+        self.newest: np.ndarray | None = None
+        self.receipts: list[CommandReceipt] = []
+        self.arrivals: list[int] = []  # receive times of the fresh commands since the last take [ns]
+        self.sequence = SequenceCheck()
+        self.last_received_ns = 0
+        self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
+
+    def receive(self, command: JointCommand, now_ns: int) -> bool:
+        """Check and keep `command`, received at `now_ns`; False if rejected."""
+        try:
+            q = self._check(command)
+        except MessageError as exc:
+            self.rejections.reject(exc, "command")
+            return False
+        with self.lock:
+            self.newest = q
+            self.last_received_ns = now_ns
+            self.upstream_stale = command.stale
+            if command.stale:  # a held command maps no new frame: no receipt, no latency figure
+                return True
+            receipt = CommandReceipt(
+                command_seq=command.header.seq, command_stamp_ns=command.header.stamp_ns, received_ns=now_ns
+            )
+            receipt.lineage.CopyFrom(command.lineage)
+            self.receipts.append(receipt)
+            self.arrivals.append(now_ns)
+        return True
+
+    def _check(self, command: JointCommand) -> np.ndarray:
+        hand = self.hand
+        if command.hand != hand.name:
+            raise MessageError("unknown_hand", f"command for {command.hand!r}, this simulator runs {hand.name!r}")
+        if len(command.positions) != hand.nq:
+            raise MessageError("joint_count", f"{len(command.positions)} joint values, {hand.name} has {hand.nq}")
+        finite_or_raise(command.positions, "positions")
+        q = np.array(command.positions)
+        outside = (q < hand.lower - LIMIT_TOLERANCE) | (q > hand.upper + LIMIT_TOLERANCE)
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {q[i]:.4f} rad is outside its limits")
+        self.sequence.check(command.header.publisher, command.header.seq)
+        return q
+
+    def stale(self, now_ns: int, limit_ns: int) -> bool:
+        """Whether the commands went stale: none for `limit_ns`, or the newest one is the mapper's held command."""
+        with self.lock:
+            return self.last_received_ns > 0 and (self.upstream_stale or now_ns - self.last_received_ns > limit_ns)
+
+    def take(self) -> tuple[np.ndarray | None, list[CommandReceipt], list[int]]:
+        """The newest command not yet applied (or None), the receipts and the arrival times since the last take."""
+        with self.lock:
+            q, self.newest = self.newest, None
+            receipts, self.receipts = self.receipts, []
+            arrivals, self.arrivals = self.arrivals, []
+        return q, receipts, arrivals
+
+
+class SimNode:
+    """`on_command(command, now_ns)` from any thread; `tick(now_ns)` once per physics period, at `schedule`'s due
+    times, returns the state to publish every `physics_rate / state_rate` ticks (else None).
+
+    `now_ns` is the node's clock [ns], the one the commands' stamps are on (wall-clock time in a service); the
+    schedule runs on it too, so that the phase lock compares like with like. Not thread-safe beyond the inbox:
+    ticks, controls and `close` come from one thread."""
+
+    def __init__(
+        self,
+        config: SimConfig,
+        rejections: Rejections | None = None,
+        log: logging.Logger | None = None,
+        schedule: Schedule | None = None,
+    ):
+        """`schedule`: the ticks' schedule, shared with whoever sleeps until they are due (None: one of the node's
+        own starting at 0, for a caller that ticks on a simulated clock)."""
+        self.config = config
+        self.log = log or logging.getLogger("handmap.sim")
+        self.rejections = rejections or Rejections(self.log)
+        self.hand = load_hand(config.hand)
+        self.settings = SimulationSettings(
+            timestep=1.0 / config.physics_rate_hz,
+            position_gain=config.position_gain,
+            velocity_gain=config.velocity_gain,
+            gui=config.gui,
+        )
+        self.schedule = schedule or Schedule(config.physics_rate_hz)
+        self.sim = SimulatedHand(self.hand, self.settings)
+        self.inbox = CommandInbox(self.hand, self.rejections)
+        self.every = max(1, round(config.physics_rate_hz / config.state_rate_hz))
+        lead = config.phase_lead_ns
+        self.lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
+        self.steps = 0
+        self.was_stale = False
+        self._receipts: list[CommandReceipt] = []
+        self._arrivals: list[int] = []
+        self._started = not config.start_at_first_command
+        self._pending_scenario: str | None = None
+        self.place(grasp_object(config.scenario, self.hand.name))
+
+    def on_command(self, command: JointCommand, now_ns: int) -> bool:
+        return self.inbox.receive(command, now_ns)
+
+    def on_control(self, msg: Control) -> None:
+        """A START of another scenario swaps the object at the next tick."""
+        if msg.action == Control.START and msg.scenario:
+            self._pending_scenario = msg.scenario
+
+    def place(self, obj: GraspObject | None) -> None:
+        """The scenario's object in front of the hand (None: nothing), replacing any placed before."""
+        self.sim.remove_objects()
+        if obj is not None:
+            self.sim.add_object(obj.name, obj.shape, np.array(obj.position), obj.radius, obj.length)
+            self.log.info("placed %s r=%.1f mm at %s", obj.shape, obj.radius * 1e3, np.round(obj.position, 4).tolist())
+
+    def tick(self, now_ns: int) -> SimOutput | None:
+        if self._pending_scenario:
+            self.place(grasp_object(self._pending_scenario, self.hand.name))
+            self._pending_scenario = None
+        q, receipts, arrivals = self.inbox.take()
+        if q is not None:
+            if self._started:
+                self.sim.command(q)
+            else:
+                self.sim.reset(q)
+                self._started = True
+        self._receipts.extend(receipts)
+        self._arrivals.extend(arrivals)
+        self.sim.step()
+        self.steps += 1
+        if self.steps % self.every:
+            return None
+        if self.lock is not None:
+            self.schedule.shift(self.lock.correction_ns(self.schedule, self._arrivals))
+        self._arrivals.clear()
+        stale = self.inbox.stale(now_ns, self.config.stale_after_ns)
+        if stale != self.was_stale:
+            self.was_stale = stale
+            if stale:
+                self.log.warning("commands went stale: holding the last one")
+            else:
+                self.log.info("commands back: following them")
+        state = HandState(
+            hand=self.hand.name,
+            physics_steps=self.steps,
+            sim_time_s=self.steps * self.settings.timestep,
+            command_stale=stale,
+        )
+        state.receipts.extend(self._receipts)
+        self._receipts.clear()
+        positions, quats = self._fill(state)
+        return SimOutput(state, frame_transforms(self.hand.name, self.hand.fingers, positions, quats, now_ns))
+
+    def _fill(self, state: HandState) -> tuple[np.ndarray, np.ndarray]:
+        sim = self.sim
+        state.positions.extend(sim.joint_positions().tolist())
+        positions, quats = sim.tip_poses()
+        touching: dict[str, list[str]] = {f: [] for f in sim.hand.fingers}
+        force: dict[str, float] = dict.fromkeys(sim.hand.fingers, 0.0)
+        for a, b in sim.touching_fingers():
+            touching[a].append(b)
+            touching[b].append(a)
+        for contact in sim.contacts():
+            name = sim.object_names.get(contact.body, "object")
+            if name not in touching[contact.finger]:
+                touching[contact.finger].append(name)
+            force[contact.finger] += contact.normal_force
+        for i, finger in enumerate(sim.hand.fingers):
+            fs = state.fingers.add(finger=finger, touching=touching[finger], normal_force_n=force[finger])
+            fs.tip_position.x, fs.tip_position.y, fs.tip_position.z = (float(v) for v in positions[i])
+            o = fs.tip_orientation
+            o.x, o.y, o.z, o.w = (float(v) for v in quats[i])
+        return positions, quats
+
+    def phase_report(self) -> str:
+        if self.lock is None:
+            return "off"
+        if self.lock.arrival_lead_ns is None:
+            return "no steady command phase"
+        return f"commands arrived {self.lock.arrival_lead_ns / 1e3:.0f} µs before a tick"
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+def frame_transforms(hand: str, fingers: tuple[str, ...], positions, quats, stamp_ns: int) -> bytes:
+    """Fingertip poses as foxglove.FrameTransforms (parent: the hand frame), for viewers."""
+    msg = FrameTransforms()
+    for i, finger in enumerate(fingers):
+        tf = msg.transforms.add(parent_frame_id=hand, child_frame_id=f"{hand}/{finger}_tip")
+        tf.timestamp.FromNanoseconds(stamp_ns)
+        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in positions[i])
+        r = tf.rotation
+        r.x, r.y, r.z, r.w = (float(v) for v in quats[i])
+    return msg.SerializeToString()

@@ -1,0 +1,123 @@
+"""The glove emulator's logic: a primary-hand motion sampled once a tick, stopped finger by finger by grasp
+feedback, started and stopped by control messages."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from shared.errors import HandmapError, MessageError, ParameterError
+from shared.hands import HandConfig, load_hand
+from shared.human.motions import MOTIONS, Motion, make_motion
+from shared.messages import Control, HandJoints, HandState
+from shared.nodes.base import Rejections
+from shared.nodes.grasp import GraspHold, object_touches
+
+FEEDBACK_SCENARIOS = ("sphere", "cylinder")  # the scenarios with an object for the fingers to stop on
+MAX_RATE_HZ = 2000.0
+
+
+@dataclass(frozen=True)
+class SourceConfig:
+    """hand: the primary hand; rate_hz [Hz]: frames a second (one a tick); noise_rad [rad]: std of the Gaussian
+    sensor noise added to each joint; once: play the motion once and hold its last pose (else periodic motions
+    repeat); paused: publish nothing until a START control message."""
+
+    hand: str = "paradigmatic"
+    scenario: str = "tip_to_tip"
+    rate_hz: float = 500.0
+    noise_rad: float = 0.0
+    seed: int = 0
+    once: bool = False
+    paused: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 < self.rate_hz <= MAX_RATE_HZ:
+            raise ParameterError(f"--rate {self.rate_hz:g}: expected 0 < rate ≤ {MAX_RATE_HZ:g} Hz")
+        if self.scenario not in MOTIONS:
+            raise ParameterError(f"unknown scenario {self.scenario!r}: known scenarios are {', '.join(MOTIONS)}")
+        if not self.noise_rad >= 0:
+            raise ParameterError(f"--noise {self.noise_rad}: expected a standard deviation ≥ 0 rad")
+
+
+class SourceNode:
+    """`tick()` once a period gives the next PH frame (or None while paused); motion time is the count of running
+    ticks over the rate, so the motion plays the same whatever the clock does."""
+
+    def __init__(
+        self,
+        config: SourceConfig,
+        rejections: Rejections | None = None,
+        log: logging.Logger | None = None,
+        motion: Motion | None = None,
+        stopping: tuple[str, ...] | None = None,
+    ):
+        """`motion` replaces the scenario's (the evaluation plays its own); `stopping`: the PH fingers grasp
+        feedback may stop (None: every finger, in the scenarios with an object or with a given motion)."""
+        self.config = config
+        self.rejections = rejections or Rejections(log)
+        self.log = log or logging.getLogger("handmap.source")
+        self.hand = load_hand(config.hand)
+        self.scenario = config.scenario
+        self.running = not config.paused
+        self._fixed_motion = motion is not None
+        self.motion = motion or make_motion(config.scenario, self.hand)
+        self.hold = GraspHold(self.hand, stopping)
+        self._rng = np.random.default_rng(config.seed)
+        self._ticks = 0  # running ticks since the motion (re)started
+        self._last_q: np.ndarray | None = None
+        self._targets: dict[str, HandConfig | None] = {}
+
+    @property
+    def feedback(self) -> bool:
+        return self._fixed_motion or self.scenario in FEEDBACK_SCENARIOS
+
+    def on_control(self, msg: Control) -> None:
+        if msg.action == Control.START:
+            if msg.scenario and msg.scenario not in MOTIONS:
+                self.rejections.reject(MessageError("unknown_scenario", f"START of {msg.scenario!r}"), "control")
+                return
+            self.scenario = msg.scenario or self.scenario
+            if not self._fixed_motion:
+                self.motion = make_motion(self.scenario, self.hand)
+            self.hold.reset()
+            self._ticks, self._last_q = 0, None
+            self.running = True
+        elif msg.action == Control.STOP:
+            self.running = False
+
+    def on_state(self, state: HandState) -> list[str]:
+        """Apply grasp feedback from a simulator's state; returns the PH fingers newly stopped."""
+        if not self.feedback or self._last_q is None:
+            return []
+        target = self._target(state.hand)
+        if target is None:
+            return []
+        sources = {target.finger(f).source for f in object_touches(state, target)}
+        new = self.hold.update(sources, self._last_q)
+        if new:
+            self.log.info("%s touched the object: holding PH %s", state.hand, ", ".join(new))
+        return new
+
+    def _target(self, hand: str) -> HandConfig | None:
+        if hand not in self._targets:
+            try:
+                self._targets[hand] = load_hand(hand).config
+            except HandmapError:  # a hand this machine does not know: nothing to hold by
+                self._targets[hand] = None
+        return self._targets[hand]
+
+    def tick(self) -> HandJoints | None:
+        if not self.running:
+            return None
+        t = self._ticks / self.config.rate_hz
+        self._ticks += 1
+        if not self.config.once and self.motion.duration > 0:
+            t %= self.motion.duration
+        q = self.hold.apply(self.motion(t))
+        if self.config.noise_rad > 0:
+            q = self.hand.clamp(q + self._rng.normal(0.0, self.config.noise_rad, q.shape))
+        self._last_q = q
+        return HandJoints(hand=self.hand.name, positions=q.tolist(), scenario=self.scenario, scenario_time_s=t)
