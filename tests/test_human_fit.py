@@ -1,0 +1,235 @@
+"""The keypoint fit (shared.human): kinematics, recovery of known PH poses, mirroring, pinches, real keypoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.hands import load_hand
+from shared.human.chains import chain_points, chain_points_and_jacobian, ph_geometry
+from shared.human.filters import OneEuroFilter
+from shared.human.fit import FITTED_POINTS, KeypointFitter
+from shared.human.keypoint_files import load_keypoints
+from shared.human.layouts import DIGIT_POINTS, TIPS
+from shared.human.motions import contact_pose
+from shared.human.pinch import FINGERS, PinchCalibration, pinch_weight
+
+DATA = Path(__file__).parent / "data" / "human"
+KEYPOINTS = DATA / "keypoints_mediapipe.npz"
+
+
+@pytest.fixture(scope="module")
+def ph():
+    return load_hand("paradigmatic")
+
+
+@pytest.fixture(scope="module")
+def geometry(ph):
+    return ph_geometry(ph)
+
+
+def ph_keypoints(q: np.ndarray, geometry, scale: float = 1.0) -> np.ndarray:
+    """(21, 3) mediapipe21 points of the PH at `q` [m], hand frame: wrist 96 mm behind the middle MCP."""
+    points = np.empty((21, 3))
+    middle = geometry.bases[2]
+    points[0] = middle - [0.0, 0.096, 0.0]
+    points[DIGIT_POINTS[:, 0]] = geometry.bases
+    points[DIGIT_POINTS[:, 1:]] = chain_points(q, geometry)
+    return points * scale
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    m, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return m * np.sign(np.linalg.det(m))
+
+
+def inner_pose(ph, rng: np.random.Generator) -> np.ndarray:
+    """A random PH pose away from the limits (where a fit can be exact) and from the thumb's IP gimbal."""
+    lo, hi = ph.lower, ph.upper
+    q = rng.uniform(lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo))
+    q[0] = rng.uniform(-0.8, 0.6)
+    q[3] = rng.uniform(-0.3, 0.3)
+    return q
+
+
+def test_chain_kinematics_match_pinocchio(ph, geometry):
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        q = rng.uniform(ph.lower, ph.upper)
+        np.testing.assert_allclose(chain_points(q, geometry)[:, 2], ph.tip_positions(q), atol=1e-7)
+    q = rng.uniform(ph.lower, ph.upper)
+    points, jac = chain_points_and_jacobian(q, geometry)
+    np.testing.assert_allclose(points, chain_points(q, geometry))
+    for j in range(20):
+        dq = np.zeros(20)
+        dq[j] = 1e-6
+        numeric = (chain_points(q + dq, geometry) - chain_points(q - dq, geometry)) / 2e-6
+        np.testing.assert_allclose(jac[j // 4, :, :, j % 4], numeric[j // 4], atol=1e-7)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.2])
+def test_fit_recovers_known_poses(ph, geometry, scale):
+    rng = np.random.default_rng(2)
+    fitter = KeypointFitter(ph, calibration_frames=1, pinch=False, iterations=3)
+    fitter.calibration.set(geometry.lengths * scale)
+    for _ in range(20):
+        q = inner_pose(ph, rng)
+        rot, shift = random_rotation(rng), rng.normal(size=3)
+        points = ph_keypoints(q, geometry, scale) @ rot.T + shift
+        result = fitter.fit(points)
+        np.testing.assert_allclose(result.q_fit, q, atol=1e-4)
+        assert result.residual.max() < 1e-6
+
+
+def test_fit_with_noise_and_calibration(ph, geometry):
+    rng = np.random.default_rng(3)
+    fitter = KeypointFitter(ph, pinch=False)
+    errors, residuals = [], []
+    for _ in range(60):
+        q = inner_pose(ph, rng)
+        points = ph_keypoints(q, geometry, 1.1) + rng.normal(scale=0.001, size=(21, 3))
+        result = fitter.fit(points)
+        assert np.all(result.q >= ph.lower) and np.all(result.q <= ph.upper)
+        errors.append(np.abs(result.q_fit - q))
+        residuals.append(result.residual[FITTED_POINTS])
+    assert not KeypointFitter(ph).calibration.done and fitter.calibration.done
+    np.testing.assert_allclose(fitter.calibration.lengths, geometry.lengths * 1.1, rtol=0.05)
+    assert np.median(errors) < 0.05
+    assert np.median(residuals) < 0.002
+
+
+def test_left_hand_drives_the_ph_mirrored(ph, geometry):
+    rng = np.random.default_rng(4)
+    right = KeypointFitter(ph, side="right", calibration_frames=1, pinch=False)
+    left = KeypointFitter(ph, side="left", calibration_frames=1, pinch=False)
+    for _ in range(10):
+        q = inner_pose(ph, rng)
+        points = ph_keypoints(q, geometry) @ random_rotation(rng).T
+        mirrored = points * [1.0, 1.0, -1.0]  # any reflection makes a left hand
+        r, lf = right.fit(points), left.fit(mirrored)
+        np.testing.assert_allclose(lf.q_fit, r.q_fit, atol=1e-9)
+        np.testing.assert_allclose(lf.fitted, mirrored, atol=1e-6)  # fitted points in the input's own frame
+
+
+def test_fit_stays_within_limits_on_poses_beyond_them(ph, geometry):
+    rng = np.random.default_rng(5)
+    fitter = KeypointFitter(ph, pinch=False)
+    big = ph.upper + 0.5 * (ph.upper - ph.lower)
+    for _ in range(20):
+        q = rng.uniform(ph.lower, big)
+        result = fitter.fit(ph_keypoints(np.minimum(q, ph.upper + 0.3), geometry))
+        assert np.all(result.q >= ph.lower - 1e-12) and np.all(result.q <= ph.upper + 1e-12)
+        assert np.isfinite(result.residual).all()
+
+
+# --- pinches ---------------------------------------------------------------------------------------------------
+
+
+def pinch_sweep(ph, geometry, finger: str, scale: float, steps: int = 60):
+    """A person's hand (the PH's structure, `scale`× its size) closing from open to a touch of `finger`."""
+    q_open = ph.neutral() + 0.1
+    q_touch = np.array(contact_pose(ph.name, finger))
+    fitter = KeypointFitter(ph, calibration_frames=1)
+    fitter.calibration.set(geometry.lengths * scale)
+    out = []
+    for s in np.linspace(0.0, 1.0, steps):
+        points = ph_keypoints(q_open + s * (q_touch - q_open), geometry, scale)
+        out.append(fitter.fit(points))
+    return fitter, out
+
+
+@pytest.mark.parametrize("finger", FINGERS)
+@pytest.mark.parametrize("scale", [0.9, 1.15])
+def test_pinch_touch_far_and_monotone(ph, geometry, finger, scale):
+    fitter, results = pinch_sweep(ph, geometry, finger, scale)
+    i = FINGERS.index(finger)
+    human = np.array([r.human_distance[i] for r in results])
+    ph_d = np.array([r.ph_distance[i] for r in results])
+    contact = fitter.pinch_stage.contact[i]
+    touching = human <= contact
+    assert touching.any() and (human >= 0.040).any()
+    assert ph_d[touching].max() <= 0.002
+    for r in results:
+        if r.human_distance[i] >= 0.040 and not r.pinch_active.any():
+            np.testing.assert_array_equal(r.q, r.q_fit)  # far: the fit is left alone
+    far = human >= 0.040
+    assert ph_d[far].min() > 0.015
+    order = np.argsort(human)
+    assert np.all(np.diff(ph_d[order]) > -0.0005)  # grows with the person's distance (0.5 mm solver tolerance)
+    for r in results:
+        assert np.all(r.q >= ph.lower - 1e-12) and np.all(r.q <= ph.upper + 1e-12)
+
+
+def test_pinch_weight_shape():
+    d = np.linspace(0.0, 0.06, 200)
+    w = pinch_weight(d, np.full(200, 0.01), 0.04)
+    assert np.all(w[d <= 0.01] == 0.0) and np.all(w[d >= 0.04] == 1.0)
+    assert np.all(np.diff(w) >= 0.0)
+
+
+def test_pinch_calibration():
+    cal = PinchCalibration()
+    for d in ([0.05, 0.06, 0.07, 0.08], [0.006, 0.05, 0.06, 0.07], [0.03, 0.012, 0.05, 0.004], [0.05] * 4):
+        cal.observe(np.array(d))
+    contact = cal.contact_distances()
+    np.testing.assert_allclose(contact, [0.009, 0.015, 0.010, 0.007])  # ring never pinched: the default
+
+
+# --- filter ----------------------------------------------------------------------------------------------------
+
+
+def test_one_euro_reduces_jitter_and_keeps_lag_under_a_frame():
+    rng = np.random.default_rng(6)
+    rate = 30.0
+    t = np.arange(300) / rate
+    still = 0.1 + rng.normal(scale=0.002, size=(300, 21, 3))
+    filt = OneEuroFilter()
+    out = np.array([filt(x, ti) for x, ti in zip(still, t)])
+    raw_step = np.linalg.norm(np.diff(still[50:], axis=0), axis=2).mean()
+    filtered_step = np.linalg.norm(np.diff(out[50:], axis=0), axis=2).mean()
+    assert raw_step / filtered_step >= 3.0
+    # A hand moving at 0.3 m/s: the filtered points trail by less than one frame's motion.
+    moving = 0.3 * t[:, None, None] * np.ones((300, 21, 3)) / np.sqrt(3)
+    filt.reset()
+    out = np.array([filt(x, ti) for x, ti in zip(moving, t)])
+    lag = np.linalg.norm(moving[100:] - out[100:], axis=2).mean() / 0.3  # [s]
+    assert lag <= 1.0 / rate
+
+
+def test_one_euro_parameters_are_checked():
+    from shared.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="min_cutoff"):
+        OneEuroFilter(min_cutoff=0.0)
+    with pytest.raises(ParameterError, match="beta"):
+        OneEuroFilter(beta=-1.0)
+
+
+# --- real keypoints --------------------------------------------------------------------------------------------
+
+
+def test_real_keypoints_fit(ph):
+    rec = load_keypoints(KEYPOINTS)
+    assert rec.points.shape == (621, 21, 3) and rec.rate_hz == 30.0
+    filt, fitter = OneEuroFilter(), KeypointFitter(ph)
+    human, ph_d = [], []
+    for p, t in zip(rec.points, rec.times):
+        result = fitter.fit(filt(p, t), t)
+        assert np.isfinite(result.q).all() and np.isfinite(result.residual).all()
+        assert np.all(result.q >= ph.lower - 1e-12) and np.all(result.q <= ph.upper + 1e-12)
+        human.append(result.human_distance)
+        ph_d.append(result.ph_distance)
+    human, ph_d = np.array(human), np.array(ph_d)
+    little = FINGERS.index("little")
+    assert human[:, little].min() < 0.010  # the clip's one real touch …
+    assert ph_d[:, little].min() <= 0.002  # … is a PH touch
+    assert np.all(ph_d[human[:, 0] >= 0.040, 0] > 0.015)
+
+
+def test_real_keypoints_tips_match_layout():
+    rec = load_keypoints(KEYPOINTS)
+    tips = rec.points[:, TIPS]
+    d = np.linalg.norm(tips[:, 1:] - tips[:, :1], axis=2)
+    assert d.min() > 0.003  # sanity: tips are distinct points
