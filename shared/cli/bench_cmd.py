@@ -10,7 +10,7 @@ from shared.runtime import cpu_latency
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")
@@ -58,6 +58,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_soak)
 
+    p = bsub.add_parser(
+        "fit", help="fit the paradigmatic hand to recorded keypoints or a video: time, residual, jitter, pinches"
+    )
+    p.add_argument("--input", required=True, help="keypoints (.npy, .npz) or a video file")
+    p.add_argument("--input-rate", type=float, help="frame rate [Hz] of a keypoint file without fps or timestamps")
+    p.add_argument("--input-side", choices=("left", "right"), default="right", help="the person's hand (default right)")
+    p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task for video input (see shared/human/video.py)")
+    p.add_argument("--no-filter", action="store_true", help="fit the raw keypoints (default: One-Euro filtered)")
+    p.add_argument("--repeats", type=int, default=3, help="passes over the clip for the timing (default 3)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_fit)
+
 
 def cmd_soak(args: argparse.Namespace) -> int:
     from shared.bench.soak import run
@@ -77,6 +89,33 @@ def cmd_soak(args: argparse.Namespace) -> int:
     print("  memory [MiB]        start      end   growth")
     for name, m in out["memory_mb"].items():
         print(f"    {name:<16} {m['start']:8.1f} {m['end']:8.1f} {m['growth_percent']:7.2f} %")
+    return 0
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    from shared.bench.fit import run
+
+    if args.repeats < 1:
+        raise SystemExit("handmap bench fit: --repeats must be at least 1")
+    out = run(args.input, args.input_rate, args.input_side, args.hand_model, not args.no_filter, args.repeats)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    f, r, j = out["fit_us"], out["residual_mm"], out["jitter"]
+    print(f"{out['input']}: {out['frames']} frames at {out['rate_hz']:g} Hz, rejected {out['rejected'] or 'none'}")
+    c = out["fit_cpu_us"]
+    print(f"  fit per frame [us]: median {f['median']:.0f}  p99 {f['p99']:.0f}", end="")
+    print(f"  (load average {out['load_avg'][0]:.1f})")
+    print(f"  fit CPU time per frame [us]: median {c['median']:.0f}  p99 {c['p99']:.0f}")
+    print(f"  residual [mm]: median {r['median']:.1f}  p99 {r['p99']:.1f}  max {r['max']:.1f}")
+    print(f"  jitter on still stretches [mm]: raw {j['raw_mm']:.2f}  filtered {j['filtered_mm']:.2f}", end="")
+    print(f"   filter lag {out['lag_ms']:.1f} ms")
+    for finger, p in out["pinch"].items():
+        print(f"  {finger:<7} thumb distance min [mm]: person {p['human_min_mm']:.1f}  PH {p['ph_min_mm']:.1f}")
+    if "video" in out:
+        v = out["video"]
+        print(f"  MediaPipe: {v['detected']}/{v['frames']} frames with a hand, ", end="")
+        print(f"{v['detect_ms']['median']:.1f} ms a frame")
     return 0
 
 
