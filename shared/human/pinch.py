@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.errors import ParameterError
-from shared.human.chains import ChainGeometry, chain_points_and_jacobian
+from shared.human.chains import ChainGeometry, chain_points, chain_points_and_jacobian
 
 FINGERS = ("index", "middle", "ring", "little")
 DEFAULT_CONTACT = 0.010  # [m] for mediapipe21
@@ -87,8 +87,7 @@ class PinchStage:
 
     def apply(self, q: np.ndarray, human_distance: np.ndarray) -> PinchResult:
         """The stage on fitted PH joints `q` (20,) [rad] given the person's (4,) thumb–finger distances [m]."""
-        points, jac = chain_points_and_jacobian(q, self.geometry)
-        tips = points[:, 2]
+        tips = chain_points(q, self.geometry)[:, 2]
         vec = tips[1:] - tips[0]
         natural = np.sqrt((vec * vec).sum(axis=1))
         active = human_distance < self.far
