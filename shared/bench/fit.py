@@ -11,6 +11,8 @@ Definitions (the JSON's fields):
   explain), median, raw and after the One-Euro filter; `step_*` the plain frame-to-frame motion there.
 - `lag_ms`: the time shift that best aligns the filtered stream with the raw one (least squares, 0.05-frame steps).
 - `pinch`: per finger the smallest person thumb–finger tip distance and the smallest PH one after the fit.
+- `video` (video input): frames, frames with a hand, MediaPipe's time per frame, and frames per second through
+  decoding + MediaPipe (model load included).
 """
 
 from __future__ import annotations
@@ -35,7 +37,9 @@ STILL_SPEED = 0.030  # [m/s]
 def _video(path: str, model: str | None) -> tuple[np.ndarray, np.ndarray, float, dict]:
     from shared.human.video import video_keypoints
 
+    start = time.perf_counter()
     frames = list(video_keypoints(path, model))
+    elapsed = time.perf_counter() - start
     hands = [f for f in frames if f.hand is not None]
     if not hands:
         raise MessageError("no_hand", f"{path}: MediaPipe found no hand in {len(frames)} frames")
@@ -49,6 +53,7 @@ def _video(path: str, model: str | None) -> tuple[np.ndarray, np.ndarray, float,
         "detected": len(hands),
         "detect_ms": {"median": float(np.median(detect)), "p99": float(np.percentile(detect, 99))},
         "mediapipe_fps": float(1000.0 / np.median(detect)),
+        "decode_and_detect_fps": float(len(frames) / elapsed),
     }
     return points, times, rate, info
 
