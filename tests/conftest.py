@@ -22,3 +22,39 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     import os
 
     os.environ["HANDMAP_CACHE_DIR"] = str(tmp_path_factory.mktemp("handmap-cache"))
+
+
+GLOVE_HAND = "allegro"
+GLOVE_SERVICES = ["router", f"mapper-{GLOVE_HAND}", f"sim-{GLOVE_HAND}", "recorder", "metrics"]
+
+
+@pytest.fixture(scope="module")
+def glove_graph(tmp_path_factory: pytest.TempPathFactory):
+    """A graph without a source, in joint mode: the test process plays the glove, so each frame it publishes is
+    the only input. One per test module that asks for it, stopped when the module is done (every service must
+    then exit with code 0)."""
+    from shared.hands import load_hand
+    from shared.launch.graph import Graph
+    from shared.messages import HandState, JointCommand, ServiceStatus
+    from shared.transport.channels import Outlet
+    from tests.support import Inbox, Lines, graph_settings
+
+    lines = Lines()
+    out = tmp_path_factory.mktemp("glove")
+    settings = graph_settings("glove", HANDMAP_MODE="joint", HANDMAP_OUT_DIR=str(out))
+    g = Graph(services=GLOVE_SERVICES, settings=settings, output=lines)
+    g.lines, g.out, g.hand = lines, out, GLOVE_HAND
+    with g:
+        g.commands, g.states, g.status = Inbox(JointCommand), Inbox(HandState), Inbox(ServiceStatus)
+        subs = [
+            g.session.declare_subscriber(g.keys.command(GLOVE_HAND), g.commands),
+            g.session.declare_subscriber(g.keys.state(GLOVE_HAND), g.states),
+            g.session.declare_subscriber(g.keys.status_all, g.status),
+        ]
+        g.glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
+        g.primary = load_hand("paradigmatic")
+        yield g
+        for sub in subs:
+            sub.undeclare()
+        codes = g.close()
+    assert codes == dict.fromkeys(codes, 0), (codes, lines.tail(30))

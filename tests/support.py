@@ -1,18 +1,28 @@
-"""What the tests of real processes share: free ports and graph settings, the CLI as a subprocess, and inboxes of
-decoded messages."""
+"""What the tests of real processes share: free ports and graph settings, the CLI as a subprocess, inboxes of
+decoded messages and of log lines, a service process with its output, and the graph the test plays the glove in.
+
+Every wait here is on a message, a log line, a liveliness token or a process's exit; its timeout only says when
+to give up (`GIVE_UP_S`, generous: a loaded machine is slow, never wrong).
+"""
 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
 from collections import deque
+from collections.abc import Callable
+from pathlib import Path
 
 from shared.launch.supervisor import free_port
 from shared.messages import decode
 
-__all__ = ["Inbox", "free_port", "graph_settings", "handmap"]
+__all__ = ["GIVE_UP_S", "Inbox", "Lines", "Proc", "free_port", "graph_settings", "handmap"]
+
+GIVE_UP_S = 90.0  # [s] how long a wait for something that must happen goes on before the test fails
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def graph_settings(name: str, **settings: str) -> dict[str, str]:
@@ -21,10 +31,10 @@ def graph_settings(name: str, **settings: str) -> dict[str, str]:
     return {"HANDMAP_SESSION": f"{name}{os.getpid()}", "HANDMAP_ROUTER_PORT": str(free_port()), **settings}
 
 
-def handmap(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+def handmap(*args: str, timeout: float = 300, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """The `handmap` CLI in a subprocess (this interpreter), output captured as text."""
     return subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout, env=env
     )
 
 
@@ -42,7 +52,7 @@ class Inbox:
             self.items.append(msg)
             self.cond.notify_all()
 
-    def wait_for(self, predicate, timeout: float):
+    def wait_for(self, predicate, timeout: float = GIVE_UP_S):
         found = []
 
         def check() -> bool:
@@ -53,6 +63,141 @@ class Inbox:
             self.cond.wait_for(check, timeout)
         return found[0] if found else None
 
+    def wait_count(self, n: int, predicate=lambda m: True, timeout: float = GIVE_UP_S) -> list:
+        """The messages that satisfy `predicate` once there are at least `n` of them (fewer if it gave up)."""
+        found = []
+
+        def check() -> bool:
+            found[:] = [m for m in self.items if predicate(m)]
+            return len(found) >= n
+
+        with self.cond:
+            self.cond.wait_for(check, timeout)
+        return list(found)
+
     def snapshot(self) -> list:
         with self.cond:
             return list(self.items)
+
+
+class Lines:
+    """Log lines of a graph's services ("name| line"), usable as a Graph's `output`, with a wait for a line."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self.cond = threading.Condition()
+
+    def __call__(self, name: str, line: str) -> None:
+        with self.cond:
+            self.lines.append(f"{name}| {line}")
+            self.cond.notify_all()
+
+    def __len__(self) -> int:
+        with self.cond:
+            return len(self.lines)
+
+    def __bool__(self) -> bool:  # (an empty inbox is still an output: `output or default` must keep it)
+        return True
+
+    def __getitem__(self, index):
+        with self.cond:
+            return self.lines[index]
+
+    def __iter__(self):
+        return iter(self[:])
+
+    def wait_for(self, text: str, since: int = 0, timeout: float = GIVE_UP_S) -> bool:
+        """Whether a line containing `text` came at or after position `since`."""
+        with self.cond:
+            return self.cond.wait_for(lambda: any(text in line for line in self.lines[since:]), timeout)
+
+    def tail(self, n: int = 20) -> str:
+        return "\n".join(self[-n:])
+
+
+class Proc:
+    """A service process (`python -m <argv>`); its merged output is collected, and `ready` is set by its "ready"
+    log line (every service logs one once its session is open and it serves)."""
+
+    def __init__(self, name: str, argv: list[str], env: dict[str, str] | None = None, **popen):
+        self.name = name
+        self.lines: list[str] = []
+        self.ready = threading.Event()
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", *argv],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            **popen,
+        )
+        self._reader = threading.Thread(target=self._read, name=f"out-{name}", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.popen.stdout:
+            self.lines.append(line.rstrip("\n"))
+            if line.rstrip().endswith(": ready"):
+                self.ready.set()
+        self.ready.set()  # it exited: wake a waiter, which then sees the exit
+
+    def wait_ready(self, timeout: float = GIVE_UP_S) -> None:
+        import pytest
+
+        if not self.ready.wait(timeout) or self.popen.poll() is not None:
+            state = f"exited with {self.popen.returncode}" if self.popen.returncode is not None else "silent"
+            pytest.fail(f"{self.name} did not get ready ({state}):\n" + "\n".join(self.lines[-20:]))
+
+    def wait(self, timeout: float = GIVE_UP_S) -> int:
+        """Its exit code once it has exited by itself, its output read to the end."""
+        code = self.popen.wait(timeout)
+        self._reader.join(timeout)
+        return code
+
+    def stop(self) -> int:
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGTERM)
+        try:
+            code = self.popen.wait(30)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            code = self.popen.wait()
+        self._reader.join(5)
+        return code
+
+
+def until(predicate: Callable[[], bool], step: Callable[[], None], timeout: float = GIVE_UP_S) -> bool:
+    """Repeat `step` until `predicate` holds (True) or the time to give up has come (False): for a condition
+    that only a repeated stimulus brings about (a peer that reconnects by itself, say)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        step()
+    return True
+
+
+def glove_frame(g, q=None):
+    """A PH frame for the glove graph (conftest's `glove_graph`): the open hand, or `q`."""
+    from shared.human.motions import open_pose
+    from shared.messages import HandJoints
+
+    return HandJoints(hand="paradigmatic", positions=(open_pose(g.primary) if q is None else q).tolist())
+
+
+def glove_publish(g, message) -> int:
+    """Publish a frame as the glove; return its stamp [ns]."""
+    g.glove.put(message)
+    return message.header.stamp_ns
+
+
+def glove_send_good(g) -> int:
+    """Publish one good frame; return its stamp once its (fresh) command has arrived."""
+    stamp = glove_publish(g, glove_frame(g))
+    got = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp and not c.stale)
+    assert got is not None, "a good frame was not mapped:\n" + g.lines.tail()
+    return stamp

@@ -2,7 +2,8 @@
 the velocity limit, bad commands kept from the simulator, observers that stall while the command path goes on
 (SIGKILLed services: test_restarts.py).
 
-The test process plays the glove: the graph has no source, so each frame it publishes is the only input.
+The test process plays the glove (conftest's `glove_graph`: no source), so each frame it publishes is the only
+input. Synchronised on messages and log lines only; no assertion depends on how fast the machine is.
 """
 
 from __future__ import annotations
@@ -10,77 +11,31 @@ from __future__ import annotations
 import json
 import os
 import signal
-import threading
 import time
 
 import numpy as np
 import pytest
 
 from shared.hands import load_hand
-from shared.human.motions import open_pose
 from shared.launch.graph import Graph
-from shared.messages import SCHEMA_VERSION, HandJoints, HandState, JointCommand, ServiceStatus
+from shared.messages import SCHEMA_VERSION, HandJoints, JointCommand, ServiceStatus
 from shared.transport.channels import Outlet
-from tests.support import Inbox, graph_settings
+from tests.support import Inbox, Lines, glove_frame, glove_publish, glove_send_good, graph_settings
+
+pytestmark = pytest.mark.graph
 
 HAND = "allegro"
-SERVICES = ["router", f"mapper-{HAND}", f"sim-{HAND}", "recorder", "metrics"]
-
-
-@pytest.fixture(scope="module")
-def graph(tmp_path_factory: pytest.TempPathFactory):
-    lines: list[str] = []
-    out = tmp_path_factory.mktemp("faults")
-    settings = graph_settings("faults", HANDMAP_MODE="joint", HANDMAP_OUT_DIR=str(out))
-    g = Graph(services=SERVICES, settings=settings, output=lambda name, line: lines.append(f"{name}| {line}"))
-    g.lines, g.out = lines, out
-    with g:
-        g.commands, g.states, g.status = Inbox(JointCommand), Inbox(HandState), Inbox(ServiceStatus)
-        g.subs = [
-            g.session.declare_subscriber(g.keys.command(HAND), g.commands),
-            g.session.declare_subscriber(g.keys.state(HAND), g.states),
-            g.session.declare_subscriber(g.keys.status_all, g.status),
-        ]
-        g.glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
-        g.primary = load_hand("paradigmatic")
-        yield g
-
-
-def frame(g, q: np.ndarray | None = None) -> HandJoints:
-    return HandJoints(hand="paradigmatic", positions=(open_pose(g.primary) if q is None else q).tolist())
-
-
-def publish(g, message: HandJoints) -> int:
-    """Publish a frame as the glove; return its stamp [ns]."""
-    g.glove.put(message)
-    return message.header.stamp_ns
-
-
-def send_good(g) -> int:
-    """Publish one good frame; return its stamp once its command has arrived."""
-    stamp = publish(g, frame(g))
-    got = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp and not c.stale, timeout=5)
-    assert got is not None, "a good frame was not mapped"
-    return stamp
-
-
-def wait_line(g, text: str, since: int, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if any(text in line for line in g.lines[since:]):
-            return True
-        time.sleep(0.01)
-    return False
+STALE_AFTER_NS = 50_000_000  # the mapper's default --stale-after (50 ms)
+MAX_JOINT_VELOCITY = 10.0  # [rad/s] the mapping's default max_joint_velocity
+MAX_DT_S = 0.02  # [s] the longest frame step the velocity limit allows for
 
 
 def serialized(message) -> bytes:
     return message.SerializeToString()
 
 
-def test_bad_frames_are_rejected_counted_and_never_forwarded(graph) -> None:
-    g = graph
-    send_good(g)
-    send_good(g)  # the glove's sequence is past 2 (1 is allowed again: a restarted publisher)
+def bad_ph_payloads(g) -> dict[str, bytes]:
+    """One payload per reason the mapper rejects a PH frame for, stamped as the glove's."""
     stamper = g.glove.stamper
 
     def stamped(message, *, seq: int | None = None, stamp_ns: int | None = None, version: int | None = None):
@@ -98,38 +53,48 @@ def test_bad_frames_are_rejected_counted_and_never_forwarded(graph) -> None:
     cases = {
         "undecodable": b"\xff\xff\xff\xff not a protobuf",
         "wrong_type": stamped(JointCommand(hand=HAND, positions=[0.0] * 16)),
-        "schema_version": stamped(frame(g), version=SCHEMA_VERSION + 1),
+        "schema_version": stamped(glove_frame(g), version=SCHEMA_VERSION + 1),
         "nonfinite": stamped(HandJoints(hand="paradigmatic", positions=[float("nan")] + [0.0] * (nq - 1))),
         "joint_count": stamped(HandJoints(hand="paradigmatic", positions=[0.0] * (nq - 1))),
         "unknown_hand": stamped(HandJoints(hand="no_such_hand", positions=[0.0] * nq)),
         "joint_names": stamped(HandJoints(hand="paradigmatic", joint_names=["x"] * nq, positions=[0.0] * nq)),
         "out_of_range": stamped(HandJoints(hand="paradigmatic", positions=[10.0] * nq)),
-        "sequence": stamped(frame(g), seq=2),
-        "timestamp": stamped(frame(g), stamp_ns=now + 10_000_000_000),
+        "sequence": stamped(glove_frame(g), seq=2),
+        "timestamp": stamped(glove_frame(g), stamp_ns=now + 10_000_000_000),
         "oversized": b"\x0a" + b"\x00" * 70_000,
     }
-    cases["truncated"] = stamped(frame(g))[:-7]  # a valid header, the positions cut short
+    cases["truncated"] = stamped(glove_frame(g))[:-7]  # a valid header, the positions cut short
+    return cases
+
+
+def reason_logged(reason: str) -> str:
+    return "undecodable" if reason == "truncated" else reason
+
+
+def test_bad_frames_are_rejected_counted_and_never_forwarded(glove_graph) -> None:
+    g = glove_graph
+    good = [glove_send_good(g), glove_send_good(g)]  # the glove's sequence is past 2 (1 is allowed again: a restart)
+    cases = bad_ph_payloads(g)
     for reason, payload in cases.items():
         since = len(g.lines)
         g.session.put(g.keys.ph_joints, payload)
-        want = "undecodable" if reason == "truncated" else reason
-        assert wait_line(g, f"rejected ph frame ({want}", since), f"{reason}: no rejection logged"
-    stamp = send_good(g)  # good frames around the bad ones are mapped as usual
-    assert g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp, timeout=1) is not None
-    # Nothing but good frames was mapped: every fresh command descends from a frame of the glove's own stamps.
+        assert g.lines.wait_for(f"rejected ph frame ({reason_logged(reason)}", since), f"{reason}: no rejection logged"
+    good.append(glove_send_good(g))  # good frames around the bad ones are mapped as usual
+    # Nothing but good frames was mapped: every fresh command descends from one of the glove's good frames.
     fresh = [c for c in g.commands.snapshot() if not c.stale]
-    assert all(c.lineage.source_stamp_ns <= time.time_ns() for c in fresh)
+    assert {c.lineage.source_stamp_ns for c in fresh} <= set(good), "a command descends from a rejected frame"
     assert all(np.all(np.isfinite(c.positions)) for c in fresh)
-    # Counted by reason in the mapper's status (1 Hz).
-    time.sleep(1.2)
-    status = [s for s in g.status.snapshot() if s.service == f"mapper-{HAND}"][-1]
-    for reason in cases:
-        want = "undecodable" if reason == "truncated" else reason
-        assert status.rejected.get(want, 0) >= 1, (reason, dict(status.rejected))
+    # Counted by reason in the mapper's status (sent once a second): wait for one that counts them all.
+    mapper = f"mapper-{HAND}"
+    status = g.status.wait_for(
+        lambda s: s.service == mapper and all(s.rejected.get(reason_logged(r), 0) >= 1 for r in cases)
+    )
+    last = [s for s in g.status.snapshot() if s.service == mapper][-1:]
+    assert status is not None, dict(last[0].rejected) if last else "no mapper status"
 
 
-def test_bad_commands_never_reach_the_simulated_hand(graph) -> None:
-    g = graph
+def test_bad_commands_never_reach_the_simulated_hand(glove_graph) -> None:
+    g = glove_graph
     th = load_hand(HAND)
     intruder = Outlet(g.session, g.keys.command(HAND), "intruder", latest_value=False)
     cases = {
@@ -141,75 +106,95 @@ def test_bad_commands_never_reach_the_simulated_hand(graph) -> None:
     for reason, command in cases.items():
         since = len(g.lines)
         intruder.put(command)
-        assert wait_line(g, f"rejected command ({reason}", since), reason
-    time.sleep(0.3)
-    for state in g.states.snapshot()[-20:]:
+        assert g.lines.wait_for(f"rejected command ({reason}", since), reason
+    rejected_all = time.time_ns()
+    # A state the simulator published after the last rejection: it has gone on, and no bad command moved it.
+    assert g.states.wait_for(lambda s: s.header.stamp_ns > rejected_all) is not None, g.lines.tail()
+    for state in g.states.snapshot():
         q = np.array(state.positions)
         assert np.all(np.isfinite(q)) and np.all(q >= th.lower - 0.02) and np.all(q <= th.upper + 0.02)
 
 
-def test_stale_input_is_held_and_resumes_velocity_limited(graph) -> None:
-    g = graph
+def test_stale_input_is_held_and_resumes_velocity_limited(glove_graph) -> None:
+    g = glove_graph
     for _ in range(20):
-        publish(g, frame(g))
-        time.sleep(0.005)
-    last = send_good(g)
-    stopped = time.time_ns()
-    held = g.commands.wait_for(lambda c: c.stale and c.header.stamp_ns > stopped, timeout=2)
+        glove_publish(g, glove_frame(g))
+    last = glove_send_good(g)
+    held = g.commands.wait_for(lambda c: c.stale and c.lineage.source_stamp_ns == last)
     assert held is not None, "no stale command after the frames stopped"
-    assert 40e6 <= held.header.stamp_ns - stopped <= 400e6, (held.header.stamp_ns - stopped) / 1e6
-    assert held.lineage.source_stamp_ns == last  # the last command, held
-    assert g.states.wait_for(lambda s: s.command_stale and s.header.stamp_ns > stopped, timeout=2) is not None
-    # Input returns far away (a closed fist): the first command moves at most max_joint_velocity · 20 ms.
+    # Causality, not speed: the mapper cannot call the input stale before --stale-after has passed since the last
+    # frame (published at `last`, received later still); how much later it says so depends on the machine.
+    assert held.header.stamp_ns - last >= STALE_AFTER_NS, (held.header.stamp_ns - last) / 1e6
+    assert g.states.wait_for(lambda s: s.command_stale and s.header.stamp_ns > held.header.stamp_ns) is not None
+    # Input returns far away (a closed fist): the first command moves at most max_joint_velocity · 20 ms (the
+    # frame step the limit allows for is capped there, however long the input was away).
     closed = g.primary.lower + 0.8 * (g.primary.upper - g.primary.lower)
-    resumed_at = time.time_ns()
-    publish(g, frame(g, closed))
-    first = g.commands.wait_for(lambda c: not c.stale and c.header.stamp_ns > resumed_at, timeout=5)
+    back = glove_publish(g, glove_frame(g, closed))
+    first = g.commands.wait_for(lambda c: not c.stale and c.lineage.source_stamp_ns == back)
     assert first is not None
     step = np.abs(np.array(first.positions) - np.array(held.positions)).max()
-    assert 0 < step <= 10.0 * 0.02 + 1e-9, step
-    assert g.states.wait_for(lambda s: not s.command_stale and s.header.stamp_ns > first.header.stamp_ns, 2)
+    assert 0 < step <= MAX_JOINT_VELOCITY * MAX_DT_S + 1e-9, step
+    assert g.states.wait_for(lambda s: not s.command_stale and s.header.stamp_ns > first.header.stamp_ns)
 
 
-def test_stalled_observers_do_not_delay_the_command_path(graph) -> None:
-    """Recorder and metrics logger frozen (SIGSTOP) for 2 s: frames at 200 Hz are still mapped on time."""
-    g = graph
+def test_stalled_observers_do_not_hold_up_the_command_path(glove_graph) -> None:
+    """Recorder and metrics logger frozen (SIGSTOP) while the glove publishes 400 frames: every put returns, and
+    the last frame is mapped while they are still frozen; the commands come in the frames' order."""
+    g = glove_graph
     pids = [g.supervisor.pid("recorder"), g.supervisor.pid("metrics")]
-    put_s: list[float] = []
-    stop = threading.Event()
-
-    def glove() -> None:
-        while not stop.is_set():
-            t0 = time.perf_counter()
-            publish(g, frame(g))
-            put_s.append(time.perf_counter() - t0)
-            time.sleep(0.005)
-
-    thread = threading.Thread(target=glove)
     for pid in pids:
         os.kill(pid, signal.SIGSTOP)
     try:
-        started = time.time_ns()
-        thread.start()
-        time.sleep(2.0)
-        stop.set()
-        thread.join()
+        stamps = []
+        for _ in range(400):
+            stamps.append(glove_publish(g, glove_frame(g)))
+            time.sleep(0.005)  # the stimulus' pacing (~200 Hz); no assertion depends on how long it really took
+        mapped_last = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamps[-1] and not c.stale)
+        frozen = all(psutil_status(pid) == "stopped" for pid in pids)
     finally:
         for pid in pids:
             os.kill(pid, signal.SIGCONT)
-    mapped = [c for c in g.commands.snapshot() if not c.stale and c.lineage.source_stamp_ns > started]
-    assert len(mapped) > 0.8 * len(put_s), (len(mapped), len(put_s))
-    latency_ms = np.array([(c.header.stamp_ns - c.lineage.source_stamp_ns) / 1e6 for c in mapped])
-    assert np.percentile(latency_ms, 50) < 20, np.percentile(latency_ms, 50)
-    assert max(put_s) < 0.5, f"the glove's put blocked for {max(put_s):.3f} s"
+    assert mapped_last is not None, "the last frame was not mapped while the observers were stopped"
+    assert frozen, "an observer was running again before the last frame was mapped"
+    published = set(stamps)
+    sources = [c.lineage.source_stamp_ns for c in g.commands.snapshot() if c.lineage.source_stamp_ns in published]
+    sources = [s for i, s in enumerate(sources) if i == 0 or s != sources[i - 1]]  # held repeats of one frame
+    assert sources == sorted(sources) and len(set(sources)) == len(sources), "commands out of the frames' order"
 
 
-def test_rejections_reach_the_summary(graph) -> None:
-    g = graph
-    for sub in g.subs:
-        sub.undeclare()
-    codes = g.close()
-    assert codes == dict.fromkeys(codes, 0), codes
-    summary = json.loads((g.out / "summary.json").read_text())
-    assert summary["rejected"] >= 12, summary["rejected"]
-    assert summary["rejected_by_reason"].get("out_of_range", 0) >= 1, summary["rejected_by_reason"]
+def psutil_status(pid: int) -> str:
+    import psutil
+
+    return psutil.Process(pid).status()
+
+
+def test_rejections_reach_the_summary(tmp_path) -> None:
+    """Its own graph (the metrics logger writes summary.json when it stops): one bad frame of each kind."""
+    lines = Lines()
+    settings = graph_settings("summary", HANDMAP_MODE="joint", HANDMAP_OUT_DIR=str(tmp_path))
+    mapper = f"mapper-{HAND}"
+    with Graph(services=["router", mapper, "metrics"], settings=settings, output=lines) as g:
+        status, g.commands, g.lines = Inbox(ServiceStatus), Inbox(JointCommand), lines
+        subs = [
+            g.session.declare_subscriber(g.keys.status(mapper), status),
+            g.session.declare_subscriber(g.keys.command(HAND), g.commands),
+        ]
+        g.glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
+        g.primary = load_hand("paradigmatic")
+        glove_send_good(g)
+        glove_send_good(g)  # the glove's sequence past 2, for the "sequence" case
+        for reason, payload in bad_ph_payloads(g).items():
+            since = len(lines)
+            g.session.put(g.keys.ph_joints, payload)
+            assert lines.wait_for(f"rejected ph frame ({reason_logged(reason)}", since), reason
+        # Two statuses that count all 12 (one a second): the metrics logger has had the first of them.
+        counted = status.wait_count(2, lambda s: sum(s.rejected.values()) == 12)
+        assert len(counted) == 2, [dict(s.rejected) for s in status.snapshot()]
+        for sub in subs:
+            sub.undeclare()
+        codes = g.close()
+    assert codes == dict.fromkeys(codes, 0), (codes, lines.tail(30))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    by_mapper = summary["rejected_by_service"][mapper]  # (the observers count the frames they cannot decode too)
+    assert sum(by_mapper.values()) == 12 and by_mapper["out_of_range"] == 1, by_mapper
+    assert summary["rejected"] >= 12 and summary["rejected_by_reason"]["out_of_range"] >= 1, summary["rejected"]

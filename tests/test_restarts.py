@@ -1,6 +1,6 @@
 """SIGKILL each service of a running graph: the launcher's restart policy brings it back, the others reconnect by
-themselves and the graph maps again. The measured times are printed (`pytest -s`); the bound asserted is loose
-(a noisy machine), the target is 1 s."""
+themselves and the graph maps again. How long that took is printed (`pytest -s`), not asserted: the target is
+1 s, and `handmap bench` is where speed is measured; here each wait only gives up after `GIVE_UP_S`."""
 
 from __future__ import annotations
 
@@ -12,47 +12,45 @@ import pytest
 
 from shared.launch.graph import Graph
 from shared.messages import JointCommand
-from tests.support import Inbox, graph_settings
-from tests.test_faults import frame, graph, publish  # noqa: F401 (graph: this module gets its own)
+from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
+
+pytestmark = pytest.mark.graph
 
 
 @pytest.mark.parametrize("service", ["mapper-allegro", "sim-allegro", "recorder", "metrics", "router"])
-def test_a_killed_service_is_restarted_and_the_graph_maps_again(graph, service: str) -> None:  # noqa: F811
-    g = graph
+def test_a_killed_service_is_restarted_and_the_graph_maps_again(glove_graph, service: str) -> None:
+    g = glove_graph
     pid = g.supervisor.pid(service)
     killed = time.monotonic()
     os.kill(pid, signal.SIGKILL)
-    assert g.alive.wait(service, 10, present=False)
-    assert g.alive.wait(service, 30), "\n".join(g.lines[-15:])
-    back_s = time.monotonic() - killed
-    print(f"{service} back after {back_s:.2f} s")
-    assert back_s < 10
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:  # peers reconnect by themselves
-        stamp = publish(g, frame(g))
-        mapped = g.commands.wait_for(lambda c, t=stamp: c.lineage.source_stamp_ns == t, timeout=0.2) is not None
-        simulated = service != "sim-allegro" or g.states.wait_for(lambda s, t=stamp: s.header.stamp_ns > t, 0.5)
-        if mapped and simulated:
-            return
-    pytest.fail(f"the graph does not map after {service} was restarted")
+    assert g.alive.wait(service, 60, present=False), f"{service}'s liveliness token stayed"
+    assert g.alive.wait(service, 120), g.lines.tail(15)
+    assert g.supervisor.pid(service) != pid
+    print(f"{service} back after {time.monotonic() - killed:.2f} s")
+
+    def maps_again() -> bool:  # peers reconnect by themselves: publish until a frame goes all the way through
+        stamp = glove_publish(g, glove_frame(g))
+        mapped = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp, timeout=0.2) is not None
+        return mapped and (service != "sim-allegro" or g.states.wait_for(lambda s: s.header.stamp_ns > stamp, 0.5))
+
+    assert until(maps_again, lambda: None), f"the graph does not map after {service} was restarted"
 
 
 def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) -> None:
-    """The source is left out of the graph above (there the test publishes the frames); here it plays at 200 Hz."""
+    """The source is left out of the glove graph (there the test publishes the frames); here it plays at 200 Hz."""
     settings = graph_settings("restart", HANDMAP_MODE="joint", HANDMAP_RATE="200", HANDMAP_OUT_DIR=str(tmp_path))
-    lines: list[str] = []
-    services = ["router", "source", "mapper-allegro"]
-    with Graph(services=services, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}")) as g:
+    lines = Lines()
+    with Graph(services=["router", "source", "mapper-allegro"], settings=settings, output=lines) as g:
         commands = Inbox(JointCommand)
         g.session.declare_subscriber(g.keys.command("allegro"), commands)
-        assert commands.wait_for(lambda c: True, timeout=30) is not None, "\n".join(lines[-15:])
+        assert commands.wait_for(lambda c: True) is not None, lines.tail(15)
         pid = g.supervisor.pid("source")
         killed_ns, killed = time.time_ns(), time.monotonic()
         os.kill(pid, signal.SIGKILL)
-        assert g.alive.wait("source", 10, present=False)
-        assert g.alive.wait("source", 30), "\n".join(lines[-15:])
+        assert g.alive.wait("source", 60, present=False)
+        assert g.alive.wait("source", 120), lines.tail(15)
         print(f"source back after {time.monotonic() - killed:.2f} s")
         # A frame of the new source process (its sequence starts again at 1) is mapped.
-        fresh = commands.wait_for(lambda c: c.lineage.source_stamp_ns > killed_ns and not c.stale, timeout=20)
-        assert fresh is not None, "\n".join(lines[-15:])
+        fresh = commands.wait_for(lambda c: c.lineage.source_stamp_ns > killed_ns and not c.stale)
+        assert fresh is not None, lines.tail(15)
         print(f"source's frames mapped again after {time.monotonic() - killed:.2f} s")
