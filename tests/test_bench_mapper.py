@@ -1,10 +1,14 @@
-"""`handmap bench mapper --json` as a user runs it: every field, sane orders of magnitude (no timing threshold)."""
+"""`handmap bench mapper --json` as a user runs it: every field, values that make sense (no timing threshold)."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+
+import pytest
+
+pytestmark = pytest.mark.graph  # the CLI as a subprocess
 
 
 def test_bench_mapper_json_has_every_field(tmp_path) -> None:
@@ -41,6 +45,6 @@ def test_bench_mapper_json_has_every_field(tmp_path) -> None:
     } <= set(data)
     assert data["hand"] == "allegro" and data["mode"] == "distance" and data["frames"] == 300
     assert set(data["compute_us"]) == {"median", "p99", "max"}
-    assert 1 < data["compute_us"]["median"] < 100_000  # microseconds, not seconds or nanoseconds
+    assert 0 < data["compute_us"]["median"] <= data["compute_us"]["p99"] <= data["compute_us"]["max"]
     assert set(data["contact_gap_mm"]) == {"index", "middle", "ring"}
     assert data["joint_phase_error_max_rad"] == 0.0

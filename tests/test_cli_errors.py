@@ -10,6 +10,8 @@ import pytest
 
 from tests.support import handmap
 
+pytestmark = pytest.mark.graph  # the CLI as a subprocess
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
 
 

@@ -6,6 +6,10 @@ import json
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.graph  # the CLI as a subprocess
+
 
 def handmap(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=120)

@@ -105,6 +105,7 @@ def test_report_and_valid_pngs(evaluation: Path) -> None:
         assert metric in report
 
 
+@pytest.mark.graph  # process level: the sweep's worker processes
 def test_sweep_in_worker_processes(tmp_path: Path) -> None:
     """A tiny sweep on spawned workers: its default point is the main run's, the other its own run, and a run in
     a worker gives what the same run gives in this process."""

@@ -17,6 +17,8 @@ from shared.transport.config import settings_for
 from shared.transport.keys import Keys
 from tests.support import free_port
 
+pytestmark = pytest.mark.graph
+
 
 def test_services_on_two_hosts_talk_through_their_routers() -> None:
     try:

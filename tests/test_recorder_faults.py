@@ -6,6 +6,7 @@ from __future__ import annotations
 import resource
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -17,23 +18,20 @@ from shared.recording.reader import session_info
 from shared.transport.channels import Outlet
 from shared.transport.config import ZenohSettings
 from shared.transport.keys import Keys
-from tests.support import free_port, handmap
+from tests.support import GIVE_UP_S, Proc, free_port, handmap
 
 FILE_LIMIT = 256 * 1024  # [bytes] the recorder's file-size limit in the disk-full case
+
+pytestmark = pytest.mark.graph
 
 
 @pytest.fixture(scope="module")
 def router():
     port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "services.router", "--listen", f"tcp/127.0.0.1:{port}"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    time.sleep(1.0)
+    proc = Proc("router", ["services.router", "--listen", f"tcp/127.0.0.1:{port}"])
+    proc.wait_ready()
     yield f"tcp/127.0.0.1:{port}"
-    proc.terminate()
-    proc.wait(10)
+    assert proc.stop() == 0, "\n".join(proc.lines[-20:])
 
 
 def recorder(endpoint: str, out: Path, session: str, limit: int | None = None) -> subprocess.Popen:
@@ -65,18 +63,16 @@ def test_a_full_disk_stops_the_recorder_and_leaves_a_recoverable_file(router: st
     proc = recorder(router, out, session, limit=FILE_LIMIT)
     keys = Keys(session)
     with zenoh.open(ZenohSettings(mode="client", connect=[router]).build()) as z:
-        token_seen = []
-        sub = z.liveliness().declare_subscriber(keys.alive("recorder"), lambda s: token_seen.append(s), history=True)
-        deadline = time.monotonic() + 60
-        while not token_seen and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert token_seen, "the recorder never came up"
+        token_seen = threading.Event()
+        sub = z.liveliness().declare_subscriber(keys.alive("recorder"), lambda s: token_seen.set(), history=True)
+        assert token_seen.wait(GIVE_UP_S), "the recorder never came up"
         glove = Outlet(z, keys.ph_joints, "glove", latest_value=False)
         sent = 0
+        deadline = time.monotonic() + GIVE_UP_S  # (give up: the file-size limit stops it after ~600 frames)
         while proc.poll() is None and time.monotonic() < deadline:
             glove.put(HandJoints(hand="paradigmatic", positions=[0.1 * (sent % 7)] * 20, scenario="x" * 400))
             sent += 1
-            time.sleep(0.0005)
+            time.sleep(0.0005)  # the stimulus' pacing; nothing asserted depends on it
         sub.undeclare()
     _, err = proc.communicate(timeout=30)
     assert proc.returncode not in (0, None), err[-2000:]

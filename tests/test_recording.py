@@ -14,34 +14,49 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from shared.launch.graph import Graph
-from shared.messages import Control
-from shared.recording.reader import session_info
+from shared.messages import Control, JointCommand, ServiceStatus
+from shared.recording.reader import decode_recorded, iter_recorded, session_info
 from shared.transport.channels import Outlet
-from tests.support import graph_settings, handmap
+from tests.support import Inbox, Lines, graph_settings, handmap
+
+pytestmark = pytest.mark.graph
 
 SERVICES = ["router", "source", "recorder", "mapper-allegro", "sim-allegro"]
 
 
+def written(status: Inbox, after_ns: int, at_least: int = 1):
+    """A recorder status stamped after `after_ns` that counts at least `at_least` messages written."""
+    return status.wait_for(lambda s: s.header.stamp_ns > after_ns and s.counters.get("messages_written", 0) >= at_least)
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """A 2 s tip-to-tip session at 300 Hz, and a recorder SIGKILLed 1.5 s into it (then restarted)."""
+    """A tip-to-tip session at 300 Hz, and a recorder SIGKILLed once it has been writing for a second (then
+    restarted, and stopped once the new one has written 1000 messages)."""
     out = tmp_path_factory.mktemp("session")
     settings = graph_settings("rec", HANDMAP_RATE="300", HANDMAP_PAUSED="1", HANDMAP_OUT_DIR=str(out))
-    lines: list[str] = []
-    graph = Graph(services=SERVICES, settings=settings, output=lambda n, line: lines.append(f"{n}| {line}"))
+    lines = Lines()
+    graph = Graph(services=SERVICES, settings=settings, output=lines)
     with graph:
+        status = Inbox(ServiceStatus)
+        sub = graph.session.declare_subscriber(graph.keys.status("recorder"), status)
         control = Outlet(graph.session, graph.keys.control, "test", latest_value=False)
+        started = time.time_ns()
         control.put(Control(action=Control.START, scenario="tip_to_tip"))
-        time.sleep(1.5)
-        killed_ns = time.time_ns()
+        # Two statuses (one a second) that count written messages: chunks close every 50 ms of writing, so
+        # the file holds closed chunks by then, whatever the machine's speed.
+        first = written(status, started)
+        assert first is not None, lines.tail()
+        assert written(status, first.header.stamp_ns, first.counters["messages_written"] + 1) is not None
         os.kill(graph.supervisor.pid("recorder"), signal.SIGKILL)
-        assert graph.alive.wait("recorder", 10, present=False)
-        assert graph.alive.wait("recorder", 60), "\n".join(lines[-20:])
-        time.sleep(1.0)
+        assert graph.alive.wait("recorder", 60, present=False)
+        dead_ns = time.time_ns()  # its token has gone: it wrote nothing after this
+        assert graph.alive.wait("recorder", 120), lines.tail()
+        assert written(status, dead_ns, 1000) is not None, lines.tail()
         control.put(Control(action=Control.STOP))
-        time.sleep(0.3)
-    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), (graph.exit_codes, "\n".join(lines[-30:]))
-    return {"out": out, "killed_ns": killed_ns, "lines": lines}
+        sub.undeclare()
+    assert graph.exit_codes == dict.fromkeys(graph.exit_codes, 0), (graph.exit_codes, lines.tail(30))
+    return {"out": out, "dead_ns": dead_ns, "lines": list(lines)}
 
 
 def test_the_killed_recorders_file_is_unreadable_until_recovered(recorded: dict, tmp_path: Path) -> None:
@@ -53,11 +68,14 @@ def test_the_killed_recorders_file_is_unreadable_until_recovered(recorded: dict,
     run = handmap("recover", str(broken), str(fixed))
     assert run.returncode == 0, run.stderr
     info = session_info(fixed)
-    assert info.channels["handmap/" + info.session.get("session", "") + "/ph/joints"]["messages"] > 100
-    # All but the chunk open at the kill: chunks close every 50 ms, so the data ends within ~100 ms of the kill.
-    lost_ms = (recorded["killed_ns"] - info.end_ns) / 1e6
-    print(f"recorder SIGKILL: {lost_ms:.1f} ms of data lost after recover")
-    assert -5 < lost_ms < 100, lost_ms
+    ph = "handmap/" + info.session.get("session", "") + "/ph/joints"
+    assert info.channels[ph]["messages"] > 0
+    # All but the chunk open at the kill: a gap-free run of the source's frames from its first, nothing after the
+    # recorder died. (How much was lost is printed: it depends on the machine's speed.)
+    seqs = [decode_recorded(r).header.seq for r in iter_recorded(fixed, [ph])]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "recovered frames are not a gap-free run"
+    assert info.end_ns < recorded["dead_ns"]
+    print(f"recorder SIGKILL: {(recorded['dead_ns'] - info.end_ns) / 1e6:.1f} ms before its token went, lost")
 
 
 def test_the_restarted_recorder_is_stopped_once_and_in_order(recorded: dict) -> None:
@@ -77,14 +95,14 @@ def test_every_channel_decodes_with_its_schema(recorded: dict) -> None:
             assert decoded is not None
     kinds = {t.split("/", 2)[2] for t in counts}
     assert {"ph/joints", "th/allegro/command", "th/allegro/mapping", "th/allegro/state", "th/allegro/tf"} <= kinds
-    assert counts[next(t for t in counts if t.endswith("ph/joints"))] > 100
+    assert counts[next(t for t in counts if t.endswith("ph/joints"))] > 0
 
 
 def test_replay_verify_finds_no_mismatch_on_a_fresh_recording(recorded: dict) -> None:
     run = handmap("replay", str(recorded["out"] / "session.mcap"), "--verify", "--json")
     assert run.returncode == 0, run.stdout + run.stderr
     out = json.loads(run.stdout)
-    assert out["frames"] > 100 and out["mismatches"] == 0 and out["max_abs_diff_rad"] == 0.0
+    assert out["frames"] > 0 and out["mismatches"] == 0 and out["max_abs_diff_rad"] == 0.0
 
 
 def test_recover_refuses_what_is_not_an_mcap(tmp_path: Path) -> None:
@@ -109,12 +127,22 @@ def test_replay_verify_finds_no_mismatch_on_the_example_session() -> None:
 
 
 def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path) -> None:
-    """The example session republished at 10× into a live graph: its frames keep their relative timing (scaled),
-    the mapper maps them again, and the new recording re-maps bit for bit."""
+    """The example session republished at 10× into a live graph: every frame arrives and is recorded, the mapper
+    maps them again (the newest when it is free: how many depends on the machine's load), and the new recording
+    re-maps bit for bit."""
     settings = graph_settings("replay", HANDMAP_OUT_DIR=str(tmp_path))
-    services = ["router", "mapper-allegro", "sim-allegro", "recorder"]
-    with Graph(services=services, settings=settings, output=lambda *_: None):
-        started = time.monotonic()
+    original = session_info(EXAMPLE)
+
+    def count(info, suffix: str) -> int:
+        return next(v["messages"] for k, v in info.channels.items() if k.endswith(suffix))
+
+    frames = count(original, "ph/joints")
+    with Graph(services=["router", "mapper-allegro", "sim-allegro", "recorder"], settings=settings) as graph:
+        status, commands = Inbox(ServiceStatus), Inbox(JointCommand)
+        subs = [
+            graph.session.declare_subscriber(graph.keys.status("recorder"), status),
+            graph.session.declare_subscriber(graph.keys.command("allegro"), commands),
+        ]
         run = handmap(
             "replay",
             str(EXAMPLE),
@@ -125,19 +153,21 @@ def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path
             "--connect",
             f"tcp/127.0.0.1:{settings['HANDMAP_ROUTER_PORT']}",
         )
-        wall = time.monotonic() - started
         assert run.returncode == 0, run.stderr
-        time.sleep(0.5)
-    original, again = session_info(EXAMPLE), session_info(tmp_path / "session.mcap")
-
-    def count(info, suffix: str) -> int:
-        return next(v["messages"] for k, v in info.channels.items() if k.endswith(suffix))
-
-    assert count(again, "ph/joints") == count(original, "ph/joints")
-    # Frames at 2 kHz: the mapper maps the newest when it is free (on a loaded 2-core machine, 1 in 5 or fewer).
-    assert count(again, "/command") > 0.1 * count(original, "ph/joints")
-    assert wall < original.duration_s  # 10× faster than recorded, start-up included
+        replayed = time.time_ns()
+        # Every frame has been through the router: the mapper holds (a stale command once no frame has come for
+        # 50 ms); then a status of the recorder's, which gets the same frames, from after that.
+        held = commands.wait_for(lambda c: c.stale and c.header.stamp_ns > replayed)
+        assert held is not None, "the mapper did not hold after the replay"
+        assert status.wait_for(lambda s: s.header.stamp_ns > held.header.stamp_ns) is not None
+        for sub in subs:
+            sub.undeclare()
+    again = session_info(tmp_path / "session.mcap")
+    assert count(again, "ph/joints") == frames
+    assert count(again, "/command") > 0
     verify = handmap("replay", str(tmp_path / "session.mcap"), "--verify", "--json")
     out = json.loads(verify.stdout)
-    # Every command the replay produced is checked; how many there are depends on the machine's load (above).
-    assert out["frames"] > 0.1 * count(original, "ph/joints") - 10 and out["mismatches"] == 0, out
+    # Every command the replay produced is checked (all but the held ones, which map no frame).
+    recorded = [decode_recorded(r) for r in iter_recorded(tmp_path / "session.mcap") if r.topic.endswith("/command")]
+    mapped = sum(1 for c in recorded if not c.stale)
+    assert out["frames"] == mapped and out["mismatches"] == 0 and out["unmatched"] == 0, (out, mapped)

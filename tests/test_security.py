@@ -144,6 +144,7 @@ def listening(pid: int) -> list[tuple[str, str, int]]:
 # --- the default local setup ---------------------------------------------------------------------------------
 
 
+@pytest.mark.graph
 def test_default_local_setup_listens_on_loopback_only(tmp_path: Path) -> None:
     """The router and a peer service with handmap's defaults (the router on a free port instead of 7447, so that
     a running graph is left alone) hold no socket that another machine could reach: no 0.0.0.0, no multicast."""
@@ -259,6 +260,7 @@ def test_every_deploy_config_loads() -> None:
     assert {p.stem for p in SECURE.glob("*.json5")} == {"router", *ROLES}
 
 
+@pytest.mark.graph
 def test_sessions_without_the_right_certificate_are_refused(secured: Secured) -> None:
     """Refused at connection: zenoh.open fails (a client gives up when its router will not have it), so such a
     session can neither put nor receive anything."""
@@ -278,6 +280,7 @@ def test_sessions_without_the_right_certificate_are_refused(secured: Secured) ->
             pytest.fail(f"{why}: a session to {settings.connect} was opened")
 
 
+@pytest.mark.graph
 def test_role_configs_refuse_peer_mode(secured: Secured) -> None:
     """Left in the default peer mode (which would link peers directly, past the router's rules), a role's session
     fails to open: peers listen, on tcp by default (not allowed), and the role configs hold no listen certificate."""
@@ -293,6 +296,7 @@ def test_role_configs_refuse_peer_mode(secured: Secured) -> None:
             zenoh.open(settings.build()).close()
 
 
+@pytest.mark.graph
 def test_each_identity_may_put_only_its_own_keys(secured: Secured) -> None:
     """Puts by certificate name, across both routers: every allowed put reaches watchers on both hosts, every put
     on another role's keys reaches neither (and so for liveliness tokens)."""
@@ -366,6 +370,7 @@ def test_each_identity_may_put_only_its_own_keys(secured: Secured) -> None:
         assert not alive[w] & {key for _, _, key in tokens_denied}, f"watcher on {w}: {sorted(alive[w])}"
 
 
+@pytest.mark.graph
 def test_secured_graph_runs_end_to_end(secured: Secured) -> None:
     """The real services under their roles' certificates, as clients of two routers: commands mapped on the
     second host drive the simulator there and its state reaches the first; every service's status gets through."""
