@@ -17,6 +17,7 @@ from pathlib import Path
 from shared import __version__
 from shared.cli.up_cmd import add_graph_arguments, graph_settings
 from shared.errors import HandmapError
+from shared.recording.folders import RUN_FILE
 
 DEFAULT_HAND = "allegro"
 DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder and metrics
@@ -136,9 +137,8 @@ def run(args: argparse.Namespace) -> int:
     args.router_port = args.router_port or free_port()
     args.session = args.session or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
-    settings.update(
-        {"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), "HANDMAP_RUN_META": json.dumps(_run_meta(args))}
-    )
+    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out)})
+    (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
     lock = threading.Lock()

@@ -1,0 +1,97 @@
+"""The metrics logger's logic: every message of a session into the session's figures (latency per stage, rates,
+jitter, gaps, the mapping's quality) and, decimated, into the Rerun views."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from shared.errors import MessageError
+from shared.messages import HandJoints, HandState, MappingInfo, decode
+from shared.metrics.session import SessionMetrics
+from shared.nodes.base import Rejections
+from shared.transport.keys import Keys
+
+RATE_LOG_PERIOD_NS = 5_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): sparse
+RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
+
+
+class MetricsNode:
+    """`on_message(key, payload, received_ns)` for each message in arrival order; `summary(files)` at the end.
+
+    `viewer` (a `shared.viewer.HandViewer`, or None for figures only) may be attached once it is open."""
+
+    def __init__(
+        self,
+        keys: Keys,
+        requested: dict[str, float],
+        primary: str,
+        rejections: Rejections | None = None,
+        log: logging.Logger | None = None,
+    ):
+        self.keys = keys
+        self.log = log or logging.getLogger("handmap.metrics")
+        self.rejections = rejections or Rejections(self.log)
+        self.metrics = SessionMetrics(keys, requested, primary=primary)
+        self.viewer = None
+        self._last_rates_ns: int | None = None
+
+    def attach_viewer(self, viewer) -> None:
+        self.viewer = viewer
+
+        def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
+            viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()})
+
+        self.metrics.on_receipt = on_receipt
+
+    def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
+        kind = self.keys.message_type(key)
+        if kind is None or not hasattr(kind(), "header"):
+            return
+        try:
+            message = decode(payload, kind)
+        except MessageError as exc:
+            self.rejections.reject(exc, f"message on {key}")
+            return
+        try:
+            self.metrics.add(key, message, received_ns)
+            if self.viewer is not None:
+                self._show(message)
+                self._log_rates_if_due(received_ns)
+        except Exception as exc:  # a figure or a view failing must not end the logger: count it, go on
+            self.rejections.reject(MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}")
+
+    def _show(self, message) -> None:
+        """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate). Hands the viewer
+        was not opened with are skipped."""
+        viewer = self.viewer
+        if getattr(message, "hand", None) not in viewer.hand_names:
+            return
+        if isinstance(message, HandJoints | HandState):
+            viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
+        elif isinstance(message, MappingInfo):
+            t = message.lineage.source_stamp_ns
+            viewer.log_gains(message.hand, t, [f.k for f in message.fingers])
+            targets = np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers])
+            viewer.log_targets(message.hand, t, targets)
+
+    def _log_rates_if_due(self, now_ns: int) -> None:
+        if self._last_rates_ns is None:
+            self._last_rates_ns = now_ns - RATE_LOG_PERIOD_NS + 1_000_000_000  # the first rates after a second
+        if now_ns - self._last_rates_ns >= RATE_LOG_PERIOD_NS and self.log_rates(now_ns):
+            self._last_rates_ns = now_ns  # (until a stream has two samples, it tries again at the next message)
+
+    def log_rates(self, now_ns: int) -> bool:
+        """Each stream's rate over its last 2 s to the viewer; whether any stream had one."""
+        logged = False
+        for name, st in self.metrics.streams.items():
+            window = np.asarray(st.recent)
+            window = window[window > now_ns - RATE_WINDOW_NS]
+            if window.size > 1:
+                self.viewer.log_rate(name, now_ns, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
+                logged = True
+        return logged
+
+    def summary(self, files: dict[str, str | None]) -> dict:
+        return self.metrics.summary(files)

@@ -1,0 +1,69 @@
+"""The recorder's logic: every message of a session into one MCAP file, the bytes as sent, with their schemas and
+the publisher's stamp and sequence number."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from shared.errors import MessageError
+from shared.messages import decode
+from shared.nodes.base import Rejections
+from shared.recording.writer import SessionWriter
+from shared.transport.keys import Keys
+
+
+class RecorderNode:
+    """`on_message(key, payload, received_ns)` for each message in arrival order; `close()` finishes the file."""
+
+    def __init__(
+        self,
+        keys: Keys,
+        out: Path,
+        flush_interval_s: float,
+        metadata: dict[str, dict[str, str]],
+        rejections: Rejections | None = None,
+        log: logging.Logger | None = None,
+    ):
+        """`out`: the session folder (the file is `out/session.mcap`); `metadata`: MCAP metadata records."""
+        self.keys = keys
+        self.log = log or logging.getLogger("handmap.recorder")
+        self.rejections = rejections or Rejections(self.log)
+        target = out / "session.mcap"
+        if target.exists():
+            # A recorder restarted into its session (after a crash) must not overwrite what its predecessor wrote.
+            n = 1
+            while (out / f"session.{n}.mcap").exists():
+                n += 1
+            target.rename(out / f"session.{n}.mcap")
+            self.log.warning("kept the previous %s as session.%d.mcap (handmap recover repairs it)", target, n)
+        self.writer = SessionWriter(target, flush_interval_s=flush_interval_s)
+        for name, values in metadata.items():
+            self.writer.metadata(name, values)
+
+    def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
+        """Write one message; what does not decode is rejected, never written. Raises RecordingError when the file
+        cannot be written."""
+        kind = self.keys.message_type(key)
+        if kind is None:
+            return
+        try:
+            if hasattr(kind(), "header"):
+                message = decode(payload, kind)
+                publish_ns, seq = message.header.stamp_ns, message.header.seq
+            else:  # foxglove messages carry no handmap header
+                kind.FromString(payload)
+                publish_ns, seq = received_ns, 0
+        except Exception as exc:  # MessageError, or a foxglove payload that does not parse
+            error = exc if isinstance(exc, MessageError) else MessageError("undecodable", str(exc))
+            self.rejections.reject(error, f"message on {key}")
+            return
+        self.writer.write(key, kind, payload, received_ns, publish_ns, seq)
+
+    def abandon(self) -> None:
+        """The file cannot be finished (a write failed); what was flushed can be recovered."""
+        self.writer.closed = True
+
+    def close(self) -> dict[str, object]:
+        self.writer.close()
+        return {"file": str(self.writer.path), "messages": self.writer.messages, "bytes": self.writer.bytes}
