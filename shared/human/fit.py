@@ -34,6 +34,7 @@ from shared.human.pinch import DEFAULT_CONTACT, DEFAULT_FAR, FINGERS, PinchStage
 
 _FITTED = DIGIT_POINTS[:, 1:]  # (5, 3) the points the fit matches (bases are the frame's own points)
 _BASES = DIGIT_POINTS[:, 0]
+_TIPS = TIPS.tolist()
 _DIGIT_ROWS = DIGIT_POINTS.tolist()
 _EYE4 = np.eye(4)
 
@@ -147,18 +148,18 @@ class KeypointFitter:
             for _ in range(self.iterations):
                 q4 = refine(q4, targets, geometry, self._lower4, self._upper4, self.damping)
             q = q4.ravel().tolist()
-        fitted = [(0.0, 0.0, 0.0)] * 21
+        fitted = [0.0] * 63  # (21, 3) flat, palm frame; the wrist stays at the origin
         residual = [0.0] * 21
         for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
             base = rows[ib]
-            fitted[ib] = base
+            fitted[3 * ib : 3 * ib + 3] = base
             points_c = digit_points(q[4 * c : 4 * c + 4], base, self._lengths[c], c == 0)
             for i, p in zip((i1, i2, i3), points_c):
-                fitted[i] = p
+                fitted[3 * i : 3 * i + 3] = p
                 k = rows[i]
                 residual[i] = math.sqrt((p[0] - k[0]) ** 2 + (p[1] - k[1]) ** 2 + (p[2] - k[2]) ** 2)
-        fitted_input = np.array(fitted) @ rotation.T + origin
-        tips = [rows[i] for i in TIPS]
+        fitted_input = np.array(fitted).reshape(21, 3) @ rotation.T + origin
+        tips = [rows[i] for i in _TIPS]
         human = [math.dist(tips[0], tip) for tip in tips[1:]]
         q_fit = np.array(q)
         if self.pinch and min(human) < self.pinch_stage.far:

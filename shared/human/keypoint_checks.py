@@ -51,6 +51,7 @@ _PAIRS = np.array([(WRIST, MIDDLE_MCP), *BONES])
 _PARENT, _CHILD = _PAIRS[:, 0].copy(), _PAIRS[:, 1].copy()
 _LOW2 = np.array([PALM_LENGTH_RANGE[0]] + [BONE_LENGTH_RANGE[0]] * len(BONES)) ** 2
 _HIGH2 = np.array([PALM_LENGTH_RANGE[1]] + [BONE_LENGTH_RANGE[1]] * len(BONES)) ** 2
+_PAIR_LIMITS = list(zip(_PARENT.tolist(), _CHILD.tolist(), _LOW2.tolist(), _HIGH2.tolist()))
 
 
 def check_bones(points: np.ndarray) -> None:
@@ -96,7 +97,12 @@ def checked_frame(
     right = check_points(points, layout)
     if side == "left":
         right = mirror(right)
-    check_bones(right)
+    rows = right.tolist()  # the bone check in floats: 21 lengths cost less than the numpy calls
+    for parent, child, low2, high2 in _PAIR_LIMITS:
+        (ax, ay, az), (bx, by, bz) = rows[parent], rows[child]
+        length2 = (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2
+        if not low2 <= length2 <= high2:
+            check_bones(right)  # raises, naming the bone
     origin, rotation = palm_frame(right)
     palm_points = to_palm(right, origin, rotation)
     check_chirality(palm_points, side)
