@@ -15,7 +15,6 @@ import os
 from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "mapper"
-HELP = "map primary-hand frames to one target hand's joint commands"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,7 +15,6 @@ import os
 from shared.runtime.service import add_common_arguments
 
 NAME = "metrics"
-HELP = "session metrics: latency, rates, drops, rejections, mapping quality; Rerun views; summary.json"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

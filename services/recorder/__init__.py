@@ -13,7 +13,6 @@ import os
 from shared.runtime.service import add_common_arguments
 
 NAME = "recorder"
-HELP = "record every stream of a session to an MCAP file"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

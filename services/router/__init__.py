@@ -7,7 +7,6 @@ import argparse
 from shared.runtime.service import add_common_arguments
 
 NAME = "router"
-HELP = "run the Zenoh router of a session (listens on tcp/127.0.0.1:7447 by default)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -13,7 +13,6 @@ import os
 from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
 
 NAME = "sim"
-HELP = "simulate one target hand in PyBullet, driven by its joint commands"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,6 +1,6 @@
 import sys
 
 import services.sim
-from shared.runtime.service import service_main
+from shared.runtime.entry import service_main
 
 sys.exit(service_main(services.sim))

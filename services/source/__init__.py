@@ -12,7 +12,6 @@ import os
 from shared.runtime.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "source"
-HELP = "play a primary-hand motion (glove emulator) on ph/joints"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,11 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_replay_arguments(parser)
 
 
-def add_replay_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:
-    if positional:
-        parser.add_argument("replay", metavar="FILE.mcap", help="a recorded session")
-    else:
-        parser.add_argument("--replay", metavar="FILE.mcap", help="republish this recording's PH stream instead")
+def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--replay", metavar="FILE.mcap", help="republish this recording's PH stream instead")
     parser.add_argument("--speed", type=float, default=1.0, help="replay speed factor [%(default)s]")
     parser.add_argument("--loop", action="store_true", help="replay again from the start when the recording ends")
 

@@ -7,17 +7,10 @@ Every command group lives in its own module with a `register(subparsers)` functi
 from __future__ import annotations
 
 import argparse
-import logging
-import os
 import sys
 
-# Single-threaded BLAS before numpy loads: the matrices here are tiny, and BLAS worker threads that spin-wait
-# steal the cores the other services of the graph need (measured: mapper compute ×3 under the graph's load).
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-from shared import __version__  # noqa: E402
-from shared.errors import HandmapError  # noqa: E402
+from shared import __version__
+from shared.runtime.entry import guarded  # first: it sets up BLAS before numpy loads
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,22 +29,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from shared.cli.services_cmd import SERVICES, exec_service
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in SERVICES:
+        exec_service(argv[0], argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
-    try:
-        return int(args.func(args) or 0)
-    except HandmapError as exc:
-        print(f"handmap: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-    except BrokenPipeError:  # output piped into `head` and the like
-        sys.stderr.close()
-        return 0
+    return guarded(lambda: args.func(args), args.verbose)
 
 
 if __name__ == "__main__":

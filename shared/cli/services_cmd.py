@@ -1,16 +1,33 @@
-"""`handmap router|source|mapper|sim|...`: each service of the graph as a subcommand, as `python -m services.X`."""
+"""`handmap router|source|mapper|sim|recorder|metrics`: each service of the graph, as `python -m services.<name>`.
+
+The CLI does not import the services (they build on this library, not the other way round): their subcommands
+hand the process over to `python -m services.<name>` with the same arguments, so `handmap sim --help` is the
+service's own help.
+"""
 
 from __future__ import annotations
 
 import argparse
-import importlib
+import os
+import sys
 
-SERVICES = ("router", "source", "mapper", "sim", "recorder", "metrics")
+SERVICES = {
+    "router": "run the Zenoh router of a session (listens on tcp/127.0.0.1:7447 by default)",
+    "source": "play a primary-hand motion (glove emulator) or keypoints on ph/joints",
+    "mapper": "map primary-hand frames to one target hand's joint commands",
+    "sim": "simulate one target hand in PyBullet, driven by its joint commands",
+    "recorder": "record every stream of a session to an MCAP file",
+    "metrics": "the session's figures and its Rerun views (metrics logger)",
+}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    for name in SERVICES:
-        module = importlib.import_module(f"services.{name}")
-        parser = sub.add_parser(name, help=module.HELP, description=module.__doc__)
-        module.add_arguments(parser)
-        parser.set_defaults(func=module.run)
+    for name, help_text in SERVICES.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+
+
+def exec_service(name: str, argv: list[str]) -> None:
+    """Become `python -m services.<name> ARGV` (same process id, signals and exit code)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(sys.executable, [sys.executable, "-m", f"services.{name}", *argv])

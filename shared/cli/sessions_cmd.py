@@ -10,7 +10,7 @@ from shared.errors import HandmapError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from services import source
+    from shared.runtime.service import add_common_arguments
 
     p = sub.add_parser(
         "replay",
@@ -18,10 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Republish FILE.mcap's primary-hand frames with their recorded timing (a running graph maps "
         "them again), or with --verify re-map every recorded frame offline and compare with the recorded commands.",
     )
-    source.add_arguments(p)
     p.add_argument("replay_file", metavar="FILE.mcap", help="a recorded session")
     p.add_argument("--verify", action="store_true", help="re-map offline and compare with the recorded commands")
     p.add_argument("--json", action="store_true", help="with --verify: print one JSON object")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor [%(default)s]")
+    p.add_argument("--loop", action="store_true", help="replay again from the start when the recording ends")
+    add_common_arguments(p)
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("recover", help="rebuild a readable MCAP from one whose writer died")
@@ -52,14 +54,20 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps(out))
         else:
-            print(f"{path}: {out['frames']} frames re-mapped, {out['mismatches']} mismatches, ")
+            print(f"{path}: {out['frames']} frames re-mapped, {out['mismatches']} mismatches")
             print(f"  largest difference {out['max_abs_diff_rad']:.3g} rad; {out['unmatched']} without a command")
         return 0 if out["mismatches"] == 0 and out["frames"] > 0 else 1
-    from services import source
+    if args.json:
+        raise HandmapError("--json goes with --verify (a replay into a running graph prints its log only)")
+    if not Path(args.replay_file).is_file():
+        raise HandmapError(f"{args.replay_file}: no such file")
+    from shared.cli.services_cmd import exec_service
+    from shared.transport.config import as_argv
 
-    args.replay = args.replay_file
-    args.name = args.name or "replay"
-    return source.run(args)
+    argv = ["--replay", args.replay_file, "--speed", str(args.speed), "--session", args.session]
+    argv += ["--name", args.name or "replay", *(["--loop"] if args.loop else []), *as_argv(args)]
+    exec_service("source", argv)
+    return 0
 
 
 def cmd_recover(args: argparse.Namespace) -> int:

@@ -39,7 +39,12 @@ class ServiceSpec:
     hand: str | None = None
 
     def command(self) -> list[str]:
-        """The local process: this interpreter running the handmap CLI (no PATH lookup, same venv)."""
+        """The local process: this interpreter (no PATH lookup, same venv) running the service's module, or the
+        handmap CLI for any other command."""
+        from shared.cli.services_cmd import SERVICES
+
+        if self.argv and self.argv[0] in SERVICES:
+            return [sys.executable, "-m", f"services.{self.argv[0]}", *self.argv[1:]]
         return [sys.executable, "-m", "shared.cli.main", *self.argv]
 
 

@@ -20,7 +20,6 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from types import ModuleType
 
 import zenoh
 
@@ -237,10 +236,3 @@ def run_service(
         logging.shutdown()
         os._exit(0)
     return 0
-
-
-def service_main(module: ModuleType) -> int:
-    """`python -m services.<name>`: the same parser and behaviour as `handmap <name>`."""
-    from shared.cli.main import main
-
-    return main([module.NAME, *sys.argv[1:]])

@@ -143,3 +143,20 @@ def settings_for(
         config_file=getattr(args, "zenoh_config", None) or env.get("HANDMAP_ZENOH_CONFIG"),
         overrides=_split(env.get("HANDMAP_ZENOH_SET"), ";") + list(getattr(args, "zenoh_set", None) or []),
     )
+
+
+def as_argv(args: argparse.Namespace) -> list[str]:
+    """The options `add_arguments` declares, from parsed `args` back to arguments (to start another process with
+    the same transport settings)."""
+    argv: list[str] = []
+    if args.zenoh_mode:
+        argv += ["--zenoh-mode", args.zenoh_mode]
+    for endpoint in args.connect or []:
+        argv += ["--connect", endpoint]
+    for endpoint in args.listen or []:
+        argv += ["--listen", endpoint]
+    if args.zenoh_config:
+        argv += ["--zenoh-config", args.zenoh_config]
+    for item in args.zenoh_set:
+        argv += ["--zenoh-set", item]
+    return argv

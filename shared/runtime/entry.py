@@ -1,0 +1,47 @@
+"""What every handmap process does before and around its main function: single-threaded BLAS, logging, and
+turning a `HandmapError` into a message and exit code 2.
+
+Imported first by the CLI and by each `python -m services.<name>`: the BLAS variables must be set before numpy
+loads. The matrices here are tiny, and BLAS worker threads that spin-wait steal the cores the other services of
+the graph need (measured: mapper compute ×3 under the graph's load).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from collections.abc import Callable
+from types import ModuleType
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from shared.errors import HandmapError  # noqa: E402
+
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+
+
+def guarded(call: Callable[[], int | None], verbose: bool = False) -> int:
+    """Run `call` with logging set up; a `HandmapError` is printed as one line (exit 2), Ctrl-C is exit 130."""
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format=LOG_FORMAT)
+    try:
+        return int(call() or 0)
+    except HandmapError as exc:
+        print(f"handmap: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
+
+
+def service_main(module: ModuleType, argv: list[str] | None = None) -> int:
+    """`python -m services.<name>` (and `handmap <name>`, which runs it): the service's own options, then `run`."""
+    parser = argparse.ArgumentParser(prog=f"handmap {module.NAME}", description=module.__doc__)
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    module.add_arguments(parser)
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    return guarded(lambda: module.run(args), args.verbose)
