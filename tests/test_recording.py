@@ -167,7 +167,9 @@ def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path
     assert count(again, "/command") > 0
     verify = handmap("replay", str(tmp_path / "session.mcap"), "--verify", "--json")
     out = json.loads(verify.stdout)
-    # Every command the replay produced is checked (all but the held ones, which map no frame).
+    # Every frame the replay mapped is checked: the frames its commands descend from (a held command repeats its
+    # frame's; commands are a latest-value stream, so on a loaded machine a fresh one may be dropped while its
+    # held repeat arrives).
     recorded = [decode_recorded(r) for r in iter_recorded(tmp_path / "session.mcap") if r.topic.endswith("/command")]
-    mapped = sum(1 for c in recorded if not c.stale)
+    mapped = len({(c.lineage.source_seq, c.lineage.source_stamp_ns) for c in recorded})
     assert out["frames"] == mapped and out["mismatches"] == 0 and out["unmatched"] == 0, (out, mapped)
