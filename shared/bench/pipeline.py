@@ -35,7 +35,7 @@ import zenoh
 from shared.launch.graph import Graph
 from shared.launch.supervisor import free_port
 from shared.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
-from shared.metrics.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps
+from shared.metrics.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps, stage_latencies_ns
 from shared.runtime import cpu_latency
 from shared.runtime.pacing import Ticker
 from shared.transport.keys import Keys
@@ -224,13 +224,9 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
             else:
                 unqueued_hop.append(r.lineage.mapper_received_ns - r.lineage.source_stamp_ns)
         for r in receipts:
-            lin = r.lineage
-            frames[lin.source_seq] = lin.source_stamp_ns
-            stages["source_to_mapper"].append(lin.mapper_received_ns - lin.source_stamp_ns)
-            stages["mapper_compute"].append(lin.mapper_compute_ns)
-            stages["mapper_overhead"].append(r.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns)
-            stages["mapper_to_sim"].append(r.received_ns - r.command_stamp_ns)
-            stages["end_to_end"].append(r.received_ns - lin.source_stamp_ns)
+            frames[r.lineage.source_seq] = r.lineage.source_stamp_ns
+            for stage, value in stage_latencies_ns(r).items():
+                stages[stage].append(value)
     if len(frames) > 1:
         # The source's rate from its first and last mapped frame (seq and stamp), whatever was skipped between;
         # its jitter from the periods between consecutive frames that were both mapped.

@@ -88,11 +88,12 @@ def _session_file(folder: Path) -> Path:
 
 def _describe(folder: Path) -> dict:
     from shared.recording.reader import run_metadata, session_info
+    from shared.transport.keys import th_stream
 
     path = _session_file(folder)
     info = session_info(path)
     run = run_metadata(info)
-    hands = run.get("hands") or sorted({t.split("/")[3] for t in info.channels if t.split("/")[2:3] == ["th"]})
+    hands = run.get("hands") or sorted({th[0] for t in info.channels if (th := th_stream(t))})
     out = {
         "folder": str(path.parent),
         "hands": hands,

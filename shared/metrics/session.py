@@ -18,10 +18,9 @@ from google.protobuf.message import Message
 from shared.hands import load_hand
 from shared.messages import HandState, JointCommand, MappingInfo, ServiceStatus
 from shared.metrics.quality import Quality, QualityMeans
-from shared.metrics.stats import Histogram, weighted_percentile
+from shared.metrics.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.transport.keys import Keys
 
-STAGES = ("source_to_mapper", "mapper_compute", "mapper_overhead", "mapper_to_sim", "end_to_end")
 JOIN_WINDOW = 512  # mapping infos kept waiting for their command (and back), per hand
 
 
@@ -113,18 +112,11 @@ class SessionMetrics:
 
     def _receipts(self, state: HandState) -> None:
         for r in state.receipts:
-            lin = r.lineage
-            values = {
-                "source_to_mapper": lin.mapper_received_ns - lin.source_stamp_ns,
-                "mapper_compute": lin.mapper_compute_ns,
-                "mapper_overhead": r.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns,
-                "mapper_to_sim": r.received_ns - r.command_stamp_ns,
-                "end_to_end": r.received_ns - lin.source_stamp_ns,
-            }
+            values = stage_latencies_ns(r)
             for stage, v in values.items():
                 self.stages[stage].add(v)
             if self.on_receipt is not None:
-                self.on_receipt(state.hand, lin.source_stamp_ns, values)
+                self.on_receipt(state.hand, r.lineage.source_stamp_ns, values)
 
     def _join(self, hand: str, info: MappingInfo | None = None, command: JointCommand | None = None) -> None:
         msg = info or command

@@ -11,6 +11,22 @@ from collections.abc import Sequence
 
 import numpy as np
 
+STAGES = ("source_to_mapper", "mapper_compute", "mapper_overhead", "mapper_to_sim", "end_to_end")
+
+
+def stage_latencies_ns(receipt) -> dict[str, int]:
+    """The command path's stages [ns] of one `CommandReceipt` (a simulator's record of a command it received),
+    from the stamps of its lineage: PH frame published → mapper received → mapped → command published →
+    simulator received. Stamps of different processes: across hosts, their clocks must agree."""
+    lin = receipt.lineage
+    return {
+        "source_to_mapper": lin.mapper_received_ns - lin.source_stamp_ns,
+        "mapper_compute": lin.mapper_compute_ns,
+        "mapper_overhead": receipt.command_stamp_ns - lin.mapper_received_ns - lin.mapper_compute_ns,
+        "mapper_to_sim": receipt.received_ns - receipt.command_stamp_ns,
+        "end_to_end": receipt.received_ns - lin.source_stamp_ns,
+    }
+
 
 def percentiles_us(values_ns: Sequence[float] | np.ndarray) -> dict[str, float]:
     """{"p50", "p99", "max"} in µs of durations given in ns (NaNs if there are none)."""

@@ -22,19 +22,21 @@ from shared.hands import load_hand
 from shared.mapping import Mapper, resolve_parameters
 from shared.messages import JointCommand, MappingInfo
 from shared.recording.reader import iter_recorded
+from shared.transport.keys import th_stream
 
 
 def verify(path: Path) -> dict:
     infos: dict[tuple[str, str], dict[int, MappingInfo]] = defaultdict(dict)  # (hand, publisher) -> seq -> info
     commands: dict[tuple, np.ndarray] = {}
     for record in iter_recorded(path):
-        parts = record.topic.split("/")
-        if len(parts) != 5 or parts[2] != "th":
+        th = th_stream(record.topic)
+        if th is None:
             continue
-        if parts[4] == "mapping":
+        hand, stream = th
+        if stream == "mapping":
             info = MappingInfo.FromString(record.data)
-            infos[(parts[3], info.header.publisher)][info.header.seq] = info
-        elif parts[4] == "command":
+            infos[(hand, info.header.publisher)][info.header.seq] = info
+        elif stream == "command":
             c = JointCommand.FromString(record.data)
             key = (c.hand, c.header.publisher, c.lineage.source_seq, c.lineage.source_stamp_ns)
             commands[key] = np.array(c.positions)

@@ -102,11 +102,6 @@ class Keys:
             return STREAM_TYPES.get(parts[2])
         return None
 
-    @staticmethod
-    def hand_of(key: str) -> str | None:
-        parts = key.split("/")
-        return parts[3] if len(parts) == 5 and parts[2] == "th" else None
-
 
 STREAM_TYPES: dict[str, type[Message]] = {
     "command": JointCommand,
@@ -114,3 +109,9 @@ STREAM_TYPES: dict[str, type[Message]] = {
     "state": HandState,
     "tf": FrameTransforms,
 }
+
+
+def th_stream(key: str) -> tuple[str, str] | None:
+    """(hand, stream) of a target-hand key `handmap/<session>/th/<hand>/<stream>` of any session, else None."""
+    parts = key.split("/")
+    return (parts[3], parts[4]) if len(parts) == 5 and parts[0] == ROOT and parts[2] == "th" else None
