@@ -127,18 +127,22 @@ def test_cartesian_baseline_is_k_one_everywhere(primary) -> None:
 
 
 @pytest.mark.parametrize("hand", ["paradigmatic", "allegro", "dlr_hit2", "three_finger", "ubhand4"])
-def test_fast_tip_kinematics_match_the_reference(hand: str) -> None:
-    from shared.mapping.tips import TipKinematics
-
+def test_per_frame_kinematics_match_the_hand_kinematics(hand: str) -> None:
+    """The mapper's own FrameKinematics (its own pinocchio.Data, root-frame reads of some fingers, then their
+    Jacobians from the same pass) gives HandKinematics' values exactly."""
     h = load_hand(hand)
-    fast = TipKinematics(h)
+    fast = h.frame_kinematics()
     q = np.random.default_rng(1).uniform(h.lower, h.upper)
-    pos, rot, jac = fast.poses_and_jacobians(q)
-    ref_pos, ref_rot, ref_jac = h.tip_poses_and_jacobians(q)
-    assert np.allclose(pos, ref_pos, atol=1e-12) and np.allclose(rot, ref_rot, atol=1e-12)
-    assert np.allclose(jac, ref_jac, atol=1e-12)
-    pos2, _ = fast.poses(q)
-    assert np.allclose(pos2, ref_pos, atol=1e-12)
+    ref = h.forward(q)
+    pos, rot = fast.poses(q)
+    assert np.array_equal(pos, ref.tip_position) and np.array_equal(rot, ref.tip_rotation)
+    rows = [0, len(h.fingers) - 1]
+    ids = [fast.tip_ids[r] for r in rows]
+    root_pos, _ = fast.root_poses(q, ids)
+    h.tip_positions(h.neutral())  # the hand's own pinocchio.Data moves on; the per-frame one keeps its pass
+    assert np.allclose(fast.to_hand(root_pos), ref.tip_position[rows], rtol=0, atol=1e-15)
+    jac = fast.jacobians_to_hand(fast.root_jacobians(ids))
+    assert np.allclose(jac, h.tip_jacobians(q)[rows], rtol=0, atol=1e-15)
 
 
 def test_bad_frame_step_is_rejected() -> None:

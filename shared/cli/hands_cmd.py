@@ -118,7 +118,7 @@ def workspace_summary(primary: str, target: str, reach: bool = True) -> dict:
     """The workspace data of a hand pair (built or loaded from the cache) as a summary, per thumb–finger pair."""
     from shared.mapping import resolve_parameters
     from shared.mapping.reach import closest_approach
-    from shared.mapping.workspace import cache_path, load_or_build
+    from shared.mapping.workspace_cache import cache_path, load_or_build
 
     ph, th = load_hand(primary), load_hand(target)
     for hand, role, arg in ((ph, "primary", "PH"), (th, "target", "TH")):

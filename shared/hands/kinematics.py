@@ -1,7 +1,8 @@
-"""Forward kinematics and Jacobians of a hand's fingers, in its hand frame, on Pinocchio.
-
-This is the mapper's hot path: the model and its data are built once; a call converts the joint vector to
-Pinocchio's order with one fancy-index, runs Pinocchio, and rotates the results into the hand frame.
+"""Forward kinematics and Jacobians of a hand's fingers, in its hand frame, on Pinocchio: the one module that does
+either. `FrameKinematics` owns the conversion of a joint vector to Pinocchio's order, the forward-kinematics pass,
+frame placements and Jacobians, and the change from the root link's frame to the hand frame; `HandKinematics`
+(the hand's model, names, limits and frame) answers through one of them, and the mapper's per-frame path and its
+IK use others (`HandKinematics.frame_kinematics()`), each on its own `pinocchio.Data`.
 
 Joint vectors are *actuated* coordinates in the hand's canonical order: fingers in hand.toml order, each finger's
 joints base to tip, coupled (mimic) joints left out — they follow their drivers, in Pinocchio (URDF mimic tags
@@ -16,9 +17,11 @@ import numpy as np
 import pinocchio as pin
 
 from shared.errors import HandConfigError, JointVectorError, UrdfError
-from shared.hands.config import HandConfig
+from shared.hands.config import HandConfig, HandFrame
 from shared.hands.urdf import UrdfInfo, read_urdf
 from shared.runtime.c_output import silenced
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class FingerPoses(NamedTuple):
@@ -33,6 +36,73 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def pinocchio_order(model: pin.Model, joint_names: tuple[str, ...]) -> np.ndarray:
+    """(nq,) indices into Pinocchio's configuration vector of the joints `joint_names`: q_pin[order] = q."""
+    return _readonly_int([model.joints[model.getJointId(j)].idx_q for j in joint_names])
+
+
+class FrameKinematics:
+    """Placements and Jacobians of a hand's frames at actuated joint vectors, on one `pinocchio.Data`.
+
+    `root_poses(q, ids)` converts q (nq,) [rad] (the hand's canonical order) to Pinocchio's order, runs the forward
+    kinematics and reads the frames `ids` (Pinocchio frame ids) in the URDF root link's frame, where Pinocchio
+    computes; `root_jacobians` and `joint_origins` read that same pass; `poses` gives the fingertips in the hand
+    frame. Jacobian columns are actuated joints (coupled joints folded into their drivers, as Pinocchio's mimic
+    joints do). Not thread-safe: the `pinocchio.Data` holds the last pass, which the readers rely on.
+    """
+
+    def __init__(
+        self, model: pin.Model, to_pin: np.ndarray, frame: HandFrame, tip_ids: list[int], data: pin.Data | None = None
+    ):
+        self.model = model
+        self.data = model.createData() if data is None else data
+        self.to_pin = to_pin  # (nq,) q_pin[to_pin] = q; also each actuated joint's Jacobian column
+        self.tip_ids = list(tip_ids)  # the fingertips' frame ids, in finger order
+        self.q_pin = np.zeros(model.nq)
+        self.r_t = np.ascontiguousarray(frame.rotation.T)  # (3, 3) root -> hand rotation
+        self.origin = np.asarray(frame.origin, dtype=float).copy()  # (3,) [m] hand-frame origin, root frame
+
+    def root_poses(self, q: np.ndarray, ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (R, 3) [m] and rotations (R, 3, 3) of the frames `ids` at q (nq,) [rad], root link's frame."""
+        self.q_pin[self.to_pin] = q
+        pin.forwardKinematics(self.model, self.data, self.q_pin)
+        return self.root_placements(ids)
+
+    def root_placements(self, ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """As `root_poses`, at the configuration of the last `root_poses` call."""
+        model, data, update = self.model, self.data, pin.updateFramePlacement
+        h = np.array([update(model, data, i).homogeneous for i in ids])  # (R, 4, 4)
+        return h[:, :3, 3], h[:, :3, :3]
+
+    def joint_origins(self, joint_ids: list[int]) -> np.ndarray:
+        """Origins (J, 3) [m] of the joints `joint_ids` (Pinocchio joint ids), root link's frame, at the
+        configuration of the last `root_poses` call."""
+        return np.array([self.data.oMi[j].translation for j in joint_ids])
+
+    def root_jacobians(self, ids: list[int], columns: np.ndarray | None = None) -> np.ndarray:
+        """Jacobians (R, 6, C) [m/rad; rad/rad] of the frames `ids`, root link's frame (rows 0-2 linear, 3-5
+        angular, LOCAL_WORLD_ALIGNED at the frame's origin), at the configuration of the last `root_poses` call,
+        which must have placed these frames. `columns`: Pinocchio's columns of the wanted joints, `to_pin[cols]`
+        for the actuated joints `cols` (default: every actuated joint, C = nq)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data)  # on the forward-kinematics pass already done
+        pick = self.to_pin if columns is None else columns
+        return np.array([pin.getFrameJacobian(model, data, i, _LWA) for i in ids])[:, :, pick]
+
+    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (F, 3) [m], rotations (F, 3, 3)) of every fingertip at q (nq,) [rad], hand frame."""
+        pos, rot = self.root_poses(q, self.tip_ids)
+        return self.to_hand(pos), self.r_t @ rot
+
+    def to_hand(self, points: np.ndarray) -> np.ndarray:
+        """Points (..., 3) [m] from the root link's frame into the hand frame."""
+        return (points - self.origin) @ self.r_t.T
+
+    def jacobians_to_hand(self, jac: np.ndarray) -> np.ndarray:
+        """Jacobians (R, 6, C) from the root link's frame into the hand frame (both the linear and angular rows)."""
+        return (self.r_t @ jac.reshape(2 * len(jac), 3, -1)).reshape(len(jac), 6, -1)
 
 
 class HandKinematics:
@@ -60,11 +130,9 @@ class HandKinematics:
             raise UrdfError(
                 f"{config.urdf}: Pinocchio sees {self.model.nq} actuated coordinates, hand.toml lists {self.nq}"
             )
-        idx = [self.model.joints[self.model.getJointId(j)].idx_q for j in actuated]
-        self._to_pin = np.array(idx, dtype=np.intp)  # q_pin[_to_pin] = q
-        self.lower = _readonly(self.model.lowerPositionLimit[self._to_pin])
-        self.upper = _readonly(self.model.upperPositionLimit[self._to_pin])
-        self._q_pin = np.zeros(self.model.nq)
+        self.to_pin = pinocchio_order(self.model, self.joint_names)  # q_pin[to_pin] = q
+        self.lower = _readonly(self.model.lowerPositionLimit[self.to_pin])
+        self.upper = _readonly(self.model.upperPositionLimit[self.to_pin])
 
         index = {j: i for i, j in enumerate(actuated)}
         finger_index = {}
@@ -73,11 +141,9 @@ class HandKinematics:
             finger_index[f.name] = _readonly_int(sorted({index[j] for j in drivers}))
         self.finger_joint_index: dict[str, np.ndarray] = finger_index  # actuated indices moving each finger
 
-        self._tip_ids = [self._frame_id(f.tip) for f in config.fingers]
+        self.tip_ids = [self._frame_id(f.tip) for f in config.fingers]  # Pinocchio frame ids, finger order
         self._base_ids = [self._frame_id(f.base) for f in config.fingers]
-        frame = config.frame
-        self._r_t = np.ascontiguousarray(frame.rotation.T)  # root -> hand rotation
-        self._origin = frame.origin.copy()
+        self._frames = FrameKinematics(self.model, self.to_pin, config.frame, self.tip_ids, self.data)
 
         # Full joint vector (every revolute joint, URDF order) from the actuated one, for the simulator.
         self.full_joint_names: tuple[str, ...] = tuple(j.name for j in self.urdf.movable)
@@ -163,57 +229,38 @@ class HandKinematics:
 
     # --- kinematics ----------------------------------------------------------------------------------------
 
-    def _run(self, q: np.ndarray) -> None:
-        self._q_pin[self._to_pin] = q
-        pin.forwardKinematics(self.model, self.data, self._q_pin)
+    def frame_kinematics(self) -> FrameKinematics:
+        """A `FrameKinematics` of this hand on a `pinocchio.Data` of its own, for a caller that reads one pass in
+        several calls (the IK: a pose evaluation, then the Jacobians of the same point) or runs beside others."""
+        return FrameKinematics(self.model, self.to_pin, self.config.frame, self.tip_ids)
 
     def tip_positions(self, q: np.ndarray) -> np.ndarray:
         """(F, 3) fingertip positions in the hand frame [m]."""
-        self._run(q)
-        out = np.empty((len(self._tip_ids), 3))
-        for i, fid in enumerate(self._tip_ids):
-            out[i] = pin.updateFramePlacement(self.model, self.data, fid).translation
-        return (out - self._origin) @ self._r_t.T
+        fk = self._frames
+        return fk.to_hand(fk.root_poses(q, self.tip_ids)[0])
 
     def forward(self, q: np.ndarray) -> FingerPoses:
         """Tip poses and base positions of every finger, in the hand frame."""
-        self._run(q)
-        n = len(self._tip_ids)
-        pos, rot, base = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
-        for i, (tid, bid) in enumerate(zip(self._tip_ids, self._base_ids)):
-            placement = pin.updateFramePlacement(self.model, self.data, tid)
-            pos[i], rot[i] = placement.translation, placement.rotation
-            base[i] = pin.updateFramePlacement(self.model, self.data, bid).translation
-        r_t = self._r_t
-        return FingerPoses((pos - self._origin) @ r_t.T, r_t @ rot, (base - self._origin) @ r_t.T)
-
-    def tip_poses_and_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Tip positions (F, 3) [m], rotations (F, 3, 3) and Jacobians (F, 6, nq), hand frame, in one pass."""
-        jac = self.tip_jacobians(q)  # leaves the tip placements updated
-        n = len(self._tip_ids)
-        pos, rot = np.empty((n, 3)), np.empty((n, 3, 3))
-        for i, fid in enumerate(self._tip_ids):
-            placement = self.data.oMf[fid]
-            pos[i], rot[i] = placement.translation, placement.rotation
-        r_t = self._r_t
-        return (pos - self._origin) @ r_t.T, r_t @ rot, jac
+        fk = self._frames
+        pos, rot = fk.root_poses(q, self.tip_ids)
+        base = fk.root_placements(self._base_ids)[0]
+        return FingerPoses(fk.to_hand(pos), fk.r_t @ rot, fk.to_hand(base))
 
     def tip_jacobians(self, q: np.ndarray) -> np.ndarray:
         """(F, 6, nq) fingertip Jacobians in the hand frame: rows 0-2 linear [m/rad], 3-5 angular [rad/rad].
 
         Columns are the actuated joints in canonical order; coupled joints' motion is folded into their drivers.
         """
-        self._q_pin[self._to_pin] = q
-        pin.computeJointJacobians(self.model, self.data, self._q_pin)
-        n = len(self._tip_ids)
-        out = np.empty((n, 6, self.nq))
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i, fid in enumerate(self._tip_ids):
-            pin.updateFramePlacement(self.model, self.data, fid)
-            out[i] = pin.getFrameJacobian(self.model, self.data, fid, frame)[:, self._to_pin]
-        out[:, :3] = np.einsum("ij,fjk->fik", self._r_t, out[:, :3])
-        out[:, 3:] = np.einsum("ij,fjk->fik", self._r_t, out[:, 3:])
-        return out
+        fk = self._frames
+        fk.root_poses(q, self.tip_ids)
+        return fk.jacobians_to_hand(fk.root_jacobians(self.tip_ids))
+
+    def chain_points(self, q: np.ndarray, finger: str) -> np.ndarray:
+        """(n + 1, 3) [m] at q, root link's frame: the finger's n joint origins base to tip, then its fingertip."""
+        fk = self._frames
+        f = self.config.finger(finger)
+        tip = fk.root_poses(q, [self.model.getFrameId(f.tip)])[0]
+        return np.vstack([fk.joint_origins([self.model.getJointId(j) for j in f.joints]), tip])
 
 
 def _readonly_int(values: list[int]) -> np.ndarray:

@@ -19,13 +19,7 @@ KNUCKLE_ORDER = ("index", "middle", "ring", "little")
 
 def thumb_length(hand: HandKinematics) -> float:
     """Length of the thumb chain [m]: joint origin to joint origin to the tip, at q = 0."""
-    from pinocchio import forwardKinematics, updateFramePlacement
-
-    finger = hand.config.finger("thumb")
-    q = np.zeros(hand.model.nq)
-    forwardKinematics(hand.model, hand.data, q)
-    points = [hand.data.oMi[hand.model.getJointId(j)].translation for j in finger.joints]
-    points.append(updateFramePlacement(hand.model, hand.data, hand.model.getFrameId(finger.tip)).translation)
+    points = hand.chain_points(np.zeros(hand.nq), "thumb")
     return float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(points)))
 
 

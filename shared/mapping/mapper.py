@@ -35,8 +35,9 @@ from shared.mapping.distance import DistanceCartesian
 from shared.mapping.ik import FingertipIK
 from shared.mapping.joint_map import JointMap
 from shared.mapping.parameters import MappingParameters
-from shared.mapping.tips import TipKinematics
-from shared.mapping.workspace import WorkspaceCartesian, Workspaces, load_or_build
+from shared.mapping.workspace import WorkspaceCartesian
+from shared.mapping.workspace_cache import load_or_build
+from shared.mapping.workspace_data import Workspaces
 
 LIMIT_DT_MAX = 0.02  # [s] the velocity limit's time step at most: after a pause the command resumes in steps
 TASK_WEIGHT_EPS = 0.002  # [m] regularizes the ratio: fingers within a few mm of the nearest weigh alike
@@ -79,8 +80,8 @@ class Mapper:
             if workspaces is None:
                 workspaces, self.workspace_from_cache = load_or_build(primary, target, params)
             self.workspace = WorkspaceCartesian(primary, target, workspaces)
-        self.ph_tips = TipKinematics(primary)
-        self.th_tips = TipKinematics(target)
+        self.ph_tips = primary.frame_kinematics()  # the per-frame path's own pinocchio.Data, one per hand
+        self.th_tips = target.frame_kinematics()
         self.ik = FingertipIK(target, self.th_tips)
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)

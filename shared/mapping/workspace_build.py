@@ -1,0 +1,165 @@
+"""Building the workspace-based realization's data (eqs. 19-22) for a pair of hands, per thumb–finger pair.
+
+Each hand's fingertip workspaces are sampled over a joint-space grid and voxelized; a thumb–finger pair's
+workspace is the intersection of the thumb's and the finger's voxels, and its hull H (`Hull`). Choices:
+- The G frames have the hand frame's orientation permuted so that x is normal to the finger's frontal plane (the
+  palm normal), y normal to its sagittal plane (the knuckle row) and z along the finger. Both G frames share this
+  orientation relative to their hand frames, so T_THG · T_PHG⁻¹ is the translation g_TH − g_PH.
+- b makes the TH hull's extent along G-x (either side of g) fit inside the relocated PH hull scaled by b.
+- f is a radial-basis-function interpolant (values 1 on and inside H, 0 on and outside H_s) tabulated on a
+  regular grid of step `voxel`; grid nodes inside H are set to 1 and nodes outside H_s to 0, and f is read by
+  trilinear interpolation (`workspace.WorkspaceCartesian`): continuous everywhere, O(1) per frame whatever the
+  number of workspace points.
+SciPy is imported inside the functions that need it: a process that loads cached workspaces skips ~0.1 s.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from shared.hands import HandKinematics
+from shared.mapping.parameters import MappingParameters
+from shared.mapping.workspace_data import Hull, PairWorkspace, Workspaces, workspace_key
+
+log = logging.getLogger(__name__)
+
+SAMPLE_BUDGET_JOINTS = 4  # a finger gets about samples_per_joint ** 4 samples, whatever its number of joints
+G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, the palm normal
+
+
+def finger_samples(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarray:
+    """(N, 3) fingertip positions over a joint-space grid of the finger's actuated joints, others at neutral."""
+    idx = hand.finger_joint_index[finger]
+    n = max(2, round(per_joint ** (SAMPLE_BUDGET_JOINTS / len(idx))))
+    axes = [np.linspace(hand.lower[i], hand.upper[i], n) for i in idx]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(idx))
+    row = hand.fingers.index(finger)
+    q = hand.neutral().copy()
+    out = np.empty((len(grid), 3))
+    for k, values in enumerate(grid):
+        q[idx] = values
+        out[k] = hand.tip_positions(q)[row]
+    return out
+
+
+def _voxels(points: np.ndarray, voxel: float) -> set[tuple[int, int, int]]:
+    return set(map(tuple, np.floor(points / voxel).astype(np.int64).tolist()))
+
+
+def _hull(cells: set[tuple[int, int, int]], voxel: float) -> Hull:
+    corners = (
+        np.array(
+            [(i + dx, j + dy, k + dz) for i, j, k in cells for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)],
+            dtype=float,
+        )
+        * voxel
+    )
+    corners = np.unique(corners, axis=0)
+    from scipy.spatial import ConvexHull  # build time only: a service that loads cached workspaces skips 0.1 s
+
+    hull = ConvexHull(corners)
+    eq = hull.equations
+    verts = corners[hull.vertices]
+    inner = verts.mean(axis=0)
+    vol, moment = 0.0, np.zeros(3)
+    for simplex in hull.simplices:
+        a, b, c = corners[simplex]
+        v = abs(np.dot(a - inner, np.cross(b - inner, c - inner))) / 6.0
+        vol += v
+        moment += v * (inner + a + b + c) / 4.0
+    return Hull(eq, verts, moment / vol, float(hull.volume))
+
+
+def _intersection(hand: HandKinematics, finger: str, thumb_tips: np.ndarray, per_joint: int, voxel: float):
+    tips = finger_samples(hand, finger, per_joint)
+    common = _voxels(thumb_tips, voxel) & _voxels(tips, voxel)
+    return common, tips
+
+
+def _transition_grid(hull: Hull, s: float, step: float, kernel: str) -> tuple[np.ndarray, np.ndarray]:
+    """f tabulated on a grid over H_s's bounding box: an RBF through 1 on H, 0 on H_s, nodes fixed outside."""
+    g = hull.centroid
+    inner = hull.vertices
+    outer = g + s * (inner - g)
+    mid_layers = [g + t * (inner - g) for t in (0.0, 0.5)]  # interior sites keep f at 1 inside
+    beyond = g + (s + 0.5 * (s - 1.0)) * (inner - g)  # and sites past H_s keep it at 0 outside
+    sites = np.vstack([inner, *mid_layers, outer, beyond])
+    values = np.concatenate([np.ones(len(inner) * 3), np.zeros(len(outer) * 2)])
+    sites, unique = np.unique(sites, axis=0, return_index=True)
+    values = values[unique]
+    from scipy.interpolate import RBFInterpolator  # build time only (as ConvexHull)
+
+    rbf = RBFInterpolator(sites, values, kernel=kernel, degree=1, smoothing=1e-9)
+    lo = outer.min(axis=0) - step
+    hi = outer.max(axis=0) + step
+    shape = np.ceil((hi - lo) / step).astype(int) + 1
+    axes = [lo[d] + step * np.arange(shape[d]) for d in range(3)]
+    nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    f = np.clip(rbf(nodes), 0.0, 1.0)
+    rho = hull.gauge(nodes)
+    f[rho <= 1.0] = 1.0
+    f[rho >= s] = 0.0
+    return lo, f.reshape(tuple(shape))
+
+
+def _closest_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    from scipy.spatial import cKDTree
+
+    dist, idx = cKDTree(b).query(a)
+    best = int(np.argmin(dist))
+    return (a[best] + b[idx[best]]) / 2.0, float(dist[best])
+
+
+def build_workspaces(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> Workspaces:
+    """Sample, voxelize, intersect, hull and tabulate every thumb–finger pair of both hands."""
+    from scipy.spatial import QhullError  # build time only (as ConvexHull)
+
+    started = time.perf_counter()
+    per_joint, voxel = params.samples_per_joint, params.voxel
+    ph_thumb = finger_samples(primary, "thumb", per_joint)
+    th_thumb = finger_samples(target, "thumb", per_joint)
+    pairs = []
+    for finger in target.fingers:
+        if finger == "thumb":
+            continue
+        source = target.config.finger(finger).source
+        ph_cells, _ = _intersection(primary, source, ph_thumb, per_joint, voxel)
+        if not ph_cells:
+            raise ValueError(f"primary hand {primary.name!r}: thumb and {source} workspaces do not meet")
+        ph_hull = _hull(ph_cells, voxel)
+        th_cells, th_tips = _intersection(target, finger, th_thumb, per_joint, voxel)
+        th_hull: Hull | None = None
+        if len(th_cells) > 0:
+            try:
+                th_hull = _hull(th_cells, voxel)
+            except QhullError:
+                th_hull = None
+        if th_hull is not None:
+            th_g = th_hull.centroid
+            ph_rel = ph_hull.vertices[:, G_AXIS] - ph_hull.centroid[G_AXIS]
+            th_rel = th_hull.vertices[:, G_AXIS] - th_g[G_AXIS]
+            b = max(th_rel.max() / ph_rel.max(), th_rel.min() / ph_rel.min())
+        else:
+            th_g, gap = _closest_points(th_thumb, th_tips)
+            log.warning("%s: thumb and %s workspaces do not meet (closest %.1f mm)", target.name, finger, gap * 1e3)
+            b = 1.0
+        origin, grid = _transition_grid(ph_hull, params.s, voxel, params.rbf_kernel)
+        pairs.append(
+            PairWorkspace(
+                finger,
+                source,
+                ph_hull,
+                th_hull,
+                np.asarray(th_g),
+                float(b),
+                origin,
+                voxel,
+                grid,
+                len(ph_cells),
+                len(th_cells),
+            )
+        )
+    return Workspaces(tuple(pairs), workspace_key(primary, target, params), time.perf_counter() - started)
