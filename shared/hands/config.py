@@ -33,13 +33,6 @@ class HandFrame:
     origin: np.ndarray  # (3,) [m] in the root link
     rotation: np.ndarray  # (3, 3) columns x, y, z of the hand frame in the root link
 
-    @property
-    def root_from_hand(self) -> np.ndarray:
-        """(4, 4) homogeneous transform taking hand-frame coordinates to root-link coordinates."""
-        t = np.eye(4)
-        t[:3, :3], t[:3, 3] = self.rotation, self.origin
-        return t
-
 
 @dataclass(frozen=True)
 class Finger:
