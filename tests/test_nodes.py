@@ -319,3 +319,23 @@ def test_lockstep_closes_the_loop_and_is_deterministic() -> None:
     first, second = run(), run()
     assert first == second
     assert first[-1][1], "no finger ever stopped on the sphere"
+
+
+def test_a_second_source_is_reported_and_counted(mapper, primary) -> None:
+    glove, other = Glove(primary), Glove(primary)
+    other.stamper.publisher = "source-of-another-graph"
+    assert mapper.on_frame(glove.frame(T0), T0) is not None
+    assert mapper.on_frame(glove.frame(T0 + MS), T0 + MS) is not None
+    assert mapper.other_publishers == 0
+    mapper.on_frame(other.frame(T0 + 2 * MS), T0 + 2 * MS)
+    mapper.on_frame(other.frame(T0 + 3 * MS), T0 + 3 * MS)
+    assert mapper.other_publishers == 1  # once per publisher that joins, not per frame
+
+
+def test_a_second_mapper_is_reported_and_counted(sim) -> None:
+    q = (sim.hand.lower + sim.hand.upper) / 2
+    sim.on_command(command_for(sim, q, 1, T0), T0)
+    second = command_for(sim, q, 1, T0 + MS)
+    second.header.publisher = "mapper-of-another-graph"
+    sim.on_command(second, T0 + MS)
+    assert sim.inbox.other_publishers == 1

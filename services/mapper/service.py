@@ -36,6 +36,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     commands = Outlet(ctx.session, ctx.keys.command(node.hand.name), ctx.name, latest_value=True)
     infos = Outlet(ctx.session, ctx.keys.mapping(node.hand.name), ctx.name, latest_value=False)
     ctx.counters["stale_holds"] = lambda: node.stale_holds
+    ctx.counters["other_publishers"] = lambda: node.other_publishers
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
     def map_frames(frames: Newest) -> None:

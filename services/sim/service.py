@@ -33,6 +33,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     node = SimNode(config, ctx.rejections, ctx.log, schedule=ticker)
     state_out = Outlet(ctx.session, ctx.keys.state(node.hand.name), ctx.name, latest_value=False)
     tf_out = Outlet(ctx.session, ctx.keys.tf(node.hand.name), ctx.name, latest_value=False)
+    ctx.counters["other_publishers"] = lambda: node.inbox.other_publishers
     ctx.subscribe(ctx.keys.command(node.hand.name), JointCommand, node.on_command, "command")
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
     ctx.ready()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import threading
 import time
@@ -15,7 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
-from shared.cli.up_cmd import add_graph_arguments, graph_settings
+from shared.cli.up_cmd import add_graph_arguments, check_graph_options, graph_settings
 from shared.errors import HandmapError
 from shared.recording.folders import RUN_FILE
 
@@ -31,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "recorder; run the scenario; stop everything; print the summary and the paths of the MCAP, .rrd and "
         "summary.json.",
     )
-    add_graph_arguments(p)
+    add_graph_arguments(p, session_default="run", port_default="a free port")
     p.add_argument("--hand", action="append", help=f"target hand (repeatable) [{DEFAULT_HAND}]")
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
     p.add_argument("--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random")
@@ -40,24 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
     p.set_defaults(func=run)
-
-
-def _check(args: argparse.Namespace) -> None:
-    from shared.hands import load_hand
-    from shared.human.motions import MOTIONS
-    from shared.mapping.parameters import MODES
-
-    if args.mode not in MODES:
-        raise HandmapError(f"--mode {args.mode!r}: expected one of {', '.join(MODES)}")
-    if args.scenario not in MOTIONS:
-        raise HandmapError(f"--scenario {args.scenario!r}: expected one of {', '.join(MOTIONS)}")
-    if not 0 < args.rate <= 2000:
-        raise HandmapError(f"--rate {args.rate}: expected 0 < rate ≤ 2000 Hz")
-    if not args.seconds > 0:
-        raise HandmapError(f"--seconds {args.seconds}: expected a positive duration")
-    for hand in args.hand:
-        if load_hand(hand).config.role != "target":
-            raise HandmapError(f"--hand {hand}: not a target hand")
 
 
 def _run_meta(args: argparse.Namespace) -> dict:
@@ -130,12 +113,13 @@ def run(args: argparse.Namespace) -> int:
     from shared.transport.channels import Outlet
 
     args.hand = args.hand or [DEFAULT_HAND]
-    _check(args)
+    check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{args.scenario}").resolve()
     out.mkdir(parents=True, exist_ok=True)
-    args.router_port = args.router_port or free_port()
-    args.session = args.session or "run"
+    env = os.environ
+    args.router_port = args.router_port or int(env.get("HANDMAP_ROUTER_PORT") or 0) or free_port()
+    args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out)})
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata

@@ -3,16 +3,45 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import threading
 from pathlib import Path
 
 
-def add_graph_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by the commands that bring the graph up (up, run, bench pipeline)."""
+def add_graph_arguments(
+    parser: argparse.ArgumentParser, session_default: str = "default", port_default: str = "7447"
+) -> None:
+    """Options shared by the commands that bring the graph up (up, run); the defaults as the command applies them
+    when neither the option nor its environment variable is set."""
     parser.add_argument("--file", type=Path, help="compose file [./compose.yaml, else the package's]")
-    parser.add_argument("--session", help="session name [env HANDMAP_SESSION, default]")
-    parser.add_argument("--router-port", type=int, help="router port on 127.0.0.1 [env HANDMAP_ROUTER_PORT, 7447]")
+    parser.add_argument("--session", help=f"session name [env HANDMAP_SESSION, else {session_default}]")
+    parser.add_argument(
+        "--router-port", type=int, help=f"router port on 127.0.0.1 [env HANDMAP_ROUTER_PORT, else {port_default}]"
+    )
+
+
+def check_graph_options(
+    hands: list[str] | None, mode: str | None, scenario: str | None, rate: float | None, seconds: float | None
+) -> None:
+    """The graph's options, checked before anything starts (a bad one would only show as a service that exits
+    while the others start); None: not given, the default applies."""
+    from shared.errors import HandmapError
+    from shared.hands import load_hand
+    from shared.human.motions import MOTIONS
+    from shared.mapping.parameters import MODES
+
+    if mode is not None and mode not in MODES:
+        raise HandmapError(f"--mode {mode!r}: expected one of {', '.join(MODES)}")
+    if scenario is not None and scenario not in MOTIONS:
+        raise HandmapError(f"--scenario {scenario!r}: expected one of {', '.join(MOTIONS)}")
+    if rate is not None and not 0 < rate <= 2000:
+        raise HandmapError(f"--rate {rate}: expected 0 < rate ≤ 2000 Hz")
+    if seconds is not None and not seconds > 0:
+        raise HandmapError(f"--seconds {seconds}: expected a positive duration")
+    for hand in hands or []:
+        if load_hand(hand).config.role != "target":
+            raise HandmapError(f"--hand {hand}: not a target hand")
 
 
 def graph_settings(args: argparse.Namespace, **more: object) -> dict[str, str]:
@@ -44,9 +73,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from shared.launch.graph import Graph
+    from shared.recording.folders import session_folder
     from shared.runtime.pacing import wait_for_signal
 
+    check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
+    if not os.environ.get("HANDMAP_OUT_DIR"):
+        # One folder for the session, chosen once: the recorder and the metrics logger, each picking its own
+        # from the time it starts, could pick two.
+        session = settings.get("HANDMAP_SESSION") or os.environ.get("HANDMAP_SESSION") or "default"
+        settings["HANDMAP_OUT_DIR"] = str(session_folder(session).resolve())
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -55,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
     )
     with graph:
         names = ", ".join(s.name for s in graph.specs)
+        out = settings.get("HANDMAP_OUT_DIR") or os.environ["HANDMAP_OUT_DIR"]
         print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
+        print(f"handmap up: recording to {out}", flush=True)
         wait_for_signal(stop, args.seconds)
     codes = graph.exit_codes
     bad = {n: c for n, c in codes.items() if c not in (0, None)}

@@ -4,14 +4,16 @@ that watches their liveliness. `handmap up`, `handmap run`, the pipeline benchma
 from __future__ import annotations
 
 import os
+import socket
 import threading
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import zenoh
 
+from shared.errors import HandmapError
 from shared.launch.compose import default_compose_file, load_compose, select
-from shared.launch.supervisor import Supervisor
+from shared.launch.supervisor import Supervisor, router_endpoint
 from shared.transport.config import settings_for
 from shared.transport.keys import Keys
 
@@ -41,6 +43,31 @@ class AliveWatch:
 
     def undeclare(self) -> None:
         self._sub.undeclare()
+
+
+LIVE_QUERY_S = 2.0  # [s] how long to ask a running router for its session's liveliness tokens
+
+
+def port_in_use(host: str, port: int) -> bool:
+    with socket.socket() as sock:
+        try:
+            sock.bind((host, port))
+        except OSError:
+            return True
+    return False
+
+
+def live_services(endpoint: str, keys: Keys, env: Mapping[str, str]) -> set[str]:
+    """The services holding liveliness tokens in `keys`' session, as seen through the router at `endpoint`."""
+    prefix = keys.alive("x")[:-1]
+    # A client's query is answered by the router at once; a fresh peer's, only once its routes are known.
+    env = {**env, "HANDMAP_CONNECT": endpoint, "HANDMAP_ZENOH_MODE": "client"}
+    try:
+        with zenoh.open(settings_for("observer", environ=env).build()) as session:
+            replies = session.liveliness().get(keys.alive_all, timeout=LIVE_QUERY_S)
+            return {str(r.ok.key_expr).removeprefix(prefix) for r in replies if r.ok is not None}
+    except zenoh.ZError:  # not a Zenoh router, or not one that lets us in
+        return set()
 
 
 class Graph:
@@ -87,8 +114,28 @@ class Graph:
             self._open_session()
         return self.alive.wait(name, timeout)
 
+    def _refuse_a_taken_port(self) -> None:
+        """A second graph on a router port in use would join the first one's routing (its services, on the same
+        session, would drive the first graph's hands): refuse, naming the live services found there."""
+        router = next((s for s in self.specs if s.argv[:1] == ["router"]), None)
+        endpoint = None if router is None else router_endpoint(router.environment)
+        if endpoint is None:
+            return
+        host = endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1"
+        if not port_in_use(host, endpoint[1]):
+            return
+        live = live_services(f"tcp/{host}:{endpoint[1]}", self.keys, self.env)
+        where = f"router port {endpoint[1]} is in use"
+        if live:
+            where += f" by a graph whose session {self.keys.session!r} has live services ({', '.join(sorted(live))})"
+        raise HandmapError(
+            f"{where}: another graph is running. Stop it, or start this one beside it with its own "
+            "--router-port N (and --session NAME)"
+        )
+
     def __enter__(self) -> Graph:
         try:
+            self._refuse_a_taken_port()
             self.supervisor.start(alive=self._alive, timeout=self.startup_timeout)
             if self.session is None:
                 self._open_session()

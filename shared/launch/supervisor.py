@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,8 @@ log = logging.getLogger("handmap.launch")
 CRASH_WINDOW_S = 10.0
 CRASH_LOOP_RESTARTS = 5
 CRASH_BACKOFF_S = 2.0
+STARTUP_POLL_S = 0.1  # [s] how often a start-up wait looks whether the child has exited
+LAST_LINES = 8  # a service's last output lines, shown when it fails to start
 
 
 @dataclass
@@ -37,6 +40,8 @@ class Child:
     recent: list[float] = field(default_factory=list)
     exit_codes: list[int] = field(default_factory=list)
     stopping: bool = False
+    up: bool = False  # came up once: from then on, an exit is a crash for the restart policy
+    last_lines: deque[str] = field(default_factory=lambda: deque(maxlen=LAST_LINES))
 
 
 def _die_with_parent() -> None:
@@ -50,7 +55,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def _router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
+def router_endpoint(env: Mapping[str, str]) -> tuple[str, int] | None:
     for endpoint in (env.get("HANDMAP_LISTEN") or "").split(","):
         proto, _, rest = endpoint.strip().partition("/")
         host, _, port = rest.rpartition(":")
@@ -116,18 +121,30 @@ class Supervisor:
         self._watcher.start()
 
     def _wait_up(self, child: Child, alive: Callable[[str, float], bool] | None, timeout: float) -> None:
-        endpoint = _router_endpoint(child.env) if child.spec.argv[:1] == ["router"] else None
-        if endpoint is not None:
-            host = endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1"
-            ok = wait_port(host, endpoint[1], timeout, child.process)
-        elif alive is not None:
-            ok = alive(child.spec.name, timeout)
-        else:
-            return
+        """Until `child` is up (its router port accepts connections, or its liveliness token is there); a child
+        that exits meanwhile fails the start at once: what failed before it was ever up (a port in use, a bad
+        option) fails again on a restart."""
+        endpoint = router_endpoint(child.env) if child.spec.argv[:1] == ["router"] else None
+        deadline = time.monotonic() + timeout
+        ok = False
+        while not ok and time.monotonic() < deadline:
+            if child.process is not None and child.process.poll() is not None:
+                break
+            step = min(STARTUP_POLL_S, max(0.0, deadline - time.monotonic()))
+            if endpoint is not None:
+                host = endpoint[0] if endpoint[0] not in ("0.0.0.0", "") else "127.0.0.1"
+                ok = wait_port(host, endpoint[1], step, child.process)
+            elif alive is not None:
+                ok = alive(child.spec.name, step)
+            else:
+                return
         if not ok:
             code = child.process.poll() if child.process else None
-            state = f"exited with code {code}" if code is not None else "is running but silent"
-            raise HandmapError(f"service {child.spec.name} did not come up within {timeout:.0f} s ({state})")
+            if code is not None:
+                last = "\n".join(f"  {line}" for line in child.last_lines) or "  (no output)"
+                raise HandmapError(f"service {child.spec.name} exited with code {code} while starting:\n{last}")
+            raise HandmapError(f"service {child.spec.name} did not come up within {timeout:.0f} s (running, silent)")
+        child.up = True
 
     def _spawn(self, child: Child) -> None:
         proc = subprocess.Popen(
@@ -146,8 +163,11 @@ class Supervisor:
         threading.Thread(target=self._pump, args=(child.spec.name, proc), daemon=True).start()
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
+        last = self.children[name].last_lines
         for line in proc.stdout:
-            self.output(name, line.rstrip("\n"))
+            line = line.rstrip("\n")
+            last.append(line)
+            self.output(name, line)
 
     def _watch(self) -> None:
         try:
@@ -162,7 +182,7 @@ class Supervisor:
         while not self._stopping.wait(0.02):
             for child in self.children.values():
                 proc = child.process
-                if proc is None or child.stopping:
+                if proc is None or child.stopping or not child.up:  # (start-up failures: `_wait_up` reports them)
                     continue
                 code = proc.poll()
                 if code is None:

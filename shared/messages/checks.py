@@ -21,19 +21,23 @@ MAX_AGE_NS = 10_000_000_000
 
 
 class SequenceCheck:
-    """Per publisher: sequence numbers must increase (a restarted publisher starts again at 1, which is allowed)."""
+    """Per publisher: sequence numbers must increase (a restarted publisher starts again at 1, which is allowed).
+
+    A stream has one publisher by design (one source, one mapper per hand): `check` returns the name of a
+    publisher when it is new beside another one, so that the service can say loudly that two drive it."""
 
     def __init__(self) -> None:
         self.last: dict[str, int] = {}
         self.gaps = 0  # messages missing between consecutive accepted ones
 
-    def check(self, publisher: str, seq: int) -> None:
+    def check(self, publisher: str, seq: int) -> str | None:
         last = self.last.get(publisher)
         if last is not None and seq <= last and seq != 1:
             raise MessageError("sequence", f"sequence number {seq} from {publisher!r} after {last}")
         if last is not None and seq > last + 1:
             self.gaps += seq - last - 1
         self.last[publisher] = seq
+        return publisher if last is None and len(self.last) > 1 else None
 
 
 def check_stamp(stamp_ns: int, now_ns: int | None = None) -> None:
@@ -54,6 +58,7 @@ class FrameCheck:
         self._limits = list(zip(hand.lower.tolist(), hand.upper.tolist()))
         self._low = hand.lower - PHYSICAL_MARGIN
         self._high = hand.upper + PHYSICAL_MARGIN
+        self.another_publisher: str | None = None  # set by the frame whose publisher joined another one
 
     def check(self, frame: HandJoints, now_ns: int | None = None) -> np.ndarray:
         hand = self.hand
@@ -83,5 +88,5 @@ class FrameCheck:
                 )
             q = hand.clamp(q)
         check_stamp(frame.header.stamp_ns, now_ns)
-        self.sequence.check(frame.header.publisher, frame.header.seq)
+        self.another_publisher = self.sequence.check(frame.header.publisher, frame.header.seq)
         return q

@@ -76,6 +76,7 @@ class MapperNode:
         self.last_frame_ns: int | None = None
         self.stale = False
         self.stale_holds = 0  # times the input went stale
+        self.other_publishers = 0  # publishers of PH frames that appeared beside the first
         self._last_repeat_ns = 0
 
     def on_control(self, msg: Control) -> None:
@@ -107,6 +108,13 @@ class MapperNode:
         except MessageError as exc:
             self.rejections.reject(exc, "ph frame")
             return None
+        if self.check.another_publisher:
+            self.other_publishers += 1
+            self.log.error(
+                "PH frames from %r beside %s: two sources drive this mapper (another graph on this session?)",
+                self.check.another_publisher,
+                ", ".join(repr(p) for p in self.check.sequence.last if p != self.check.another_publisher),
+            )
         result = self.session.step(q_primary, frame.header.stamp_ns)
         q = result.q
         hand = self.hand
@@ -117,8 +125,10 @@ class MapperNode:
             return None
         command = JointCommand(hand=hand.name, positions=q.tolist())
         lineage = command.lineage
-        lineage.source_seq = frame.header.seq
-        lineage.source_stamp_ns = frame.header.stamp_ns
+        # A frame fitted from keypoints descends from them: end to end starts where the keypoints were taken.
+        origin = frame.lineage if frame.HasField("lineage") else None
+        lineage.source_seq = frame.header.seq if origin is None else origin.source_seq
+        lineage.source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
         lineage.mapper_received_ns = now_ns
         lineage.mapper_compute_ns = result.compute_ns
         if self.stale:

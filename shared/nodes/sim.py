@@ -53,8 +53,8 @@ class CommandInbox:
 
     Commands arrive on the transport's threads while the ticks run on another, hence the lock."""
 
-    def __init__(self, hand: HandKinematics, rejections: Rejections):
-        self.hand, self.rejections = hand, rejections
+    def __init__(self, hand: HandKinematics, rejections: Rejections, log: logging.Logger):
+        self.hand, self.rejections, self.log = hand, rejections, log
         self.lock = threading.Lock()
         self.newest: np.ndarray | None = None
         self.receipts: list[CommandReceipt] = []
@@ -62,6 +62,7 @@ class CommandInbox:
         self.sequence = SequenceCheck()
         self.last_received_ns = 0
         self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
+        self.other_publishers = 0  # publishers of commands that appeared beside the first
 
     def receive(self, command: JointCommand, now_ns: int) -> bool:
         """Check and keep `command`, received at `now_ns`; False if rejected."""
@@ -96,7 +97,14 @@ class CommandInbox:
         if outside.any():
             i = int(np.flatnonzero(outside)[0])
             raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {q[i]:.4f} rad is outside its limits")
-        self.sequence.check(command.header.publisher, command.header.seq)
+        other = self.sequence.check(command.header.publisher, command.header.seq)
+        if other:
+            self.other_publishers += 1
+            self.log.error(
+                "commands from %r beside %s: two mappers drive this hand (another graph on this session?)",
+                other,
+                ", ".join(repr(p) for p in self.sequence.last if p != other),
+            )
         return q
 
     def stale(self, now_ns: int, limit_ns: int) -> bool:
@@ -142,7 +150,7 @@ class SimNode:
         )
         self.schedule = schedule or Schedule(config.physics_rate_hz)
         self.sim = SimulatedHand(self.hand, self.settings)
-        self.inbox = CommandInbox(self.hand, self.rejections)
+        self.inbox = CommandInbox(self.hand, self.rejections, self.log)
         self.every = max(1, round(config.physics_rate_hz / config.state_rate_hz))
         lead = config.phase_lead_ns
         self.lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
