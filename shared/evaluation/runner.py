@@ -81,7 +81,7 @@ class Plan:
 
 
 def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
-    """The protocol of Section 3 (experiments.md) as a motion, a duration, a stopping rule and an object."""
+    """The protocol of Meattini et al. (2022), Section 3, as a motion, a duration, a stopping rule and an object."""
     primary, target = mapper.primary, mapper.target
     if experiment == "tip_to_tip":
         # The whole PH motion on every TH (the same PH input for all); TH fingers follow their PH source fingers.
