@@ -29,6 +29,9 @@ from shared.nodes.source import SourceConfig, SourceNode
 from shared.simulation.scenarios import GraspObject, grasp_object
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
+HYBRIDS = ("distance", "workspace")
+# The TH fingers that must touch the object at the last frame for the grasp to count (None: every TH finger).
+GRASP_FINGERS: dict[str, tuple[str, ...] | None] = {"sphere": None, "cylinder": ("thumb", "index")}
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,7 @@ class Plan:
     stopping: tuple[str, ...]  # TH fingers
     obj: GraspObject | None
     snapshots: dict[str, float]  # label -> time [s] of a moment to draw (contact, grasp)
+    enforce: str | None = None  # the mapping the experiment enforces instead of the run's own (None: its own)
 
 
 def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
@@ -94,10 +98,14 @@ def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
                 snapshots[f"thumb–{f} contact"] = OPPOSING.index(source) * period + APPROACH + HOLD / 2
         return Plan(experiment, motion, motion.duration, (), None, snapshots)
     if experiment == "sphere":
+        # Only the joint mapping is enforced (the paper's protocol, "so both mappings coincide"): the hybrids run
+        # with k ≡ 0, which no PH motion could give the distance-based one (its thumb gain is 1 throughout,
+        # eq. 17). The Cartesian baseline keeps k ≡ 1 (reported as it comes).
         motion = closing(primary)
         duration = motion.duration + settings.settle
         obj = grasp_object("sphere", target.name, primary.name)
-        return Plan(experiment, motion, duration, target.fingers, obj, {"sphere grasp": duration})
+        enforce = "joint" if mapper.params.mode in HYBRIDS else None
+        return Plan(experiment, motion, duration, target.fingers, obj, {"sphere grasp": duration}, enforce)
     if experiment == "cylinder":
         # The thumb–index pinch in to contact and held (its release is not part of the grasp).
         motion = tip_to_tip(primary, ("index",))
@@ -149,6 +157,16 @@ class Trace:
     final_contacts: tuple[str, ...] = ()  # TH fingers touching the object at the last frame
     obj: GraspObject | None = None
     snapshots: dict[str, int] = field(default_factory=dict)  # label -> frame index
+    enforced: str | None = None  # the mapping the experiment ran instead of `mapping` (sphere hybrids: joint)
+    grasp_fingers: tuple[str, ...] = ()  # TH fingers that must touch at the last frame (no object: none)
+    contact_gain: dict[str, float] = field(default_factory=dict)  # TH finger -> the index's k at its first touch
+
+    @property
+    def grasped(self) -> bool | None:
+        """Every finger of `grasp_fingers` touches the object at the last frame (None: no object)."""
+        if self.obj is None:
+            return None
+        return all(f in self.final_contacts for f in self.grasp_fingers)
 
 
 def make_mapper(
@@ -168,6 +186,9 @@ def run(
     distance-mode mapper of the same hands (for its gains only)."""
     primary, target = mapper.primary, mapper.target
     p = plan(experiment, mapper, settings)
+    own_mode, parameters = mapper.params.mode, mapper.params.as_dict()
+    if p.enforce is not None and p.enforce != mapper.params.mode:
+        mapper = Mapper(primary, target, mapper.params.replace(mode=p.enforce))
     n = round(p.duration * settings.frame_rate) + 1
     times = np.arange(n) / settings.frame_rate
     q_ph = np.empty((n, primary.nq))
@@ -197,6 +218,8 @@ def run(
         sim.place(p.obj)
     graph = LockStep(source, mapper_node, sim)
     contact_time: dict[str, float] = {}
+    contact_gain: dict[str, float] = {}
+    index = "index" if "index" in target.fingers else target.fingers[1]
     touching: set[str] = set()
     try:
         for i, t in enumerate(times):
@@ -212,18 +235,21 @@ def run(
                 if p.obj is not None:
                     touching = object_touches(step.state, target.config)
                     for finger in touching:
-                        contact_time.setdefault(finger, float(t))
+                        if finger not in contact_time:
+                            contact_time[finger] = float(t)
+                            contact_gain[finger] = float(k[i, target.fingers.index(index)])
     finally:
         if sim is not None:
             sim.close()
     snapshots = {label: int(np.argmin(np.abs(times - at))) for label, at in p.snapshots.items()}
     held = {f for f in p.stopping if f in contact_time and target.config.finger(f).source in source.hold.held}
+    required = GRASP_FINGERS.get(experiment) or target.fingers
     return Trace(
         hand=target.name,
-        mapping=mapper.params.mode,
+        mapping=own_mode,
         experiment=experiment,
         fingers=target.fingers,
-        parameters=mapper.params.as_dict(),
+        parameters=parameters,
         t=times,
         q_primary=q_ph,
         q_command=q_cmd,
@@ -237,6 +263,9 @@ def run(
         final_contacts=tuple(f for f in target.fingers if f in touching),
         obj=p.obj,
         snapshots=snapshots,
+        enforced=p.enforce if p.enforce != own_mode else None,
+        grasp_fingers=tuple(required) if p.obj is not None else (),
+        contact_gain=contact_gain,
     )
 
 

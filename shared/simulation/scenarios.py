@@ -1,11 +1,17 @@
 """Where the grasp scenarios put their object for a target hand, so the service simulator and the evaluation
 place the same object at the same spot.
 
-- sphere: centred on the target fingertips' centroid when the joint-mapped PH hand is closed, with half the mean
-  distance of the open-hand tips from that centre as radius (kept clear of the palm), so every finger meets it
-  on its way in;
+- sphere: the sphere the joint-mapped hand closes on (`sphere_for`). The PH closing motion (`motions.closing`)
+  is mapped through the joint map; the TH's open and closed poses give, for a candidate centre c, each finger's
+  distance from c to its nearest link surface (PyBullet's collision shapes, no dynamics): d_f,open and d_f,closed.
+  The radius is halfway between the farthest closed finger and the nearest open one, so every finger (the thumb
+  included) starts clear of the sphere and ends pressing into it; the centre maximizes that margin (Nelder–Mead
+  from the closed fingertips' centroid); the radius is capped at `SPHERE_MAX_RADIUS_FRACTION` of the TH's open
+  thumb–index tip distance, a hand-sized object (without the cap the margin grows with ever larger spheres
+  resting on the fingertips).
 - cylinder: a thin rod (axis along the hand frame's x) centred where the target's thumb and index tips meet when
-  the PH pinch is mapped Cartesian, so the pinch closes on it.
+  the PH pinch is mapped Cartesian, so the pinch closes on it. (The evaluation places its own per mapping:
+  `shared.evaluation.runner.place_cylinder`.)
 """
 
 from __future__ import annotations
@@ -15,14 +21,16 @@ from functools import cache
 
 import numpy as np
 
-from shared.hands import load_hand
-from shared.human.motions import closing, contact_pose, open_pose
+from shared.hands import HandKinematics, load_hand
+from shared.human.motions import closing, contact_pose
 from shared.mapping import build_mapper
 from shared.mapping.joint_map import JointMap
 
 SHAPES = ("sphere", "cylinder")
 CYLINDER_RADIUS = 0.004  # [m]
 CYLINDER_LENGTH = 0.08  # [m]
+SPHERE_MAX_RADIUS_FRACTION = 0.3  # [-] of the TH's open thumb–index tip distance
+PROBE_REACH = 1.0  # [m] distances beyond this are not looked for
 
 
 @dataclass(frozen=True)
@@ -34,22 +42,98 @@ class GraspObject:
     length: float = 0.0  # cylinders [m]
 
 
+@dataclass(frozen=True)
+class SpherePlacement:
+    """How `sphere_for` chose the sphere: the margin [m] (every finger's links at least this far outside it in the
+    open hand and inside it in the closed one), the radius cap [m], and each finger's distances [m]."""
+
+    sphere: GraspObject
+    margin: float
+    radius_cap: float
+    open_distance: dict[str, float]
+    closed_distance: dict[str, float]
+
+
+class _Probe:
+    """Distances from a point to each finger's links (collision shapes) of the TH at a pose."""
+
+    def __init__(self, hand: HandKinematics):
+        import pybullet
+
+        from shared.simulation.hand import SimulatedHand
+
+        self._pb = pybullet
+        self.sim = SimulatedHand(hand)
+        c = self.sim.client
+        shape = pybullet.createCollisionShape(pybullet.GEOM_SPHERE, radius=1e-6, physicsClientId=c)
+        self.body = pybullet.createMultiBody(0.0, shape, basePosition=[0.0, 0.0, 10.0], physicsClientId=c)
+
+    def distances(self, q: np.ndarray, centre: np.ndarray) -> dict[str, float]:
+        pb, sim = self._pb, self.sim
+        sim.reset(q)
+        pb.resetBasePositionAndOrientation(
+            self.body, [float(v) for v in centre], [0, 0, 0, 1], physicsClientId=sim.client
+        )
+        out = {}
+        for finger, links in sim.finger_links.items():
+            points = [
+                p[8]
+                for link in links
+                for p in pb.getClosestPoints(
+                    sim.body, self.body, PROBE_REACH, linkIndexA=link, physicsClientId=sim.client
+                )
+            ]
+            out[finger] = min(points, default=PROBE_REACH)
+        return out
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+@cache
+def sphere_for(target: str, primary: str = "paradigmatic") -> SpherePlacement:
+    """The sphere of the sphere grasp for `target` (module docstring), with how it was chosen."""
+    from scipy.optimize import minimize
+
+    ph, th = load_hand(primary), load_hand(target)
+    joint_map = JointMap(ph, th)
+    motion = closing(ph)
+    q_open, q_closed = joint_map(motion.at(0.0)), joint_map(motion.at(motion.duration))
+    tips_open = th.tip_positions(q_open)
+    d_open = float(np.linalg.norm(tips_open[th.fingers.index("index")] - tips_open[th.fingers.index("thumb")]))
+    cap = SPHERE_MAX_RADIUS_FRACTION * d_open
+    probe = _Probe(th)
+    try:
+
+        def fit(centre: np.ndarray) -> tuple[float, float, dict[str, float], dict[str, float]]:
+            far, near = probe.distances(q_open, centre), probe.distances(q_closed, centre)
+            lo, hi = max(near.values()), min(far.values())
+            radius = min(0.5 * (lo + hi), cap)
+            return min(hi - radius, radius - lo), radius, far, near
+
+        start = th.tip_positions(q_closed).mean(axis=0)
+        simplex = start + np.vstack([np.zeros(3), 0.02 * np.eye(3)])
+        best = minimize(
+            lambda c: -fit(c)[0],
+            start,
+            method="Nelder-Mead",
+            options={"xatol": 1e-4, "fatol": 1e-5, "initial_simplex": simplex},
+        )
+        margin, radius, far, near = fit(best.x)
+    finally:
+        probe.close()
+    sphere = GraspObject("sphere", "sphere", tuple(float(v) for v in best.x), float(radius))
+    return SpherePlacement(sphere, float(margin), float(cap), far, near)
+
+
 @cache
 def grasp_object(scenario: str, target: str, primary: str = "paradigmatic") -> GraspObject | None:
     """The object of `scenario` for the target hand, or None for scenarios without one."""
     if scenario not in SHAPES:
         return None
-    ph, th = load_hand(primary), load_hand(target)
     if scenario == "sphere":
-        joint_map = JointMap(ph, th)
-        q_closed = closing(ph).at(1e9)
-        tips_closed = th.tip_positions(joint_map(q_closed))
-        centre = tips_closed.mean(axis=0)
-        tips_open = th.tip_positions(joint_map(open_pose(ph)))
-        # Half the tips' travel, and clear of the palm (the hand frame's z is the palm normal).
-        reach = 0.5 * np.linalg.norm(tips_open - centre, axis=1).mean()
-        radius = float(np.clip(min(reach, 0.8 * centre[2]), 0.01, 0.05))
-        return GraspObject("sphere", "sphere", tuple(float(v) for v in centre), radius)
+        return sphere_for(target, primary).sphere
+    ph, th = load_hand(primary), load_hand(target)
     mapper = build_mapper(primary, target, {"mode": "cartesian"})
     q = np.array(contact_pose(ph.name, "index"))
     result = None
