@@ -9,6 +9,9 @@ Per TH finger other than the thumb (the thumb–finger pair is what both errors 
   `settle` seconds), every non-thumb finger;
 - cylinder_joint_error [rad]: that joint error at the cylinder grasp (the last frame, the end of the pinch's
   hold), the index — the finger that pinches.
+The grasp metrics exist only where the grasp happened (`grasped`: the thumb and every finger the grasp needs —
+sphere: all of them, cylinder: the index — touch the object at the last frame); elsewhere they are null, with the
+reason in `note`.
 A metric's value is the mean of its per-finger values over the fingers that have frames (each finger counts once,
 however long its window). The windows of the hybrids are their own gains; the baselines have none (joint k ≡ 0,
 cartesian k ≡ 1), so theirs are the frames where the distance-based gain of the same PH frame is 1 or 0.
@@ -112,21 +115,37 @@ def grasp_metric(trace: Trace, quality: Quality) -> dict:
         return {f: float(errs[c]) for f, c in zip(fingers, cols)}
 
     obj = trace.obj
-    return _entry(
+    grasped = bool(trace.grasped)
+    per, per_sim = at_grasp(trace.q_command), None if trace.q_sim is None else at_grasp(trace.q_sim)
+    missing = [f for f in trace.grasp_fingers if f not in trace.final_contacts]
+    if not grasped:
+        per = dict.fromkeys(per, None)
+        per_sim = None if per_sim is None else dict.fromkeys(per_sim, None)
+    entry = _entry(
         trace,
         metric,
-        at_grasp(trace.q_command),
-        None if trace.q_sim is None else at_grasp(trace.q_sim),
-        frames=dict.fromkeys(fingers, 1),
+        per,
+        per_sim,
+        frames=dict.fromkeys(fingers, 1 if grasped else 0),
         window=f"the grasp: the last frame, t = {trace.t[-1]:.2f} s",
         contact_time_s={f: round(t, 4) for f, t in sorted(trace.contact_time.items())},
+        contact_gain={f: round(k, 4) for f, k in sorted(trace.contact_gain.items())},
         held=list(trace.held),
         final_contacts=list(trace.final_contacts),
-        grasped=all(f in trace.final_contacts for f in ("thumb", *fingers)),
+        touching=list(trace.final_contacts),
+        grasp_fingers=list(trace.grasp_fingers),
+        grasped=grasped,
+        enforced_mapping=trace.enforced,
         object=None
         if obj is None
         else {"shape": obj.shape, "position_m": list(obj.position), "radius_m": obj.radius, "length_m": obj.length},
     )
+    if not grasped:
+        entry["note"] = (
+            f"no grasp: {', '.join(missing)} not touching the {obj.shape if obj else 'object'} at the last frame "
+            f"(touching: {', '.join(trace.final_contacts) or 'nothing'}), so no value at the grasp"
+        )
+    return entry
 
 
 def tip_contacts(trace: Trace, quality: Quality) -> list[dict]:

@@ -39,16 +39,30 @@ The four metrics (Figure 6 of the paper):
   baseline's joint error is 0 by construction); `value_sim` from the simulator's joint positions after the frame's
   physics steps (what the simulated robot reached: tracking lag, and where an object blocks a finger, the
   object's push).
-- **The grasp** is the last frame of the run: for the sphere, the closed PH held `settle` seconds after its
-  4 s closing (so that the simulated fingers come to rest); for the cylinder, the end of the 0.5 s hold of the
-  thumb–index pinch. A PH finger stops (holds the joint values of the frame whose command made the contact) as soon
-  as its TH finger, any link of it, touches the object in the simulator; in the sphere every finger stops, in the
-  cylinder the thumb and the index. `grasped`: the thumb and the metric's fingers touch the object at the last frame.
-- **Objects.** The sphere is the scenario's (`scenarios.grasp_object`: centred on the joint-mapped closed hand's
-  fingertips, so the same for every mapping). The cylinder keeps the scenario's size, but is placed for each
-  TH *and mapping* where that mapping puts the TH thumb and index tips when the PH tips meet (a mapper-only run of
-  the pinch to the contact; the midpoint of the two tips). The scenario's placement solves the pinch with the pure
-  Cartesian mapping from the joint map, which is not where the hybrids' tips meet, so their pinch would miss it.
+- **The grasp** is the last frame: for the sphere, the closed PH held `settle` seconds after its 4 s closing (so
+  that the simulated fingers come to rest); for the cylinder, the end of the 0.5 s hold of the thumb–index pinch.
+  A PH finger stops (holds the joint values of the frame whose command made the contact) as soon as its TH finger,
+  any link of it, touches the object in the simulator; in the sphere every finger stops, in the cylinder the thumb
+  and the index. `grasped`: the thumb and every finger the grasp needs (sphere: all the TH's fingers; cylinder:
+  the index) touch the object at the last frame. The grasp metrics are given only where the grasp happened:
+  elsewhere they are null, with the reason in the note (a metric "at the grasp" of a grasp that did not happen
+  would measure nothing).
+- **Sphere: the joint mapping enforced.** As in the paper ("only the joint mapping is enforced here, so both
+  mappings coincide"), the hybrids run the sphere with k ≡ 0: the joint mapping. No PH motion could give that
+  through the distance-based gains, whose thumb gain is 1 throughout (eq. 17). So distance, workspace and joint
+  command the same joints frame by frame and give the same figures (`enforced_mapping`: joint); the Cartesian
+  baseline keeps k ≡ 1.
+- **Objects.** The sphere is the scenario's (`scenarios.sphere_for`, the same for every mapping of a TH), chosen
+  from the hand's geometry, not from any result: the PH closing mapped through the joint map gives the TH's open
+  and closed poses; for a centre c, each finger's distance from c to its nearest link surface (PyBullet collision
+  shapes) in the open and the closed pose; the radius halfway between the farthest closed finger and the nearest
+  open one, so that every finger, the thumb included, starts clear of the sphere and ends pressing into it; the
+  centre maximizes that margin; the radius at most 0.3 × the TH's open thumb–index tip distance (a hand-sized
+  object). The cylinder keeps the scenario's size, but is placed for each TH *and mapping* where that mapping
+  puts the TH thumb and index tips when the PH tips meet (a mapper-only run of the pinch to the contact; the
+  midpoint of the two tips). The scenario's placement solves the pinch with the pure Cartesian mapping from the
+  joint map, which is not where the hybrids' tips meet. `contact_gain`: the index's gain k when each finger first
+  touched (1: in the Cartesian phase; 0: still on the joint map).
 - **Motions.** tip_to_tip: the PH thumb meets index, middle, ring and little in turn (1.5 s in, 0.5 s held, 1.5 s
   out each); every TH gets the whole PH motion, its fingers following the PH fingers that drive them (3-fingered:
   index, middle; Allegro: index, middle, ring). sphere: every PH flexion joint closes uniformly over 4 s. cylinder:
@@ -91,6 +105,49 @@ def summary_rows(results: dict[str, Any], key: str = "value") -> list[list[Any]]
 def summary_header(results: dict[str, Any]) -> list[str]:
     metrics = [m for m in METRICS if any(e["metric"] == m for e in results["results"])]
     return ["hand", "mapping", *[f"{m} [{UNITS[m]}]" for m in metrics]]
+
+
+COINCIDE_WHY = {
+    "tip_to_tip": "each mapping its own gains (the baselines k ≡ 0 and k ≡ 1): none is expected to coincide",
+    "sphere": "distance and workspace enforce the joint mapping there (k ≡ 0, the paper's protocol), so they "
+    "command what joint commands, frame by frame; the Cartesian baseline keeps k ≡ 1",
+    "cylinder": "each mapping its own pinch, the rod placed where that mapping's tips meet: none is expected to "
+    "coincide",
+}
+
+
+def coinciding(results: dict[str, Any], experiment: str) -> list[list[Any]]:
+    """Per hand, the groups of mappings whose entries of `experiment` hold the same figures (value, per finger,
+    value_sim): [hand, "a = b = c", ...]."""
+    rows = []
+    for hand in results["hands"]:
+        entries = [e for e in results["results"] if e["hand"] == hand and e["experiment"] == experiment]
+        groups: dict[str, list[str]] = {}
+        without = []
+        for mapping in results["mappings"]:
+            own = [e for e in entries if e["mapping"] == mapping]
+            if not own:
+                continue
+            if all(e["value"] is None for e in own):  # nothing to compare (no grasp): not "the same figures"
+                without.append(mapping)
+                continue
+            key = repr([(e["metric"], e["value"], e["per_finger"], e["value_sim"]) for e in own])
+            groups.setdefault(key, []).append(mapping)
+        same = [" = ".join(g) for g in groups.values() if len(g) > 1]
+        rows.append([hand, "; ".join(same) or "none", ", ".join(without) or "–"])
+    return rows
+
+
+def success_rows(results: dict[str, Any]) -> list[list[Any]]:
+    table = results.get("grasp_success") or {}
+    rows = []
+    for experiment, per_mapping in table.items():
+        cells = [per_mapping.get(m) for m in results["mappings"]]
+        total = [sum(c[k] for c in cells if c) for k in ("grasped", "runs")]
+        rows.append(
+            [experiment, *[f"{c['grasped']}/{c['runs']}" if c else "–" for c in cells], f"{total[0]}/{total[1]}"]
+        )
+    return rows
 
 
 def write_figures(results: dict[str, Any], raw: dict[str, Any], out: Path) -> dict[str, Path]:
@@ -162,21 +219,33 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path) -
         ]
         lines += [f"### {metric} [{UNITS[metric]}]", ""]
         lines += _table(["hand", "mapping", *fingers, "frames per finger", "note"], rows)
-    grasps = [e for e in results["results"] if e["experiment"] in ("sphere", "cylinder")]
+    lines += ["## Which mappings coincide, and why", ""]
+    for experiment in results["experiments"]:
+        lines += [f"**{experiment}**: {COINCIDE_WHY.get(experiment, '')}.", ""]
+        lines += _table(
+            ["hand", "mappings with the same figures", "no figures (no grasp)"], coinciding(results, experiment)
+        )
+    grasps = [e for e in results["results"] if "grasped" in e]
     if grasps:
+        lines += ["## Grasp success (runs grasped / runs, over the hands)", ""]
+        lines += _table(["experiment", *results["mappings"], "all"], success_rows(results))
         lines += ["## Grasps: which TH fingers touched the object, and when", ""]
         rows = [
             [
                 e["experiment"],
                 e["hand"],
-                e["mapping"],
-                ", ".join(f"{f} {t:.2f} s" for f, t in e["contact_time_s"].items()) or "none",
-                ", ".join(e["final_contacts"]) or "none",
+                e["mapping"] + (f" (runs {e['enforced_mapping']})" if e.get("enforced_mapping") else ""),
+                ", ".join(
+                    f"{f} {t:.2f} s (k {e['contact_gain'].get(f, 0.0):.2f})" for f, t in e["contact_time_s"].items()
+                )
+                or "none",
+                ", ".join(e["touching"]) or "none",
                 "yes" if e["grasped"] else "no",
             ]
             for e in grasps
         ]
-        lines += _table(["experiment", "hand", "mapping", "first contact", "touching at the grasp", "grasped"], rows)
+        header = ["experiment", "hand", "mapping", "first contact (index k then)", "touching at the grasp", "grasped"]
+        lines += _table(header, rows)
     if results["tip_contacts"]:
         lines += ["## Tip contact (tip-to-tip): TH thumb–finger tip distance while the PH tips touch [mm]", ""]
         rows = [

@@ -57,6 +57,35 @@ def software() -> dict[str, Any]:
     }
 
 
+GRASP_KEYS = (
+    "hand",
+    "mapping",
+    "experiment",
+    "grasped",
+    "touching",
+    "grasp_fingers",
+    "held",
+    "enforced_mapping",
+    "contact_time_s",
+    "contact_gain",
+)
+
+
+def grasps(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (hand, mapping, experiment) with an object: whether it grasped, and which TH fingers touched."""
+    return [{k: e[k] for k in GRASP_KEYS} for e in entries if "grasped" in e]
+
+
+def grasp_success(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, int]]]:
+    """experiment -> mapping -> {"grasped", "runs"} over the hands."""
+    out: dict[str, dict[str, dict[str, int]]] = {}
+    for g in rows:
+        cell = out.setdefault(g["experiment"], {}).setdefault(g["mapping"], {"grasped": 0, "runs": 0})
+        cell["runs"] += 1
+        cell["grasped"] += int(g["grasped"])
+    return out
+
+
 def build_results(config: EvalConfig, raw: dict[str, Any], command: str | None = None) -> dict[str, Any]:
     main = raw["main"]
     by_pair = {(r["hand"], r["mapping"]): r["parameters"] for r in main}
@@ -81,12 +110,16 @@ def build_results(config: EvalConfig, raw: dict[str, Any], command: str | None =
         }
         for r in [*main, *raw["sweep_runs"]]
     ]
+    entries = ordered_entries(config, main)
+    grasp_rows = grasps(entries)
     return {
         "hands": list(config.hands),
         "mappings": list(config.mappings),
         "experiments": list(config.experiments),
         "metrics": {m: {"unit": UNITS[m]} for m in METRICS},
-        "results": ordered_entries(config, main),
+        "results": entries,
+        "grasps": grasp_rows,
+        "grasp_success": grasp_success(grasp_rows),
         "tip_contacts": sorted(
             (c for r in main for c in r["tip_contacts"]),
             key=lambda c: (config.hands.index(c["hand"]), config.mappings.index(c["mapping"])),
