@@ -53,7 +53,7 @@ def test_results_have_every_field_with_finite_values(results: dict) -> None:
         if any(v is None for v in values):
             assert e.get("note"), f"{e['mapping']} {e['metric']}: a null without a note"
         assert all(math.isfinite(v) for v in values if v is not None)
-        assert e["value"] is not None
+        assert e["value"] is not None or e.get("grasped") is False  # only a grasp that did not happen has none
     for mapping in ("joint", "cartesian"):
         params = results["parameters"]["mapping"][HAND][mapping]
         assert params["mode"] == mapping and {"r_in", "r_out", "s"} <= set(params)
@@ -64,10 +64,13 @@ def test_results_have_every_field_with_finite_values(results: dict) -> None:
 
 
 def test_joint_baseline_has_zero_joint_error(results: dict) -> None:
-    """The joint baseline's command is the joint map itself, so its joint error is exactly 0 on every finger."""
+    """The joint baseline's command is the joint map itself, so its joint error is exactly 0 on every finger; its
+    cylinder pinch never closes on the rod, so there is no grasp to measure it at."""
     for e in results["results"]:
-        if e["mapping"] == "joint" and e["metric"] in ("joint_error_cartesian_phase", "cylinder_joint_error"):
+        if e["mapping"] == "joint" and e["metric"] == "joint_error_cartesian_phase":
             assert e["value"] == 0.0 and all(v == 0.0 for v in e["per_finger"].values())
+    cylinder = next(e for e in results["results"] if e["mapping"] == "joint" and e["experiment"] == "cylinder")
+    assert not cylinder["grasped"] and cylinder["value"] is None and cylinder["note"].startswith("no grasp")
     windows = [e for e in results["results"] if e["metric"] == "joint_error_cartesian_phase"]
     assert all(n > 0 for e in windows for n in e["frames"].values()), "the distance-based k = 1 window is empty"
 
@@ -87,6 +90,12 @@ def test_grasps_stop_the_primary_fingers(results: dict) -> None:
     assert sphere["object"]["shape"] == "sphere"
     cylinder = next(e for e in results["results"] if e["experiment"] == "cylinder" and e["mapping"] == "cartesian")
     assert cylinder["grasped"] and {"thumb", "index"} <= set(cylinder["held"])
+    grasps = {(g["mapping"], g["experiment"]): g for g in results["grasps"]}
+    assert set(grasps) == {(m, x) for m in ("joint", "cartesian") for x in ("sphere", "cylinder")}
+    for (mapping, experiment), g in grasps.items():
+        assert g["grasped"] == all(f in g["touching"] for f in g["grasp_fingers"])
+        cell = results["grasp_success"][experiment][mapping]
+        assert cell == {"grasped": int(g["grasped"]), "runs": 1}
 
 
 def test_report_and_valid_pngs(evaluation: Path) -> None:

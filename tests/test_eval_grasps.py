@@ -1,0 +1,98 @@
+"""The evaluation's grasps (issue 22): the sphere on the joint mapping alone, the cylinder pinched by the hybrids,
+and `grasped` / the grasp metrics consistent with the simulator's contacts.
+
+Single experiments through `run_named` (no suite, no report): each run is a few seconds of lock-step.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from shared.evaluation.metrics import grasp_metric
+from shared.evaluation.runner import HYBRIDS, Trace, run_named
+from shared.evaluation.suite import HANDS
+from shared.hands import load_hand
+from shared.metrics.quality import Quality
+
+
+@cache
+def _trace(hand: str, mapping: str, experiment: str) -> Trace:
+    return run_named(hand, mapping, experiment)
+
+
+def _entry(trace: Trace) -> dict:
+    return grasp_metric(trace, Quality(load_hand("paradigmatic"), load_hand(trace.hand)))
+
+
+@pytest.mark.parametrize("hand", HANDS)
+def test_sphere_hybrids_coincide_with_the_joint_mapping(hand: str) -> None:
+    """The sphere enforces the joint mapping (the paper's protocol): distance and workspace command exactly what
+    joint commands, so their figures are the joint baseline's; and the joint mapping grasps, every finger on it."""
+    joint = _trace(hand, "joint", "sphere")
+    baseline = _entry(joint)
+    assert joint.grasped and set(joint.final_contacts) == set(joint.fingers), joint.final_contacts
+    assert baseline["value"] is not None and baseline["value_sim"] is not None
+    for mapping in HYBRIDS:
+        trace = _trace(hand, mapping, "sphere")
+        assert trace.mapping == mapping and trace.enforced == "joint"
+        assert np.array_equal(trace.q_command, joint.q_command)
+        assert np.array_equal(trace.q_sim, joint.q_sim)
+        assert not trace.k.any()
+        entry = _entry(trace)
+        for key in ("value", "per_finger", "value_sim", "per_finger_sim", "grasped", "touching", "contact_time_s"):
+            assert entry[key] == baseline[key], key
+
+
+# Not yet (issue 22 open on these): the rod where these mappings' tips meet is reached first in the joint phase —
+# the distance-based TH thumb (k_T ≡ 1) sits within a few mm of the meeting point from the first frames (dlr_hit2,
+# ubhand4), or the index's joint-phase path crosses it (dlr_hit2 workspace); a finger held early keeps the PH pinch
+# from closing (three_finger distance: the thumb at k = 0.34; allegro: the coupled thumb pulls the index off).
+CYLINDER_NOT_YET = {
+    ("three_finger", "distance"): "thumb touches first at k = 0.34 and is held; the index never reaches the rod",
+    ("allegro", "distance"): "the index loses the rod when the thumb arrives (coupled IK)",
+    ("allegro", "workspace"): "the index touches at k = 0.71 and is held; the thumb never reaches the rod",
+    ("dlr_hit2", "distance"): "thumb on the rod from t = 0.02 s, index at k = 0: joint-phase contacts",
+    ("dlr_hit2", "workspace"): "the index's joint-phase path crosses the rod (k = 0)",
+    ("ubhand4", "distance"): "thumb on the rod from t = 0.07 s (k_T ≡ 1 puts it there); the index never reaches",
+}
+
+
+@pytest.mark.parametrize(
+    ("hand", "mapping"),
+    [
+        pytest.param(h, m, marks=pytest.mark.xfail(strict=True, reason=CYLINDER_NOT_YET[(h, m)]))
+        if (h, m) in CYLINDER_NOT_YET
+        else (h, m)
+        for h in HANDS
+        for m in HYBRIDS
+    ],
+)
+def test_every_hybrid_cylinder_run_grasps(hand: str, mapping: str) -> None:
+    """Thumb and index touch the rod at the end of the pinch's hold, both PH fingers held there, the index having
+    first touched in the Cartesian phase (k = 1: the pinch, not the joint map, closed on the rod)."""
+    trace = _trace(hand, mapping, "cylinder")
+    assert trace.grasped, f"touching at the grasp: {trace.final_contacts}"
+    assert {"thumb", "index"} <= set(trace.held)
+    assert trace.contact_gain["index"] >= 0.99, trace.contact_gain
+
+
+@pytest.mark.parametrize(("hand", "mapping", "experiment"), [("three_finger", "joint", "cylinder")])
+def test_grasped_follows_the_contacts_and_gates_the_metric(hand: str, mapping: str, experiment: str) -> None:
+    """`grasped` is exactly "every finger the grasp needs touches at the last frame"; without a grasp the metric
+    at the grasp is null, with the reason. (The joint map does not pinch: its tips never reach the rod.)"""
+    for trace in (_trace(hand, mapping, experiment), _trace(hand, "joint", "sphere")):
+        entry = _entry(trace)
+        assert entry["grasped"] == all(f in entry["touching"] for f in entry["grasp_fingers"])
+        assert entry["touching"] == list(trace.final_contacts)
+        assert set(entry["held"]) <= set(entry["contact_time_s"])
+        assert "thumb" in entry["grasp_fingers"]
+        if entry["grasped"]:
+            assert entry["value"] is not None and all(v is not None for v in entry["per_finger"].values())
+        else:
+            assert entry["value"] is None and entry["value_sim"] is None
+            assert all(v is None for v in entry["per_finger"].values())
+            assert entry["note"].startswith("no grasp")
+    assert not _entry(_trace(hand, mapping, experiment))["grasped"]
