@@ -17,8 +17,10 @@ from shared.messages import (
     SCHEMA_VERSION,
     Control,
     HandJoints,
+    HandKeypoints,
     HandState,
     JointCommand,
+    KeypointFit,
     MappingInfo,
     Stamper,
     decode,
@@ -42,7 +44,17 @@ def samples() -> list:
     tip.tip_orientation.w = 1.0
     state.receipts.add(command_seq=3, command_stamp_ns=5, received_ns=6).lineage.source_seq = 2
     control = Control(action=Control.SET_PARAMETERS, parameters_json='{"r_in": 0.02}', hand="allegro")
-    return [frame, command, info, state, control]
+    fitted = HandJoints(hand="paradigmatic", positions=[0.1] * 20, scenario="keypoints")
+    fitted.lineage.source_seq, fitted.lineage.source_stamp_ns = 4, 456
+    keypoints = HandKeypoints(
+        side="left", layout="mediapipe21", positions_m=[0.01] * 63, confidence=[0.9] * 21, capture_stamp_ns=455
+    )
+    fit = KeypointFit(input="video", fit_us=120.5, keypoints_m=[0.02] * 63, fitted_m=[0.021] * 63)
+    fit.residual_m.extend([0.001] * 21)
+    fit.human_distance_m.extend([0.03] * 4)
+    fit.ph_distance_m.extend([0.02] * 4)
+    fit.lineage.CopyFrom(fitted.lineage)
+    return [frame, command, info, state, control, fitted, keypoints, fit]
 
 
 @pytest.mark.parametrize("message", samples(), ids=lambda m: m.DESCRIPTOR.name)
@@ -54,6 +66,14 @@ def test_every_message_round_trips(message) -> None:
     assert decoded.header.schema_version == SCHEMA_VERSION
     assert decoded.header.seq == 1 and decoded.header.stamp_ns == stamp
     assert decoded.header.message_type == message.DESCRIPTOR.full_name
+
+
+def test_the_keypoint_fields_leave_old_messages_as_they_were() -> None:
+    """HandJoints gained an optional lineage: a frame without one is the same bytes as before, same version."""
+    frame = HandJoints(hand="paradigmatic", positions=[0.1] * 20)
+    Stamper("glove").stamp(frame)
+    decoded = decode(frame.SerializeToString(), HandJoints)
+    assert not decoded.HasField("lineage") and decoded.header.schema_version == SCHEMA_VERSION == 1
 
 
 def test_sequence_numbers_count_per_publisher() -> None:
@@ -121,6 +141,9 @@ def test_every_key_has_its_message_type() -> None:
     assert keys.message_type(keys.control) is Control
     for stream, kind in STREAM_TYPES.items():
         assert keys.message_type(f"handmap/s1/th/allegro/{stream}") is kind
+    assert keys.message_type(keys.ph_keypoints) is HandKeypoints
+    assert keys.message_type(keys.ph_fit) is KeypointFit
+    assert keys.message_type("handmap/s1/ph/other") is None
     assert keys.message_type(keys.alive("mapper-allegro")) is None
     assert keys.message_type("handmap/other/ph/joints") is None
 

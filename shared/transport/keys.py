@@ -1,6 +1,8 @@
 """Every key expression of a session, in one place.
 
 handmap/<session>/ph/joints              primary-hand frames            HandJoints    reliable stream
+handmap/<session>/ph/keypoints           a hand tracker's 3-D keypoints HandKeypoints reliable stream
+handmap/<session>/ph/fit                 how each keypoint frame fitted KeypointFit   reliable stream
 handmap/<session>/th/<hand>/command      mapper → simulator             JointCommand  latest value
 handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingInfo   reliable stream
 handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
@@ -19,7 +21,16 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf.message import Message
 
 from shared.errors import ParameterError
-from shared.messages import Control, HandJoints, HandState, JointCommand, MappingInfo, ServiceStatus
+from shared.messages import (
+    Control,
+    HandJoints,
+    HandKeypoints,
+    HandState,
+    JointCommand,
+    KeypointFit,
+    MappingInfo,
+    ServiceStatus,
+)
 
 ROOT = "handmap"
 DEFAULT_SESSION = "default"
@@ -51,6 +62,14 @@ class Keys:
     @property
     def ph_joints(self) -> str:
         return f"{self.prefix}/ph/joints"
+
+    @property
+    def ph_keypoints(self) -> str:
+        return f"{self.prefix}/ph/keypoints"
+
+    @property
+    def ph_fit(self) -> str:
+        return f"{self.prefix}/ph/fit"
 
     def command(self, hand: str) -> str:
         return f"{self.prefix}/th/{check_name(hand, 'hand name')}/command"
@@ -91,8 +110,8 @@ class Keys:
         rest = key.removeprefix(self.prefix + "/")
         if rest == key:
             return None
-        if rest == "ph/joints":
-            return HandJoints
+        if rest.startswith("ph/"):
+            return PH_STREAM_TYPES.get(rest[3:])
         if rest == "control":
             return Control
         parts = rest.split("/")
@@ -102,6 +121,12 @@ class Keys:
             return STREAM_TYPES.get(parts[2])
         return None
 
+
+PH_STREAM_TYPES: dict[str, type[Message]] = {
+    "joints": HandJoints,
+    "keypoints": HandKeypoints,
+    "fit": KeypointFit,
+}
 
 STREAM_TYPES: dict[str, type[Message]] = {
     "command": JointCommand,
