@@ -16,7 +16,8 @@ import numpy as np
 from google.protobuf.message import Message
 
 from shared.hands import load_hand
-from shared.messages import HandState, JointCommand, MappingInfo, ServiceStatus
+from shared.messages import HandKeypoints, HandState, JointCommand, KeypointFit, MappingInfo, ServiceStatus
+from shared.metrics.keypoint_input import KeypointInputMetrics
 from shared.metrics.quality import Quality, QualityMeans
 from shared.metrics.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.transport.keys import Keys
@@ -85,6 +86,7 @@ class SessionMetrics:
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
+        self.input = KeypointInputMetrics()  # the `input` block, for sessions driven by hand keypoints
         # Observers of what the metrics see (the viewer): called with (hand, stage values) etc.
         self.on_receipt: Callable[[str, int, dict[str, float]], None] | None = None
 
@@ -109,6 +111,8 @@ class SessionMetrics:
             self._join(message.hand, command=message)
         elif isinstance(message, ServiceStatus):
             self.status[message.service] = message
+        if isinstance(message, HandKeypoints | KeypointFit | JointCommand | HandState):
+            self.input.add(message)
 
     def _receipts(self, state: HandState) -> None:
         for r in state.receipts:
@@ -167,7 +171,7 @@ class SessionMetrics:
                 rejected_by_service[service] = dict(status.rejected)
             for reason, n in status.rejected.items():
                 rejected[reason] += n
-        return {
+        out = {
             "latency_us": latency,
             "rates_hz": rates,
             "drops": int(sum(drops_by_stream.values())),
@@ -178,6 +182,11 @@ class SessionMetrics:
             "mapping": {hand: means.means() for hand, (_, means) in sorted(self.quality.items())},
             "files": files or {},
         }
+        keypoints = self.streams.get("ph/keypoints")
+        block = self.input.summary(keypoints.rate_hz() if keypoints else 0.0, self.status)
+        if block is not None:
+            out["input"] = block
+        return out
 
     def _requested_for(self, name: str) -> float | None:
         if name.startswith("status/"):

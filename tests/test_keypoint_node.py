@@ -1,0 +1,216 @@
+"""The keypoint source's node in process, on a fake clock, on the real MediaPipe keypoints of tests/data/human:
+bad frames counted by reason and never forwarded (and leaving no trace), frames without a hand held, a left hand
+mirrored, the filter on and off, the lineage the mapper carries into its command, and the summary's input block.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.hands import load_hand
+from shared.human.layouts import OPENXR26_TO_MEDIAPIPE21
+from shared.human.palm import mirror
+from shared.messages import Control, HandState, JointCommand, Stamper
+from shared.metrics.session import SessionMetrics
+from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
+from shared.nodes.mapper import MapperConfig, MapperNode
+from shared.transport.keys import Keys
+
+DATA = Path(__file__).resolve().parent / "data" / "human" / "keypoints_mediapipe.npz"
+MS = 1_000_000  # [ns]
+T0 = 1_800_000_000_000_000_000  # [ns] the fake clock's start (wall-clock-like, so stamps pass the age check)
+PERIOD = 33_333_333  # [ns] 30 Hz
+
+
+@pytest.fixture(scope="module")
+def real() -> np.ndarray:
+    """(621, 21, 3) [m] MediaPipe world landmarks of a real right hand."""
+    with np.load(DATA) as z:
+        return z["world_landmarks_m"]
+
+
+class Tracker:
+    """Stamped HandKeypoints frames on the fake clock, one period apart."""
+
+    def __init__(self, side: str = "right"):
+        self.side, self.stamper, self.k = side, Stamper("tracker"), 0
+
+    def frame(self, points, layout: str = "mediapipe21", side: str | None = None):
+        capture = T0 + self.k * PERIOD
+        self.k += 1
+        msg = keypoints_message(points, self.side if side is None else side, capture, layout)
+        self.stamper.stamp(msg, capture + 100_000)
+        return msg
+
+
+def feed(node: KeypointNode, tracker: Tracker, frames) -> list:
+    return [node.on_keypoints(tracker.frame(p), T0) for p in frames]
+
+
+def test_real_frames_give_ph_frames_within_limits_linked_to_their_keypoints(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig(input="file")), Tracker()
+    msg = tracker.frame(real[0])
+    out = node.on_keypoints(msg, T0)
+    ph = node.fitter.ph
+    q = np.array(out.joints.positions)
+    assert out.joints.hand == "paradigmatic" and q.shape == (20,)
+    assert np.all(q >= ph.lower) and np.all(q <= ph.upper)
+    # End to end starts where the keypoints were taken: their capture stamp, not the PH frame's publication.
+    assert out.joints.lineage.source_seq == msg.header.seq
+    assert out.joints.lineage.source_stamp_ns == msg.capture_stamp_ns == T0
+    fit = out.fit
+    assert fit.input == "file" and fit.lineage == out.joints.lineage and fit.fit_us > 0
+    assert len(fit.keypoints_m) == len(fit.fitted_m) == 63 and len(fit.residual_m) == 21
+    assert len(fit.human_distance_m) == len(fit.ph_distance_m) == 4
+    # Palm frame: the wrist at the origin, the middle MCP along +y.
+    points = np.reshape(fit.keypoints_m, (21, 3))
+    assert np.allclose(points[0], 0.0) and points[9, 1] > 0.05 and abs(points[9, 0]) < 1e-9
+
+
+def test_the_mapper_carries_the_keypoints_lineage_into_its_command(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig()), Tracker()
+    out = node.on_keypoints(tracker.frame(real[0]), T0)
+    Stamper("source").stamp(out.joints, T0 + 2 * MS)
+    mapper = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}))
+    command = mapper.on_frame(out.joints, T0 + 3 * MS)
+    assert command.lineage.source_seq == 1 and command.lineage.source_stamp_ns == T0
+    assert command.lineage.mapper_received_ns == T0 + 3 * MS
+
+
+def _bad(real: np.ndarray) -> dict:
+    p = real[5]
+    nan = p.copy()
+    nan[7, 1] = np.nan
+    return {
+        "point_count": dict(points=p[:20]),
+        "nonfinite": dict(points=nan),
+        "all_zero": dict(points=np.zeros((21, 3))),
+        "bone_length": dict(points=p * 10.0),
+        "wrong_side": dict(points=mirror(p)),  # a left hand where a right one is fitted
+        "layout": dict(points=p, layout="kinect25"),
+    }
+
+
+@pytest.mark.parametrize("reason", ["point_count", "nonfinite", "all_zero", "bone_length", "wrong_side", "layout"])
+def test_bad_frames_are_counted_by_reason_never_forwarded_and_leave_no_trace(real, reason: str) -> None:
+    config = KeypointConfig(filter=True)
+    clean, dirty = KeypointNode(config), KeypointNode(config)
+    t_clean, t_dirty = Tracker(), Tracker()
+    feed(clean, t_clean, real[:5])
+    feed(dirty, t_dirty, real[:5])
+    bad = t_dirty.frame(**_bad(real)[reason])
+    t_clean.frame(real[5])  # the clean stream skips the same instant
+    assert dirty.on_keypoints(bad, T0) is None
+    assert dirty.rejections.counts == {reason: 1}
+    # The bad frame changed nothing: the next good frame fits as if it had never come.
+    a = clean.on_keypoints(t_clean.frame(real[6]), T0)
+    b = dirty.on_keypoints(t_dirty.frame(real[6]), T0)
+    assert np.array_equal(a.joints.positions, b.joints.positions)
+
+
+def test_a_frame_labelled_with_the_other_side_is_rejected(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig(side="right")), Tracker()
+    assert node.on_keypoints(tracker.frame(real[0], side="left"), T0) is None
+    assert node.rejections.counts == {"wrong_side": 1}
+
+
+def test_time_going_backwards_is_rejected(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig(filter=True)), Tracker()
+    feed(node, tracker, real[:3])
+    late = tracker.frame(real[3])
+    late.capture_stamp_ns = T0  # taken before the frames already fitted
+    assert node.on_keypoints(late, T0) is None
+    assert node.rejections.counts == {"time_backwards": 1}
+
+
+def test_a_frame_without_a_hand_is_counted_and_holds_the_last_fit(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig()), Tracker()
+    first = node.on_keypoints(tracker.frame(real[0]), T0)
+    assert node.on_keypoints(tracker.frame(None), T0) is None
+    assert node.no_hand == 1 and node.rejections.total == 0 and node.frames == 2
+    assert node.figures.frames == 1  # nothing new was published: the mapper keeps (then holds) the last frame
+    after = node.on_keypoints(tracker.frame(real[1]), T0)
+    assert after is not None and after.joints.lineage.source_seq > first.joints.lineage.source_seq
+
+
+def test_a_left_hand_drives_the_right_ph_mirrored(real) -> None:
+    right, left = KeypointNode(KeypointConfig(side="right")), KeypointNode(KeypointConfig(side="left"))
+    q_right = feed(right, Tracker("right"), real[:40])[-1].joints.positions
+    out = feed(left, Tracker("left"), mirror(real[:40]))[-1]
+    assert left.rejections.total == 0
+    assert np.allclose(out.joints.positions, q_right, atol=1e-9)
+    # The fit's points are drawn as the fit saw them: the left hand mirrored into the right PH's palm frame.
+    assert np.reshape(out.fit.keypoints_m, (21, 3))[5, 0] > 0  # index MCP on +x, as on a right hand
+
+
+def test_openxr26_keypoints_are_accepted(real) -> None:
+    xr = np.zeros((26, 3))
+    xr[OPENXR26_TO_MEDIAPIPE21] = real[0]
+    xr[0] = real[0, 9]  # the palm centre (dropped)
+    a = KeypointNode(KeypointConfig()).on_keypoints(Tracker().frame(real[0]), T0)
+    b = KeypointNode(KeypointConfig()).on_keypoints(Tracker().frame(xr, layout="openxr26"), T0)
+    assert np.array_equal(a.joints.positions, b.joints.positions)
+
+
+def test_the_filter_smooths_a_still_hand_and_is_off_unless_asked(real) -> None:
+    rng = np.random.default_rng(0)
+    still = real[300] + rng.normal(0.0, 0.002, (60, 21, 3))  # a still hand, 2 mm of tracker noise
+    raw = np.array([o.joints.positions for o in feed(KeypointNode(KeypointConfig()), Tracker(), still)])
+    node = KeypointNode(KeypointConfig(filter=True, min_cutoff=1.0, beta=0.0))
+    smooth = np.array([o.joints.positions for o in feed(node, Tracker(), still)])
+    step_raw = np.abs(np.diff(raw[20:], axis=0)).mean()
+    step_smooth = np.abs(np.diff(smooth[20:], axis=0)).mean()
+    assert step_smooth < step_raw / 3, (step_raw, step_smooth)
+    assert KeypointConfig().filter is False and node.filter is not None
+
+
+def test_nothing_is_fitted_while_paused_until_start(real) -> None:
+    node, tracker = KeypointNode(KeypointConfig(paused=True)), Tracker()
+    assert node.on_keypoints(tracker.frame(real[0]), T0) is None and node.frames == 0
+    node.on_control(Control(action=Control.START))
+    assert node.on_keypoints(tracker.frame(real[1]), T0) is not None
+    node.on_control(Control(action=Control.STOP))
+    assert node.on_keypoints(tracker.frame(real[2]), T0) is None
+
+
+def test_the_summary_gets_the_input_block(real) -> None:
+    keys = Keys("s")
+    metrics = SessionMetrics(keys)
+    node, tracker = KeypointNode(KeypointConfig(input="file")), Tracker()
+    allegro = load_hand("allegro")
+    stamper = Stamper("x")
+    for i, points in enumerate([*real[:20], None, real[20]]):
+        msg = tracker.frame(points)
+        metrics.add(keys.ph_keypoints, msg, T0)
+        out = node.on_keypoints(msg, T0)
+        if out is None:
+            continue
+        stamper.stamp(out.joints, T0 + i * PERIOD)
+        metrics.add(keys.ph_joints, out.joints, T0)
+        stamper.stamp(out.fit, T0 + i * PERIOD)
+        metrics.add(keys.ph_fit, out.fit, T0)
+        command = JointCommand(hand="allegro", positions=allegro.mid_range().tolist())
+        stamper.stamp(command, T0 + i * PERIOD)
+        metrics.add(keys.command("allegro"), command, T0)
+    tips = allegro.tip_positions(allegro.mid_range())
+    state = HandState(hand="allegro")
+    for finger, tip in zip(allegro.fingers, tips):
+        p = state.fingers.add(finger=finger).tip_position
+        p.x, p.y, p.z = tip.tolist()
+    stamper.stamp(state, T0)
+    metrics.add(keys.state("allegro"), state, T0)
+    block = metrics.summary()["input"]
+    assert {"kind", "frames", "rate_hz", "rejected", "fit_us", "residual_mm", "pinch"} <= set(block)
+    assert block["kind"] == "file" and block["frames"] == 22 and block["fitted"] == 21 and block["no_hand"] == 1
+    assert set(block["fit_us"]) == {"median", "p99"} and set(block["residual_mm"]) == {"median", "p99", "max"}
+    pinch = block["pinch"]["allegro"]
+    assert set(pinch) == {"index", "middle", "ring"}
+    expected = np.linalg.norm(tips[1:] - tips[0], axis=1) * 1e3
+    for v, mm in zip(pinch.values(), expected):
+        assert {"human_min_mm", "th_command_min_mm", "th_sim_min_mm"} <= set(v)
+        assert v["th_command_min_mm"] == pytest.approx(mm) and v["th_sim_min_mm"] == pytest.approx(mm)
+        assert v["human_min_mm"] > 0
+    assert "input" not in SessionMetrics(keys).summary()  # a glove session has none
