@@ -9,7 +9,10 @@
 # target hands are profiles:
 #   handmap up --hand dlr_hit2 --hand ubhand4     or     docker compose --profile all-hands up
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
-# HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT.
+# HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT;
+# keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
+# HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
+# path the source can read: in a container, mount it).
 
 name: handmap
 
@@ -44,6 +47,11 @@ services:
       HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
       HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
+      HANDMAP_INPUT: ${HANDMAP_INPUT:-}
+      HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-right}
+      HANDMAP_INPUT_RATE: ${HANDMAP_INPUT_RATE:-}
+      HANDMAP_INPUT_FILTER: ${HANDMAP_INPUT_FILTER:-}
+      HANDMAP_HAND_MODEL: ${HANDMAP_HAND_MODEL:-}
     depends_on: [router]
     restart: always
 

@@ -1,7 +1,12 @@
-"""The glove emulator: plays a primary-hand motion as HandJoints frames at a fixed rate on ph/joints.
+"""The hand source: the glove emulator, or a person's hand keypoints fitted to the PH, as HandJoints on ph/joints.
 
-Grasp scenarios (sphere, cylinder) close the hand until the simulator reports that a target finger touches the
-object; that PH finger then stays where it is, as a human's would on a real object.
+Without `--input`, the glove emulator plays a primary-hand motion at a fixed rate. Grasp scenarios (sphere,
+cylinder) close the hand until the simulator reports that a target finger touches the object; that PH finger then
+stays where it is, as a human's would on a real object.
+
+With `--input FILE.npy|FILE.npz|VIDEO|camera:N`, the source plays the keypoints (publishing them on ph/keypoints),
+fits each frame to the PH and publishes the fit on ph/joints and ph/fit; with `--input zenoh` it fits the
+HandKeypoints any other process publishes on ph/keypoints.
 """
 
 from __future__ import annotations
@@ -37,6 +42,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="publish nothing until a START control message [env HANDMAP_PAUSED]",
     )
     add_replay_arguments(parser)
+    add_input_arguments(parser)
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    """The keypoint input's options, shared with `handmap run` and `handmap up` (which pass them on as the
+    environment variables named here)."""
+    env = os.environ.get
+    group = parser.add_argument_group("keypoint input", "a person's hand instead of the glove emulator")
+    group.add_argument(
+        "--input",
+        default=env("HANDMAP_INPUT") or None,
+        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh",
+        help="fit a person's hand keypoints from a file, a video or a camera (MediaPipe), or from HandKeypoints "
+        "that other processes publish on ph/keypoints (zenoh) [env HANDMAP_INPUT]",
+    )
+    group.add_argument(
+        "--input-side",
+        choices=("left", "right"),
+        default=env("HANDMAP_INPUT_SIDE") or "right",
+        help="the person's hand; a left one drives the PH mirrored [env HANDMAP_INPUT_SIDE, %(default)s]",
+    )
+    group.add_argument(
+        "--input-rate",
+        type=float,
+        default=float(env("HANDMAP_INPUT_RATE") or 0) or None,
+        metavar="HZ",
+        help="frame rate of a keypoint file without fps or timestamps (overrides its fps) [env HANDMAP_INPUT_RATE]",
+    )
+    group.add_argument(
+        "--hand-model",
+        default=env("HANDMAP_HAND_MODEL") or None,
+        metavar="PATH",
+        help="MediaPipe hand_landmarker.task for video and camera input [env HANDMAP_HAND_MODEL, else the user "
+        "cache's models/hand_landmarker.task]",
+    )
+    filtered = {"1": True, "on": True, "0": False, "off": False}.get((env("HANDMAP_INPUT_FILTER") or "").lower())
+    group.add_argument(
+        "--filter",
+        action=argparse.BooleanOptionalAction,
+        default=filtered,
+        help="One-Euro filter the keypoints before the fit [env HANDMAP_INPUT_FILTER on/off; default: on for "
+        "video and camera, off for files and zenoh]",
+    )
+    group.add_argument("--filter-min-cutoff", type=float, default=1.0, metavar="HZ", help="One-Euro cutoff at rest")
+    group.add_argument("--filter-beta", type=float, default=40.0, help="One-Euro speed coefficient [s/m]")
+    group.add_argument(
+        "--contact-mm",
+        type=float,
+        default=10.0,
+        metavar="MM",
+        help="a person's thumb-finger tip distance at or below this is a touch [mm] [%(default)s]",
+    )
 
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:

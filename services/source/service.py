@@ -1,5 +1,5 @@
-"""The source service: `SourceNode` (shared/nodes/source.py) ticking on a real clock, or a recording's PH frames
-replayed; its options are in __init__.py."""
+"""The source service: `SourceNode` (shared/nodes/source.py) ticking on a real clock, a recording's PH frames
+replayed, or a person's keypoints fitted (`--input`, keypoint_input.py); its options are in __init__.py."""
 
 from __future__ import annotations
 
@@ -41,6 +41,7 @@ def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: Outlet) -> Non
                 break
             message = HandJoints()
             message.CopyFrom(frame)
+            message.ClearField("lineage")  # a replayed frame is its own source: end to end starts at its stamp
             outlet.put(message)
         if not args.loop:
             break
@@ -48,6 +49,13 @@ def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: Outlet) -> Non
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
+    if args.input:
+        if args.replay:
+            raise ParameterError("--input and --replay: give one source of PH frames")
+        from services.source.keypoint_input import serve_keypoints
+
+        serve_keypoints(ctx, args)
+        return
     outlet = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
     ctx.counters["frames_published"] = lambda: outlet.stamper.seq
     if args.replay:

@@ -2,6 +2,10 @@
 
 The source starts paused and is started by a Control message once every service (recorder and metrics logger
 included) holds its liveliness token, so the recording and the figures cover the whole scenario.
+
+With `--input` (a person's hand keypoints instead of the glove emulator), a file or a video plays once, to its
+end (the source's status says when), unless `--seconds` says otherwise; a camera or `zenoh` input runs for
+`--seconds` (10 by default). The summary then has an `input` block (shared/metrics/keypoint_input.py).
 """
 
 from __future__ import annotations
@@ -16,12 +20,15 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
+from shared.cli.input_options import add_input_options, check_input_options, input_settings
 from shared.cli.up_cmd import add_graph_arguments, check_graph_options, graph_settings
 from shared.errors import HandmapError
 from shared.recording.folders import RUN_FILE
 
 DEFAULT_HAND = "allegro"
 DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder and metrics
+DEFAULT_SECONDS = 10.0
+INPUT_GIVE_UP_FACTOR, INPUT_GIVE_UP_S = 4.0, 60.0  # [-], [s]: a played input that never reports its end
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,9 +44,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
     p.add_argument("--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random")
     p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
-    p.add_argument("--seconds", type=float, default=10.0, help="scenario duration [s] [%(default)s]")
+    p.add_argument(
+        "--seconds", type=float, help=f"scenario duration [s] [{DEFAULT_SECONDS:g}; a file or video input: to its end]"
+    )
     p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
+    add_input_options(p)
     p.set_defaults(func=run)
 
 
@@ -53,6 +63,7 @@ def _run_meta(args: argparse.Namespace) -> dict:
         "scenario": args.scenario,
         "rate_hz": args.rate,
         "seconds": args.seconds,
+        "input": args.input and {"input": args.input, "side": args.input_side or "right", "filter": args.filter},
         "parameters": {
             h: resolve_parameters(load_hand(h).config.mapping, {"mode": args.mode}).as_dict() for h in args.hand
         },
@@ -79,6 +90,11 @@ class Progress:
             self.status[msg.service] = msg
 
         self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)
+
+    def input_done(self) -> bool:
+        """Whether the keypoint source has played its input to the end (its `input_done` counter)."""
+        status = self.status.get("source")
+        return status is not None and status.counters.get("input_done", 0) > 0
 
     def line(self, elapsed: float) -> str:
         frames = self.status.get("source")
@@ -114,14 +130,27 @@ def run(args: argparse.Namespace) -> int:
 
     args.hand = args.hand or [DEFAULT_HAND]
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
+    spec = check_input_options(args)
+    until_done = spec is not None and spec.kind in ("file", "video") and args.seconds is None
+    what = args.scenario
+    expected_s = args.seconds or DEFAULT_SECONDS
+    if spec is not None:
+        from shared.human.input_sources import input_duration, input_rate
+
+        args.rate = input_rate(spec, args.input_rate) or args.rate
+        if until_done:
+            expected_s = input_duration(spec, args.input_rate) or DEFAULT_SECONDS
+        named = {"zenoh": "zenoh", "camera": spec.path.replace(":", "")}.get(spec.kind)
+        what = f"input-{named or Path(spec.path).stem}"
+    args.seconds = expected_s
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{args.scenario}").resolve()
+    out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{what}").resolve()
     out.mkdir(parents=True, exist_ok=True)
     env = os.environ
     args.router_port = args.router_port or int(env.get("HANDMAP_ROUTER_PORT") or 0) or free_port()
     args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
-    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out)})
+    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args)})
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
@@ -131,9 +160,10 @@ def run(args: argparse.Namespace) -> int:
         with lock:
             log.write(f"{name:<18}| {line}\n")
 
+    source = f"{args.input} ({spec.kind})" if spec is not None else args.scenario
     print(
-        f"handmap run: {', '.join(args.hand)} / {args.mode} / {args.scenario} at {args.rate:g} Hz, "
-        f"{args.seconds:g} s → {out}",
+        f"handmap run: {', '.join(args.hand)} / {args.mode} / {source} at {args.rate:g} Hz, "
+        f"{args.seconds:g} s{' (to the end of the input)' if until_done else ''} → {out}",
         file=sys.stderr,
         flush=True,
     )
@@ -144,9 +174,17 @@ def run(args: argparse.Namespace) -> int:
             control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
             control.put(Control(action=Control.START, scenario=args.scenario))
             started = time.monotonic()
-            while (elapsed := time.monotonic() - started) < args.seconds:
-                progress.show(elapsed)
-                time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
+            if until_done:
+                # To the input's end, as the source's status says (a video may track slower than it plays); if it
+                # never says so (a source that died), give up well after the input's own duration.
+                give_up = INPUT_GIVE_UP_FACTOR * args.seconds + INPUT_GIVE_UP_S
+                while not progress.input_done() and (elapsed := time.monotonic() - started) < give_up:
+                    progress.show(elapsed)
+                    time.sleep(0.2)
+            else:
+                while (elapsed := time.monotonic() - started) < args.seconds:
+                    progress.show(elapsed)
+                    time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
             control.put(Control(action=Control.STOP))
             progress.show(args.seconds)
             time.sleep(DRAIN_S)
@@ -188,5 +226,32 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             j, c = v["joint_error_rad"], v["cartesian_error_norm"]
             cells.append(f"{finger} {'-' if j is None else f'{j:.3f}'} rad / {'-' if c is None else f'{c:.3f}'}")
         print(f"mapping {hand} (joint error at k=1 / Cartesian error at k=0): " + "; ".join(cells))
+    if "input" in summary:
+        print_input(summary["input"])
     for name, path in summary["files"].items():
         print(f"{name:>8}: {path}")
+
+
+def print_input(block: dict) -> None:
+    """The `input` block of a keypoint session, readable."""
+
+    def num(v, spec: str = ".1f") -> str:
+        return "-" if v is None else format(v, spec)
+
+    fit, res = block["fit_us"], block["residual_mm"]
+    rejected = ", ".join(f"{k} {n}" for k, n in sorted(block["rejected"].items())) or "none"
+    print(
+        f"input {block['kind']}: {block['frames']} frames at {block['rate_hz']:.1f} Hz, {block['fitted']} fitted, "
+        f"{block['no_hand']} without a hand, rejected {rejected}"
+    )
+    print(
+        f"  fit {num(fit['median'], '.0f')} µs median, {num(fit['p99'], '.0f')} p99; residual {num(res['median'])} "
+        f"mm median, {num(res['p99'])} p99, {num(res['max'])} max"
+    )
+    print("  pinch [mm]         person     PH  TH command  TH sim   (smallest thumb-finger tip distance)")
+    for hand, fingers in block["pinch"].items():
+        for finger, v in fingers.items():
+            print(
+                f"  {hand + ' ' + finger:<18} {num(v['human_min_mm']):>6} {num(v['ph_min_mm']):>6} "
+                f"{num(v['th_command_min_mm']):>11} {num(v['th_sim_min_mm']):>7}"
+            )

@@ -8,6 +8,8 @@ import signal
 import threading
 from pathlib import Path
 
+from shared.cli.input_options import add_input_options, check_input_options, input_settings
+
 
 def add_graph_arguments(
     parser: argparse.ArgumentParser, session_default: str = "default", port_default: str = "7447"
@@ -68,6 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
     parser.add_argument("--mode", help="mapping mode [env HANDMAP_MODE, workspace]")
     parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    add_input_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -77,7 +80,9 @@ def run(args: argparse.Namespace) -> int:
     from shared.runtime.pacing import wait_for_signal
 
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
+    check_input_options(args)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
+    settings.update(input_settings(args))
     if not os.environ.get("HANDMAP_OUT_DIR"):
         # One folder for the session, chosen once: the recorder and the metrics logger, each picking its own
         # from the time it starts, could pick two.
