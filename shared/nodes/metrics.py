@@ -8,7 +8,8 @@ import logging
 import numpy as np
 
 from shared.errors import MessageError
-from shared.messages import HandJoints, HandState, MappingInfo, decode
+from shared.human.fit import FITTED_POINTS
+from shared.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode
 from shared.metrics.session import SessionMetrics
 from shared.nodes.base import Rejections
 from shared.transport.keys import Keys
@@ -66,6 +67,9 @@ class MetricsNode:
         """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate). Hands the viewer
         was not opened with are skipped."""
         viewer = self.viewer
+        if isinstance(message, KeypointFit):
+            self._show_fit(message)
+            return
         if getattr(message, "hand", None) not in viewer.hand_names:
             return
         if isinstance(message, HandJoints | HandState):
@@ -75,6 +79,15 @@ class MetricsNode:
             viewer.log_gains(message.hand, t, [f.k for f in message.fingers])
             targets = np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers])
             viewer.log_targets(message.hand, t, targets)
+
+    def _show_fit(self, fit: KeypointFit) -> None:
+        """The keypoints and the fitted model's points beside the hands, and the residual, on the keypoints' time."""
+        t = fit.lineage.source_stamp_ns or fit.header.stamp_ns
+        if len(fit.keypoints_m) == 63 and len(fit.fitted_m) == 63:
+            self.viewer.log_keypoints(t, np.reshape(fit.keypoints_m, (21, 3)), np.reshape(fit.fitted_m, (21, 3)))
+        if len(fit.residual_m) == 21:
+            residual_mm = np.asarray(fit.residual_m)[FITTED_POINTS] * 1e3
+            self.viewer.log_fit_residual(t, float(np.median(residual_mm)), float(residual_mm.max()))
 
     def _log_rates_if_due(self, now_ns: int) -> None:
         if self._last_rates_ns is None:

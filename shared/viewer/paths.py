@@ -12,6 +12,11 @@ Entity tree of a recording (all under the `time` timeline, a wall-clock timestam
     /gains/<hand>                           transition gain k [1], one series per finger (named in legend)
     /latency                                stage latency [µs], one series per stage (named in legend)
     /rates/<stream>                         achieved stream rate [Hz] (scalar)
+    /keypoints/placement                    world -> the keypoints' palm frame, beside the hands (static)
+    /keypoints/points                       a tracker's keypoints as the fit saw them, palm frame (temporal)
+    /keypoints/bones                        the same points joined bone by bone (temporal)
+    /keypoints/fitted                       the person-scaled PH model's points at the fitted angles (temporal)
+    /fit/residual                           fit residual [mm]: median and max over the fitted points (scalars)
 
 Transform frames are named `<hand>/<link>` for URDF links and `<hand>/hand_frame` for the hand frame of hand.toml
 (x along the knuckles towards the index, y towards the fingers, z out of the palm); `tf#/` is Rerun's implicit
@@ -31,6 +36,14 @@ HANDS = "/hands"
 GAINS = "/gains"
 LATENCY = "/latency"
 RATES = "/rates"
+KEYPOINTS = "/keypoints"
+KEYPOINT_PLACEMENT = f"{KEYPOINTS}/placement"
+KEYPOINT_POINTS = f"{KEYPOINTS}/points"
+KEYPOINT_BONES = f"{KEYPOINTS}/bones"
+KEYPOINT_FITTED = f"{KEYPOINTS}/fitted"
+FIT = "/fit"
+FIT_RESIDUAL = f"{FIT}/residual"
+KEYPOINT_FRAME = "keypoints/palm"  # the palm frame of the keypoints (the PH hand frame's axes, wrist at 0)
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 

@@ -47,6 +47,13 @@ PRIMARY_COLOR = (230, 185, 150)  # the human hand
 TARGET_COLORS = ((120, 160, 220), (140, 200, 140), (220, 170, 100), (185, 145, 220), (200, 200, 120))
 TIP_TARGET_COLOR = (255, 60, 40)
 TIP_TARGET_RADIUS = 0.005  # [m]
+KEYPOINT_COLOR = (250, 210, 60)  # a tracker's keypoints
+FITTED_COLOR = (40, 200, 230)  # the fitted model's points
+KEYPOINT_OFFSET_X = -0.25  # [m] the keypoints' palm frame sits this far along x from the world origin (the PH's)
+# (parent, child) point pairs of mediapipe21 drawn as bones (shared.human.layouts.BONES, without importing the fit)
+KEYPOINT_BONES = tuple(
+    [(0, b) for b in (1, 5, 9, 13, 17)] + [(r + k, r + k + 1) for r in (1, 5, 9, 13, 17) for k in range(3)]
+)
 
 # Rerun's URDF loader names each geometry entity after its primitive; the archetype that carries its color.
 _GEOMETRY_ARCHETYPES = {
@@ -448,6 +455,60 @@ class HandViewer:
         """Achieved rate [Hz] of a stream."""
         self._add_scalars(t_ns, paths.rate(stream), [hz])
 
+    # --- keypoint input ------------------------------------------------------------------------------------
+
+    def log_keypoints(self, t_ns: int, points: np.ndarray, fitted: np.ndarray) -> bool:
+        """A tracker's keypoints as the fit saw them and the person-scaled PH model's points at the fitted angles,
+        both (21, 3) [m] mediapipe21 in the palm frame (the PH hand frame's axes), drawn `KEYPOINT_OFFSET_X` beside
+        the hands: points, bones, fitted points. Decimated like the hands; returns whether it was logged."""
+        if not hasattr(self, "_keypoint_gate"):
+            self._keypoint_gate = _Decimator(self._period_ns)
+            self._log_keypoint_statics()
+        if not self._admit(self._keypoint_gate, t_ns):
+            return False
+        points, fitted = np.asarray(points, dtype=float), np.asarray(fitted, dtype=float)
+        times = [_Times(np.array([t_ns], dtype=np.int64))]
+        rec = self.recording
+        rec.send_columns(
+            paths.KEYPOINT_POINTS, indexes=times, columns=rr.Points3D.columns(positions=points).partition([len(points)])
+        )
+        bones = [points[[a, b]] for a, b in KEYPOINT_BONES]
+        rec.send_columns(
+            paths.KEYPOINT_BONES, indexes=times, columns=rr.LineStrips3D.columns(strips=bones).partition([len(bones)])
+        )
+        rec.send_columns(
+            paths.KEYPOINT_FITTED, indexes=times, columns=rr.Points3D.columns(positions=fitted).partition([len(fitted)])
+        )
+        return True
+
+    def _log_keypoint_statics(self) -> None:
+        rec, frame = self.recording, rr.CoordinateFrame(paths.KEYPOINT_FRAME)
+        rec.log(
+            paths.KEYPOINT_PLACEMENT,
+            rr.Transform3D(
+                translation=[KEYPOINT_OFFSET_X, 0.0, 0.0],
+                parent_frame=paths.WORLD_FRAME,
+                child_frame=paths.KEYPOINT_FRAME,
+            ),
+            static=True,
+        )
+        rec.log(
+            paths.KEYPOINT_POINTS, rr.Points3D.from_fields(colors=[KEYPOINT_COLOR], radii=[0.004]), frame, static=True
+        )
+        rec.log(
+            paths.KEYPOINT_BONES,
+            rr.LineStrips3D.from_fields(colors=[KEYPOINT_COLOR], radii=[0.0015]),
+            frame,
+            static=True,
+        )
+        rec.log(
+            paths.KEYPOINT_FITTED, rr.Points3D.from_fields(colors=[FITTED_COLOR], radii=[0.003]), frame, static=True
+        )
+
+    def log_fit_residual(self, t_ns: int, median_mm: float, max_mm: float) -> None:
+        """One frame's fit residual [mm]: median and max over the points the fit matches."""
+        self._add_scalars(t_ns, paths.FIT_RESIDUAL, [median_mm, max_mm], ("median", "max"))
+
     def flush(self) -> int:
         """Send every buffered scalar row now; returns the number of rows sent.
 
@@ -542,9 +603,10 @@ def default_blueprint() -> rrb.Blueprint:
     """The hands in 3D on the left; gains, latencies and rates as time series on the right."""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="hands", origin="/", contents=[f"{paths.HANDS}/**"]),
+            rrb.Spatial3DView(name="hands", origin="/", contents=[f"{paths.HANDS}/**", f"{paths.KEYPOINTS}/**"]),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="transition gain k", origin=paths.GAINS),
+                rrb.TimeSeriesView(name="fit residual [mm]", origin=paths.FIT),
                 rrb.TimeSeriesView(name="latency [µs]", origin=paths.LATENCY),
                 rrb.TimeSeriesView(name="rate [Hz]", origin=paths.RATES),
             ),
