@@ -274,10 +274,21 @@ class FingertipIK:
         return self._result(frame, best, base, coupling, iterations)
 
     def _frame(
-        self, q0, active, base, coupling, rotation, damping, tolerance, orientation_weight, frame_step, posture,
-        posture_weight, task_weight,
-    ) -> IKFrame:  # fmt: skip
-        """The frame's `IKFrame` from `solve`'s arguments (hand frame) and the active set."""
+        self,
+        q0: np.ndarray,
+        active: np.ndarray,
+        base: np.ndarray,
+        coupling: np.ndarray,
+        rotation: np.ndarray,
+        damping: float,
+        tolerance: float,
+        orientation_weight: float,
+        frame_step: float,
+        posture: np.ndarray | None,
+        posture_weight: np.ndarray | None,
+        task_weight: np.ndarray | None,
+    ) -> IKFrame:
+        """The frame's `IKFrame` from `solve`'s arguments (same units and shapes, hand frame) and the active set."""
         aset = self.active_set(active)
         rows, cols, kin = aset.rows, aset.cols, self.kinematics
         q0c = q0[cols]
