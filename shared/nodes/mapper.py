@@ -115,7 +115,12 @@ class MapperNode:
                 self.check.another_publisher,
                 ", ".join(repr(p) for p in self.check.sequence.last if p != self.check.another_publisher),
             )
-        result = self.session.step(q_primary, frame.header.stamp_ns)
+        # A frame fitted from keypoints descends from them: end to end starts where the keypoints were taken, and
+        # the mapping's time (the velocity limit's steps) is theirs, as `replay --verify` re-maps it.
+        origin = frame.lineage if frame.HasField("lineage") else None
+        source_seq = frame.header.seq if origin is None else origin.source_seq
+        source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
+        result = self.session.step(q_primary, source_stamp_ns)
         q = result.q
         hand = self.hand
         if not ((q >= hand.lower) & (q <= hand.upper)).all():  # (NaN fails the comparison too)
@@ -125,10 +130,7 @@ class MapperNode:
             return None
         command = JointCommand(hand=hand.name, positions=q.tolist())
         lineage = command.lineage
-        # A frame fitted from keypoints descends from them: end to end starts where the keypoints were taken.
-        origin = frame.lineage if frame.HasField("lineage") else None
-        lineage.source_seq = frame.header.seq if origin is None else origin.source_seq
-        lineage.source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
+        lineage.source_seq, lineage.source_stamp_ns = source_seq, source_stamp_ns
         lineage.mapper_received_ns = now_ns
         lineage.mapper_compute_ns = result.compute_ns
         if self.stale:
