@@ -261,6 +261,11 @@ def analyse(samples: dict[str, list[bytes]], keys: Keys, hands: list[str], rate:
     }
 
 
+def progress(line: str) -> None:
+    """What the benchmark is doing, on stderr (stdout is the result's, `--json` included)."""
+    print(f"bench pipeline: {line}", file=sys.stderr, flush=True)
+
+
 def run(
     hands: list[str],
     rate: float = 1000.0,
@@ -274,8 +279,11 @@ def run(
     """With `cpu_latency_us` ≥ 0 the command-path services hold that CPU wakeup latency (shared/runtime/cpu_latency.py);
     this process holds it too, so that the floor is measured in the same machine state."""
     sizes = payload_sizes(hands[0])
+    floor_s = floor_seconds or min(seconds, 10.0)
     with cpu_latency.cpu_latency(cpu_latency_us) as held:
-        floor = measure_floor(rate, floor_seconds or min(seconds, 10.0), sizes, free_port())
+        progress(f"measuring the floor: a bare two-hop Zenoh relay at {rate:g} Hz for {floor_s:g} s")
+        floor = measure_floor(rate, floor_s, sizes, free_port())
+        progress(f"bringing the graph up, then measuring {seconds:g} s")
         out = measure_pipeline(hands, rate, seconds, free_port(), mode, scenario, observers, cpu_latency_us)
     out["cpu_latency"] = held
     out["floor_two_hop_us"] = {"p50": floor["p50"], "p99": floor["p99"]}

@@ -8,6 +8,7 @@ incoming payload's first 8 bytes (the origin's timestamp) so the origin can time
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import threading
 
@@ -36,7 +37,8 @@ def main() -> None:
         )
 
         def relay(sample: zenoh.Sample) -> None:
-            pub.put(sample.payload.to_bytes()[:8] + pad)
+            with contextlib.suppress(zenoh.ZError):  # a sample still arriving while the session closes
+                pub.put(sample.payload.to_bytes()[:8] + pad)
 
         session.declare_subscriber(f"{args.prefix}/in", relay)
         wait_for_signal(stop)

@@ -84,7 +84,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
     print(f"  drops on reliable streams: {out['drops_reliable']}  (by stream: {out['drops_by_stream']})")
     print(f"  rejected inputs: {out['rejected']}   restarts: {out['restarts'] or 'none'}")
     e = out["latency_us"].get("end_to_end", {})
-    print(f"  end to end over the run [us]: p50 {e.get('p50', 0):.0f}  p99 {e.get('p99', 0):.0f}", end="")
+    print(f"  end to end over the run [µs]: p50 {e.get('p50', 0):.0f}  p99 {e.get('p99', 0):.0f}", end="")
     print(f"  max {e.get('max', 0):.0f}")
     print("  memory [MiB]        start      end   growth")
     for name, m in out["memory_mb"].items():
@@ -104,9 +104,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
     f, r, j = out["fit_us"], out["residual_mm"], out["jitter"]
     print(f"{out['input']}: {out['frames']} frames at {out['rate_hz']:g} Hz, rejected {out['rejected'] or 'none'}")
     c = out["fit_cpu_us"]
-    print(f"  fit per frame [us]: median {f['median']:.0f}  p99 {f['p99']:.0f}", end="")
+    print(f"  fit per frame [µs]: median {f['median']:.0f}  p99 {f['p99']:.0f}", end="")
     print(f"  (load average {out['load_avg'][0]:.1f})")
-    print(f"  fit CPU time per frame [us]: median {c['median']:.0f}  p99 {c['p99']:.0f}")
+    print(f"  fit CPU time per frame [µs]: median {c['median']:.0f}  p99 {c['p99']:.0f}")
     print(f"  residual [mm]: median {r['median']:.1f}  p99 {r['p99']:.1f}  max {r['max']:.1f}")
     print(f"  jitter on still stretches [mm]: raw {j['raw_mm']:.2f}  filtered {j['filtered_mm']:.2f}", end="")
     print(f"   filter lag {out['lag_ms']:.1f} ms")
@@ -132,7 +132,7 @@ def cmd_mapper(args: argparse.Namespace) -> int:
         return 0
     c = out["compute_us"]
     print(f"{out['hand']} / {out['mode']}: {out['frames']} frames")
-    print(f"  compute per frame [us]: median {c['median']:.1f}  p99 {c['p99']:.1f}  max {c['max']:.1f}")
+    print(f"  compute per frame [µs]: median {c['median']:.1f}  p99 {c['p99']:.1f}  max {c['max']:.1f}")
     print(f"  contact gap while PH tips touch [mm]: {out['contact_gap_mm']}")
     print(f"  joint phase error max [rad]: {out['joint_phase_error_max_rad']:.3g}")
     print(f"  largest joint step between frames [rad]: {out['max_joint_step_rad']:.4f}")
@@ -157,22 +157,25 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
-    e, f = out["end_to_end_us"], out["floor_two_hop_us"]
+    f = out["floor_two_hop_us"]
     print(f"pipeline {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['seconds']:g} s")
-    print(f"  end to end [us]: p50 {e['p50']:.0f}  p99 {e['p99']:.0f}  max {e['max']:.0f}")
+    print("  latency [µs]            p50      p99")
     for stage, v in out["stages_us"].items():
-        print(f"  {stage:<17} [us]: p50 {v['p50']:.0f}  p99 {v['p99']:.0f}")
-    print(f"  floor, bare two-hop Zenoh relay [us]: p50 {f['p50']:.0f}  p99 {f['p99']:.0f}")
-    print(f"  ratio_p50 (end to end / (floor + compute)): {out['ratio_p50']:.2f}")
+        print(f"    {stage:<18} {v['p50']:8.0f} {v['p99']:8.0f}")
+    print(f"    {'floor (2-hop relay)':<18} {f['p50']:8.0f} {f['p99']:8.0f}")
+    e = out["end_to_end_us"]
+    print(f"  end to end max {e['max']:.0f} µs; ratio_p50 (end to end / (floor + compute)): {out['ratio_p50']:.2f}")
     q = out["queueing"]
     print(
-        f"  PH frames that waited for the mapper: {100 * q['share']:.1f} %; source_to_mapper of the others [us]: "
-        f"p50 {q['source_to_mapper_unqueued_us']['p50']:.0f}  (superseded: {out['superseded_frames']})"
+        f"  PH frames that waited for the mapper: {100 * q['share']:.1f} %; source_to_mapper of the others: "
+        f"p50 {q['source_to_mapper_unqueued_us']['p50']:.0f} µs (superseded: {out['superseded_frames']})"
     )
     for stream, hz in out["achieved_hz"].items():
         print(f"  {stream:<24} {hz:8.1f} Hz")
-    print(f"  drops: {out['drops']} {out['drops_by_stream']}")
-    print(f"  CPU [% of a core]: {out['cpu_percent']}   CPU wakeup latency: {out['cpu_latency']}")
+    dropped = {s: n for s, n in out["drops_by_stream"].items() if n}
+    print(f"  drops: {out['drops']}" + (f" ({', '.join(f'{s} {n}' for s, n in dropped.items())})" if dropped else ""))
+    cpu = ", ".join(f"{name} {share:.0f} %" for name, share in out["cpu_percent"].items())
+    print(f"  CPU [% of a core]: {cpu}; CPU wakeup latency: {out['cpu_latency']}")
     for name, counters in out.get("observers", {}).items():
         print(f"  {name}: {counters}")
     return 0

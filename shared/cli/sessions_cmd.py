@@ -140,5 +140,6 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"  {topic:<48} {c['schema']:<26} {c['messages']:>8}")
     if "summary" in d:
         e2e = d["summary"].get("latency_us", {}).get("end_to_end", {})
-        print(f"  end to end latency [us]: {e2e}")
+        if e2e:
+            print(f"  end to end latency [µs]: p50 {e2e['p50']:.0f}  p99 {e2e['p99']:.0f}  max {e2e['max']:.0f}")
     return 0
