@@ -85,6 +85,19 @@ def wait_port(host: str, port: int, timeout: float, process: subprocess.Popen | 
     return False
 
 
+# Zenoh logs this error when data for a key expression arrives after its declaration went, as happens to every
+# subscriber while the graph stops: nothing is wrong, and nothing is lost that the service still needed.
+SHUTDOWN_NOISE = "Received Data for unknown key_expr"
+_print_lock = threading.Lock()
+
+
+def _print_line(name: str, line: str) -> None:
+    """One service's line, written whole: lines of services printing at the same moment never merge."""
+    with _print_lock:
+        sys.stdout.write(f"{name:<18}| {line}\n")
+        sys.stdout.flush()
+
+
 class Supervisor:
     """Runs `specs` (in dependency order) as child processes of this one."""
 
@@ -96,9 +109,10 @@ class Supervisor:
         output: Callable[[str, str], None] | None = None,
     ):
         self.cwd = cwd
-        self.output = output or (lambda name, line: print(f"{name:<18}| {line}", flush=True))
+        self.output = output or _print_line
         base = dict(os.environ if base_env is None else base_env)
         base.setdefault("PYTHONUNBUFFERED", "1")
+        base.setdefault("NO_COLOR", "1")  # Zenoh's log lines come through a pipe: no ANSI colour codes
         self.children = {s.name: Child(s, {**base, **s.environment, "HANDMAP_SERVICE_NAME": s.name}) for s in specs}
         self._lock = threading.Lock()
         self._stopping = threading.Event()
@@ -163,10 +177,12 @@ class Supervisor:
         threading.Thread(target=self._pump, args=(child.spec.name, proc), daemon=True).start()
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
-        last = self.children[name].last_lines
+        child = self.children[name]
         for line in proc.stdout:
             line = line.rstrip("\n")
-            last.append(line)
+            if child.stopping and SHUTDOWN_NOISE in line:
+                continue
+            child.last_lines.append(line)
             self.output(name, line)
 
     def _watch(self) -> None:
