@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +73,8 @@ def test_chain_kinematics_match_pinocchio(ph, geometry):
 @pytest.mark.parametrize("scale", [1.0, 1.2])
 def test_fit_recovers_known_poses(ph, geometry, scale):
     rng = np.random.default_rng(2)
-    fitter = KeypointFitter(ph, calibration_frames=1, pinch=False, iterations=3)
+    # Unrelated poses frame after frame: each from the closed-form start (a warm start is for a continuous stream).
+    fitter = KeypointFitter(ph, calibration_frames=1, pinch=False, iterations=3, warm_start=False)
     fitter.calibration.set(geometry.lengths * scale)
     for _ in range(20):
         q = inner_pose(ph, rng)
@@ -81,6 +83,33 @@ def test_fit_recovers_known_poses(ph, geometry, scale):
         result = fitter.fit(points)
         np.testing.assert_allclose(result.q_fit, q, atol=1e-4)
         assert result.residual.max() < 1e-6
+
+
+def test_warm_started_fit_follows_a_moving_hand(ph, geometry):
+    """A continuous motion (30 Hz steps between random poses): warm-started from the previous frame, the default
+    one Gauss–Newton step a frame tracks the poses."""
+    rng = np.random.default_rng(7)
+    fitter = KeypointFitter(ph, calibration_frames=1, pinch=False)
+    fitter.calibration.set(geometry.lengths * 1.1)
+    rot, shift = random_rotation(rng), rng.normal(size=3)
+    poses = [inner_pose(ph, rng) for _ in range(4)]
+    errors = []
+    for a, b in itertools.pairwise(poses):
+        for s in np.linspace(0.0, 1.0, 20, endpoint=False):  # ~0.05 rad a frame per joint
+            q = a + s * (b - a)
+            result = fitter.fit(ph_keypoints(q, geometry, 1.1) @ rot.T + shift)
+            errors.append(np.abs(result.q_fit - q).max())
+    assert max(errors) < 0.01  # [rad] one step behind a 0.05 rad/frame motion at most
+    assert np.median(errors) < 0.005
+
+
+def test_fit_is_deterministic(ph):
+    rec = load_keypoints(KEYPOINTS)
+    runs = []
+    for _ in range(2):
+        fitter = KeypointFitter(ph)
+        runs.append(np.array([fitter.fit(p, t).q for p, t in zip(rec.points[:80], rec.times[:80])]))
+    np.testing.assert_array_equal(runs[0], runs[1])
 
 
 def test_fit_with_noise_and_calibration(ph, geometry):
@@ -102,8 +131,9 @@ def test_fit_with_noise_and_calibration(ph, geometry):
 
 def test_left_hand_drives_the_ph_mirrored(ph, geometry):
     rng = np.random.default_rng(4)
-    right = KeypointFitter(ph, side="right", calibration_frames=1, pinch=False)
-    left = KeypointFitter(ph, side="left", calibration_frames=1, pinch=False)
+    # unrelated poses frame after frame: closed-form starts, which are exact on the PH's own points
+    right = KeypointFitter(ph, side="right", calibration_frames=1, pinch=False, warm_start=False)
+    left = KeypointFitter(ph, side="left", calibration_frames=1, pinch=False, warm_start=False)
     for _ in range(10):
         q = inner_pose(ph, rng)
         points = ph_keypoints(q, geometry) @ random_rotation(rng).T
@@ -167,6 +197,33 @@ def test_pinch_weight_shape():
     w = pinch_weight(d, np.full(200, 0.01), 0.04)
     assert np.all(w[d <= 0.01] == 0.0) and np.all(w[d >= 0.04] == 1.0)
     assert np.all(np.diff(w) >= 0.0)
+    inside = (d > 0.01) & (d < 0.04)
+    np.testing.assert_allclose(w[inside], (d[inside] - 0.01) / 0.03)  # linear: a near-touch stays visibly open
+
+
+@pytest.mark.parametrize("finger", FINGERS)
+def test_pinch_distance_is_linear_between_contact_and_far(ph, geometry, finger):
+    """Between contact and far the PH distance is w(d) times the natural one (the IK's 0.5 mm tolerance)."""
+    fitter, results = pinch_sweep(ph, geometry, finger, 1.0)
+    i = FINGERS.index(finger)
+    stage = fitter.pinch_stage
+    checked = 0
+    for r in results:
+        d = r.human_distance[i]
+        if stage.contact[i] < d < stage.far:
+            natural = stage.apply(r.q_fit, r.human_distance).natural_distance[i]
+            expected = pinch_weight(np.array([d]), stage.contact[i : i + 1], stage.far)[0] * natural
+            assert abs(r.ph_distance[i] - expected) < 0.001
+            checked += 1
+    assert checked >= 3
+
+
+def test_pinch_stage_array_and_float_entries_agree(ph, geometry):
+    fitter, results = pinch_sweep(ph, geometry, "index", 1.0, steps=20)
+    for r in results:
+        out = fitter.pinch_stage.apply(r.q_fit, r.human_distance)
+        np.testing.assert_array_equal(out.q, r.q)
+        np.testing.assert_allclose(out.ph_distance, r.ph_distance, atol=1e-15)
 
 
 def test_pinch_calibration():

@@ -1,15 +1,16 @@
 """Per-frame fit of the paradigmatic hand's 20 joints to a person's hand keypoints.
 
 One frame: check the points (`keypoint_checks`), mirror a left hand, estimate the palm frame (`palm`), take
-the person's link lengths (`geometry`, calibrated over the first frames), set each digit's angles from its bone
-directions (closed form in `fit_kernel`, clamped to the PH's limits base to tip), refine them by damped
-Gauss–Newton on the positions of every joint and tip after the digit bases (analytic Jacobians, `chains`; digits
-share no joint: one batched 4×4 solve), clamp to the limits, then make the person's thumb–finger contacts the
-PH's (`pinch`). The joint angles are the PH's; the positions are the person's, so the residual measures how well
-the PH's joint structure explains this hand.
+the person's link lengths (`geometry`, calibrated over the first frames), start each digit from the previous
+frame's angles (or, on the first frame, after a jump or a poor warm result, from its bone directions: closed
+form in `fit_kernel`, clamped to the PH's limits base to tip), refine them by damped Gauss–Newton steps within
+the limits on the positions of every joint and tip after the digit bases (per digit in plain floats,
+`fit_kernel`; digits share no joint), then make the person's thumb–finger contacts the PH's (`pinch`). The
+joint angles are the PH's; the positions are the person's, so the residual measures how well the PH's joint
+structure explains this hand.
 
-`KeypointFitter` carries what spans frames (the calibration, the previous solution used where a frame's bones
-leave an angle undefined, the previous time stamp); it knows no transport and no clock beyond the frame times it
+`KeypointFitter` carries what spans frames (the calibration, the previous solution and points for the warm
+start, the previous time stamp); it knows no transport and no clock beyond the frame times it
 is given. Filtering (`filters.OneEuroFilter`) is the caller's choice, before the fit.
 """
 
@@ -23,20 +24,48 @@ import numpy as np
 
 from shared.errors import ParameterError
 from shared.hands import HandKinematics, load_hand
-from shared.human.chains import ChainGeometry, chain_points_and_jacobian, ph_geometry
-from shared.human.fit_kernel import clamp_start, digit_points, start_angles
+from shared.human.chains import ph_geometry
+from shared.human.fit_kernel import Vec, clamp_start, digit_points, digit_tip, refine_finger, refine_thumb, start_angles
 from shared.human.geometry import LengthCalibration, link_lengths
-from shared.human.keypoint_checks import check_side, check_time, checked_frame
-from shared.human.layouts import DIGIT_POINTS, MEDIAPIPE21, TIPS, point_count
+from shared.human.keypoint_checks import (
+    BONE_LENGTH_RANGE,
+    PALM_LENGTH_RANGE,
+    WRONG_SIDE_BELOW,
+    check_side,
+    check_time,
+    checked_frame,
+)
+from shared.human.layouts import BONES, DIGIT_POINTS, MEDIAPIPE21, MIDDLE_MCP, TIPS, WRIST, point_count, to_mediapipe21
 from shared.human.motions import contact_pose
-from shared.human.palm import mirror
+from shared.human.palm import CHIRAL_POINTS, palm_axes
 from shared.human.pinch import DEFAULT_CONTACT, DEFAULT_FAR, FINGERS, PinchStage
 
 _FITTED = DIGIT_POINTS[:, 1:]  # (5, 3) the points the fit matches (bases are the frame's own points)
-_BASES = DIGIT_POINTS[:, 0]
 _TIPS = TIPS.tolist()
 _DIGIT_ROWS = DIGIT_POINTS.tolist()
-_EYE4 = np.eye(4)
+_MIRROR = np.array([-1.0, 1.0, 1.0])
+# The bone-length check in floats: (parent, child, lowest², highest²) [m²], the palm (wrist → middle MCP) first.
+_BONE_LIMITS = [(WRIST, MIDDLE_MCP, PALM_LENGTH_RANGE[0] ** 2, PALM_LENGTH_RANGE[1] ** 2)] + [
+    (parent, child, BONE_LENGTH_RANGE[0] ** 2, BONE_LENGTH_RANGE[1] ** 2) for parent, child in BONES
+]
+_CHIRAL = CHIRAL_POINTS.tolist()
+_CHIRAL_BELOW = WRONG_SIDE_BELOW * len(_CHIRAL)  # on the sum of the heights
+
+
+def _cost(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> float:
+    """Sum of squared distances [m²] of a digit's three model points to its keypoints."""
+    (a, b, c), (d, e, f), (g, h, i) = points
+    return (
+        (a - p1[0]) ** 2
+        + (b - p1[1]) ** 2
+        + (c - p1[2]) ** 2
+        + (d - p2[0]) ** 2
+        + (e - p2[1]) ** 2
+        + (f - p2[2]) ** 2
+        + (g - p3[0]) ** 2
+        + (h - p3[1]) ** 2
+        + (i - p3[2]) ** 2
+    )
 
 
 class FitResult(NamedTuple):
@@ -60,26 +89,11 @@ class FitResult(NamedTuple):
 FITTED_POINTS = np.sort(_FITTED.ravel())
 
 
-def refine(
-    q: np.ndarray, targets: np.ndarray, geometry: ChainGeometry, lower: np.ndarray, upper: np.ndarray, damping: float
-) -> np.ndarray:
-    """One damped Gauss–Newton step of all digits' joints (5, 4) [rad] towards `targets` (5, 3, 3) [m], clamped.
-
-    Vectorized over the digits (one batched 4×4 solve): at five digits this beats per-digit float code.
-    """
-    points, jac = chain_points_and_jacobian(q, geometry)
-    j = jac.reshape(5, 9, 4)
-    jt = j.transpose(0, 2, 1)
-    r = (points - targets).reshape(5, 9, 1)
-    step = np.linalg.solve(jt @ j + damping * _EYE4, jt @ r)[..., 0]
-    return np.minimum(np.maximum(q - step, lower), upper)
-
-
 class KeypointFitter:
     """Fits the PH to one person's keypoints frame after frame (the state that spans frames lives here).
 
     `contact_distance` [m] is a scalar or per finger (index, middle, ring, little); `pinch=False` skips the pinch
-    stage (q = q_fit). `iterations` Gauss–Newton steps follow the closed-form start.
+    stage (q = q_fit). `iterations` Gauss–Newton steps (each within the limits) follow the closed-form start.
     """
 
     def __init__(
@@ -94,10 +108,13 @@ class KeypointFitter:
         iterations: int = 1,
         damping: float = 1e-6,
         pinch: bool = True,
+        warm_start: bool = True,
+        restart_residual: float = 0.008,
+        restart_motion: float = 0.015,
     ):
         self.ph = ph if ph is not None else load_hand("paradigmatic")
         self.side = check_side(side)
-        point_count(layout)
+        self._count = point_count(layout)
         self.layout = layout
         if iterations < 0:
             raise ParameterError(f"iterations {iterations}: expected ≥ 0")
@@ -109,18 +126,50 @@ class KeypointFitter:
         )
         self.calibration = LengthCalibration(calibration_frames)
         self._previous: list[float] = self.ph.neutral().tolist()
+        self._warm = False  # the first frame starts from the closed form
+        self.warm_start, self.restart_residual, self.restart_motion = warm_start, restart_residual, restart_motion
+        self._rows: list[list[float]] = []
         self._lengths: list[list[float]] | None = None
-        self._lower4, self._upper4 = self.ph.lower.reshape(5, 4), self.ph.upper.reshape(5, 4)
         self._lo = self.ph.lower.reshape(5, 4).tolist()
         self._hi = self.ph.upper.reshape(5, 4).tolist()
+        self._lower_eps, self._upper_eps = self.ph.lower + 1e-9, self.ph.upper - 1e-9
         self._ph_bases = self.ph_geometry.bases.tolist()
         self._ph_lengths = self.ph_geometry.lengths.tolist()
         self.last_time: float | None = None
 
     def set_contact_distance(self, contact_distance: float | np.ndarray) -> None:
         """Per-person contact distances [m] (e.g. `PinchCalibration.contact_distances()`)."""
-        s = self.pinch_stage
-        self.pinch_stage = PinchStage(s.geometry, s.lower, s.upper, s.contact_poses, contact_distance, s.far)
+        self.pinch_stage = self.pinch_stage.with_contact(contact_distance)
+
+    def _frame(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
+        """The checked frame: palm origin (3,), rotation (3, 3) (arrays, input frame, mirrored if left), and the
+        points in the palm frame (21 rows of floats [m]).
+
+        The checks of `keypoint_checks.checked_frame` in floats on the common path; a frame that fails one is
+        handed to `checked_frame`, which raises with its reason (same reasons, same order, same messages).
+        """
+        arr = np.asarray(points, dtype=float)
+        if arr.shape != (self._count, 3):
+            return self._checked(points)
+        if self.layout != MEDIAPIPE21:
+            arr = to_mediapipe21(arr, self.layout)
+        if self.side == "left":
+            arr = arr * _MIRROR
+        rows = arr.tolist()
+        for parent, child, low2, high2 in _BONE_LIMITS:  # NaN, inf and all-zero frames fail here too
+            (ax, ay, az), (bx, by, bz) = rows[parent], rows[child]
+            if not low2 <= (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2 <= high2:
+                return self._checked(points)
+        rotation = np.array(palm_axes(rows[WRIST], rows[5], rows[MIDDLE_MCP], rows[17]))
+        origin = arr[WRIST]
+        palm = ((arr - origin) @ rotation).tolist()
+        if sum(palm[i][2] for i in _CHIRAL) < _CHIRAL_BELOW:
+            return self._checked(points)
+        return origin, rotation, palm
+
+    def _checked(self, points: np.ndarray):
+        _, origin, rotation, palm = checked_frame(points, self.side, self.layout)  # raises for a bad frame
+        return origin, rotation, palm.tolist()
 
     def fit(self, points: np.ndarray, t: float | None = None) -> FitResult:
         """Fit one frame of keypoints (N, 3) [m] in `layout`, taken at time `t` [s] (checked to increase).
@@ -131,29 +180,43 @@ class KeypointFitter:
         start = time.perf_counter()
         if t is not None:
             check_time(t, self.last_time)
-        _, origin, rotation, palm = checked_frame(points, self.side, self.layout)
+        origin, rotation, rows = self._frame(points)
         calibration = self.calibration
         if not calibration.done or self._lengths is None:
-            self._lengths_array = calibration.update(link_lengths(palm))
-            self._lengths = self._lengths_array.tolist()
-        rows = palm.tolist()
+            self._lengths = calibration.update(link_lengths(np.array(rows))).tolist()
+        lengths, lo, hi, iterations, damping = self._lengths, self._lo, self._hi, self.iterations, self.damping
         q: list[float] = []
-        for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
-            start_c = start_angles(rows[ib], rows[i1], rows[i2], rows[i3], c == 0, self._previous[4 * c])
-            q += clamp_start(start_c, self._lo[c], self._hi[c], c == 0)
-        if self.iterations:
-            q4 = np.array(q).reshape(5, 4)
-            geometry = ChainGeometry(palm[_BASES], self._lengths_array)
-            targets = palm[_FITTED]
-            for _ in range(self.iterations):
-                q4 = refine(q4, targets, geometry, self._lower4, self._upper4, self.damping)
-            q = q4.ravel().tolist()
         fitted = [0.0] * 63  # (21, 3) flat, palm frame; the wrist stays at the origin
         residual = [0.0] * 21
+        previous, warm, retry2 = self._previous, self._warm, self.restart_residual**2 * 3
+        moved, jump2 = self._rows, self.restart_motion**2
         for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
-            base = rows[ib]
+            base, p1, p2, p3 = rows[ib], rows[i1], rows[i2], rows[i3]
+            thumb = c == 0
+            bx, by, bz = base
+            targets = [(p[0] - bx, p[1] - by, p[2] - bz) for p in (p1, p2, p3)]
+            refine = refine_thumb if thumb else refine_finger
+            cold = not warm
+            if warm:  # from the previous frame's solution, unless the digit's points jumped since
+                for i in (i1, i2, i3):
+                    k, m = rows[i], moved[i]
+                    if (k[0] - m[0]) ** 2 + (k[1] - m[1]) ** 2 + (k[2] - m[2]) ** 2 > jump2:
+                        cold = True
+                        break
+                q_c = refine(previous[4 * c : 4 * c + 4], targets, lengths[c], lo[c], hi[c], iterations, damping)
+                points_c = digit_points(q_c, base, lengths[c], thumb)
+                cost = _cost(points_c, p1, p2, p3)
+                cold = cold or cost > retry2
+            if cold:  # from the closed-form start (first frame, or the warm start ended far from the points)
+                start_c = start_angles(base, p1, p2, p3, thumb, previous[4 * c])
+                q_s = clamp_start(start_c, lo[c], hi[c], thumb)
+                if iterations:
+                    q_s = refine(q_s, targets, lengths[c], lo[c], hi[c], iterations, damping)
+                points_s = digit_points(q_s, base, lengths[c], thumb)
+                if not warm or _cost(points_s, p1, p2, p3) < cost:
+                    q_c, points_c = q_s, points_s
+            q += q_c
             fitted[3 * ib : 3 * ib + 3] = base
-            points_c = digit_points(q[4 * c : 4 * c + 4], base, self._lengths[c], c == 0)
             for i, p in zip((i1, i2, i3), points_c):
                 fitted[3 * i : 3 * i + 3] = p
                 k = rows[i]
@@ -162,21 +225,21 @@ class KeypointFitter:
         tips = [rows[i] for i in _TIPS]
         human = [math.dist(tips[0], tip) for tip in tips[1:]]
         q_fit = np.array(q)
-        if self.pinch and min(human) < self.pinch_stage.far:
-            pinched = self.pinch_stage.apply(q_fit, np.array(human))
-            q_out, ph_distance, active = pinched.q, pinched.ph_distance, pinched.active
+        stage = self.pinch_stage
+        if self.pinch and min(human) < stage.far:
+            q_out, ph_distance, active = stage.apply_floats(q, human)
+            q_out, ph_distance, active = np.array(q_out), np.array(ph_distance), np.array(active)
         else:
-            ph_tips = [
-                digit_points(q[4 * c : 4 * c + 4], self._ph_bases[c], self._ph_lengths[c], c == 0)[2] for c in range(5)
-            ]
+            bases, ph_lengths = self._ph_bases, self._ph_lengths
+            ph_tips = [digit_tip(q[4 * c : 4 * c + 4], bases[c], ph_lengths[c], c == 0) for c in range(5)]
             q_out, active = q_fit, np.zeros(4, dtype=bool)
             ph_distance = np.array([math.dist(ph_tips[0], tip) for tip in ph_tips[1:]])
-        at_limit = (q_fit <= self.ph.lower + 1e-9) | (q_fit >= self.ph.upper - 1e-9)
-        self._previous = q
+        at_limit = (q_fit <= self._lower_eps) | (q_fit >= self._upper_eps)
+        self._previous, self._warm, self._rows = q, self.warm_start, rows
         if t is not None:
             self.last_time = t
         if self.side == "left":
-            fitted_input = mirror(fitted_input)
+            fitted_input *= _MIRROR
         return FitResult(
             q_out,
             q_fit,

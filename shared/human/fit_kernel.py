@@ -78,3 +78,279 @@ def digit_points(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> list[V
         (bx + r2 * sa, by + r2 * ca, bz + z2),
         (bx + r3 * sa + side * ca, by + r3 * ca - side * sa, bz + z3),
     ]
+
+
+def solve_spd(a: list[list[float]], b: list[float], free: list[int]) -> list[float]:
+    """x with a[free, free] x[free] = b[free] and x = 0 elsewhere (a symmetric positive definite, ≤ 4×4).
+
+    Cholesky in floats; a pivot that vanishes (a joint with no effect) gets a zero step.
+    """
+    n = len(free)
+    x = [0.0] * len(b)
+    if n == 1:
+        (i,) = free
+        d = a[i][i]
+        x[i] = b[i] / d if d > 1e-30 else 0.0
+        return x
+    if n == 2:
+        i, j = free
+        aii, aij, ajj = a[i][i], a[i][j], a[j][j]
+        det = aii * ajj - aij * aij
+        if det > 1e-30:
+            x[i], x[j] = (ajj * b[i] - aij * b[j]) / det, (aii * b[j] - aij * b[i]) / det
+            return x
+    if n == 3:
+        i, j, k = free
+        r = _solve3(a[i][i], a[i][j], a[i][k], a[j][j], a[j][k], a[k][k], b[i], b[j], b[k])
+        x[i], x[j], x[k] = r
+        return x
+    if n == 0:
+        return x
+    m = [[a[i][j] for j in free] for i in free]
+    y = [b[i] for i in free]
+    for k in range(n):  # in-place LDLᵀ-free Cholesky: m's lower triangle becomes L
+        d = m[k][k]
+        for j in range(k):
+            d -= m[k][j] * m[k][j]
+        if d <= 1e-30:
+            d = 1e30
+        d = math.sqrt(d)
+        m[k][k] = d
+        for i in range(k + 1, n):
+            s = m[i][k]
+            for j in range(k):
+                s -= m[i][j] * m[k][j]
+            m[i][k] = s / d
+    for i in range(n):
+        s = y[i]
+        for j in range(i):
+            s -= m[i][j] * y[j]
+        y[i] = s / m[i][i]
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for j in range(i + 1, n):
+            s -= m[j][i] * y[j]
+        y[i] = s / m[i][i]
+    for i, k in enumerate(free):
+        x[k] = y[i]
+    return x
+
+
+def _projected_step(
+    q: list[float],
+    step: list[float],
+    a: list[list[float]],
+    g: list[float],
+    lo: list[float],
+    hi: list[float],
+    first: int,
+) -> list[float]:
+    """q − step within [lo, hi], `step` = a⁻¹g over the joints `first`…: joints the step pushes past a limit are
+    held there and the others re-solved once (one active-set pass: the held joints' neighbours take up what they
+    cannot do)."""
+    n = len(q)
+    held = [k for k in range(first, n) if not lo[k] <= q[k] - step[k] <= hi[k]]
+    if not held:
+        return [q[k] - step[k] if k >= first else q[k] for k in range(n)]
+    rhs = list(g)
+    fixed = {}
+    for k in held:
+        fixed[k] = d = q[k] - (lo[k] if q[k] - step[k] < lo[k] else hi[k])  # the step that reaches the limit
+        for i in range(n):
+            rhs[i] -= a[i][k] * d
+    step = solve_spd(a, rhs, [k for k in range(first, n) if k not in fixed])
+    for k, d in fixed.items():
+        step[k] = d
+    return [min(max(q[k] - step[k], lo[k]), hi[k]) if k >= first else q[k] for k in range(n)]
+
+
+def _solve3(m11: float, m12: float, m13: float, m22: float, m23: float, m33: float, g1: float, g2: float, g3: float):
+    """x of the symmetric 3×3 system m x = g (explicit inverse by cofactors)."""
+    c11, c12, c13 = m22 * m33 - m23 * m23, m13 * m23 - m12 * m33, m12 * m23 - m13 * m22
+    det = m11 * c11 + m12 * c12 + m13 * c13
+    if not det > 0.0:
+        return 0.0, 0.0, 0.0
+    c22, c23, c33 = m11 * m33 - m13 * m13, m12 * m13 - m11 * m23, m11 * m22 - m12 * m12
+    return (
+        (c11 * g1 + c12 * g2 + c13 * g3) / det,
+        (c12 * g1 + c22 * g2 + c23 * g3) / det,
+        (c13 * g1 + c23 * g2 + c33 * g3) / det,
+    )
+
+
+def _solve4(m: list[list[float]], g: list[float]) -> list[float]:
+    """x of the symmetric positive definite 4×4 system m x = g (Cholesky, unrolled)."""
+    (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = m
+    if not a00 > 0.0:
+        return solve_spd(m, g, [0, 1, 2, 3])
+    l00 = math.sqrt(a00)
+    l10, l20, l30 = a01 / l00, a02 / l00, a03 / l00
+    d = a11 - l10 * l10
+    if not d > 0.0:
+        return solve_spd(m, g, [0, 1, 2, 3])
+    l11 = math.sqrt(d)
+    l21, l31 = (a12 - l20 * l10) / l11, (a13 - l30 * l10) / l11
+    d = a22 - l20 * l20 - l21 * l21
+    if not d > 0.0:
+        return solve_spd(m, g, [0, 1, 2, 3])
+    l22 = math.sqrt(d)
+    l32 = (a23 - l30 * l20 - l31 * l21) / l22
+    d = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    if not d > 0.0:
+        return solve_spd(m, g, [0, 1, 2, 3])
+    l33 = math.sqrt(d)
+    y0 = g[0] / l00
+    y1 = (g[1] - l10 * y0) / l11
+    y2 = (g[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (g[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    x3 = y3 / l33
+    x2 = (y2 - l32 * x3) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00
+    return [x0, x1, x2, x3]
+
+
+def refine_finger(
+    q: list[float], targets: list[Vec], lengths: Vec, lo: list[float], hi: list[float], iterations: int, damping: float
+) -> list[float]:
+    """A finger's [a, t1, t2, t3] [rad] fitted to its PIP, DIP, tip `targets` (relative to its MCP, palm frame [m]).
+
+    Each iteration sets the azimuth to its exact optimum for the current flexions (the points' along-distances ρ
+    weight the targets: a = atan2 of Σ ρ_k T_k seen from above), then takes one Gauss–Newton step of the three
+    flexions in the finger's plane (a 3×3 system: the azimuth and the flexions do not couple for a planar
+    finger), within the limits; the azimuth is set once more at the end.
+    """
+    a, t1, t2, t3 = q
+    l1, l2, l3 = lengths
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = targets
+    for it in range(iterations + 1):
+        f2 = t1 + t2
+        f3 = f2 + t3
+        c1, s1, c2, s2, c3, s3 = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2), math.cos(f3), math.sin(f3)
+        r0, h0 = l1 * c1, l1 * s1
+        r1, h1 = r0 + l2 * c2, h0 + l2 * s2
+        r2, h2 = r1 + l3 * c3, h1 + l3 * s3
+        sx, sy = r0 * x0 + r1 * x1 + r2 * x2, r0 * y0 + r1 * y1 + r2 * y2
+        if sx * sx + sy * sy > 1e-12:
+            a = min(max(math.atan2(sx, sy), lo[0]), hi[0])
+        if it == iterations:
+            break
+        sa, ca = math.sin(a), math.cos(a)
+        e0u, e0z = r0 - (x0 * sa + y0 * ca), h0 - z0
+        e1u, e1z = r1 - (x1 * sa + y1 * ca), h1 - z1
+        e2u, e2z = r2 - (x2 * sa + y2 * ca), h2 - z2
+        # ∂(along, height) of point k / ∂ flexion j = (−(h_k − h_pivot), r_k − r_pivot), pivots: MCP, PIP, DIP.
+        # Rows: point 0 → (j1); point 1 → (j1, j2); point 2 → (j1, j2, j3).
+        a01u, a01z = -h0, r0
+        a11u, a11z, a12u, a12z = -h1, r1, -(h1 - h0), r1 - r0
+        a21u, a21z, a22u, a22z, a23u, a23z = -h2, r2, -(h2 - h0), r2 - r0, -(h2 - h1), r2 - r1
+        m11 = a01u * a01u + a01z * a01z + a11u * a11u + a11z * a11z + a21u * a21u + a21z * a21z + damping
+        m12 = a11u * a12u + a11z * a12z + a21u * a22u + a21z * a22z
+        m13 = a21u * a23u + a21z * a23z
+        m22 = a12u * a12u + a12z * a12z + a22u * a22u + a22z * a22z + damping
+        m23 = a22u * a23u + a22z * a23z
+        m33 = a23u * a23u + a23z * a23z + damping
+        g1 = a01u * e0u + a01z * e0z + a11u * e1u + a11z * e1z + a21u * e2u + a21z * e2z
+        g2 = a12u * e1u + a12z * e1z + a22u * e2u + a22z * e2z
+        g3 = a23u * e2u + a23z * e2z
+        d1, d2, d3 = _solve3(m11, m12, m13, m22, m23, m33, g1, g2, g3)
+        n1, n2, n3 = t1 - d1, t2 - d2, t3 - d3
+        if lo[1] <= n1 <= hi[1] and lo[2] <= n2 <= hi[2] and lo[3] <= n3 <= hi[3]:
+            t1, t2, t3 = n1, n2, n3
+        else:
+            matrix = [[0.0] * 4, [0.0, m11, m12, m13], [0.0, m12, m22, m23], [0.0, m13, m23, m33]]
+            q = [a, t1, t2, t3]
+            _, t1, t2, t3 = _projected_step(q, [0.0, d1, d2, d3], matrix, [0.0, g1, g2, g3], lo, hi, 1)
+    return [a, t1, t2, t3]
+
+
+def refine_thumb(
+    q: list[float], targets: list[Vec], lengths: Vec, lo: list[float], hi: list[float], iterations: int, damping: float
+) -> list[float]:
+    """The thumb's [a, t1, t2, t3] [rad] fitted to its MCP, IP, tip `targets` (relative to its CMC, palm frame
+    [m]): Gauss–Newton steps over all four joints (its IP turns the tip out of the flexion plane, which couples
+    the azimuth), within the limits."""
+    a, t1, t2, t3 = q
+    l1, l2, l3 = lengths
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = targets
+    for _ in range(iterations):
+        sa, ca = math.sin(a), math.cos(a)
+        f2 = t1 + t2
+        c1, s1, c2, s2, ci, si = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2), math.cos(t3), math.sin(t3)
+        e = l3 * ci
+        r0, h0 = l1 * c1, l1 * s1
+        r1, h1 = r0 + l2 * c2, h0 + l2 * s2
+        r2, h2, side = r1 + e * c2, h1 + e * s2, l3 * si
+        # residual components along u = (sin a, cos a, 0), w = (cos a, −sin a, 0) and z
+        e0u, e0w, e0z = r0 - (x0 * sa + y0 * ca), -(x0 * ca - y0 * sa), h0 - z0
+        e1u, e1w, e1z = r1 - (x1 * sa + y1 * ca), -(x1 * ca - y1 * sa), h1 - z1
+        e2u, e2w, e2z = r2 - (x2 * sa + y2 * ca), side - (x2 * ca - y2 * sa), h2 - z2
+        # Jacobian rows (u, w, z of points 0, 1, 2) × columns (a, t1, t2, t3), zeros left out
+        # a: (−side_k, r_k, 0); t1: (−h_k, 0, r_k); t2 (points 1, 2): (−(h_k − h0), 0, r_k − r0);
+        # t3 (tip): (−l3 sin t3 cos f2, l3 cos t3, −l3 sin t3 sin f2)
+        d2u, d2z = -(h2 - h0), r2 - r0
+        d1u, d1z = -(h1 - h0), r1 - r0
+        pu, pw, pz = -l3 * si * c2, l3 * ci, -l3 * si * s2
+        m00 = r0 * r0 + r1 * r1 + r2 * r2 + side * side + damping
+        m01 = side * h2  # (−side)(−h2) on the tip's u row
+        m02 = -side * d2u
+        m03 = -side * pu + r2 * pw
+        m11 = h0 * h0 + r0 * r0 + h1 * h1 + r1 * r1 + h2 * h2 + r2 * r2 + damping
+        m12 = -h1 * d1u + r1 * d1z - h2 * d2u + r2 * d2z
+        m13 = -h2 * pu + r2 * pz
+        m22 = d1u * d1u + d1z * d1z + d2u * d2u + d2z * d2z + damping
+        m23 = d2u * pu + d2z * pz
+        m33 = pu * pu + pw * pw + pz * pz + damping
+        g0 = r0 * e0w + r1 * e1w + r2 * e2w - side * e2u
+        g1 = -h0 * e0u + r0 * e0z - h1 * e1u + r1 * e1z - h2 * e2u + r2 * e2z
+        g2 = d1u * e1u + d1z * e1z + d2u * e2u + d2z * e2z
+        g3 = pu * e2u + pw * e2w + pz * e2z
+        matrix = [[m00, m01, m02, m03], [m01, m11, m12, m13], [m02, m12, m22, m23], [m03, m13, m23, m33]]
+        g = [g0, g1, g2, g3]
+        a, t1, t2, t3 = _projected_step([a, t1, t2, t3], _solve4(matrix, g), matrix, g, lo, hi, 0)
+    return [a, t1, t2, t3]
+
+
+def digit_tip(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> Vec:
+    """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`)."""
+    return tip_and_jacobian(q, base, lengths, thumb, False)[0]
+
+
+def tip_and_jacobian(
+    q: list[float], base: Vec, lengths: Vec, thumb: bool, jacobian: bool = True
+) -> tuple[Vec, list[list[float]]]:
+    """The digit's tip [m] and, if `jacobian`, its 3×4 Jacobian [m/rad] (rows x, y, z; columns the joints)."""
+    a, t1, t2, t3 = q
+    sa, ca = math.sin(a), math.cos(a)
+    l1, l2, l3 = lengths
+    f2 = t1 + t2
+    c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2)
+    r0, h0 = l1 * c1, l1 * s1
+    r1, h1 = r0 + l2 * c2, h0 + l2 * s2
+    if thumb:
+        ci, si = math.cos(t3), math.sin(t3)
+        e, side = l3 * ci, l3 * si
+        r2, h2 = r1 + e * c2, h1 + e * s2
+    else:
+        f3 = f2 + t3
+        side = 0.0
+        r2, h2 = r1 + l3 * math.cos(f3), h1 + l3 * math.sin(f3)
+    bx, by, bz = base
+    tip = (bx + r2 * sa + side * ca, by + r2 * ca - side * sa, bz + h2)
+    if not jacobian:
+        return tip, []
+    # ∂/∂a = r2·w − side·u; ∂/∂t_j = −(h2 − h_pivot)·u + (r2 − r_pivot)·z, pivots: base, point 0, point 1
+    # (the thumb's third joint turns the tip sideways instead); u = (sin a, cos a, 0), w = (cos a, −sin a, 0).
+    ja = (r2 * ca - side * sa, -r2 * sa - side * ca)
+    d1, d2 = -h2, -(h2 - h0)
+    if thumb:
+        pu, pw, pz = -l3 * si * c2, l3 * ci, -l3 * si * s2
+        jx3, jy3, jz3 = pu * sa + pw * ca, pu * ca - pw * sa, pz
+    else:
+        d3 = -(h2 - h1)
+        jx3, jy3, jz3 = d3 * sa, d3 * ca, r2 - r1
+    return tip, [
+        [ja[0], d1 * sa, d2 * sa, jx3],
+        [ja[1], d1 * ca, d2 * ca, jy3],
+        [0.0, r2, r2 - r0, jz3],
+    ]

@@ -19,7 +19,8 @@ from shared.human.layouts import DIGIT_POINTS, INDEX_MCP, LITTLE_MCP, MIDDLE_MCP
 _MIRROR = np.array([-1.0, 1.0, 1.0])
 # Points whose height above the palm plane tells a right hand from a left one: finger PIP, DIP, tips and the
 # thumb's IP and tip (they flex towards +z, and hyperextend only a little).
-_CHIRAL = np.concatenate([DIGIT_POINTS[1:, 1:].ravel(), DIGIT_POINTS[0, 2:]])
+CHIRAL_POINTS = np.concatenate([DIGIT_POINTS[1:, 1:].ravel(), DIGIT_POINTS[0, 2:]])
+_CHIRAL = CHIRAL_POINTS
 
 
 def mirror(points: np.ndarray) -> np.ndarray:
@@ -33,8 +34,16 @@ def palm_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     In plain floats: a dozen numpy calls on 3-vectors would cost more than the arithmetic.
     """
     origin = points[WRIST]
-    (wx, wy, wz), (mx, my, mz) = origin.tolist(), points[MIDDLE_MCP].tolist()
-    (ix, iy, iz), (lx, ly, lz) = points[INDEX_MCP].tolist(), points[LITTLE_MCP].tolist()
+    index, middle, little = points[INDEX_MCP].tolist(), points[MIDDLE_MCP].tolist(), points[LITTLE_MCP].tolist()
+    return origin, np.array(palm_axes(origin.tolist(), index, middle, little))
+
+
+def palm_axes(
+    wrist: list[float], index_mcp: list[float], middle_mcp: list[float], little_mcp: list[float]
+) -> list[list[float]]:
+    """The rotation of `palm_frame` as nested lists (rows), from its four points [m] as floats."""
+    (wx, wy, wz), (mx, my, mz) = wrist, middle_mcp
+    (ix, iy, iz), (lx, ly, lz) = index_mcp, little_mcp
     yx, yy, yz = mx - wx, my - wy, mz - wz
     n = math.sqrt(yx * yx + yy * yy + yz * yz)
     yx, yy, yz = yx / n, yy / n, yz / n
@@ -44,7 +53,7 @@ def palm_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = math.sqrt(xx * xx + xy * xy + xz * xz)
     xx, xy, xz = xx / n, xy / n, xz / n
     zx, zy, zz = xy * yz - xz * yy, xz * yx - xx * yz, xx * yy - xy * yx
-    return origin, np.array([[xx, yx, zx], [xy, yy, zy], [xz, yz, zz]])
+    return [[xx, yx, zx], [xy, yy, zy], [xz, yz, zz]]
 
 
 def to_palm(points: np.ndarray, origin: np.ndarray, rotation: np.ndarray) -> np.ndarray:

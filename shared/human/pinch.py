@@ -5,11 +5,18 @@ the PH driven by the person's joint angles has other bones and another palm, so 
 centimetres apart). After the angle fit, this stage moves the PH's thumb and the approaching finger (a small
 damped least-squares IK on the PH's own tips, within its joint limits) so that the PH's thumb–finger distance is
 
-    D = w(d) · D_natural,   w(d) = smoothstep((d − contact) / (far − contact)), clipped to [0, 1],
+    D = w(d) · D_natural,   w(d) = (d − contact) / (far − contact), clipped to [0, 1],
 
 with d the person's tip distance and D_natural the PH's distance at the fitted angles: at d ≤ `contact` the PH
-tips touch (D = 0), at d ≥ `far` (40 mm) nothing changes, in between D grows smoothly with d.
+tips touch (D = 0), at d ≥ `far` (40 mm) nothing changes, in between D runs linearly in d from 0 to the natural
+distance. (A smoothstep w, flat at both ends, made a 15 mm approach of the clip's index a 4 mm PH gap, one that
+reads as closed; the linear w keeps near-touches visibly open, and D ≈ d − contact where D_natural ≈ far − contact.)
 The tip-to-tip vector keeps its natural direction; the IK moves the joints as little as it can.
+
+The stage runs in plain floats (the fitter calls it per frame): tips and tip Jacobians per digit
+(`fit_kernel.tip_and_jacobian`), a damped least-squares step in its dual form (a 3n×3n solve for n moved
+fingers, usually one), at most `iterations` steps; the fitter does not call it when no finger is nearer than
+`far`.
 
 Calibration (per person, a few seconds): the person touches the thumb to each finger in turn, once, firmly.
 `PinchCalibration.observe` takes every frame's person distances; `contact_distances()` gives each finger's
@@ -19,12 +26,14 @@ default, 10 mm for `mediapipe21`).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
 from shared.errors import ParameterError
-from shared.human.chains import ChainGeometry, chain_points, chain_points_and_jacobian
+from shared.human.chains import ChainGeometry
+from shared.human.fit_kernel import digit_tip, solve_spd, tip_and_jacobian
 
 FINGERS = ("index", "middle", "ring", "little")
 DEFAULT_CONTACT = 0.010  # [m] for mediapipe21
@@ -32,9 +41,8 @@ DEFAULT_FAR = 0.040  # [m]
 
 
 def pinch_weight(distance: np.ndarray, contact: np.ndarray, far: float) -> np.ndarray:
-    """w(d) ∈ [0, 1]: 0 at or below `contact` [m], 1 at or above `far` [m], C¹ and increasing in between."""
-    x = np.clip((distance - contact) / (far - contact), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
+    """w(d) ∈ [0, 1]: 0 at or below `contact` [m], 1 at or above `far` [m], linear in between."""
+    return np.clip((distance - contact) / (far - contact), 0.0, 1.0)
 
 
 def contact_array(contact: float | np.ndarray, far: float) -> np.ndarray:
@@ -85,52 +93,106 @@ class PinchStage:
         if self.contact_poses.shape != (4, lower.size):
             raise ParameterError(f"contact poses: expected shape (4, {lower.size}), got {self.contact_poses.shape}")
 
+        self._bases = geometry.bases.tolist()
+        self._lengths = geometry.lengths.tolist()
+        self._lo, self._hi = lower.tolist(), upper.tolist()
+        self._poses = self.contact_poses.tolist()
+        self._contact = self.contact.tolist()
+
+    def with_contact(self, contact: float | np.ndarray) -> PinchStage:
+        """The same stage with other contact distances [m]."""
+        return PinchStage(
+            self.geometry,
+            self.lower,
+            self.upper,
+            self.contact_poses,
+            contact,
+            self.far,
+            self.iterations,
+            self.tolerance,
+            self.damping,
+            self.max_step,
+        )
+
     def apply(self, q: np.ndarray, human_distance: np.ndarray) -> PinchResult:
         """The stage on fitted PH joints `q` (20,) [rad] given the person's (4,) thumb–finger distances [m]."""
-        tips = chain_points(q, self.geometry)[:, 2]
-        vec = tips[1:] - tips[0]
-        natural = np.sqrt((vec * vec).sum(axis=1))
-        active = human_distance < self.far
-        if not active.any():
-            return PinchResult(q, natural, natural, active, 0)
-        fingers = np.flatnonzero(active) + 1  # digit indices
-        n = fingers.size
-        weight = pinch_weight(human_distance, self.contact, self.far)
-        target = (weight * natural)[active]
-        direction = vec[active] / np.maximum(natural[active], 1e-9)[:, None]
-        goal = target[:, None] * direction  # (n, 3) [m] wanted finger-tip minus thumb-tip
-        cols = np.concatenate([np.arange(4), (4 * fingers[:, None] + np.arange(4)).ravel()])
-        lo, hi = self.lower[cols], self.upper[cols]
-        q = q.copy()
-        closest = int(np.argmin(weight))  # the finger nearest its touch sets the thumb's start
-        for f in fingers:
-            pull = 1.0 - weight[f - 1]
-            block = slice(4 * f, 4 * f + 4)
-            q[block] += pull * (self.contact_poses[f - 1, block] - q[block])
-        q[:4] += (1.0 - weight[closest]) * (self.contact_poses[closest, :4] - q[:4])
-        points, jac = chain_points_and_jacobian(q, self.geometry)
-        tips = points[:, 2]
-        jm = np.zeros((3 * n, 4 + 4 * n))
-        eye = self.damping * np.eye(4 + 4 * n)
+        out = self._run(np.asarray(q, dtype=float).tolist(), np.asarray(human_distance, dtype=float).tolist())
+        q_out, distance, natural, active, steps = out
+        return PinchResult(np.array(q_out), np.array(distance), np.array(natural), np.array(active), steps)
+
+    def apply_floats(self, q: list[float], human_distance: list[float]) -> tuple[list[float], list[float], list[bool]]:
+        """`apply` on plain lists: the joints (20) [rad], the PH distances after the stage (4) [m], moved fingers."""
+        q_out, distance, _, active, _ = self._run(q, human_distance)
+        return q_out, distance, active
+
+    def _tips(self, q: list[float]) -> list[tuple[float, float, float]]:
+        bases, lengths = self._bases, self._lengths
+        return [digit_tip(q[4 * c : 4 * c + 4], bases[c], lengths[c], c == 0) for c in range(5)]
+
+    def _run(self, q: list[float], human: list[float]):
+        tips = self._tips(q)
+        vec = [[t[0] - tips[0][0], t[1] - tips[0][1], t[2] - tips[0][2]] for t in tips[1:]]
+        natural = [math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) for v in vec]
+        far = self.far
+        active = [d < far for d in human]
+        if not any(active):
+            return q, natural, natural, active, 0
+        fingers = [i + 1 for i in range(4) if active[i]]  # digit indices
+        n = len(fingers)
+        weight = [min(max((d - c) / (far - c), 0.0), 1.0) for d, c in zip(human, self._contact)]
+        goal = [[weight[f - 1] * x for x in vec[f - 1]] for f in fingers]  # wanted finger tip − thumb tip [m]
+        q = list(q)
+        poses = self._poses
+        for f in fingers:  # start each moved finger towards its contact pose, the thumb towards the nearest's
+            pull, pose = 1.0 - weight[f - 1], poses[f - 1]
+            for k in range(4 * f, 4 * f + 4):
+                q[k] += pull * (pose[k] - q[k])
+        closest = min(range(4), key=weight.__getitem__)
+        pull, pose = 1.0 - weight[closest], poses[closest]
+        for k in range(4):
+            q[k] += pull * (pose[k] - q[k])
+        cols = [0, 1, 2, 3] + [k for f in fingers for k in range(4 * f, 4 * f + 4)]
+        lo, hi = self._lo, self._hi
+        bases, lengths = self._bases, self._lengths
+        tolerance, damping, max_step = self.tolerance, self.damping, self.max_step
         steps = 0
-        for _ in range(self.iterations):
-            err = (tips[fingers] - tips[0]) - goal
-            if np.abs(err).max() < self.tolerance:
+        while True:
+            thumb_tip, jt = tip_and_jacobian(q[0:4], bases[0], lengths[0], True)
+            finger = [tip_and_jacobian(q[4 * f : 4 * f + 4], bases[f], lengths[f], False) for f in fingers]
+            err = []
+            for (tip, _), g in zip(finger, goal):
+                err += [tip[0] - thumb_tip[0] - g[0], tip[1] - thumb_tip[1] - g[1], tip[2] - thumb_tip[2] - g[2]]
+            if steps == self.iterations or max(abs(e) for e in err) < tolerance:
                 break
-            tip_j = jac[:, 2]  # (5, 3, 4) [m/rad]
-            for i, f in enumerate(fingers):
-                jm[3 * i : 3 * i + 3, :4] = -tip_j[0]
-                jm[3 * i : 3 * i + 3, 4 + 4 * i : 8 + 4 * i] = tip_j[f]
-            step = np.linalg.solve(jm.T @ jm + eye, -jm.T @ err.ravel())
-            biggest = np.abs(step).max()
-            if biggest > self.max_step:  # a trust region: far tips would otherwise overshoot
-                step *= self.max_step / biggest
-            q[cols] = np.clip(q[cols] + step, lo, hi)
-            points, jac = chain_points_and_jacobian(q, self.geometry)
-            tips = points[:, 2]
+            # Rows of block i: [−J_thumb, 0 …, J_finger_i, 0 …]; (J Jᵀ + λI) y = −err, step = Jᵀ y.
+            tt = [[sum(jt[r][k] * jt[s][k] for k in range(4)) for s in range(3)] for r in range(3)]
+            m = [[0.0] * (3 * n) for _ in range(3 * n)]
+            for i in range(n):
+                jf = finger[i][1]
+                for r in range(3):
+                    for k in range(n):
+                        row = m[3 * i + r]
+                        for s_ in range(3):
+                            row[3 * k + s_] = tt[r][s_]
+                    for s_ in range(3):
+                        m[3 * i + r][3 * i + s_] += sum(jf[r][k] * jf[s_][k] for k in range(4))
+                    m[3 * i + r][3 * i + r] += damping
+            y = solve_spd(m, [-e for e in err], list(range(3 * n)))
+            sum_y = [sum(y[3 * i + r] for i in range(n)) for r in range(3)]
+            step = [-sum(jt[r][k] * sum_y[r] for r in range(3)) for k in range(4)]
+            for i in range(n):
+                jf = finger[i][1]
+                step += [sum(jf[r][k] * y[3 * i + r] for r in range(3)) for k in range(4)]
+            biggest = max(abs(x) for x in step)
+            if biggest > max_step:  # a trust region: far tips would otherwise overshoot
+                scale = max_step / biggest
+                step = [x * scale for x in step]
+            for k, dx in zip(cols, step):
+                q[k] = min(max(q[k] + dx, lo[k]), hi[k])
             steps += 1
-        vec = tips[1:] - tips[0]
-        return PinchResult(q, np.sqrt((vec * vec).sum(axis=1)), natural, active, steps)
+        tips = self._tips(q)
+        distance = [math.dist(tips[0], t) for t in tips[1:]]
+        return q, distance, natural, active, steps
 
 
 class PinchCalibration:
