@@ -5,7 +5,9 @@ Definitions (the JSON's fields):
   `repeats` passes over the clip; on a shared machine its p99 is mostly other processes (`load_avg` says how busy).
   `fit_cpu_us`: the same calls' CPU time of this thread [µs], what the fit costs when it has a core to itself.
 - `residual_mm`: distance from each keypoint the fit matches (15 a frame: finger PIP, DIP, tip; thumb MCP, IP,
-  tip) to the person-scaled model's point; the wrist and digit bases are the model's own points, left out.
+  tip) to the person-scaled model's point at the fitted (within-limits) angles; the wrist and digit bases are the
+  model's own points, left out. `residual_by_digit_mm`: the same per digit, with the p99 of each of its three
+  points (base to tip).
 - `jitter`: on still stretches (frames whose 15-frame mean keypoint speed is below 30 mm/s, else the slowest
   fifth), each point's distance from the midpoint of its neighbours in time (motion that a straight path does not
   explain), median, raw and after the One-Euro filter; `step_*` the plain frame-to-frame motion there.
@@ -28,10 +30,12 @@ from shared.errors import MessageError
 from shared.human.filters import OneEuroFilter
 from shared.human.fit import FITTED_POINTS, KeypointFitter
 from shared.human.keypoint_files import load_keypoints
+from shared.human.layouts import DIGIT_POINTS
 from shared.human.pinch import FINGERS
 
 KEYPOINT_SUFFIXES = (".npy", ".npz")
 STILL_SPEED = 0.030  # [m/s]
+DIGIT_NAMES = ("thumb", "index", "middle", "ring", "little")
 
 
 def _video(path: str, model: str | None) -> tuple[np.ndarray, np.ndarray, float, dict]:
@@ -109,7 +113,7 @@ def run(
     inputs = smooth if filtered else raw
     fit_us: list[float] = []
     cpu_us: list[float] = []
-    residual, human, ph = [], [], []
+    residual, human, ph, all_residual = [], [], [], []
     rejected: Counter[str] = Counter()
     fitter = KeypointFitter(side=side)
     for rep in range(repeats):
@@ -126,11 +130,13 @@ def run(
             fit_us.append(result.fit_us)
             if rep == 0:
                 residual.append(result.residual[FITTED_POINTS])
+                all_residual.append(result.residual)
                 human.append(result.human_distance)
                 ph.append(result.ph_distance)
     if not residual:
         raise MessageError("no_frames", f"{path}: every frame was rejected ({dict(rejected)})")
     res_mm = np.concatenate(residual) * 1e3
+    per_point = np.array(all_residual) * 1e3  # (frames, 21)
     us = np.array(fit_us)
     still = _still(raw, rate_hz)
     jitter_raw, step_raw = _jitter(raw, still)
@@ -149,6 +155,14 @@ def run(
             "median": float(np.median(res_mm)),
             "p99": float(np.percentile(res_mm, 99)),
             "max": float(res_mm.max()),
+        },
+        "residual_by_digit_mm": {
+            name: {
+                "median": float(np.median(per_point[:, DIGIT_POINTS[c, 1:]])),
+                "p99": float(np.percentile(per_point[:, DIGIT_POINTS[c, 1:]], 99)),
+                "p99_by_point": [float(np.percentile(per_point[:, i], 99)) for i in DIGIT_POINTS[c, 1:]],
+            }
+            for c, name in enumerate(DIGIT_NAMES)
         },
         "jitter": {
             "raw_mm": jitter_raw,
