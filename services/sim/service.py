@@ -6,7 +6,7 @@ import argparse
 import time
 
 from shared.messages import Control, JointCommand
-from shared.nodes.sim import SimConfig, SimNode
+from shared.nodes.sim import SimConfig, SimNode, frame_transforms
 from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
@@ -43,7 +43,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             output = node.tick(time.time_ns())
             if output is not None:
                 state_out.put(output.state)
-                tf_out.put_raw(output.transforms)
+                tips = (output.tip_positions, output.tip_quaternions)
+                stamp_ns = output.state.header.stamp_ns
+                tf_out.put_raw(frame_transforms(node.hand.name, node.hand.fingers, *tips, stamp_ns))
     finally:
         node.close()  # the subscribers go with the session's close, which run_service bounds in time
     ctx.log.info(

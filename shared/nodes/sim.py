@@ -45,7 +45,8 @@ class SimConfig:
 
 class SimOutput(NamedTuple):
     state: HandState
-    transforms: bytes  # foxglove.FrameTransforms of the fingertips (no handmap header)
+    tip_positions: np.ndarray  # (F, 3) [m] in the hand frame, as in `state` (for the viewers' transforms)
+    tip_quaternions: np.ndarray  # (F, 4) x, y, z, w
 
 
 class CommandInbox:
@@ -213,7 +214,7 @@ class SimNode:
         state.receipts.extend(self._receipts)
         self._receipts.clear()
         positions, quats = self._fill(state)
-        return SimOutput(state, frame_transforms(self.hand.name, self.hand.fingers, positions, quats, now_ns))
+        return SimOutput(state, positions, quats)
 
     def _fill(self, state: HandState) -> tuple[np.ndarray, np.ndarray]:
         sim = self.sim
