@@ -1,0 +1,49 @@
+"""`--input` parsed and checked up front: each kind named, and what cannot work said before anything starts (a
+missing file, no mediapipe and which extra brings it, no hand model and where to get one)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from shared.human.input_sources import InputError, check_input, input_duration, input_rate, parse_input
+
+HUMAN = Path(__file__).resolve().parent / "data" / "human"
+
+
+@pytest.mark.parametrize(
+    ("value", "kind"),
+    [("zenoh", "zenoh"), ("camera:0", "camera"), ("a.npz", "file"), ("b.NPY", "file"), ("c.mp4", "video")],
+)
+def test_each_kind_is_named(value: str, kind: str) -> None:
+    assert parse_input(value).kind == kind
+
+
+def test_a_keypoint_file_plays_at_its_rate_for_its_length() -> None:
+    spec = parse_input(str(HUMAN / "keypoints_mediapipe.npz"))
+    check_input(spec)
+    assert input_rate(spec) == 30.0 and input_duration(spec) == pytest.approx(621 / 30)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("camera:x", "camera:N"), ("/no/such.npz", "no such keypoint file"), ("/no/such.mp4", "no such video file")],
+)
+def test_what_cannot_work_is_said_up_front(value: str, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        check_input(parse_input(value))
+
+
+def test_video_without_mediapipe_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "mediapipe", None)  # import mediapipe now raises ImportError
+    with pytest.raises(InputError, match=r'pip install -e "\.\[video\]"'):
+        check_input(parse_input(str(HUMAN / "human_hand_video.mp4")))
+
+
+def test_video_without_a_model_says_where_to_get_one(tmp_path: Path) -> None:
+    pytest.importorskip("mediapipe")
+    with pytest.raises(InputError, match=r"hand_landmarker\.task.*--hand-model.*never downloads"):
+        check_input(parse_input(str(HUMAN / "human_hand_video.mp4")), hand_model=str(tmp_path / "none.task"))
+    check_input(parse_input(str(HUMAN / "human_hand_video.mp4")), hand_model=str(HUMAN / "hand_landmarker.task"))
