@@ -162,7 +162,7 @@ def test_the_simulator_ticks_lock_on_to_the_commands_phase() -> None:
     arrival. Joint mode: every frame costs about the same, so the arrivals gather at one phase. (In the hybrid
     modes IK frames arrive some 400 µs after the others; the lock then follows whichever kind dominates.)
     How tightly it settles depends on the host's load (test_pacing.py checks the lock itself, deterministically):
-    here, that the lock is on, and that a phase it reports lies within the period (on a host busy enough to
+    here, that the lock is on, and that a phase it reports lies within ±half the period (on a host busy enough to
     spread the arrivals over the period it reports none, rightly)."""
     lines = Lines()
     settings = graph_settings("phase", HANDMAP_RATE="1000", HANDMAP_SCENARIO="tip_to_tip", HANDMAP_MODE="joint")
@@ -179,4 +179,4 @@ def test_the_simulator_ticks_lock_on_to_the_commands_phase() -> None:
     match = re.search(r"commands arrived (-?\d+) µs before a tick", said[-1])
     assert match or "no steady command phase" in said[-1], said[-1]
     if match:
-        assert 0 <= int(match.group(1)) < 1000, said[-1]  # a phase within the 1 ms period
+        assert -500 <= int(match.group(1)) <= 500, said[-1]  # a signed phase within half the 1 ms period

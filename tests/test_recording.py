@@ -167,9 +167,11 @@ def test_a_replay_at_ten_times_speed_is_mapped_again_and_verifies(tmp_path: Path
     assert count(again, "/command") > 0
     verify = handmap("replay", str(tmp_path / "session.mcap"), "--verify", "--json")
     out = json.loads(verify.stdout)
-    # Every frame the replay mapped is checked: the frames its commands descend from (a held command repeats its
-    # frame's; commands are a latest-value stream, so on a loaded machine a fresh one may be dropped while its
-    # held repeat arrives).
+    # Every mapping the replay produced is accounted for: verified against its command, or without one. Commands
+    # are a latest-value stream, so on a loaded machine some are dropped (a held repeat may still bring the frame's
+    # command, or not: under two CPU hogs 1 of 25 mappings had no command recorded, and the mapping after a lost
+    # command cannot be verified: no warm start). The verified ones re-map bit for bit.
     recorded = [decode_recorded(r) for r in iter_recorded(tmp_path / "session.mcap") if r.topic.endswith("/command")]
     mapped = len({(c.lineage.source_seq, c.lineage.source_stamp_ns) for c in recorded})
-    assert out["frames"] == mapped and out["mismatches"] == 0 and out["unmatched"] == 0, (out, mapped)
+    assert 0 < out["frames"] <= mapped and out["mismatches"] == 0, (out, mapped)
+    assert out["frames"] + out["unmatched"] + out["unverifiable"] == count(again, "/mapping"), out
