@@ -12,6 +12,7 @@ from pathlib import Path
 from shared import __version__
 from shared.nodes.recorder import RecorderNode
 from shared.recording.folders import RUN_FILE, session_folder
+from shared.recording.stack import versions
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 
@@ -25,7 +26,7 @@ def metadata(args: argparse.Namespace, session: str, out: Path) -> dict[str, dic
         "started_utc": datetime.now(UTC).isoformat(),
     }
     meta.update(item.split("=", 1) for item in args.meta if "=" in item)
-    records = {"session": meta}
+    records = {"session": meta, "stack": {name: v or "not installed" for name, v in versions().items()}}
     if (out / RUN_FILE).is_file():
         records["run"] = {"json": (out / RUN_FILE).read_text()}
     return records

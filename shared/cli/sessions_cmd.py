@@ -56,6 +56,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
         else:
             print(f"{path}: {out['frames']} frames re-mapped, {out['mismatches']} mismatches")
             print(f"  largest difference {out['max_abs_diff_rad']:.3g} rad; {out['unmatched']} without a command")
+            if not out["stack"]["same"]:
+                recorded = out["stack"]["recorded"] or "not named in the recording"
+                print(f"  recorded on another numeric stack ({recorded}; here {out['stack']['current']}):")
+                print(
+                    f"  {out['rounding_differences']} frames differ by rounding only (≤ {out['tolerance_rad']:g} rad)"
+                )
         return 0 if out["mismatches"] == 0 and out["frames"] > 0 else 1
     if args.json:
         raise HandmapError("--json goes with --verify (a replay into a running graph prints its log only)")

@@ -11,7 +11,6 @@ import platform
 import subprocess
 import sys
 from dataclasses import asdict
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -20,17 +19,13 @@ import numpy as np
 from shared import __version__
 from shared.evaluation.metrics import CYLINDER_FINGERS, METRICS, PH_TOUCH, UNITS
 from shared.evaluation.suite import EvalConfig, ordered_entries, sweep_table
+from shared.recording.stack import versions
 
 DISTRIBUTIONS = ("numpy", "scipy", "pin", "pybullet", "matplotlib")
 
 
 def software() -> dict[str, Any]:
-    versions = {}
-    for name in DISTRIBUTIONS:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
+    packages = versions(DISTRIBUTIONS)
     repo = Path(__file__).resolve().parents[2]
     commit, dirty = None, None
     try:
@@ -53,7 +48,7 @@ def software() -> dict[str, Any]:
         "git_dirty": dirty,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        **versions,
+        **packages,
     }
 
 

@@ -5,7 +5,8 @@ they determine) and the warm start, which is the previous command of the same ma
 MappingInfo carries the frame and the parameters; the warm start is the recorded command of the frame that
 process mapped just before (sequence number − 1), or none for the first frame of a process or after a change of
 parameters — exactly what the live mapper used; the velocity limit's time step is the difference of the two
-frames' stamps, as live. So every frame is checked on its own, bit for bit, and a
+frames' stamps, as live. So every frame is checked on its own, bit for bit (on the numeric stack the session
+was recorded on: see shared/recording/stack.py), and a
 recording that starts mid-session (a recorder restarted after a crash) verifies too: only frames whose
 predecessor is missing cannot be checked, and are counted as such.
 """
@@ -21,8 +22,11 @@ import numpy as np
 from shared.hands import load_hand
 from shared.mapping import Mapper, resolve_parameters
 from shared.messages import JointCommand, MappingInfo
-from shared.recording.reader import iter_recorded
+from shared.recording.reader import iter_recorded, session_info
+from shared.recording.stack import versions
 from shared.transport.keys import th_stream
+
+OTHER_STACK_TOLERANCE = 1e-9  # [rad] what another numeric stack's rounding may change in a command
 
 
 def verify(path: Path) -> dict:
@@ -40,6 +44,13 @@ def verify(path: Path) -> dict:
             c = JointCommand.FromString(record.data)
             key = (c.hand, c.header.publisher, c.lineage.source_seq, c.lineage.source_stamp_ns)
             commands[key] = np.array(c.positions)
+    recorded_stack = session_info(path).metadata.get("stack", {})
+    current_stack = {name: v or "not installed" for name, v in versions().items()}
+    # Bit for bit on the stack the session was recorded on; on another (or one the recording does not name, as
+    # recordings made before it was recorded), rounding in the last bits is told apart from a real mismatch.
+    same_stack = recorded_stack == current_stack
+    tolerance = 0.0 if same_stack else OTHER_STACK_TOLERANCE
+    rounding = 0
     mappers: dict[tuple[str, str, str], Mapper] = {}
     frames = mismatches = unmatched = unverifiable = 0
     max_diff = 0.0
@@ -74,9 +85,11 @@ def verify(path: Path) -> dict:
             per_hand[hand]["frames"] += 1
             diff = float(np.abs(q - recorded).max())
             max_diff = max(max_diff, diff)
-            if diff != 0.0:
+            if diff > tolerance:
                 mismatches += 1
                 per_hand[hand]["mismatches"] += 1
+            elif diff != 0.0:
+                rounding += 1
     return {
         "frames": frames,
         "mismatches": mismatches,
@@ -84,4 +97,7 @@ def verify(path: Path) -> dict:
         "unmatched": unmatched,
         "unverifiable": unverifiable,
         "hands": dict(per_hand),
+        "stack": {"recorded": recorded_stack or None, "current": current_stack, "same": same_stack},
+        "tolerance_rad": tolerance,
+        "rounding_differences": rounding,
     }
