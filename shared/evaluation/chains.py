@@ -1,6 +1,6 @@
 """Link chains of a hand at a joint vector, for line drawings: each finger's joint origins base to tip, and the palm.
 
-Computed with the hand's own Pinocchio model (coupled joints follow their drivers, as in the simulator) and
+Computed with the hand's own kinematics (coupled joints follow their drivers, as in the simulator) and
 expressed in the hand frame, so drawings of different hands share their axes (x knuckle row, y towards the fingers,
 z out of the palm).
 """
@@ -8,27 +8,14 @@ z out of the palm).
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from shared.hands import HandKinematics
 
 
 def finger_chains(hand: HandKinematics, q: np.ndarray) -> dict[str, np.ndarray]:
     """Finger name -> (n, 3) points [m], hand frame: the finger's joint origins in order, then its fingertip."""
-    model = hand.model
-    data = model.createData()  # a private one: the hand's own data is the mapper's hot-path scratch
-    q_pin = pin.neutral(model)
-    for value, name in zip(np.asarray(q, dtype=float), hand.joint_names):
-        q_pin[model.joints[model.getJointId(name)].idx_q] = value
-    pin.forwardKinematics(model, data, q_pin)
-    pin.updateFramePlacements(model, data)
     frame = hand.config.frame
-    chains = {}
-    for finger in hand.config.fingers:
-        points = [data.oMi[model.getJointId(j)].translation for j in finger.joints]
-        points.append(data.oMf[model.getFrameId(finger.tip)].translation)
-        chains[finger.name] = (np.array(points) - frame.origin) @ frame.rotation
-    return chains
+    return {f: (hand.chain_points(q, f) - frame.origin) @ frame.rotation for f in hand.fingers}
 
 
 def palm_outline(chains: dict[str, np.ndarray]) -> np.ndarray:
