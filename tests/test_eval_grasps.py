@@ -46,17 +46,16 @@ def test_sphere_hybrids_coincide_with_the_joint_mapping(hand: str) -> None:
             assert entry[key] == baseline[key], key
 
 
-# Not yet (issue 22 open on these): the rod where these mappings' tips meet is reached first in the joint phase —
-# the distance-based TH thumb (k_T ≡ 1) sits within a few mm of the meeting point from the first frames (dlr_hit2,
-# ubhand4), or the index's joint-phase path crosses it (dlr_hit2 workspace); a finger held early keeps the PH pinch
-# from closing (three_finger distance: the thumb at k = 0.34; allegro: the coupled thumb pulls the index off).
+# Not yet (issue 22 open on these). The pinch stops thumb and index together once both touch (shared/nodes/grasp.py),
+# which closed three_finger's and ubhand4's distance-mapped pinches; what is left: dlr_hit2's index touches the rod
+# on its joint-phase path (k = 0.0-0.1, both mappings: grasped, but not by the pinch); allegro's distance-mapped
+# index slides off the rod when the coupled thumb arrives; allegro's workspace-mapped index first touches at
+# k = 0.71 (grasped, the pinch not yet wholly Cartesian).
 CYLINDER_NOT_YET = {
-    ("three_finger", "distance"): "thumb touches first at k = 0.34 and is held; the index never reaches the rod",
-    ("allegro", "distance"): "the index loses the rod when the thumb arrives (coupled IK)",
-    ("allegro", "workspace"): "the index touches at k = 0.71 and is held; the thumb never reaches the rod",
-    ("dlr_hit2", "distance"): "thumb on the rod from t = 0.02 s, index at k = 0: joint-phase contacts",
-    ("dlr_hit2", "workspace"): "the index's joint-phase path crosses the rod (k = 0)",
-    ("ubhand4", "distance"): "thumb on the rod from t = 0.07 s (k_T ≡ 1 puts it there); the index never reaches",
+    ("allegro", "distance"): "the index touches at k = 1, then slides off the rod when the thumb arrives (coupled IK)",
+    ("allegro", "workspace"): "grasped, but the index first touches at k = 0.71",
+    ("dlr_hit2", "distance"): "grasped, but by joint-phase contacts (index at k = 0.09)",
+    ("dlr_hit2", "workspace"): "grasped, but the index's joint-phase path crosses the rod (k = 0)",
 }
 
 

@@ -11,7 +11,7 @@ from shared.errors import ParameterError
 from shared.hands import load_hand
 from shared.human.motions import open_pose
 from shared.messages import Control, HandJoints, HandState, JointCommand, Stamper
-from shared.nodes.grasp import GraspHold, object_touches
+from shared.nodes.grasp import GRASP_RULES, GraspHold, GraspRule, object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import STALE_REPEAT_NS, MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
@@ -279,6 +279,9 @@ def test_feedback_applies_only_in_scenarios_with_an_object() -> None:
     node = SourceNode(SourceConfig(scenario="tip_to_tip"))
     node.tick()
     assert node.on_state(touching_state(HAND, {"index": ["sphere"]})) == []
+    node.on_control(Control(action=Control.START, scenario="sphere"))
+    node.tick()
+    assert node.on_state(touching_state(HAND, {"index": ["sphere"]})) == ["index"]
 
 
 def test_a_state_of_an_unknown_hand_holds_nothing() -> None:
@@ -288,7 +291,7 @@ def test_a_state_of_an_unknown_hand_holds_nothing() -> None:
 
 
 def test_grasp_hold_keeps_only_its_stopping_fingers(primary) -> None:
-    hold = GraspHold(primary, stopping=("thumb", "index"))
+    hold = GraspHold(primary, GraspRule(stopping=("thumb", "index")))
     q = open_pose(primary)
     assert hold.update(["index", "middle"], q) == ["index"]
     assert hold.update(["index"], q) == []  # a stopped finger stays stopped, at its first values
@@ -339,3 +342,19 @@ def test_a_second_mapper_is_reported_and_counted(sim) -> None:
     second.header.publisher = "mapper-of-another-graph"
     sim.on_command(second, T0 + MS)
     assert sim.inbox.other_publishers == 1
+
+
+def test_the_pinch_stops_thumb_and_index_together_once_both_touch(primary) -> None:
+    hold = GraspHold(primary, GRASP_RULES["cylinder"])
+    q = open_pose(primary)
+    assert hold.update(["thumb"], q) == []  # the thumb alone on the rod: it keeps closing
+    assert not hold.held
+    later = q + 0.05
+    assert sorted(hold.update(["thumb", "index", "middle"], later)) == ["index", "thumb"]
+    thumb = primary.finger_joint_index["thumb"]
+    assert np.array_equal(hold.apply(q)[thumb], later[thumb])
+
+
+def test_tip_to_tip_has_no_grasp_feedback() -> None:
+    node = SourceNode(SourceConfig(scenario="tip_to_tip"))
+    assert node.hold is None

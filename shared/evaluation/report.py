@@ -41,9 +41,10 @@ The four metrics (Figure 6 of the paper):
   object's push).
 - **The grasp** is the last frame: for the sphere, the closed PH held `settle` seconds after its 4 s closing (so
   that the simulated fingers come to rest); for the cylinder, the end of the 0.5 s hold of the thumb–index pinch.
-  A PH finger stops (holds the joint values of the frame whose command made the contact) as soon as its TH finger,
-  any link of it, touches the object in the simulator; in the sphere every finger stops, in the cylinder the thumb
-  and the index. `grasped`: the thumb and every finger the grasp needs (sphere: all the TH's fingers; cylinder:
+  A PH finger stops (holds the joint values of the frame whose command made the contact) when its TH finger,
+  any link of it, touches the object in the simulator — the services' own rule (shared/nodes/grasp.py): in the
+  sphere each finger on its own touch; in the cylinder the thumb and the index together, once both touch (a thumb
+  resting on the rod first keeps pressing while the index closes). `grasped`: the thumb and every finger the grasp needs (sphere: all the TH's fingers; cylinder:
   the index) touch the object at the last frame. The grasp metrics are given only where the grasp happened:
   elsewhere they are null, with the reason in the note (a metric "at the grasp" of a grasp that did not happen
   would measure nothing).

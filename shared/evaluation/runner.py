@@ -197,11 +197,9 @@ def run(
     n_f = len(target.fingers)
     k, k_ref = np.empty((n, n_f)), np.empty((n, n_f))
     converged, compute = np.empty(n, dtype=bool), np.empty(n)
-    stopping = tuple(dict.fromkeys(target.config.finger(f).source for f in p.stopping))
     source = SourceNode(
         SourceConfig(hand=primary.name, scenario=experiment, rate_hz=settings.frame_rate, once=True),
         motion=p.motion,
-        stopping=stopping,
     )
     mapper_node = MapperNode(MapperConfig(hand=target.name, primary=primary.name), mapper=mapper)
     sim = None
@@ -242,7 +240,8 @@ def run(
         if sim is not None:
             sim.close()
     snapshots = {label: int(np.argmin(np.abs(times - at))) for label, at in p.snapshots.items()}
-    held = {f for f in p.stopping if f in contact_time and target.config.finger(f).source in source.hold.held}
+    stopped = source.hold.held if source.hold is not None else {}
+    held = {f for f in p.stopping if f in contact_time and target.config.finger(f).source in stopped}
     required = GRASP_FINGERS.get(experiment) or target.fingers
     return Trace(
         hand=target.name,

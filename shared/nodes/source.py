@@ -13,9 +13,8 @@ from shared.hands import HandConfig, load_hand
 from shared.human.motions import MOTIONS, Motion, make_motion
 from shared.messages import Control, HandJoints, HandState
 from shared.nodes.base import Rejections
-from shared.nodes.grasp import GraspHold, object_touches
+from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 
-FEEDBACK_SCENARIOS = ("sphere", "cylinder")  # the scenarios with an object for the fingers to stop on
 MAX_RATE_HZ = 2000.0
 
 
@@ -52,10 +51,8 @@ class SourceNode:
         rejections: Rejections | None = None,
         log: logging.Logger | None = None,
         motion: Motion | None = None,
-        stopping: tuple[str, ...] | None = None,
     ):
-        """`motion` replaces the scenario's (the evaluation plays its own); `stopping`: the PH fingers grasp
-        feedback may stop (None: every finger, in the scenarios with an object or with a given motion)."""
+        """`motion` replaces the scenario's (the evaluation plays its own, and keeps the scenario's grasp rule)."""
         self.config = config
         self.rejections = rejections or Rejections(log)
         self.log = log or logging.getLogger("handmap.source")
@@ -64,15 +61,15 @@ class SourceNode:
         self.running = not config.paused
         self._fixed_motion = motion is not None
         self.motion = motion or make_motion(config.scenario, self.hand)
-        self.hold = GraspHold(self.hand, stopping)
+        self.hold = self._hold_for(config.scenario)
         self._rng = np.random.default_rng(config.seed)
         self._ticks = 0  # running ticks since the motion (re)started
         self._last_q: np.ndarray | None = None
         self._targets: dict[str, HandConfig | None] = {}
 
-    @property
-    def feedback(self) -> bool:
-        return self._fixed_motion or self.scenario in FEEDBACK_SCENARIOS
+    def _hold_for(self, scenario: str) -> GraspHold | None:
+        rule = GRASP_RULES.get(scenario)
+        return None if rule is None else GraspHold(self.hand, rule)
 
     def on_control(self, msg: Control) -> None:
         if msg.action == Control.START:
@@ -82,7 +79,7 @@ class SourceNode:
             self.scenario = msg.scenario or self.scenario
             if not self._fixed_motion:
                 self.motion = make_motion(self.scenario, self.hand)
-            self.hold.reset()
+            self.hold = self._hold_for(self.scenario)
             self._ticks, self._last_q = 0, None
             self.running = True
         elif msg.action == Control.STOP:
@@ -90,7 +87,7 @@ class SourceNode:
 
     def on_state(self, state: HandState) -> list[str]:
         """Apply grasp feedback from a simulator's state; returns the PH fingers newly stopped."""
-        if not self.feedback or self._last_q is None:
+        if self.hold is None or self._last_q is None:
             return []
         target = self._target(state.hand)
         if target is None:
@@ -116,7 +113,9 @@ class SourceNode:
         self._ticks += 1
         if not self.config.once and self.motion.duration > 0:
             t %= self.motion.duration
-        q = self.hold.apply(self.motion(t))
+        q = self.motion(t)
+        if self.hold is not None:
+            q = self.hold.apply(q)
         if self.config.noise_rad > 0:
             q = self.hand.clamp(q + self._rng.normal(0.0, self.config.noise_rad, q.shape))
         self._last_q = q
