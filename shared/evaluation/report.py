@@ -44,10 +44,10 @@ The four metrics (Figure 6 of the paper):
   A PH finger stops (holds the joint values of the frame whose command made the contact) when its TH finger,
   any link of it, touches the object in the simulator — the services' own rule (shared/nodes/grasp.py): in the
   sphere each finger on its own touch; in the cylinder the thumb and the index together, once both touch (a thumb
-  resting on the rod first keeps pressing while the index closes). `grasped`: the thumb and every finger the grasp needs (sphere: all the TH's fingers; cylinder:
-  the index) touch the object at the last frame. The grasp metrics are given only where the grasp happened:
-  elsewhere they are null, with the reason in the note (a metric "at the grasp" of a grasp that did not happen
-  would measure nothing).
+  resting on the rod first keeps pressing while the index closes). `grasped`: the thumb and every finger the
+  grasp needs (sphere: all the TH's fingers; cylinder: the index) touch the object at the last frame. The grasp
+  metrics are given only where the grasp happened: elsewhere they are null, with the reason in the note (a metric
+  "at the grasp" of a grasp that did not happen would measure nothing).
 - **Sphere: the joint mapping enforced.** As in the paper ("only the joint mapping is enforced here, so both
   mappings coincide"), the hybrids run the sphere with k ≡ 0: the joint mapping. No PH motion could give that
   through the distance-based gains, whose thumb gain is 1 throughout (eq. 17). So distance, workspace and joint
