@@ -8,7 +8,11 @@ One instance owns one PyBullet physics client (DIRECT by default, GUI optional).
 
 from __future__ import annotations
 
+import logging
+import tempfile
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -17,6 +21,9 @@ import pybullet
 from shared.errors import UrdfError
 from shared.hands import HandKinematics
 from shared.runtime.c_output import silenced
+from shared.simulation.urdf_patch import UrdfPatch, plan_patch, write_patched
+
+log = logging.getLogger("handmap.simulation")
 
 
 @dataclass(frozen=True)
@@ -58,18 +65,12 @@ class SimulatedHand:
         base_pos = -r_t @ frame.origin
         base_orn = _quaternion(r_t)
         self._root_from_world = (frame.rotation, frame.origin)
-        try:
-            with silenced(1, 2):
-                self.body = pybullet.loadURDF(
-                    str(hand.config.urdf),
-                    basePosition=base_pos.tolist(),
-                    baseOrientation=base_orn,
-                    useFixedBase=True,
-                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
-                    physicsClientId=c,
-                )
-        except pybullet.error as exc:
-            raise UrdfError(f"{hand.config.urdf}: PyBullet cannot load it ({exc})") from None
+        # Each fingertip point in its tip link: the link origin, or hand.toml's tip_offset / tip_rpy.
+        self._tip_local = [
+            (tuple(getattr(f, "tip_offset", None) or (0.0, 0.0, 0.0)), _rpy_quaternion(getattr(f, "tip_rpy", None)))
+            for f in hand.config.fingers
+        ]
+        self.patch = self._load(base_pos, base_orn)
         pybullet.setTimeStep(self.settings.timestep, physicsClientId=c)
         pybullet.setGravity(*self.settings.gravity, physicsClientId=c)
 
@@ -97,6 +98,34 @@ class SimulatedHand:
             pybullet.changeDynamics(self.body, jid, maxJointVelocity=hand.urdf.joint(name).velocity, physicsClientId=c)
         self.object_names: dict[int, str] = {}
         self.reset(hand.neutral())
+
+    def _load(self, base_pos: np.ndarray, base_orn: list[float]) -> UrdfPatch:
+        """The URDF into PyBullet; if it lacks plausible inertials or fingertip collision shapes, a patched copy
+        (shared/simulation/urdf_patch.py) with one warning each, the user's file untouched."""
+        urdf = Path(self.hand.config.urdf)
+        try:
+            root = ET.parse(urdf).getroot()
+        except (OSError, ET.ParseError) as exc:
+            raise UrdfError(f"{urdf}: cannot read it ({exc})") from None
+        tips = {f.tip: local[0] for f, local in zip(self.hand.config.fingers, self._tip_local)}
+        patch = plan_patch(urdf, tips, root)
+        for message in patch.warnings(self.hand.name):
+            log.warning(message)
+        with tempfile.TemporaryDirectory(prefix="handmap-urdf-") as scratch:
+            path = write_patched(urdf, patch, Path(scratch) / urdf.name, root) if patch else urdf
+            try:
+                with silenced(1, 2):
+                    self.body = pybullet.loadURDF(
+                        str(path),
+                        basePosition=base_pos.tolist(),
+                        baseOrientation=base_orn,
+                        useFixedBase=True,
+                        flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                        physicsClientId=self.client,
+                    )
+            except pybullet.error as exc:
+                raise UrdfError(f"{urdf}: PyBullet cannot load it ({exc})") from None
+        return patch
 
     # --- state ---------------------------------------------------------------------------------------------
 
@@ -142,6 +171,10 @@ class SimulatedHand:
         )
         pos = np.array([s[4] for s in states])
         quat = np.array([s[5] for s in states])
+        for i, (offset, orn) in enumerate(self._tip_local):
+            if offset != (0.0, 0.0, 0.0) or orn != _IDENTITY:
+                p, q = pybullet.multiplyTransforms(pos[i], quat[i], offset, orn)
+                pos[i], quat[i] = p, q
         return pos, quat
 
     def contacts(self) -> list[Contact]:
@@ -208,6 +241,18 @@ class SimulatedHand:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+def _rpy_quaternion(rpy: tuple[float, float, float] | None) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a URDF roll-pitch-yaw (None: identity)."""
+    if rpy is None:
+        return _IDENTITY
+    from scipy.spatial.transform import Rotation
+
+    return tuple(Rotation.from_euler("xyz", rpy).as_quat().tolist())
 
 
 def _quaternion(r: np.ndarray) -> list[float]:
