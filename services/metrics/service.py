@@ -26,7 +26,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else session_folder(ctx.keys.session)
     out.mkdir(parents=True, exist_ok=True)
     requested = {"ph/joints": args.requested_rate} if args.requested_rate else {}
-    node = MetricsNode(ctx.keys, requested, args.primary, ctx.rejections, ctx.log)
+    node = MetricsNode(ctx.keys, requested, args.primary, ctx.rejections, ctx.log, hands=args.hands)
     rrd: Path | None = None
 
     def open_viewer() -> None:

@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 
 import numpy as np
 
-from shared.hands import load_hand
+from shared.hands import HandKinematics, load_hand
 from shared.human.fit import FITTED_POINTS
 from shared.human.pinch import FINGERS
 from shared.messages import HandKeypoints, HandState, JointCommand, KeypointFit, ServiceStatus
+from shared.metrics.pinch import TipGaps
 from shared.metrics.stats import Histogram
 
 KEYPOINT_COUNTER = "keypoint_frames"  # the status counter that marks a service as a keypoint source
@@ -73,37 +75,30 @@ def _mm(x: float) -> float | None:
 
 
 class _TargetPinch:
-    """One target hand's smallest thumb–finger tip distances, commanded and simulated [m]."""
+    """One target hand's smallest thumb–finger tip distances, commanded and simulated [m] (shared/metrics/pinch.py
+    computes them, as for the `mapping` block's tip-to-tip gaps)."""
 
-    def __init__(self, hand: str):
-        self.kin = load_hand(hand)
-        fingers = list(self.kin.fingers)
-        self.thumb = fingers.index("thumb")
-        self.fingers = [f for f in fingers if f != "thumb"]
-        self.rows = [fingers.index(f) for f in self.fingers]
-        self.sources = [self.kin.config.finger(f).source for f in self.fingers]
+    def __init__(self, kin: HandKinematics):
+        self.gaps = TipGaps(kin)
+        self.fingers, self.sources = self.gaps.fingers, self.gaps.sources
         self.command_min = np.full(len(self.fingers), math.inf)
         self.sim_min = np.full(len(self.fingers), math.inf)
 
-    def _distances(self, tips: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(tips[self.rows] - tips[self.thumb], axis=1)
-
     def add_command(self, command: JointCommand) -> None:
-        q = np.array(command.positions)
-        if q.shape == (self.kin.nq,) and np.isfinite(q).all():
-            np.minimum(self.command_min, self._distances(self.kin.tip_positions(q)), out=self.command_min)
+        if (d := self.gaps.of_joints(np.array(command.positions))) is not None:
+            np.minimum(self.command_min, d, out=self.command_min)
 
     def add_state(self, state: HandState) -> None:
-        by_name = {f.finger: f.tip_position for f in state.fingers}
-        if set(self.kin.fingers) <= set(by_name):
-            tips = np.array([[p.x, p.y, p.z] for p in (by_name[f] for f in self.kin.fingers)])
-            np.minimum(self.sim_min, self._distances(tips), out=self.sim_min)
+        if (d := self.gaps.of_state(state)) is not None:
+            np.minimum(self.sim_min, d, out=self.sim_min)
 
 
 class KeypointInputMetrics:
     """Feeds on the session's messages once keypoints have been seen; `summary(...)` gives the `input` block."""
 
-    def __init__(self) -> None:
+    def __init__(self, load: Callable[[str], HandKinematics] = load_hand) -> None:
+        """`load`: a hand by the name its messages carry."""
+        self.load = load
         self.frames = 0  # HandKeypoints frames
         self.no_hand = 0  # of which the tracker saw no hand
         self.kind = ""
@@ -132,7 +127,7 @@ class KeypointInputMetrics:
     def _target(self, hand: str) -> _TargetPinch | None:
         if hand not in self.targets:
             try:
-                self.targets[hand] = _TargetPinch(hand)
+                self.targets[hand] = _TargetPinch(self.load(hand))
             except Exception:  # a hand this machine does not know: no pinch figures for it
                 self.targets[hand] = None
         return self.targets[hand]

@@ -15,9 +15,10 @@ from collections.abc import Callable
 import numpy as np
 from google.protobuf.message import Message
 
-from shared.hands import load_hand
+from shared.hands import HandKinematics, load_hand
 from shared.messages import HandKeypoints, HandState, JointCommand, KeypointFit, MappingInfo, ServiceStatus
 from shared.metrics.keypoint_input import KeypointInputMetrics
+from shared.metrics.pinch import TouchGaps
 from shared.metrics.quality import Quality, QualityMeans
 from shared.metrics.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.transport.keys import Keys
@@ -76,19 +77,32 @@ class StreamStats:
 
 
 class SessionMetrics:
-    def __init__(self, keys: Keys, requested_hz: dict[str, float] | None = None, primary: str = "paradigmatic"):
+    def __init__(
+        self,
+        keys: Keys,
+        requested_hz: dict[str, float] | None = None,
+        primary: str = "paradigmatic",
+        hands: dict[str, str] | None = None,
+    ):
+        """`hands`: where to load each hand the messages name (name -> a name or a folder: a hand given by path
+        has a name the registry may not know); a hand not in it is looked up by its name."""
         self.keys = keys
         self.requested = requested_hz or {}
         self.primary = primary
+        self.hands = dict(hands or {})
         self.streams: dict[str, StreamStats] = defaultdict(StreamStats)
         self.stages: dict[str, Histogram] = {s: Histogram() for s in STAGES}
         self.status: dict[str, ServiceStatus] = {}
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
+        self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
-        self.input = KeypointInputMetrics()  # the `input` block, for sessions driven by hand keypoints
+        self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
         # Observers of what the metrics see (the viewer): called with (hand, stage values) etc.
         self.on_receipt: Callable[[str, int, dict[str, float]], None] | None = None
+
+    def load_hand(self, hand: str) -> HandKinematics:
+        return load_hand(self.hands.get(hand, hand))
 
     def stream_name(self, key: str) -> str:
         return key.removeprefix(self.keys.prefix + "/")
@@ -115,6 +129,8 @@ class SessionMetrics:
             self.input.add(message)
 
     def _receipts(self, state: HandState) -> None:
+        if state.hand in self.touch:
+            self.touch[state.hand].add_state(state)
         for r in state.receipts:
             values = stage_latencies_ns(r)
             for stage, v in values.items():
@@ -145,11 +161,14 @@ class SessionMetrics:
 
     def _score(self, hand: str, info: MappingInfo, command: JointCommand) -> None:
         if hand not in self.quality:
-            quality = Quality(load_hand(info.primary_hand or self.primary), load_hand(hand))
+            quality = Quality(self.load_hand(info.primary_hand or self.primary), self.load_hand(hand))
             self.quality[hand] = (quality, QualityMeans(quality.fingers))
+            self.touch[hand] = TouchGaps(quality.primary, quality.target)
         quality, means = self.quality[hand]
         k = {f.finger: f.k for f in info.fingers}
-        means.add(quality, np.array(info.primary_positions), np.array(command.positions), k)
+        q_primary, q_target = np.array(info.primary_positions), np.array(command.positions)
+        means.add(quality, q_primary, q_target, k)
+        self.touch[hand].add_mapped(info.lineage.source_seq, info.lineage.source_stamp_ns, q_primary, q_target)
 
     def summary(self, files: dict[str, str] | None = None) -> dict:
         latency = {s: h.percentiles_us() for s, h in self.stages.items() if h.count}
@@ -179,7 +198,7 @@ class SessionMetrics:
             "rejected": int(sum(rejected.values())),
             "rejected_by_reason": dict(rejected),
             "rejected_by_service": rejected_by_service,
-            "mapping": {hand: means.means() for hand, (_, means) in sorted(self.quality.items())},
+            "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
             "files": files or {},
         }
         keypoints = self.streams.get("ph/keypoints")
@@ -187,6 +206,13 @@ class SessionMetrics:
         if block is not None:
             out["input"] = block
         return out
+
+    def _mapping(self, hand: str) -> dict[str, dict]:
+        """Per finger: the quality means (`joint_error_rad`, `cartesian_error_norm`) and the tip-to-tip gaps
+        while the PH tips touch (shared/metrics/pinch.py `TouchGaps.figures`)."""
+        means = self.quality[hand][1].means()
+        gaps = self.touch[hand].figures()
+        return {finger: {**values, **gaps.get(finger, {})} for finger, values in means.items()}
 
     def _requested_for(self, name: str) -> float | None:
         if name.startswith("status/"):

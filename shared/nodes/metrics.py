@@ -7,15 +7,28 @@ import logging
 
 import numpy as np
 
-from shared.errors import MessageError
+from shared.errors import HandmapError, MessageError
 from shared.human.fit import FITTED_POINTS
 from shared.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode
 from shared.metrics.session import SessionMetrics
 from shared.nodes.base import Rejections
 from shared.transport.keys import Keys
 
-RATE_LOG_PERIOD_NS = 5_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): sparse
+RATE_LOG_PERIOD_NS = 1_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): 1 Hz
 RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
+
+
+def hand_locations(hands: list[str]) -> dict[str, str]:
+    """name (as hand.toml gives it, as the messages carry it) -> where the hand is, for hands given by location."""
+    from shared.hands.registry import load_config
+
+    out = {}
+    for location in hands:
+        try:
+            out[load_config(location).name] = location
+        except HandmapError:  # a hand this process cannot load: its figures are skipped, as before
+            continue
+    return out
 
 
 class MetricsNode:
@@ -30,19 +43,23 @@ class MetricsNode:
         primary: str,
         rejections: Rejections | None = None,
         log: logging.Logger | None = None,
+        hands: list[str] | None = None,
     ):
+        """`hands`: the target hands as the graph gives them (names, or folders of hands given by path), so that
+        the messages' hand names find their hands."""
         self.keys = keys
         self.log = log or logging.getLogger("handmap.metrics")
         self.rejections = rejections or Rejections(self.log)
-        self.metrics = SessionMetrics(keys, requested, primary=primary)
+        self.metrics = SessionMetrics(keys, requested, primary=primary, hands=hand_locations(hands or []))
         self.viewer = None
         self._last_rates_ns: int | None = None
+        self._scenario: str | None = None  # the scenario whose object the viewer shows
 
     def attach_viewer(self, viewer) -> None:
         self.viewer = viewer
 
         def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
-            viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()})
+            viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()}, hand=hand)
 
         self.metrics.on_receipt = on_receipt
 
@@ -70,15 +87,44 @@ class MetricsNode:
         if isinstance(message, KeypointFit):
             self._show_fit(message)
             return
+        if isinstance(message, HandJoints) and message.scenario != self._scenario:
+            self._show_objects(message.scenario, message.header.stamp_ns)
         if getattr(message, "hand", None) not in viewer.hand_names:
             return
         if isinstance(message, HandJoints | HandState):
             viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
+        if isinstance(message, HandState) and message.fingers:
+            fingers = message.fingers
+            tips = np.array([[f.tip_position.x, f.tip_position.y, f.tip_position.z] for f in fingers])
+            forces = [f.normal_force_n for f in fingers]
+            touching = [list(f.touching) for f in fingers]
+            viewer.log_contacts(message.hand, message.header.stamp_ns, tips, touching, forces)
         elif isinstance(message, MappingInfo):
             t = message.lineage.source_stamp_ns
-            viewer.log_gains(message.hand, t, [f.k for f in message.fingers])
+            k = [f.k for f in message.fingers]
+            viewer.log_gains(message.hand, t, k)
             targets = np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers])
-            viewer.log_targets(message.hand, t, targets)
+            viewer.log_targets(message.hand, t, targets, k)
+
+    def _show_objects(self, scenario: str, t_ns: int) -> None:
+        """The scenario's object where each target hand's simulator places it (`SimNode.place`, the same
+        `grasp_object`), from the first primary frame of the scenario on. The first placement of a scenario costs
+        up to a second (then cached); a hand the placement fails for shows none."""
+        from shared.simulation.scenarios import grasp_object
+
+        self._scenario = scenario
+        for hand in self.viewer.hand_names:
+            if hand == self.viewer.primary:
+                continue
+            try:
+                obj = grasp_object(scenario, hand)
+            except Exception as exc:  # a view must not end the logger: say it, show nothing
+                self.log.warning("no %s object shown for %s: %s: %s", scenario, hand, type(exc).__name__, exc)
+                obj = None
+            if obj is None:
+                self.viewer.log_object(hand, t_ns, None)
+            else:
+                self.viewer.log_object(hand, t_ns, obj.shape, obj.position, obj.radius, obj.length)
 
     def _show_fit(self, fit: KeypointFit) -> None:
         """The keypoints and the fitted model's points beside the hands, and the residual, on the keypoints' time."""
