@@ -8,6 +8,19 @@
 # Default graph: router, source, recorder, metrics logger, and a mapper and a simulator for allegro. Other
 # target hands are profiles:
 #   handmap up --hand dlr_hit2 --hand ubhand4     or     docker compose --profile all-hands up
+#
+# Per-hand services. `x-handmap-hand-services` below describes a hand's services (a mapper and a simulator) once,
+# as a template: `{hand}` is what the services get as --hand (a name, or a hand folder's absolute path) and
+# `{hand_id}` the id in the service names. `handmap up/run --hand H` uses the concrete services labelled
+# org.handmap.hand: H if there are some (the built-in hands, below), else instantiates the template for H; so any
+# hand, by name (built-in or on HANDMAP_HANDS_PATH) or by path, runs with no edit here:
+#   handmap run --hand ./my_hand
+# docker compose does not read the template (an extension field); it runs the concrete services. Each is one
+# template instance written out: `<<: *mapper` / `<<: *sim` plus the hand's command, label and profiles (a test
+# checks that they agree with the template). To add a hand for docker compose, copy the two blocks of a built-in
+# hand, put your hand's name in them, and make the hand folder visible in the containers, e.g.
+#   volumes: ["cache:/cache", "./my_hand:/app/hands/my_hand:ro"]
+# (or mount a folder of hands and set HANDMAP_HANDS_PATH to it), in both services.
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
 # HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT;
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
@@ -28,6 +41,35 @@ x-peer-env: &peer-env
   HANDMAP_SESSION: ${HANDMAP_SESSION:-default}
   HANDMAP_CONNECT: tcp/router:${HANDMAP_ROUTER_PORT:-7447}
   HANDMAP_LISTEN: tcp/0.0.0.0:0
+
+x-mapper: &mapper
+  <<: *image
+  environment:
+    <<: *peer-env
+    HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
+  volumes: ["cache:/cache"]
+  depends_on: [router]
+  restart: always
+
+x-sim: &sim
+  <<: *image
+  environment:
+    <<: *peer-env
+    HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
+  volumes: ["cache:/cache"]
+  depends_on: [router]
+  restart: always
+
+# The template of a hand's services, which the launcher instantiates per hand (see the top of this file).
+x-handmap-hand-services:
+  mapper-{hand_id}:
+    <<: *mapper
+    command: ["mapper", "--hand", "{hand}"]
+    labels: { org.handmap.hand: "{hand}" }
+  sim-{hand_id}:
+    <<: *sim
+    command: ["sim", "--hand", "{hand}"]
+    labels: { org.handmap.hand: "{hand}" }
 
 services:
   router:
@@ -79,98 +121,50 @@ services:
     restart: always
 
   mapper-allegro:
-    <<: *image
+    <<: *mapper
     command: ["mapper", "--hand", "allegro"]
-    environment:
-      <<: *peer-env
-      HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     labels: { org.handmap.hand: allegro }
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   sim-allegro:
-    <<: *image
+    <<: *sim
     command: ["sim", "--hand", "allegro"]
-    environment:
-      <<: *peer-env
-      HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
     labels: { org.handmap.hand: allegro }
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   mapper-dlr_hit2:
-    <<: *image
+    <<: *mapper
     command: ["mapper", "--hand", "dlr_hit2"]
-    environment:
-      <<: *peer-env
-      HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     labels: { org.handmap.hand: dlr_hit2 }
     profiles: ["dlr_hit2", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   sim-dlr_hit2:
-    <<: *image
+    <<: *sim
     command: ["sim", "--hand", "dlr_hit2"]
-    environment:
-      <<: *peer-env
-      HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
     labels: { org.handmap.hand: dlr_hit2 }
     profiles: ["dlr_hit2", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   mapper-ubhand4:
-    <<: *image
+    <<: *mapper
     command: ["mapper", "--hand", "ubhand4"]
-    environment:
-      <<: *peer-env
-      HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     labels: { org.handmap.hand: ubhand4 }
     profiles: ["ubhand4", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   sim-ubhand4:
-    <<: *image
+    <<: *sim
     command: ["sim", "--hand", "ubhand4"]
-    environment:
-      <<: *peer-env
-      HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
     labels: { org.handmap.hand: ubhand4 }
     profiles: ["ubhand4", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   mapper-three_finger:
-    <<: *image
+    <<: *mapper
     command: ["mapper", "--hand", "three_finger"]
-    environment:
-      <<: *peer-env
-      HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     labels: { org.handmap.hand: three_finger }
     profiles: ["three_finger", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
   sim-three_finger:
-    <<: *image
+    <<: *sim
     command: ["sim", "--hand", "three_finger"]
-    environment:
-      <<: *peer-env
-      HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
     labels: { org.handmap.hand: three_finger }
     profiles: ["three_finger", "all-hands"]
-    volumes: ["cache:/cache"]
-    depends_on: [router]
-    restart: always
 
 volumes:
   cache: {}

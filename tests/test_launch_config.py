@@ -12,7 +12,7 @@ import pytest
 from shared.errors import HandmapError, ParameterError
 from shared.launch.compose import ComposeError, interpolate, load_compose, localize, select
 from shared.transport import config as zconfig
-from shared.transport.keys import Keys
+from shared.transport.keys import Keys, check_name
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE = ROOT / "compose.yaml"
@@ -124,3 +124,79 @@ def test_session_and_hand_names_must_be_one_key_chunk() -> None:
     for bad in ("a/b", "*", "", "x y"):
         with pytest.raises(HandmapError):
             Keys(bad)
+
+
+# --- the per-hand template ------------------------------------------------------------------------------------
+
+
+def _copy_hand(src: str, dest: Path, name: str) -> Path:
+    """A copy of a built-in hand folder under a new hand name."""
+    import shutil
+
+    shutil.copytree(ROOT / "hands" / src, dest)
+    toml = dest / "hand.toml"
+    toml.write_text(toml.read_text().replace(f'name = "{src}"', f'name = "{name}"', 1))
+    return dest
+
+
+def test_a_hand_by_path_gets_the_template_instantiated(tmp_path: Path) -> None:
+    from shared.launch.compose import hand_location
+
+    folder = _copy_hand("allegro", tmp_path / "my hand+v2", "my_allegro")
+    location = hand_location(str(folder))
+    assert location == str(folder.resolve())
+    specs = load_compose(COMPOSE, {"HANDMAP_ROUTER_PORT": "17002", "HANDMAP_MODE": "joint"}, hands=[location])
+    chosen = select(specs, hands=[location])
+    names = [s.name for s in chosen]
+    assert names == ["router", "source", "recorder", "metrics", "mapper-my_hand_v2", "sim-my_hand_v2"]
+    mapper, sim = chosen[4:]
+    assert mapper.argv == ["mapper", "--hand", location] and sim.argv == ["sim", "--hand", location]
+    assert mapper.hand == sim.hand == location
+    assert mapper.environment["HANDMAP_MODE"] == "joint"
+    assert mapper.environment["HANDMAP_CONNECT"] == "tcp/127.0.0.1:17002"  # interpolated and localized
+    assert mapper.depends_on == ["router"] and mapper.restart == "always" and not mapper.profiles
+    for spec in chosen:
+        check_name(spec.name, "service name")
+
+
+def test_template_instances_get_unique_names_and_names_of_folders_stay_names(tmp_path: Path) -> None:
+    from shared.launch.compose import hand_location
+
+    assert hand_location("allegro") == "allegro"
+    assert hand_location(str(ROOT / "hands" / "allegro")) == "allegro"  # the built-in folder: its services
+    copy = hand_location(str(_copy_hand("allegro", tmp_path / "allegro", "allegro2")))
+    specs = load_compose(COMPOSE, {}, hands=["allegro", copy])
+    chosen = [s.name for s in select(specs, hands=["allegro", copy])]
+    assert chosen[4:] == ["mapper-allegro", "sim-allegro", "mapper-allegro-2", "sim-allegro-2"]
+    assert specs["mapper-allegro-2"].argv == ["mapper", "--hand", copy]
+    # Services picked by name bring the asked-for hands' services along (the pipeline benchmark).
+    assert [s.name for s in select(specs, hands=[copy], names=["router", "source"])] == [
+        "router",
+        "source",
+        "mapper-allegro-2",
+        "sim-allegro-2",
+    ]
+
+
+def test_built_in_hands_services_are_the_template_written_out() -> None:
+    """docker compose runs the concrete services; the launcher instantiates the template: the two must agree."""
+    import yaml
+
+    from shared.launch.compose import TEMPLATE_KEY, instantiate
+
+    doc = yaml.safe_load(COMPOSE.read_text())
+    hands = {body["labels"]["org.handmap.hand"] for body in doc["services"].values() if "labels" in body}
+    assert hands == {"allegro", "dlr_hit2", "ubhand4", "three_finger"}
+    for hand in hands:
+        made = instantiate(doc[TEMPLATE_KEY], hand, set())
+        assert set(made) == {f"mapper-{hand}", f"sim-{hand}"}
+        for name, body in made.items():
+            concrete = {k: v for k, v in doc["services"][name].items() if k != "profiles"}
+            assert concrete == body, name
+
+
+def test_a_compose_file_without_the_template_names_the_hands_it_serves(tmp_path: Path) -> None:
+    bare = tmp_path / "compose.yaml"
+    bare.write_text("services:\n  router:\n    command: [router]\n")
+    with pytest.raises(ComposeError, match="no x-handmap-hand-services"):
+        load_compose(bare, {}, hands=["/some/hand"])

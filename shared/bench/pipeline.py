@@ -63,7 +63,7 @@ def payload_sizes(hand: str) -> tuple[int, int]:
     frame = HandJoints(hand=ph.name, positions=[0.123456789] * ph.nq, scenario="tip_to_tip", scenario_time_s=1.5)
     command = JointCommand(hand=th.name, positions=[0.123456789] * th.nq)
     for m in (frame, command):
-        m.header.seq, m.header.stamp_ns, m.header.publisher = 123456, time.time_ns(), "mapper-" + hand
+        m.header.seq, m.header.stamp_ns, m.header.publisher = 123456, time.time_ns(), "mapper-" + th.name
         m.header.message_type = m.DESCRIPTOR.full_name
     command.lineage.source_seq, command.lineage.source_stamp_ns = 123456, time.time_ns()
     command.lineage.mapper_received_ns, command.lineage.mapper_compute_ns = time.time_ns(), 123456
@@ -145,10 +145,13 @@ def measure_pipeline(
 ) -> dict:
     """The command path alone (router, source, a mapper and a simulator per hand) or, with `observers`, with the
     recorder and the metrics logger too (writing to a temporary folder), whose CPU share and backlog it reports."""
+    from shared.hands.registry import load_config
+
     session_name = f"bench{os.getpid()}"
-    names = ["router", "source", *(f"{kind}-{hand}" for hand in hands for kind in ("mapper", "sim"))]
+    names = ["router", "source"]
     if observers:
         names += ["recorder", "metrics"]
+    hand_names = [load_config(hand).name for hand in hands]  # what the keys carry; `hands` may be folders
     scratch = tempfile.TemporaryDirectory(prefix="handmap-bench-")
     settings = {
         "HANDMAP_OUT_DIR": scratch.name,
@@ -167,12 +170,13 @@ def measure_pipeline(
         message = decode(sample.payload.to_bytes(), ServiceStatus)
         status[message.service] = message
 
-    with scratch, Graph(services=names, settings=settings, output=lambda *_: None) as graph:
+    with scratch, Graph(services=names, hands=hands, settings=settings, output=lambda *_: None) as graph:
         status_sub = graph.session.declare_subscriber(keys.status_all, on_status)
+        names = [spec.name for spec in graph.specs]  # with each hand's mapper and simulator
         watched = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         # Only the state streams (100 Hz): their receipts carry every command's lineage. A subscriber on the PH
         # stream would cost the source a second send per frame (measured: source→mapper p50 +170 µs at 1 kHz).
-        subs = [graph.session.declare_subscriber(keys.state(hand), capture) for hand in hands]
+        subs = [graph.session.declare_subscriber(keys.state(hand), capture) for hand in hand_names]
         time.sleep(WARMUP_S)
         cpu_start = {n: sum(p.cpu_times()[:2]) for n, p in watched.items()}
         capture.recording = True
@@ -183,7 +187,7 @@ def measure_pipeline(
             sub.undeclare()
         time.sleep(1.2)  # one more status round
         status_sub.undeclare()
-    out = analyse(capture.samples, keys, hands, rate, seconds, graph.exit_codes)
+    out = analyse(capture.samples, keys, hand_names, rate, seconds, graph.exit_codes)
     out["cpu_percent"] = cpu  # per process over the measured window [% of one core]
     if observers:
         out["observers"] = {

@@ -13,6 +13,38 @@ from shared.errors import HandmapError
 DEFAULT_OUT = Path("recordings") / "eval"
 
 
+def _by_name(hand: str) -> str:
+    """The name a hand is evaluated under. A hand given by path (not found by that name) is made findable by its
+    hand.toml name, for this process and its workers: a link to its folder in a private folder put first on
+    HANDMAP_HANDS_PATH. The results and the report then name it as every built-in hand is named."""
+    import atexit
+    import os
+    import shutil
+    import tempfile
+
+    from shared.hands.registry import HANDS_PATH_ENV, load_config
+    from shared.launch.compose import hand_location
+
+    location = hand_location(hand)
+    if not Path(location).is_absolute():
+        return location  # found by name
+    name = load_config(location).name
+    global _LINKS
+    if _LINKS is None:
+        _LINKS = tempfile.mkdtemp(prefix="handmap-eval-hands-")
+        atexit.register(shutil.rmtree, _LINKS, True)
+        os.environ[HANDS_PATH_ENV] = os.pathsep.join(p for p in (_LINKS, os.environ.get(HANDS_PATH_ENV)) if p)
+    link = Path(_LINKS) / name
+    if link.exists() and link.resolve() != Path(location):
+        raise HandmapError(f"--hands: two hands named {name!r} ({link.resolve()}, {location})")
+    if not link.exists():
+        link.symlink_to(location, target_is_directory=True)
+    return name
+
+
+_LINKS: str | None = None
+
+
 def _names(values: list[str] | None) -> tuple[str, ...] | None:
     """Repeated or comma-separated names, in order, without duplicates; None when not given."""
     if values is None:
@@ -63,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     hands, mappings, experiments = _names(args.hands), _names(args.mappings), _names(args.experiments)
     full = hands is None and mappings is None and experiments is None
     hands = hands or HANDS
+    hands = [_by_name(h) for h in hands]
     sweep = full if args.sweep is None else args.sweep
     try:
         settings = RunSettings(frame_rate=args.rate, physics_rate=args.physics_rate)

@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "summary.json.",
     )
     add_graph_arguments(p, session_default="run", port_default="a free port")
-    p.add_argument("--hand", action="append", help=f"target hand (repeatable) [{DEFAULT_HAND}]")
+    p.add_argument("--hand", action="append", help=f"target hand, by name or folder (repeatable) [{DEFAULT_HAND}]")
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
     p.add_argument("--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random")
     p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
@@ -123,6 +123,8 @@ class Progress:
 
 
 def run(args: argparse.Namespace) -> int:
+    from shared.hands.registry import load_config
+    from shared.launch.compose import hand_id
     from shared.launch.graph import Graph
     from shared.launch.supervisor import free_port
     from shared.messages import Control
@@ -144,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
         what = f"input-{named or Path(spec.path).stem}"
     args.seconds = expected_s
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    out = (args.out or Path("recordings") / f"{stamp}_{'+'.join(args.hand)}_{what}").resolve()
+    names = "+".join(hand_id(load_config(h).name) for h in args.hand)
+    out = (args.out or Path("recordings") / f"{stamp}_{names}_{what}").resolve()
     out.mkdir(parents=True, exist_ok=True)
     env = os.environ
     args.router_port = args.router_port or int(env.get("HANDMAP_ROUTER_PORT") or 0) or free_port()
@@ -226,10 +229,27 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             j, c = v["joint_error_rad"], v["cartesian_error_norm"]
             cells.append(f"{finger} {'-' if j is None else f'{j:.3f}'} rad / {'-' if c is None else f'{c:.3f}'}")
         print(f"mapping {hand} (joint error at k=1 / Cartesian error at k=0): " + "; ".join(cells))
+    print_tip_gaps(summary["mapping"])
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():
         print(f"{name:>8}: {path}")
+
+
+def print_tip_gaps(mapping: dict) -> None:
+    """The TH thumb–finger tip distances while the PH tips touch, commanded and simulated, per hand and finger."""
+
+    def num(v) -> str:
+        return "-" if v is None else f"{v:.1f}"
+
+    rows = [(h, f, v) for h, fingers in mapping.items() for f, v in fingers.items() if v.get("ph_touch_frames")]
+    if not rows:
+        return
+    print("tip to tip [mm]      PH touching  command min/mean  sim min/mean/max   (TH thumb-finger tip distance)")
+    for hand, finger, v in rows:
+        command = f"{num(v['gap_command_mm_min'])}/{num(v['gap_command_mm_mean'])}"
+        sim = f"{num(v['gap_sim_mm_min'])}/{num(v['gap_sim_mm_mean'])}/{num(v['gap_sim_mm_max'])}"
+        print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>11}  {command:>16}  {sim:>16}")
 
 
 def print_input(block: dict) -> None:

@@ -41,9 +41,16 @@ def check_graph_options(
         raise HandmapError(f"--rate {rate}: expected 0 < rate ≤ 2000 Hz")
     if seconds is not None and not seconds > 0:
         raise HandmapError(f"--seconds {seconds}: expected a positive duration")
+    named: dict[str, str] = {}
     for hand in hands or []:
-        if load_hand(hand).config.role != "target":
+        kin = load_hand(hand)  # by name (built-in or on HANDMAP_HANDS_PATH) or by path
+        if kin.config.role != "target":
             raise HandmapError(f"--hand {hand}: not a target hand")
+        if named.setdefault(kin.name, hand) != hand:
+            raise HandmapError(
+                f"--hand {named[kin.name]} and --hand {hand} are both named {kin.name!r} (hand.toml `name`): their "
+                "services would share one command stream; give one of them another name"
+            )
 
 
 def graph_settings(args: argparse.Namespace, **more: object) -> dict[str, str]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import zenoh
 
 from shared.errors import HandmapError
-from shared.launch.compose import default_compose_file, load_compose, select
+from shared.launch.compose import default_compose_file, hand_location, load_compose, select
 from shared.launch.supervisor import Supervisor, router_endpoint
 from shared.transport.config import settings_for
 from shared.transport.keys import Keys
@@ -86,10 +86,14 @@ class Graph:
     ):
         self.compose_file = Path(compose_file or default_compose_file())
         self.env = {**os.environ, **(settings or {})}
-        chosen = select(load_compose(self.compose_file, self.env), hands=hands, profiles=profiles, names=services)
+        # Hands by name stay names; hands by path become absolute folders, which the services (run in the compose
+        # file's folder) can load; a hand without concrete services gets the compose file's template.
+        hands = None if hands is None else list(dict.fromkeys(hand_location(h) for h in hands))
+        loaded = load_compose(self.compose_file, self.env, hands=hands)
+        chosen = select(loaded, hands=hands, profiles=profiles, names=services)
         # The services that show or judge every hand (the metrics logger) learn which hands run.
         self.env.setdefault("HANDMAP_HANDS", ",".join(sorted({s.hand for s in chosen if s.hand})))
-        specs = load_compose(self.compose_file, self.env)
+        specs = load_compose(self.compose_file, self.env, hands=hands)
         self.specs = select(specs, hands=hands, profiles=profiles, names=services)
         self.keys = Keys(self.env.get("HANDMAP_SESSION", "default"))
         self.supervisor = Supervisor(self.specs, self.env, cwd=self.compose_file.parent, output=output)

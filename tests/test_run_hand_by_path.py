@@ -1,0 +1,55 @@
+"""`handmap run --hand ./folder`: a hand that is neither built in nor on HANDMAP_HANDS_PATH runs through the whole
+graph, given by a path relative to the caller's directory (the services run elsewhere), with services named after
+its folder, and the summary reports its tip-to-tip gaps while the PH tips touch, commanded and simulated."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+GAP_FIELDS = (
+    "ph_touch_frames",
+    "gap_command_mm_min",
+    "gap_command_mm_mean",
+    "gap_command_mm_max",
+    "sim_touch_states",
+    "gap_sim_mm_min",
+    "gap_sim_mm_mean",
+    "gap_sim_mm_max",
+)
+
+
+def test_a_hand_by_relative_path_runs_through_handmap_run(tmp_path: Path) -> None:
+    folder = tmp_path / "hands here" / "my allegro"
+    shutil.copytree(ROOT / "hands" / "allegro", folder)
+    toml = folder / "hand.toml"
+    toml.write_text(toml.read_text().replace('name = "allegro"', 'name = "my_allegro"', 1))
+    out = tmp_path / "session"
+    args = ["run", "--hand", "hands here/my allegro", "--seconds", "3", "--mode", "joint", "--rate", "300"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "shared.cli.main", *args, "--out", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,  # not the compose file's folder, where the services run
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    summary = json.loads(proc.stdout)
+    assert set(summary["mapping"]) == {"my_allegro"}
+    assert summary["rates_hz"]["th/my_allegro/state"]["messages"] > 0
+    index = summary["mapping"]["my_allegro"]["index"]
+    for name in GAP_FIELDS:
+        assert name in index
+    assert index["ph_touch_frames"] > 0 and index["sim_touch_states"] > 0
+    assert index["gap_command_mm_min"] <= index["gap_command_mm_max"]
+    assert index["gap_sim_mm_min"] <= index["gap_sim_mm_mean"] <= index["gap_sim_mm_max"]
+    log = (out / "services.log").read_text()
+    assert "mapper-my_allegro" in log and "sim-my_allegro" in log
+    assert f"--hand {folder.resolve()}" in log or str(folder.resolve()) in log
