@@ -1,4 +1,5 @@
-"""`hand.toml`: what a URDF does not say about a hand — its fingers by name, its hand frame, its joint map.
+"""`hand.toml`: what a URDF does not say about a hand — its fingers by name, its hand frame, its joint map, the
+joints it holds still (a wrist) and fingertip points given in a link.
 
 The format is documented in hands/README.md. Loading checks the config on its own; `kinematics` checks it against
 the URDF (every joint and frame it names must exist there).
@@ -41,6 +42,17 @@ class Finger:
     tip: str  # frame at the fingertip point
     base: str  # frame at the finger's base (its origin is used; the hand frame gives the axes)
     source: str  # target hands: the primary-hand finger this finger follows
+    # The fingertip point as a placement in the `tip` link (hand.toml `tip_offset`, `tip_rpy`): None where the
+    # tip link's own origin and axes are the fingertip frame (the built-in hands).
+    tip_offset: tuple[float, float, float] | None = None  # [m] in the tip link's frame
+    tip_rpy: tuple[float, float, float] | None = None  # [rad] roll, pitch, yaw as in a URDF <origin>
+
+    @property
+    def tip_frame(self) -> str:
+        """The Pinocchio frame at the fingertip: the tip link, or an operational frame placed in it."""
+        if self.tip_offset is None and self.tip_rpy is None:
+            return self.tip
+        return f"{self.name}_tip_point"
 
 
 @dataclass(frozen=True)
@@ -65,6 +77,7 @@ class HandConfig:
     coupled: Mapping[str, tuple[str, float, float]]  # joint -> (driver, multiplier, offset), as in the URDF
     joint_map: Mapping[str, JointMapEntry]  # target joint -> entry; empty for the primary hand
     mapping: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # default mapping parameters
+    held: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # joint -> fixed angle [rad]
 
     def finger(self, name: str) -> Finger:
         for f in self.fingers:
@@ -150,6 +163,10 @@ def load_hand_config(folder: Path) -> HandConfig:
         source = ftable.get("source", fname)
         if source not in FINGER_NAMES:
             raise HandConfigError(f"{fwhere}: source must be one of {FINGER_NAMES}, got {source!r}")
+        placement = {}
+        for key in ("tip_offset", "tip_rpy"):
+            if key in ftable:
+                placement[key] = tuple(float(v) for v in _vector(ftable, key, fwhere))
         fingers.append(
             Finger(
                 fname,
@@ -157,6 +174,7 @@ def load_hand_config(folder: Path) -> HandConfig:
                 ftable.get("tip", f"{fname}_tip"),
                 ftable.get("base", f"{fname}_base"),
                 source,
+                **placement,
             )
         )
     if "thumb" not in fingers_raw:
@@ -199,6 +217,17 @@ def load_hand_config(folder: Path) -> HandConfig:
         if extra:
             raise HandConfigError(f"{where}: [joint_map] names {extra}, which are not actuated joints of the fingers")
 
+    held = {}
+    held_raw = raw.get("held", {})
+    if not isinstance(held_raw, dict):
+        raise HandConfigError(f"{where}: [held] must be a table of joint = angle [rad]")
+    for joint, value in held_raw.items():
+        if not (isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)):
+            raise HandConfigError(f"{where} [held] {joint}: must be a finite angle [rad], got {value!r}")
+        if joint in all_joints:
+            raise HandConfigError(f"{where} [held] {joint}: a joint of a finger cannot be held")
+        held[joint] = float(value)
+
     mapping = raw.get("mapping", {})
     if not isinstance(mapping, dict):
         raise HandConfigError(f"{where}: [mapping] must be a table")
@@ -214,4 +243,5 @@ def load_hand_config(folder: Path) -> HandConfig:
         coupled=MappingProxyType(coupled),
         joint_map=MappingProxyType(joint_map),
         mapping=MappingProxyType(mapping),
+        held=MappingProxyType(held),
     )

@@ -118,8 +118,13 @@ class HandKinematics:
         try:
             with silenced(1, 2):
                 self.model = pin.buildModelFromUrdf(str(config.urdf), mimic=True)
+            if config.held:
+                self.model = _hold(self.model, config.held)
         except (RuntimeError, ValueError) as exc:
             raise UrdfError(f"{config.urdf}: Pinocchio cannot build a model ({exc})") from None
+        for f in config.fingers:
+            if f.tip_frame != f.tip:
+                _add_tip_frame(self.model, f.tip_frame, self._frame_id(f.tip), f.tip_offset, f.tip_rpy)
         self.data = self.model.createData()
 
         self.fingers: tuple[str, ...] = config.finger_names
@@ -141,7 +146,7 @@ class HandKinematics:
             finger_index[f.name] = _readonly_int(sorted({index[j] for j in drivers}))
         self.finger_joint_index: dict[str, np.ndarray] = finger_index  # actuated indices moving each finger
 
-        self.tip_ids = [self._frame_id(f.tip) for f in config.fingers]  # Pinocchio frame ids, finger order
+        self.tip_ids = [self._frame_id(f.tip_frame) for f in config.fingers]  # Pinocchio frame ids, finger order
         self._base_ids = [self._frame_id(f.base) for f in config.fingers]
         self._frames = FrameKinematics(self.model, self.to_pin, config.frame, self.tip_ids, self.data)
 
@@ -149,6 +154,11 @@ class HandKinematics:
         self.full_joint_names: tuple[str, ...] = tuple(j.name for j in self.urdf.movable)
         src, mult, off = [], [], []
         for name in self.full_joint_names:
+            if name in config.held:  # held still: 0 * q[0] + its angle
+                src.append(0)
+                mult.append(0.0)
+                off.append(config.held[name])
+                continue
             driver, m, o = config.coupled.get(name, (name, 1.0, 0.0))
             src.append(index[driver])
             mult.append(m)
@@ -185,9 +195,20 @@ class HandKinematics:
         for j in listed:
             if j not in revolute:
                 raise HandConfigError(f"{where}: joint {j!r} is not a revolute joint of {cfg.urdf}")
-        unlisted = sorted(revolute - set(listed))
+        unlisted = sorted(revolute - set(listed) - set(cfg.held))
         if unlisted:
-            raise HandConfigError(f"{where}: URDF joint(s) {unlisted} belong to no finger in hand.toml")
+            raise HandConfigError(
+                f"{where}: URDF joint(s) {unlisted} belong to no finger in hand.toml (list them in a finger, "
+                "or hold them still under [held])"
+            )
+        for j, value in cfg.held.items():
+            if j not in revolute:
+                raise HandConfigError(f"{where}: [held] {j!r} is not a revolute joint of {cfg.urdf}")
+            u = urdf.joint(j)
+            if u.mimic or any(m.mimic and m.mimic.driver == j for m in urdf.joints):
+                raise HandConfigError(f"{where}: [held] {j!r} is coupled by a <mimic> tag; it cannot be held")
+            if not u.lower <= value <= u.upper:
+                raise HandConfigError(f"{where}: [held] {j} = {value} is outside its limits [{u.lower}, {u.upper}]")
         for f in cfg.fingers:
             for frame in (f.tip, f.base):
                 if frame not in urdf.links:
@@ -259,8 +280,29 @@ class HandKinematics:
         """(n + 1, 3) [m] at q, root link's frame: the finger's n joint origins base to tip, then its fingertip."""
         fk = self._frames
         f = self.config.finger(finger)
-        tip = fk.root_poses(q, [self.model.getFrameId(f.tip)])[0]
+        tip = fk.root_poses(q, [self.tip_ids[self.fingers.index(finger)]])[0]
         return np.vstack([fk.joint_origins([self.model.getJointId(j) for j in f.joints]), tip])
+
+
+def _hold(model: pin.Model, held: dict[str, float]) -> pin.Model:
+    """`model` with the joints `held` locked at their angles [rad]: they become fixed joints, their links stay."""
+    q = pin.neutral(model)
+    for name, value in held.items():
+        q[model.joints[model.getJointId(name)].idx_q] = value
+    return pin.buildReducedModel(model, [model.getJointId(name) for name in held], q)
+
+
+def _add_tip_frame(
+    model: pin.Model,
+    name: str,
+    link_frame: int,
+    offset: tuple[float, float, float] | None,
+    rpy: tuple[float, float, float] | None,
+) -> None:
+    """An operational frame `name` at `offset` [m], turned by `rpy` [rad], in the link frame `link_frame`."""
+    link = model.frames[link_frame]
+    local = pin.SE3(pin.rpy.rpyToMatrix(*(rpy or (0.0, 0.0, 0.0))), np.array(offset or (0.0, 0.0, 0.0), dtype=float))
+    model.addFrame(pin.Frame(name, link.parentJoint, link_frame, link.placement * local, pin.FrameType.OP_FRAME))
 
 
 def _readonly_int(values: list[int]) -> np.ndarray:
