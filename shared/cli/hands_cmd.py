@@ -1,4 +1,5 @@
-"""`handmap hands`: list the known hands and show one (joints, limits, fingertips)."""
+"""`handmap hands`: list the known hands, show one (joints, limits, fingertips), propose a folder from a URDF
+(`init`) and check a folder against the whole contract (`check`)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from shared.hands import HandKinematics, hand_names, load_hand
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    hands = sub.add_parser("hands", help="hand models: list, show")
+    hands = sub.add_parser("hands", help="hand models: list, show, init, check, workspace")
     hsub = hands.add_subparsers(dest="hands_command", metavar="ACTION", required=True)
 
     p = hsub.add_parser("list", help="the known hands: name, fingers, joints, actuated DoF")
@@ -24,6 +25,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("name", help="hand name, or the path of a hand folder")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_show)
+
+    p = hsub.add_parser("init", help="propose a complete hand folder from a URDF alone, saying what it decided and why")
+    p.add_argument("urdf", help="the robot hand's URDF (its meshes are copied with it)")
+    p.add_argument("--out", help="folder to write (default: ./<robot name>)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_init)
+
+    p = hsub.add_parser("check", help="the whole hand-folder contract: PASS / WARN / FAIL per item, exit 1 on FAIL")
+    p.add_argument("folder", help="hand folder, or hand name")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_check)
 
     p = hsub.add_parser(
         "workspace",
@@ -181,3 +193,41 @@ def cmd_workspace(args: argparse.Namespace) -> int:
             f"{p['ph_voxels']:>7} {p['th_voxels']:>7} {reach_s:>9}"
         )
     return 0
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from shared.hands.propose import propose, write_folder
+
+    proposal = propose(Path(args.urdf))
+    out = write_folder(proposal, Path(args.out) if args.out else Path(proposal.name))
+    if args.json:
+        print(json.dumps({**proposal.summary(), "folder": str(out)}, indent=2))
+        return 0
+    n = len(proposal.fingers)
+    print(f"{proposal.urdf} -> {out} ({proposal.seconds:.2f} s): a {proposal.side} hand, {n} fingers")
+    for note in proposal.notes:
+        print(f"  - {note}")
+    for f in proposal.fingers:
+        print(f"  {f.name:<7} {', '.join(f.joints)}; tip {f.tip}: {f.why}")
+    print(f"\nwrote {out / 'hand.toml'}, {out / 'hand.urdf'}, {out / 'README.md'}; edit any guess, then")
+    print(f"  handmap hands show {out}\n  handmap hands check {out}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from shared.hands.contract import FAIL, check_folder
+    from shared.hands.registry import find_hand
+
+    folder = Path(args.folder)
+    report = check_folder(folder if (folder / "hand.toml").is_file() else find_hand(args.folder))
+    if args.json:
+        print(json.dumps(report.summary(), indent=2))
+    else:
+        for item in report.items:
+            print(f"{item.status}  {item.name:<14} {item.detail}")
+        print(f"\n{report.folder}: {report.status}")
+    return 1 if report.status == FAIL else 0
