@@ -42,3 +42,26 @@ def test_unknown_hand_is_an_error_not_a_traceback() -> None:
     out = handmap("hands", "show", "no_such_hand")
     assert out.returncode == 2
     assert "unknown hand 'no_such_hand'" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_init_then_check_as_a_user_runs_them(tmp_path) -> None:
+    from pathlib import Path
+
+    urdf = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
+    out = handmap("hands", "init", str(urdf), "--out", str(tmp_path / "shadow"), "--json")
+    assert out.returncode == 0, out.stderr
+    assert [f["name"] for f in json.loads(out.stdout)["fingers"]] == ["thumb", "index", "middle", "ring", "little"]
+    check = handmap("hands", "check", str(tmp_path / "shadow"), "--json")
+    assert check.returncode == 0, check.stderr
+    assert json.loads(check.stdout)["status"] in ("PASS", "WARN")
+
+
+def test_init_of_a_bad_urdf_and_check_of_a_broken_folder_exit_non_zero(tmp_path) -> None:
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<robot name="x"><link name="a"/></robot>')
+    out = handmap("hands", "init", str(bad), "--out", str(tmp_path / "x"))
+    assert out.returncode != 0 and "no revolute joints" in out.stderr and "Traceback" not in out.stderr
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "hand.toml").write_text("name = 1\n")
+    check = handmap("hands", "check", str(tmp_path / "broken"))
+    assert check.returncode == 1 and "FAIL" in check.stdout

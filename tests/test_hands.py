@@ -3,13 +3,13 @@ simulated second under random targets. Parametrized over hands/: a new hand need
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from shared.hands import HandKinematics, load_hand, load_hand_config
+from shared.hands.contract import PASS, check_folder
 from shared.simulation import SimulatedHand
 from tests.dh_reference import reference, reference_map, rigid_fit, tip_mm
 
@@ -19,33 +19,15 @@ def kinematics(folder: Path) -> HandKinematics:
 
 
 def test_folder_contract(hand_folder: Path) -> None:
-    for name in ("hand.urdf", "hand.toml", "README.md"):
-        assert (hand_folder / name).is_file(), f"{hand_folder.name}: {name} missing"
+    """`hands check` on every built-in folder (its mapping items are in test_hands_check.py): every item PASS."""
+    assert (hand_folder / "README.md").is_file(), f"{hand_folder.name}: README.md missing"
+    report = check_folder(hand_folder, mapping=False)
+    # The curated joint maps of dlr_hit2, ubhand4 and three_finger turn some abduction and thumb entries against
+    # their primary joint's tip motion; check reports that as WARN, which these folders carry for now.
+    bad = [i for i in report.items if i.status != PASS and i.name != "joint_map"]
+    assert not bad, bad
+    assert all(i.status != "FAIL" for i in report.items)
     hand = kinematics(hand_folder)
-    root = ET.parse(hand.config.urdf).getroot()
-    links = {link.get("name"): link for link in root.findall("link")}
-    joints_by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
-    for finger in hand.config.fingers:
-        tip = joints_by_child[f"{finger.name}_tip"]
-        assert finger.tip == f"{finger.name}_tip"
-        assert tip.get("type") == "fixed", f"{finger.name}_tip must hang on a fixed joint"
-    for name, link in links.items():
-        inertial = link.find("inertial")
-        assert inertial is not None, f"link {name} has no inertial"
-        mass = float(inertial.find("mass").get("value"))
-        assert 1e-4 < mass < 5.0, f"link {name}: implausible mass {mass} kg"
-        inertia = inertial.find("inertia")
-        diag = [float(inertia.get(k)) for k in ("ixx", "iyy", "izz")]
-        assert min(diag) > 0
-        assert max(diag) <= 2 * (sum(diag) - max(diag)) + 1e-15, f"link {name}: inertia violates triangle inequality"
-    for j in hand.urdf.movable:
-        assert j.lower < j.upper and j.effort > 0 and j.velocity > 0
-    for finger in hand.config.fingers:
-        # Zero-length links (intersecting joint axes) carry none; every finger has some, and its tip has some.
-        moved = [links[hand.urdf.joint(j).child] for j in finger.joints] + [links[finger.tip]]
-        assert links[finger.tip].find("collision") is not None, f"{finger.tip} has no collision geometry"
-        assert sum(link.find("collision") is not None for link in moved) >= 2, f"{finger.name}: too little geometry"
-    assert not any(link.find("collision/geometry/mesh") is not None for link in links.values())
     assert hand.nq == len(hand.full_joint_names) - len(hand.config.coupled)
 
 

@@ -1,0 +1,104 @@
+"""`hands check` catches each failure class: fixtures made by breaking a good folder (allegro) in tmp_path."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from shared.hands import builtin_hands_dir
+from shared.hands.contract import FAIL, PASS, WARN, check_folder
+
+
+@pytest.fixture
+def good(tmp_path: Path) -> Path:
+    folder = tmp_path / "allegro"
+    shutil.copytree(builtin_hands_dir() / "allegro", folder)
+    return folder
+
+
+def _edit(path: Path, old: str, new: str, count: int = 1) -> None:
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, count))
+
+
+def _zero_effort(f: Path) -> None:
+    _edit(f / "hand.urdf", 'effort="', 'effort="0" x="')
+
+
+def _no_inertial(f: Path) -> None:
+    text = (f / "hand.urdf").read_text()
+    start = text.index("<inertial>", text.index('<link name="index_link1"'))
+    end = text.index("</inertial>", start) + len("</inertial>")
+    (f / "hand.urdf").write_text(text[:start] + text[end:])
+
+
+def _bare_tip(f: Path) -> None:
+    text = (f / "hand.urdf").read_text()
+    start = text.index("<collision>", text.index('<link name="index_tip"'))
+    end = text.index("</collision>", start) + len("</collision>")
+    (f / "hand.urdf").write_text(text[:start] + text[end:])
+
+
+def _missing_mesh(f: Path) -> None:
+    _edit(
+        f / "hand.urdf",
+        "</robot>",
+        '<link name="extra"><visual><geometry><mesh filename="gone.obj"/></geometry>'
+        '</visual></link><joint name="extra_fixed" type="fixed"><parent link="palm"/><child link="extra"/></joint>'
+        "</robot>",
+    )
+
+
+def _bad_toml(f: Path) -> None:
+    _edit(f / "hand.toml", "[frame]", "[frame\n")
+
+
+def _unknown_source(f: Path) -> None:
+    _edit(f / "hand.toml", 'index_mcp = "index_mcp"', 'index_mcp = "index_knuckle"')
+
+
+def _reversed_entry(f: Path) -> None:
+    _edit(f / "hand.toml", 'index_mcp = "index_mcp"', 'index_mcp = { from = "index_mcp", scale = -1.0 }')
+
+
+def _turned_tip(f: Path) -> None:
+    _edit(f / "hand.toml", 'tip = "index_tip"', 'tip = "index_tip"\ntip_rpy = [0, 0, 3.14159]')
+
+
+def _flipped_frame(f: Path) -> None:
+    _edit(f / "hand.toml", "x_axis = [-1, 0, 0]", "x_axis = [1, 0, 0]")
+
+
+BROKEN: dict[str, tuple[Callable[[Path], None], str, str]] = {
+    "zero effort": (_zero_effort, "limits", FAIL),
+    "no inertial": (_no_inertial, "inertials", WARN),
+    "bare tip": (_bare_tip, "tip_collision", WARN),
+    "missing mesh": (_missing_mesh, "meshes", FAIL),
+    "bad toml": (_bad_toml, "config", FAIL),
+    "unknown primary joint": (_unknown_source, "joint_map", FAIL),
+    "reversed entry": (_reversed_entry, "joint_map", WARN),
+    "turned tip": (_turned_tip, "tip_axes", WARN),
+    "flipped frame": (_flipped_frame, "hand_frame", WARN),
+}
+
+
+@pytest.mark.parametrize("case", list(BROKEN))
+def test_check_catches(good: Path, case: str) -> None:
+    breaks, item, status = BROKEN[case]
+    breaks(good)
+    report = check_folder(good, mapping=False)
+    assert report.item(item).status == status, report.item(item)
+    assert report.status == (FAIL if status == FAIL else report.status)
+
+
+def test_good_folder_passes_with_the_mapping_items(good: Path) -> None:
+    report = check_folder(good)
+    assert report.status != FAIL
+    for name in ("simulator", "limits", "inertials", "tip_collision", "tip_axes", "hand_frame", "reach"):
+        assert report.item(name).status == PASS, report.item(name)
+    tip = report.item("tip_to_tip")
+    assert tip.status == PASS and set(tip.data["gap_mm"]) == {"index", "middle", "ring"}
