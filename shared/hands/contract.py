@@ -23,7 +23,7 @@ from shared.hands.urdf_tree import UrdfTree, read_tree
 PASS, WARN, FAIL = "PASS", "WARN", "FAIL"
 MASS_RANGE = (1e-4, 5.0)  # [kg] a plausible link of a hand
 CONTACT_MARGIN = 2e-3  # [m] tip-to-tip: the mapped gap may exceed the reachable minimum by this
-FRAMES = 400  # tip-to-tip frames mapped (about 0.1 s per finger)
+FRAMES = 2000  # tip-to-tip frames mapped, as `bench mapper --frames 2000` (about 1 s)
 
 
 class CheckItem(NamedTuple):

@@ -295,6 +295,11 @@ def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") 
         centred = knuckle[rest] - knuckle[rest].mean(axis=0)
         x = np.linalg.svd(centred - np.outer(centred @ y, y))[2][0]
         x = _unit(x - (x @ y) * y)
+        if not x.any():  # the knuckles lie along y: x across the line from them to the thumb
+            x = _unit(np.cross(y, first[thumb] - knuckle[rest].mean(axis=0)))
+            if not x.any():
+                x = _unit(np.cross(y, np.eye(3)[int(np.argmin(np.abs(y)))]))
+            notes.append("the knuckles lie along the fingers' direction: x taken across the thumb's side")
         side_of_thumb = float((first[thumb] - knuckle[rest].mean(axis=0)) @ x)
         row = float(np.ptp(centred @ x)) or 1.0
         if abs(side_of_thumb) > 0.25 * row:
