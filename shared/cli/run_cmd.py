@@ -81,6 +81,7 @@ class Progress:
         self.status: dict[str, ServiceStatus] = {}
         self.seconds, self.quiet = seconds, quiet
         self.tty = sys.stderr.isatty()
+        self._last_counts = ""
 
         def on_status(sample) -> None:
             try:
@@ -111,10 +112,15 @@ class Progress:
     def show(self, elapsed: float) -> None:
         if self.quiet:
             return
+        line = self.line(elapsed)
         if self.tty:
-            print("\r" + self.line(elapsed), end="", file=sys.stderr, flush=True)
-        else:
-            print(self.line(elapsed), file=sys.stderr, flush=True)
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+            return
+        # Into a file or a pipe: a line when the counts change (they change once a second, with the statuses).
+        counts = line.split("  ", 1)[-1]
+        if counts != self._last_counts:
+            self._last_counts = counts
+            print(line, file=sys.stderr, flush=True)
 
     def close(self) -> None:
         self.sub.undeclare()
@@ -189,9 +195,13 @@ def run(args: argparse.Namespace) -> int:
                     progress.show(elapsed)
                     time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
             control.put(Control(action=Control.STOP))
-            progress.show(args.seconds)
             time.sleep(DRAIN_S)
             progress.close()
+    except KeyboardInterrupt:
+        # The graph has stopped (the `with` closed it): what the recorder and the metrics logger wrote is there.
+        written = ", ".join(str(p) for p in sorted(out.iterdir()) if p.suffix in (".mcap", ".rrd", ".json"))
+        print(f"\nhandmap run: interrupted; written so far: {written or 'nothing'}", file=sys.stderr)
+        return 130
     finally:
         log.close()
     bad = {n: c for n, c in graph.exit_codes.items() if c not in (0, None)}
@@ -223,12 +233,15 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
         print(f"  {name:<22} {req:>9} {r['achieved']:9.1f}  {r['jitter_p99_us']:10.0f}")
     by_stream = ", ".join(f"{name} {n}" for name, n in summary["drops_by_stream"].items())
     print(f"drops {summary['drops']}{f' ({by_stream})' if by_stream else ''}   rejected {summary['rejected']}")
+    frames = summary["rates_hz"].get("ph/joints", {}).get("messages", 0)
+    print(f"PH frames {frames}")
+    print("mapping quality      joint error at k = 1 [rad]   Cartesian error at k = 0 [-, of the open thumb-index gap]")
     for hand, fingers in summary["mapping"].items():
-        cells = []
         for finger, v in fingers.items():
             j, c = v["joint_error_rad"], v["cartesian_error_norm"]
-            cells.append(f"{finger} {'-' if j is None else f'{j:.3f}'} rad / {'-' if c is None else f'{c:.3f}'}")
-        print(f"mapping {hand} (joint error at k=1 / Cartesian error at k=0): " + "; ".join(cells))
+            joint = "none at k = 1" if j is None else f"{j:.3f}"
+            cartesian = "none at k = 0" if c is None else f"{c:.3f}"
+            print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>12}")
     print_tip_gaps(summary["mapping"])
     if "input" in summary:
         print_input(summary["input"])
