@@ -98,10 +98,13 @@ class Progress:
         return status is not None and status.counters.get("input_done", 0) > 0
 
     def line(self, elapsed: float) -> str:
+        return f"{min(elapsed, self.seconds):5.1f}/{self.seconds:g} s  {self.counts()}"
+
+    def counts(self) -> str:
         frames = self.status.get("source")
         recorder = self.status.get("recorder")
         rejected = sum(sum(s.rejected.values()) for s in self.status.values())
-        parts = [f"{min(elapsed, self.seconds):5.1f}/{self.seconds:g} s"]
+        parts = []
         if frames:
             parts.append(f"{frames.counters.get('frames_published', 0)} frames")
         if recorder:
@@ -112,15 +115,14 @@ class Progress:
     def show(self, elapsed: float) -> None:
         if self.quiet:
             return
-        line = self.line(elapsed)
         if self.tty:
-            print("\r" + line, end="", file=sys.stderr, flush=True)
+            print("\r" + self.line(elapsed), end="", file=sys.stderr, flush=True)
             return
         # Into a file or a pipe: a line when the counts change (they change once a second, with the statuses).
-        counts = line.split("  ", 1)[-1]
+        counts = self.counts()
         if counts != self._last_counts:
             self._last_counts = counts
-            print(line, file=sys.stderr, flush=True)
+            print(self.line(elapsed), file=sys.stderr, flush=True)
 
     def close(self) -> None:
         self.sub.undeclare()
