@@ -89,7 +89,10 @@ def test_rrd_holds_the_hands_gains_and_latencies(run: dict) -> None:
         "/hands/allegro/joints",
         "/hands/allegro/tip_targets",
         "/gains/allegro",  # one series per finger
-        "/latency",  # one series per stage
+        "/latency/stages/allegro",  # one series per stage
+        "/latency/typical/allegro",  # end-to-end p50 / p90
+        "/latency/worst/allegro",  # end-to-end p99 / max
+        "/contact_force/allegro",
         "/rates/ph/joints",
     }
     assert expected <= entities, expected - entities

@@ -105,7 +105,7 @@ def _scalar_count(chunks: list) -> int:
 def test_file_is_complete_and_lists_the_expected_entities(session: dict, hands: list[HandKinematics]) -> None:
     reader = RrdReader(session["path"])
     assert len(reader.recordings()) == 1
-    assert reader.blueprints(), "start_recording sends the default blueprint"
+    assert reader.blueprints(), "the viewer sends the default blueprint planned for its hands"
     entities = set(reader.store().schema().entity_paths())
     for kin in hands:
         name = kin.name
@@ -146,7 +146,10 @@ def test_visuals_are_decimated_and_scalars_all_there(session: dict, hands: list[
         np.testing.assert_array_equal(stamps, session["times"])  # message time, not arrival time
         assert _scalar_count(chunks[path]) == n * width, path
     stats = session["stats"]
-    assert stats.scalar_rows == n * (len(hands[1].fingers) + len(STAGES) + 1)
+    percentile_rows, _ = _temporal_rows(chunks[paths.latency_typical()])
+    assert percentile_rows == _temporal_rows(chunks[paths.latency_worst()])[0]
+    assert percentile_rows == SECONDS * 2 - 1  # a row of p50 / p90 and one of p99 / max per full 0.5 s of messages
+    assert stats.scalar_rows == n * (len(hands[1].fingers) + len(STAGES) + 1) + 4 * percentile_rows
     assert stats.scalar_rows_pending == 0
     assert stats.visuals_logged + stats.visuals_decimated == 3 * n
 

@@ -1,17 +1,26 @@
 """Every Rerun entity path and transform-frame name handmap writes, in one place.
 
-Entity tree of a recording (all under the `time` timeline, a wall-clock timestamp taken from the messages):
+Planned so that one look at the default blueprint (`shared.viewer.blueprint`) answers three questions: do the
+tips meet (the 3-D view: hands, targets, object, contacts; the contact forces), how fast is it (latency
+percentiles, stream rates), is anything late (p99 / max and the raw stage latencies). Entity tree of a recording (all
+under the `time` timeline, a wall-clock timestamp taken from the messages):
 
     /hands/<hand>                           root of one hand (the URDF loader's CoordinateFrame, static)
     /hands/<hand>/collision_geometries/...  the URDF's boxes, cylinders and spheres (static, from Rerun's loader)
     /hands/<hand>/tf_static                 the URDF's joint origins as named-frame transforms (static)
     /hands/<hand>/placement                 world -> hand frame -> URDF root link (static)
     /hands/<hand>/joints                    one Transform3D row per revolute joint per pose update (temporal)
-    /hands/<hand>/tip_targets               fingertip target points, in the hand frame (temporal)
-    /hands/<hand>/label                     the hand's title next to it (static)
-    /gains/<hand>                           transition gain k [1], one series per finger (named in legend)
-    /latency                                stage latency [µs], one series per stage (named in legend)
-    /rates/<stream>                         achieved stream rate [Hz] (scalar)
+    /hands/<hand>/tip_targets               fingertip targets of the fingers with k > 0, hand frame (temporal)
+    /hands/<hand>/object                    the scenario's object where the simulator has it, hand frame (temporal)
+    /hands/<hand>/contacts                  the fingertips that touch something, sized by force (temporal)
+    /hands/<hand>/label                     the hand's title below its wrist (static)
+    /gains/<hand>                           transition gain k [1], one series per finger ("<hand> <finger>")
+    /contact_force/<hand>                   contact normal force [N], one series per finger ("<hand> <finger>")
+    /latency/typical[/<hand>]               end-to-end latency [µs], p50 / p90 over each 0.5 s of messages
+    /latency/worst[/<hand>]                 end-to-end latency [µs], p99 / max over each 0.5 s of messages
+    /latency/stages[/<hand>]                every command's latency [µs], one series per stage
+    /rates/<stream>                         achieved stream rate [Hz] (one series per data stream)
+    /rates/status/<service>                 the services' 1 Hz status streams (kept out of the rate view)
     /keypoints/placement                    world -> the keypoints' palm frame, beside the hands (static)
     /keypoints/points                       a tracker's keypoints as the fit saw them, palm frame (temporal)
     /keypoints/bones                        the same points joined bone by bone (temporal)
@@ -34,8 +43,13 @@ WORLD_FRAME = "tf#/"  # Rerun's implicit frame of the entity root "/"
 
 HANDS = "/hands"
 GAINS = "/gains"
+CONTACT_FORCE = "/contact_force"
 LATENCY = "/latency"
+LATENCY_TYPICAL = f"{LATENCY}/typical"
+LATENCY_WORST = f"{LATENCY}/worst"
+LATENCY_STAGES = f"{LATENCY}/stages"
 RATES = "/rates"
+STATUS_RATES = f"{RATES}/status"  # the status streams' rates: logged, but not drawn in the rate view
 KEYPOINTS = "/keypoints"
 KEYPOINT_PLACEMENT = f"{KEYPOINTS}/placement"
 KEYPOINT_POINTS = f"{KEYPOINTS}/points"
@@ -80,6 +94,14 @@ def tip_targets(hand_name: str) -> str:
     return f"{hand(hand_name)}/tip_targets"
 
 
+def hand_object(hand_name: str) -> str:
+    return f"{hand(hand_name)}/object"
+
+
+def hand_contacts(hand_name: str) -> str:
+    return f"{hand(hand_name)}/contacts"
+
+
 def hand_label(hand_name: str) -> str:
     return f"{hand(hand_name)}/label"
 
@@ -89,11 +111,27 @@ def gains(hand_name: str) -> str:
     return f"{GAINS}/{_part(hand_name, 'hand name')}"
 
 
-def latencies(stages: tuple[str, ...]) -> str:
-    """One entity for every stage's latency (checking the stage names, which name its series)."""
+def contact_force(hand_name: str) -> str:
+    """One entity for all of a hand's contact forces: a row of F scalars per state."""
+    return f"{CONTACT_FORCE}/{_part(hand_name, 'hand name')}"
+
+
+def latencies(stages: tuple[str, ...], hand_name: str | None = None) -> str:
+    """One entity for every stage's latency of a hand's commands (checking the stage names, which name its
+    series); without a hand, one for the session."""
     for stage in stages:
         _part(stage, "latency stage")
-    return LATENCY
+    return LATENCY_STAGES if hand_name is None else f"{LATENCY_STAGES}/{_part(hand_name, 'hand name')}"
+
+
+def latency_typical(hand_name: str | None = None) -> str:
+    """p50 / p90: how fast it is (a rare spike does not move them, so their axis stays readable)."""
+    return LATENCY_TYPICAL if hand_name is None else f"{LATENCY_TYPICAL}/{_part(hand_name, 'hand name')}"
+
+
+def latency_worst(hand_name: str | None = None) -> str:
+    """p99 / max: whether anything is late."""
+    return LATENCY_WORST if hand_name is None else f"{LATENCY_WORST}/{_part(hand_name, 'hand name')}"
 
 
 def rate(stream: str) -> str:

@@ -8,7 +8,8 @@ from pathlib import Path
 import rerun as rr
 
 from shared.hands import load_hand
-from shared.viewer.rerun_log import HandViewer, start_recording
+from shared.viewer.recording import start_recording
+from shared.viewer.viewer import HandViewer
 
 
 def open_session_viewer(
