@@ -1,0 +1,47 @@
+"""A real third-party URDF, as downloaded, with no edit: `hands init` proposes the folder, `hands check` passes it
+(warnings only: what the simulator patches), and `handmap run` drives the simulated Shadow hand so that its
+thumb meets each finger the primary hand touches, within 2 mm of the closest the kinematics allow."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from shared.hands import load_hand
+from shared.mapping.reach import closest_approach
+from tests.support import handmap
+
+pytestmark = pytest.mark.graph
+
+SHADOW_URDF = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
+SLACK_MM = 2.0  # the issue's contract: simulated tips within this of the closest approach
+
+
+def test_shadow_from_its_urdf_to_a_simulated_pinch(tmp_path: Path) -> None:
+    folder = tmp_path / "shadow"
+    init = handmap("hands", "init", str(SHADOW_URDF), "--out", str(folder), "--json")
+    assert init.returncode == 0, init.stderr
+    check = handmap("hands", "check", str(folder), "--json")
+    assert check.returncode == 0, check.stdout + check.stderr  # WARN at most
+    out = tmp_path / "session"
+    argv = ["run", "--hand", str(folder), "--seconds", "8", "--out", str(out), "--json"]
+    run = subprocess.run(
+        [sys.executable, "-m", "shared.cli.main", *argv],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
+    summary = json.loads(run.stdout)
+    (hand,) = summary["mapping"]
+    th = load_hand(str(folder))
+    touched = {f: v for f, v in summary["mapping"][hand].items() if v["sim_touch_states"]}
+    assert {"index", "middle"} <= set(touched)  # 8 s of tip-to-tip: the index, then the middle finger
+    for finger, v in touched.items():
+        reach_mm = closest_approach(th, finger).distance * 1e3
+        assert v["gap_sim_mm_min"] <= reach_mm + SLACK_MM, (finger, v, reach_mm)
+    log = (out / "services.log").read_text()
+    assert "get small ones in simulation" in log and "get a 4 mm sphere" in log  # said, never silent
