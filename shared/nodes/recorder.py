@@ -1,16 +1,20 @@
 """The recorder's logic: every message of a session into one MCAP file, the bytes as sent, with their schemas and
-the publisher's stamp and sequence number."""
+the publisher's stamp and sequence number; and, for tools that read the file without handmap (Foxglove, ROS
+bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`)."""
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
 from shared.errors import MessageError
-from shared.messages import decode
+from shared.messages import HandJoints, decode
 from shared.nodes.base import Rejections
 from shared.recording.writer import SessionWriter
-from shared.transport.keys import Keys
+from shared.transport.keys import Keys, th_stream
+
+JOINT_NAMES_RECORD = "joint_names/{hand}"  # MCAP metadata record name
 
 
 class RecorderNode:
@@ -40,6 +44,7 @@ class RecorderNode:
         self.writer = SessionWriter(target, flush_interval_s=flush_interval_s)
         for name, values in metadata.items():
             self.writer.metadata(name, values)
+        self.named: set[str] = set()  # hands whose joint names were written (or could not be)
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         """Write one message; what does not decode is rejected, never written. Raises RecordingError when the file
@@ -51,6 +56,7 @@ class RecorderNode:
             if hasattr(kind(), "header"):
                 message = decode(payload, kind)
                 publish_ns, seq = message.header.stamp_ns, message.header.seq
+                self._name_joints(key, message)
             else:  # foxglove messages carry no handmap header
                 kind.FromString(payload)
                 publish_ns, seq = received_ns, 0
@@ -59,6 +65,36 @@ class RecorderNode:
             self.rejections.reject(error, f"message on {key}")
             return
         self.writer.write(key, kind, payload, received_ns, publish_ns, seq)
+
+    def _name_joints(self, key: str, message) -> None:
+        """The first message of a hand writes its `joint_names/<hand>` record: the PH's from its frames (their
+        `joint_names`, else its hand.toml), a TH's (commands and states carry none) from its hand.toml."""
+        if isinstance(message, HandJoints):
+            hand, names = message.hand, list(message.joint_names)
+        else:
+            th = th_stream(key)
+            if th is None:
+                return
+            hand, names = th[0], []
+        if not hand or hand in self.named:
+            return
+        self.named.add(hand)
+        if not names:
+            try:
+                from shared.hands import load_hand
+
+                names = list(load_hand(hand).joint_names)
+            except Exception as exc:  # a hand given by path this process cannot find: the file goes on without
+                self.log.warning("no joint names recorded for %s: %s", hand, exc)
+                return
+        self.writer.metadata(
+            JOINT_NAMES_RECORD.format(hand=hand),
+            {
+                "hand": hand,
+                "joint_names": json.dumps(names),
+                "applies_to": "positions of ph/joints (the primary hand), th/<hand>/command and th/<hand>/state",
+            },
+        )
 
     def abandon(self) -> None:
         """The file cannot be finished (a write failed); what was flushed can be recovered."""
