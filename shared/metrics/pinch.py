@@ -92,12 +92,19 @@ class TouchGaps:
         self._touch_by_frame: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
         self._current: np.ndarray | None = None  # the touch mask of the newest command the simulator applied
 
-    def add_mapped(self, source_seq: int, source_stamp_ns: int, q_primary: np.ndarray, q_target: np.ndarray) -> None:
-        """One mapped frame: the PH pose and the command made of it."""
+    def add_mapped(
+        self,
+        source_seq: int,
+        source_stamp_ns: int,
+        q_primary: np.ndarray,
+        q_target: np.ndarray,
+        ph_tips: np.ndarray | None = None,
+    ) -> None:
+        """One mapped frame: the PH pose and the command made of it (`ph_tips`: the PH fingertips [m], if known)."""
         q_primary = np.asarray(q_primary, dtype=float)
         if q_primary.shape != (self.primary.nq,) or not np.isfinite(q_primary).all():
             return
-        ph = self.primary.tip_positions(q_primary)
+        ph = self.primary.tip_positions(q_primary) if ph_tips is None else ph_tips
         touch = np.linalg.norm(ph[self._ph_rows] - ph[self._ph_thumb], axis=1) < PH_TOUCH
         self._touch_by_frame[(source_seq, source_stamp_ns)] = touch
         if len(self._touch_by_frame) > FRAMES_KEPT:

@@ -47,9 +47,12 @@ class Quality:
         diff = q_target - self.joint_map(q_primary)
         return np.array([np.linalg.norm(diff[c]) for c in self._cols])
 
-    def cartesian_errors(self, q_primary: np.ndarray, q_target: np.ndarray) -> np.ndarray:
-        """(F−1,) [-] per non-thumb finger, normalized by the open-hand thumb–index distance."""
-        ph = self.primary.tip_positions(q_primary)
+    def cartesian_errors(
+        self, q_primary: np.ndarray, q_target: np.ndarray, ph_tips: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(F−1,) [-] per non-thumb finger, normalized by the open-hand thumb–index distance. `ph_tips`: the PH
+        fingertips at `q_primary` [m] if the caller has them already."""
+        ph = self.primary.tip_positions(q_primary) if ph_tips is None else ph_tips
         th = self.target.tip_positions(q_target)
         ph_vec = ph[self._ph_rows] - ph[self._ph_thumb]
         th_vec = th[self._rows] - th[self._th_thumb]
@@ -67,7 +70,14 @@ class QualityMeans:
     cart_sum: dict[str, float] = field(default_factory=dict)
     cart_n: dict[str, int] = field(default_factory=dict)
 
-    def add(self, quality: Quality, q_primary: np.ndarray, q_target: np.ndarray, k: dict[str, float]) -> None:
+    def add(
+        self,
+        quality: Quality,
+        q_primary: np.ndarray,
+        q_target: np.ndarray,
+        k: dict[str, float],
+        ph_tips: np.ndarray | None = None,
+    ) -> None:
         ones = [f for f in self.fingers if k.get(f) == 1.0]
         zeros = [f for f in self.fingers if k.get(f) == 0.0]
         if ones:
@@ -76,7 +86,7 @@ class QualityMeans:
                 self.joint_sum[f] = self.joint_sum.get(f, 0.0) + float(err[f])
                 self.joint_n[f] = self.joint_n.get(f, 0) + 1
         if zeros:
-            err = dict(zip(quality.fingers, quality.cartesian_errors(q_primary, q_target)))
+            err = dict(zip(quality.fingers, quality.cartesian_errors(q_primary, q_target, ph_tips)))
             for f in zeros:
                 self.cart_sum[f] = self.cart_sum.get(f, 0.0) + float(err[f])
                 self.cart_n[f] = self.cart_n.get(f, 0) + 1

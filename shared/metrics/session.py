@@ -167,8 +167,10 @@ class SessionMetrics:
         quality, means = self.quality[hand]
         k = {f.finger: f.k for f in info.fingers}
         q_primary, q_target = np.array(info.primary_positions), np.array(command.positions)
-        means.add(quality, q_primary, q_target, k)
-        self.touch[hand].add_mapped(info.lineage.source_seq, info.lineage.source_stamp_ns, q_primary, q_target)
+        ph_tips = quality.primary.tip_positions(q_primary)  # once, for both figures (a bad vector raises here)
+        means.add(quality, q_primary, q_target, k, ph_tips)
+        lineage = info.lineage
+        self.touch[hand].add_mapped(lineage.source_seq, lineage.source_stamp_ns, q_primary, q_target, ph_tips)
 
     def summary(self, files: dict[str, str] | None = None) -> dict:
         latency = {s: h.percentiles_us() for s, h in self.stages.items() if h.count}
