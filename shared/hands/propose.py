@@ -224,6 +224,156 @@ def _rpy(r: np.ndarray) -> tuple[float, float, float]:
     return tuple(float(v) for v in pin.rpy.matrixToRpy(r))
 
 
+class _Geometry(NamedTuple):
+    """The chains at the proposal's pose [m, URDF root frame]: what the finger naming and the frame are read from."""
+
+    chains: list[list[str]]  # revolute joints of each chain, base to tip
+    tips: list[tuple[str, np.ndarray | None, str]]  # per chain: tip link, offset in it (or None), why
+    tip_pos: np.ndarray  # (C, 3) fingertip points
+    first: np.ndarray  # (C, 3) first joint of each chain
+    knuckle: np.ndarray  # (C, 3) the joint four from the tip (an MCP), or the first
+    direction: np.ndarray  # (C, 3) unit vectors first joint → tip
+
+
+def _geometry(tree: UrdfTree, pose: _Pose, chains: list[list[str]]) -> _Geometry:
+    tips = [_tip_point(tree, pose, c) for c in chains]
+    tip_pos = np.array([pose.point(t, np.zeros(3) if o is None else o) for t, o, _ in tips])
+    first = np.array([pose.joint_origin(c[0]) for c in chains])
+    knuckle = np.array([pose.joint_origin(c[max(0, len(c) - 4)]) for c in chains])
+    direction = np.array([_unit(t - b) for t, b in zip(tip_pos, first)])
+    return _Geometry(chains, tips, tip_pos, first, knuckle, direction)
+
+
+def _thumb(g: _Geometry, notes: list[str]) -> int:
+    """The chain apart from the others' bases and pointing elsewhere."""
+    n = len(g.chains)
+    spread = np.mean([np.linalg.norm(a - b) for a in g.first for b in g.first]) or 1.0
+    scores = []
+    for i in range(n):
+        others = [k for k in range(n) if k != i]
+        mean_dir = _unit(g.direction[others].mean(axis=0))
+        angle = math.acos(float(np.clip(g.direction[i] @ mean_dir, -1, 1)))
+        apart = float(np.linalg.norm(g.first[i] - g.first[others].mean(axis=0))) / spread
+        scores.append(angle + apart)
+    thumb = int(np.argmax(scores))
+    notes.append(
+        f"thumb: the chain ending in {g.tips[thumb][0]!r} (opposition score {scores[thumb]:.2f}, next "
+        f"{sorted(scores)[-2]:.2f}: its base lies apart from the others' and it points elsewhere)"
+    )
+    return thumb
+
+
+def _flex_votes(tree: UrdfTree, pose: _Pose, g: _Geometry, rest: list[int], n: np.ndarray) -> float:
+    """> 0 where the fingers flex towards +n: each joint's larger range side, the tip motion it gives."""
+    vote = 0.0
+    for k in rest:
+        tip, off, _ = g.tips[k]
+        s = 0.0
+        for j in g.chains[k]:
+            u = tree.info.joint(j)
+            asym = (u.upper + u.lower) / (u.upper - u.lower)
+            if abs(asym) < 0.1:
+                continue
+            m = pose.motion({j: 1.0}, tip, np.zeros(3) if off is None else off)
+            s += math.copysign(1.0, asym) * float(m @ n)
+        vote += float(np.sign(s))
+    return vote
+
+
+def _hand_frame(
+    tree: UrdfTree, pose: _Pose, g: _Geometry, thumb: int, rest: list[int], notes: list[str]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """x along the knuckle row towards the thumb's side, y along the fingers, z = x × y; and the hand's side."""
+    y = _unit(g.direction[rest].mean(axis=0))
+    thumb_tip = g.tip_pos[thumb]
+    if len(rest) >= 2:
+        row_centre = g.knuckle[rest].mean(axis=0)
+        centred = g.knuckle[rest] - row_centre
+        x = np.linalg.svd(centred - np.outer(centred @ y, y))[2][0]
+        x = _unit(x - (x @ y) * y)
+        if not x.any():  # the knuckles lie along y: x across the line from them to the thumb
+            x = _unit(np.cross(y, g.first[thumb] - row_centre))
+            if not x.any():
+                x = _unit(np.cross(y, np.eye(3)[int(np.argmin(np.abs(y)))]))
+            notes.append("the knuckles lie along the fingers' direction: x taken across the thumb's side")
+        side_of_thumb = float((g.first[thumb] - row_centre) @ x)
+        row = float(np.ptp(centred @ x)) or 1.0
+        if abs(side_of_thumb) > 0.25 * row:
+            x = x if side_of_thumb > 0 else -x
+            z = np.cross(x, y)
+            vote = _flex_votes(tree, pose, g, rest, z) + float(np.sign((thumb_tip - row_centre) @ z))
+            side = "left" if vote < 0 else "right"
+            notes.append(
+                f"x along the knuckle row towards the thumb's side; the fingers flex towards "
+                f"{'-' if side == 'left' else '+'}z (vote {vote:+.0f}): a {side} hand"
+            )
+        else:
+            vote = _flex_votes(tree, pose, g, rest, np.cross(x, y))
+            x = x if vote >= 0 else -x
+            side = "right"
+            notes.append(
+                "the thumb faces the middle of the knuckle row: x's sign chosen so that the fingers flex "
+                "towards +z (a right hand; left and right cannot be told apart)"
+            )
+    else:
+        z = thumb_tip - g.tip_pos[rest[0]]
+        z = _unit(z - (z @ y) * y)
+        x = np.cross(y, z)
+        side = "right"
+        notes.append("one finger besides the thumb: z is the way it closes, towards the thumb (a right hand)")
+    return x, y, np.cross(x, y), side
+
+
+def _palm_origin(tree: UrdfTree, pose: _Pose, chains: list[list[str]], notes: list[str]) -> np.ndarray:
+    """The origin of the link every finger branches from (the palm), at the pose."""
+
+    def ancestors(link: str) -> list[str]:
+        out = [link]
+        while out[-1] in tree.parent_joint:
+            out.append(tree.parent_joint[out[-1]].parent)
+        return out[::-1]
+
+    paths = [ancestors(tree.info.joint(c[0]).parent) for c in chains]
+    palm = tree.info.root_link
+    for level in zip(*paths):
+        if len(set(level)) != 1:
+            break
+        palm = level[0]
+    notes.append(f"hand frame origin at the link {palm!r}, from which every finger branches")
+    return pose.link(palm).translation.copy()
+
+
+def _finger(
+    tree: UrdfTree, pose: _Pose, g: _Geometry, k: int, name: str, rest: list[int], z: np.ndarray
+) -> ProposedFinger:
+    """Chain k as the finger `name`, its tip axes turned to the convention (x outward, z towards the pad)."""
+    chain, (tip, off, why) = g.chains[k], g.tips[k]
+    off_v = np.zeros(3) if off is None else off
+    tx = _unit(g.tip_pos[k] - pose.joint_origin(chain[-1]))
+    if not tx.any():
+        tx = g.direction[k]
+    m = pose.motion({chain[-1]: 1.0}, tip, off_v)
+    if name == "thumb":
+        toward = g.tip_pos[rest].mean(axis=0) - g.tip_pos[k]
+        flex = 1.0 if m @ toward >= 0 else -1.0
+    else:
+        flex = 1.0 if m @ z >= 0 else -1.0
+    tz = _unit(flex * m - (flex * m @ tx) * tx)
+    desired = np.column_stack([tx, np.cross(tz, tx), tz])
+    local = pose.link(tip).rotation.T @ desired
+    rpy = None if np.allclose(local, np.eye(3), atol=1e-6) else _rpy(local)
+    base_joint = 0 if name == "thumb" else max(0, len(chain) - 4)
+    return ProposedFinger(
+        name,
+        tuple(chain),
+        tip,
+        None if off is None else tuple(float(v) for v in off),
+        rpy,
+        tree.info.joint(chain[base_joint]).child,
+        why + ("" if rpy is None else "; axes turned to x outward, z towards the pad (tip_rpy)"),
+    )
+
+
 def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") -> Proposal:
     """A hand folder's content proposed for `urdf`; `UrdfError`/`HandFileError` naming the file when it cannot be."""
     from shared.hands.registry import load_hand
@@ -249,137 +399,15 @@ def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") 
     held = {j: float(pose.q[pose.idx[j]]) for j in held_joints}
     if held:
         notes.append(f"joints on no finger, held at their zero pose (clamped to the limits): {held}")
-
-    tips = [_tip_point(tree, pose, c) for c in chains]
-    tip_pos = np.array([pose.point(t, np.zeros(3) if o is None else o) for t, o, _ in tips])
-    first = np.array([pose.joint_origin(c[0]) for c in chains])
-    knuckle = np.array([pose.joint_origin(c[max(0, len(c) - 4)]) for c in chains])
-    direction = np.array([_unit(t - b) for t, b in zip(tip_pos, first)])
-
-    # The thumb: apart from the others' bases and pointing elsewhere.
-    spread = np.mean([np.linalg.norm(a - b) for a in first for b in first]) or 1.0
-    scores = []
-    for i in range(len(chains)):
-        others = [k for k in range(len(chains)) if k != i]
-        mean_dir = _unit(direction[others].mean(axis=0))
-        angle = math.acos(float(np.clip(direction[i] @ mean_dir, -1, 1)))
-        apart = float(np.linalg.norm(first[i] - first[others].mean(axis=0))) / spread
-        scores.append(angle + apart)
-    thumb = int(np.argmax(scores))
+    g = _geometry(tree, pose, chains)
+    thumb = _thumb(g, notes)
     rest = [k for k in range(len(chains)) if k != thumb]
-    notes.append(
-        f"thumb: the chain ending in {tips[thumb][0]!r} (opposition score {scores[thumb]:.2f}, next "
-        f"{sorted(scores)[-2]:.2f}: its base lies apart from the others' and it points elsewhere)"
-    )
-
-    y = _unit(direction[rest].mean(axis=0))
-
-    def flex_votes(n: np.ndarray) -> float:
-        """> 0 where the fingers flex towards +n: each joint's larger range side, the tip motion it gives."""
-        vote = 0.0
-        for k in rest:
-            tip, off, _ = tips[k]
-            s = 0.0
-            for j in chains[k]:
-                u = tree.info.joint(j)
-                asym = (u.upper + u.lower) / (u.upper - u.lower)
-                if abs(asym) < 0.1:
-                    continue
-                m = pose.motion({j: 1.0}, tip, np.zeros(3) if off is None else off)
-                s += math.copysign(1.0, asym) * float(m @ n)
-            vote += float(np.sign(s))
-        return vote
-
-    thumb_tip = tip_pos[thumb]
-    if len(rest) >= 2:
-        centred = knuckle[rest] - knuckle[rest].mean(axis=0)
-        x = np.linalg.svd(centred - np.outer(centred @ y, y))[2][0]
-        x = _unit(x - (x @ y) * y)
-        if not x.any():  # the knuckles lie along y: x across the line from them to the thumb
-            x = _unit(np.cross(y, first[thumb] - knuckle[rest].mean(axis=0)))
-            if not x.any():
-                x = _unit(np.cross(y, np.eye(3)[int(np.argmin(np.abs(y)))]))
-            notes.append("the knuckles lie along the fingers' direction: x taken across the thumb's side")
-        side_of_thumb = float((first[thumb] - knuckle[rest].mean(axis=0)) @ x)
-        row = float(np.ptp(centred @ x)) or 1.0
-        if abs(side_of_thumb) > 0.25 * row:
-            x = x if side_of_thumb > 0 else -x
-            vote = flex_votes(np.cross(x, y)) + float(
-                np.sign((thumb_tip - knuckle[rest].mean(axis=0)) @ np.cross(x, y))
-            )
-            side = "left" if vote < 0 else "right"
-            notes.append(
-                f"x along the knuckle row towards the thumb's side; the fingers flex towards "
-                f"{'-' if side == 'left' else '+'}z (vote {vote:+.0f}): a {side} hand"
-            )
-        else:
-            vote = flex_votes(np.cross(x, y))
-            x = x if vote >= 0 else -x
-            side = "right"
-            notes.append(
-                "the thumb faces the middle of the knuckle row: x's sign chosen so that the fingers flex "
-                "towards +z (a right hand; left and right cannot be told apart)"
-            )
-    else:
-        k = rest[0]
-        z = thumb_tip - tip_pos[k]
-        z = _unit(z - (z @ y) * y)
-        x = np.cross(y, z)
-        side = "right"
-        notes.append("one finger besides the thumb: z is the way it closes, towards the thumb (a right hand)")
-    z = np.cross(x, y)
-
-    order = sorted(rest, key=lambda k: -float(knuckle[k] @ x))
+    x, y, z, side = _hand_frame(tree, pose, g, thumb, rest, notes)
+    order = sorted(rest, key=lambda k: -float(g.knuckle[k] @ x))
     names = {thumb: "thumb"} | {k: FINGER_NAMES[1 + i] for i, k in enumerate(order)}
     notes.append("index to little in order along x: " + ", ".join(f"{names[k]}={chains[k][-1]}" for k in order))
-
-    # Origin: the link every finger branches from (the palm), at the pose.
-    def ancestors(link: str) -> list[str]:
-        out = [link]
-        while out[-1] in tree.parent_joint:
-            out.append(tree.parent_joint[out[-1]].parent)
-        return out[::-1]
-
-    paths = [ancestors(tree.info.joint(c[0]).parent) for c in chains]
-    palm = tree.info.root_link
-    for level in zip(*paths):
-        if len(set(level)) != 1:
-            break
-        palm = level[0]
-    origin = pose.link(palm).translation.copy()
-    notes.append(f"hand frame origin at the link {palm!r}, from which every finger branches")
-
-    fingers = []
-    for k in [thumb, *order]:
-        chain, (tip, off, why) = chains[k], tips[k]
-        off_v = np.zeros(3) if off is None else off
-        last = pose.joint_origin(chain[-1])
-        tx = _unit(tip_pos[k] - last)
-        if not tx.any():
-            tx = direction[k]
-        m = pose.motion({chain[-1]: 1.0}, tip, off_v)
-        if names[k] == "thumb":
-            toward = tip_pos[rest].mean(axis=0) - tip_pos[k]
-            flex = 1.0 if m @ toward >= 0 else -1.0
-        else:
-            flex = 1.0 if m @ z >= 0 else -1.0
-        tz = _unit(flex * m - (flex * m @ tx) * tx)
-        desired = np.column_stack([tx, np.cross(tz, tx), tz])
-        local = pose.link(tip).rotation.T @ desired
-        rpy = None if np.allclose(local, np.eye(3), atol=1e-6) else _rpy(local)
-        base_joint = 0 if names[k] == "thumb" else max(0, len(chain) - 4)
-        fingers.append(
-            ProposedFinger(
-                names[k],
-                tuple(chain),
-                tip,
-                None if off is None else tuple(float(v) for v in off),
-                rpy,
-                tree.info.joint(chain[base_joint]).child,
-                why + ("" if rpy is None else "; axes turned to x outward, z towards the pad (tip_rpy)"),
-            )
-        )
-
+    origin = _palm_origin(tree, pose, chains, notes)
+    fingers = [_finger(tree, pose, g, k, names[k], rest, z) for k in [thumb, *order]]
     rotation = np.column_stack([x, y, z])
     joint_map = _joint_map(tree, pose, fingers, rotation, mimics, load_hand(primary), notes)
     return Proposal(
