@@ -44,4 +44,11 @@ def service_main(module: ModuleType, argv: list[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     module.add_arguments(parser)
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    return guarded(lambda: module.run(args), args.verbose)
+    code = guarded(lambda: module.run(args), args.verbose)
+    # What the service had to finish is finished (its files and its session closed). The interpreter's teardown
+    # would only run the libraries' exit handlers (Rerun's, Zenoh's) once more: seconds on a loaded machine, seen
+    # to outlast the launcher's grace period after SIGTERM (a metrics logger SIGKILLed 3 s after its "stopped").
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
