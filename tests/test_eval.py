@@ -42,6 +42,7 @@ def results(evaluation: Path) -> dict:
     return _strict_json(evaluation / "results.json")
 
 
+@pytest.mark.slow  # runs experiments
 def test_results_have_every_field_with_finite_values(results: dict) -> None:
     assert results["hands"] == [HAND]
     assert results["mappings"] == ["joint", "cartesian"]
@@ -63,6 +64,7 @@ def test_results_have_every_field_with_finite_values(results: dict) -> None:
     assert results["timing"]["wall_s"] > 0
 
 
+@pytest.mark.slow  # runs experiments
 def test_joint_baseline_has_zero_joint_error(results: dict) -> None:
     """The joint baseline's command is the joint map itself, so its joint error is exactly 0 on every finger; its
     cylinder pinch never closes on the rod, so there is no grasp to measure it at."""
@@ -75,6 +77,7 @@ def test_joint_baseline_has_zero_joint_error(results: dict) -> None:
     assert all(n > 0 for e in windows for n in e["frames"].values()), "the distance-based k = 1 window is empty"
 
 
+@pytest.mark.slow  # runs experiments
 def test_cartesian_baseline_closes_the_pinch(results: dict) -> None:
     """While the PH thumb and index tips touch, the TH's (3-fingered hand) are within a fraction of a mm."""
     contact = next(c for c in results["tip_contacts"] if c["mapping"] == "cartesian" and c["finger"] == "index")
@@ -84,6 +87,7 @@ def test_cartesian_baseline_closes_the_pinch(results: dict) -> None:
     assert joint["gap_command_mm_min"] > 10.0  # the joint map does not pinch: the window means something
 
 
+@pytest.mark.slow  # runs experiments
 def test_grasps_stop_the_primary_fingers(results: dict) -> None:
     sphere = next(e for e in results["results"] if e["experiment"] == "sphere" and e["mapping"] == "joint")
     assert sphere["held"] and set(sphere["held"]) <= set(sphere["contact_time_s"])
@@ -98,6 +102,7 @@ def test_grasps_stop_the_primary_fingers(results: dict) -> None:
         assert cell == {"grasped": int(g["grasped"]), "runs": 1}
 
 
+@pytest.mark.slow  # runs experiments
 def test_report_and_valid_pngs(evaluation: Path) -> None:
     from matplotlib.image import imread
 
@@ -147,6 +152,7 @@ def test_sweep_in_worker_processes(tmp_path: Path) -> None:
     assert figures["sweep"].read_bytes()[:8] == PNG_SIGNATURE
 
 
+@pytest.mark.slow  # runs experiments
 def test_allegro_cartesian_baseline_closes_the_pinch() -> None:
     """Every finger follows the thumb at once (k ≡ 1); the thumb still meets the finger it is pinching (the
     IK weighs each finger's task by its PH proximity to the thumb)."""

@@ -17,6 +17,8 @@ from shared.evaluation.suite import HANDS
 from shared.hands import load_hand
 from shared.metrics.quality import Quality
 
+pytestmark = pytest.mark.slow
+
 
 @cache
 def _trace(hand: str, mapping: str, experiment: str) -> Trace:

@@ -23,6 +23,8 @@ from shared.human.motions import APPROACH, HOLD, tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
 from shared.mapping.reach import closest_approach
 
+pytestmark = pytest.mark.slow
+
 REACH_MARGIN_MM = 2.0  # [mm] the commanded TH tips' gap beyond the pair's closest approach (issues 18/19)
 FRAME_RATE_HZ = 300  # [Hz] the lowest frame rate the bound is promised for
 C_STEP = 8.0  # [-] TH joints move at most this many times the PH's largest joint step, plus one trust region
