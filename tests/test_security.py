@@ -16,10 +16,8 @@ import contextlib
 import ipaddress
 import os
 import shutil
-import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -35,7 +33,7 @@ from shared.launch.graph import AliveWatch
 from shared.messages import HandState, decode
 from shared.transport.config import DEFAULT_PEER_LISTEN, DEFAULT_ROUTER_ENDPOINT, ZenohSettings, settings_for
 from shared.transport.keys import Keys
-from tests.support import free_port
+from tests.support import Proc, free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 SECURE = ROOT / "deploy" / "secure"
@@ -50,7 +48,6 @@ LEAKY_ENV = (
     "HANDMAP_SESSION",
     "HANDMAP_SERVICE_NAME",
 )
-READY_S = 30.0
 
 
 def second_host() -> str:
@@ -78,50 +75,6 @@ def cert_overrides(certs: Path, name: str, listen: bool = False) -> list[str]:
 def child_env(**extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in LEAKY_ENV}
     return {**env, "PYTHONUNBUFFERED": "1", **extra}
-
-
-class Proc:
-    """A service process; its merged output is collected, and `ready` is set by its "ready" log line."""
-
-    def __init__(self, name: str, argv: list[str], env: dict[str, str]):
-        self.name = name
-        self.lines: list[str] = []
-        self.ready = threading.Event()
-        self.popen = subprocess.Popen(
-            [sys.executable, "-m", *argv],
-            env=env,
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            text=True,
-        )
-        self._reader = threading.Thread(target=self._read, name=f"out-{name}", daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.popen.stdout:
-            self.lines.append(line.rstrip("\n"))
-            if line.rstrip().endswith(": ready"):
-                self.ready.set()
-
-    def wait_ready(self, timeout: float = READY_S) -> None:
-        deadline = time.monotonic() + timeout
-        while not self.ready.wait(0.05):
-            if self.popen.poll() is not None or time.monotonic() > deadline:
-                state = f"exited with {self.popen.returncode}" if self.popen.returncode is not None else "silent"
-                pytest.fail(f"{self.name} did not get ready ({state}):\n" + "\n".join(self.lines[-20:]))
-
-    def stop(self) -> int:
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGTERM)
-        try:
-            code = self.popen.wait(15)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            code = self.popen.wait()
-        self._reader.join(5)
-        return code
 
 
 def is_loopback(address: str) -> bool:
