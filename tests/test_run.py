@@ -110,3 +110,17 @@ def test_latency_figures_agree_with_the_recorded_receipts(run: dict) -> None:
     assert e2e and min(e2e) > 0
     assert summary["p50"] == pytest.approx(float(np.percentile(e2e, 50)), rel=0.05)
     assert summary["max"] == pytest.approx(max(e2e), rel=0.05)
+
+
+def test_recorded_message_counts_equal_what_the_publishers_counted(run: dict) -> None:
+    """Read back from the MCAP: every PH frame the source published, every command and mapping info the mapper
+    published, is in the file (`published` comes from the services' own counters)."""
+    published = run["summary"]["published"]
+    assert set(published) == {"ph/joints", "th/allegro/command", "th/allegro/mapping"}
+    counts: dict[str, int] = {}
+    for r in iter_recorded(run["out"] / "session.mcap"):
+        stream = r.topic.split("/", 2)[2]
+        counts[stream] = counts.get(stream, 0) + 1
+    for stream, n in published.items():
+        assert n > 0 and counts.get(stream) == n, (stream, n, counts.get(stream))
+    assert run["summary"]["overloaded"] == [] or run["summary"]["overload"]["streams"]

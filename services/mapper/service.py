@@ -37,6 +37,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     infos = Outlet(ctx.session, ctx.keys.mapping(node.hand.name), ctx.name, latest_value=False)
     ctx.counters["stale_holds"] = lambda: node.stale_holds
     ctx.counters["other_publishers"] = lambda: node.other_publishers
+    ctx.counters["superseded_frames"] = lambda: node.check.sequence.gaps  # PH frames a newer one replaced
+    ctx.counters["commands_published"] = lambda: commands.stamper.seq
+    ctx.counters["mapping_published"] = lambda: infos.stamper.seq
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
     def map_frames(frames: Newest) -> None:

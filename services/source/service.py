@@ -76,6 +76,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.subscribe(ctx.keys.all_th("state"), HandState, locked(node.on_state), "state")
     ctx.ready()
     ticker = Ticker(node.config.rate_hz)
+    ctx.counters["late_ticks"] = lambda: ticker.late
     while ticker.wait(ctx.stop):
         with lock:
             frame = node.tick()

@@ -35,6 +35,7 @@ import zenoh
 from shared.launch.graph import Graph
 from shared.launch.supervisor import free_port
 from shared.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
+from shared.metrics.overload import counters_by_hand, overload_report
 from shared.metrics.stats import percentiles_us, period_jitter_p99_us, rate_hz, sequence_gaps, stage_latencies_ns
 from shared.runtime import cpu_latency
 from shared.runtime.pacing import Ticker
@@ -189,6 +190,17 @@ def measure_pipeline(
         status_sub.undeclare()
     out = analyse(capture.samples, keys, hand_names, rate, seconds, graph.exit_codes)
     out["cpu_percent"] = cpu  # per process over the measured window [% of one core]
+    out["stale_holds"] = counters_by_hand(status, "stale_holds")
+    report = overload_report(
+        {s: {"requested": rate, "achieved": hz} for s, hz in out["achieved_hz"].items()},
+        cpu,
+        superseded={"all hands": out["superseded_frames"]},
+        stale_holds=out["stale_holds"],
+        drops=out["drops_by_stream"],
+        late_ticks=status["source"].counters.get("late_ticks") if "source" in status else None,
+    )
+    out["overload"] = report
+    out["overloaded"] = report["overloaded"]
     if observers:
         out["observers"] = {
             n: {k: v for k, v in status[n].counters.items()} for n in ("recorder", "metrics") if n in status

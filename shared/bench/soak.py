@@ -21,7 +21,8 @@ import psutil
 
 from shared.launch.graph import Graph
 from shared.launch.supervisor import free_port
-from shared.messages import HandState, decode
+from shared.messages import HandState, ServiceStatus, decode
+from shared.metrics.overload import counters_by_hand, cpu_percent_between, cpu_seconds, overload_report
 from shared.metrics.stats import Histogram
 
 WARMUP_S = 20.0  # imports, caches and allocator pools settle before the first memory reading
@@ -91,9 +92,17 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
     with scratch, Graph(services=names, settings=settings, output=keep) as graph:
         processes = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         subs = [graph.session.declare_subscriber(graph.keys.state(h), windows) for h in hands]
+        status: dict[str, ServiceStatus] = {}
+
+        def on_status(sample) -> None:
+            message = decode(sample.payload.to_bytes(), ServiceStatus)
+            status[message.service] = message
+
+        subs.append(graph.session.declare_subscriber(graph.keys.status_all, on_status))
         time.sleep(WARMUP_S)
         memory_samples = [rss_mb(processes)]
         windows.active, windows.started = True, time.monotonic()
+        cpu_start, measured_from = cpu_seconds(processes), time.monotonic()
         end = time.monotonic() + 60.0 * minutes
         while (now := time.monotonic()) < end:
             time.sleep(min(window_s, end - now))
@@ -109,6 +118,8 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
                     flush=True,
                 )
         memory_end = memory_samples[-1]
+        cpu = cpu_percent_between(cpu_start, cpu_seconds(processes), time.monotonic() - measured_from)
+        time.sleep(1.2)  # a status round after the last window
         # Allocator pools and caches fill during the first minutes (Python never returns its heap): growth is
         # judged from the end of the first window, the warm-up's reading kept beside it.
         memory_start = memory_samples[1] if len(memory_samples) > 2 else memory_samples[0]
@@ -118,6 +129,15 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         codes = graph.close()
         summary = json.loads((Path(scratch.name) / "summary.json").read_text())
     reliable = {s: n for s, n in summary["drops_by_stream"].items() if not s.endswith(COMMAND_STREAMS)}
+    source = status.get("source")
+    report = overload_report(
+        summary["rates_hz"],
+        cpu,
+        superseded=counters_by_hand(status, "superseded_frames"),
+        stale_holds=counters_by_hand(status, "stale_holds"),
+        drops=summary["drops_by_stream"],
+        late_ticks=source.counters.get("late_ticks") if source else None,
+    )
     return {
         "hands": hands,
         "rate_hz": rate,
@@ -138,6 +158,9 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
             for n in names
         },
         "restarts": restarts,
+        "cpu_percent": cpu,
+        "overload": report,
+        "overloaded": report["overloaded"],
         "exit_codes": codes,
         # The last lines of every process that did not exit 0 (or restarted): why, without a rerun.
         "log_tail": {n: list(logs[n]) for n in names if codes.get(n) != 0 or n in restarts},

@@ -80,9 +80,19 @@ def cmd_soak(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
+    from shared.metrics.overload import warning_line
+
+    if line := warning_line(out["overload"]):
+        print(line)
     print(f"soak {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['minutes']:g} min")
     print(f"  drops on reliable streams: {out['drops_reliable']}  (by stream: {out['drops_by_stream']})")
     print(f"  rejected inputs: {out['rejected']}   restarts: {out['restarts'] or 'none'}")
+    o = out["overload"]
+    for name, r in o["streams"].items():
+        print(f"  {name:<24} requested {r['requested']:g} Hz, achieved {r['achieved']:.1f} Hz")
+    print(f"  superseded PH frames: {o['superseded_frames']}; stale holds: {o['stale_holds']}", end="")
+    print(f"; late source ticks: {o['late_source_ticks']}")
+    print(f"  CPU [% of a core]: {', '.join(f'{n} {c:.0f} %' for n, c in out['cpu_percent'].items())}")
     e = out["latency_us"].get("end_to_end", {})
     print(f"  end to end over the run [µs]: p50 {e.get('p50', 0):.0f}  p99 {e.get('p99', 0):.0f}", end="")
     print(f"  max {e.get('max', 0):.0f}")
@@ -157,6 +167,10 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
+    from shared.metrics.overload import warning_line
+
+    if line := warning_line(out["overload"]):
+        print(line)
     f = out["floor_two_hop_us"]
     print(f"pipeline {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['seconds']:g} s")
     print("  latency [µs]            p50      p99")
@@ -174,6 +188,8 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         print(f"  {stream:<24} {hz:8.1f} Hz")
     dropped = {s: n for s, n in out["drops_by_stream"].items() if n}
     print(f"  drops: {out['drops']}" + (f" ({', '.join(f'{s} {n}' for s, n in dropped.items())})" if dropped else ""))
+    o = out["overload"]
+    print(f"  stale holds: {o['stale_holds'] or 0}; late source ticks: {o['late_source_ticks']}")
     cpu = ", ".join(f"{name} {share:.0f} %" for name, share in out["cpu_percent"].items())
     print(f"  CPU [% of a core]: {cpu}; CPU wakeup latency: {out['cpu_latency']}")
     for name, counters in out.get("observers", {}).items():

@@ -27,6 +27,7 @@ from shared.recording.folders import RUN_FILE
 
 DEFAULT_HAND = "allegro"
 DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder and metrics
+STATUS_ROUND_S = 1.5  # [s] at most, after the drain: a status round of the publishers (statuses are 1 Hz)
 DEFAULT_SECONDS = 10.0
 INPUT_GIVE_UP_FACTOR, INPUT_GIVE_UP_S = 4.0, 60.0  # [-], [s]: a played input that never reports its end
 
@@ -79,6 +80,7 @@ class Progress:
         from shared.messages import ServiceStatus, decode
 
         self.status: dict[str, ServiceStatus] = {}
+        self.received: dict[str, float] = {}  # service -> when its last status arrived (monotonic)
         self.seconds, self.quiet = seconds, quiet
         self.tty = sys.stderr.isatty()
         self._last_counts = ""
@@ -89,6 +91,7 @@ class Progress:
             except HandmapError:
                 return
             self.status[msg.service] = msg
+            self.received[msg.service] = time.monotonic()
 
         self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)
 
@@ -124,6 +127,13 @@ class Progress:
             self._last_counts = counts
             print(self.line(elapsed), file=sys.stderr, flush=True)
 
+    def wait_for_round(self, services: list[str], after: float, timeout: float) -> None:
+        """Until each of `services` has sent a status after `after` (monotonic), at most `timeout` s: the
+        publishers' counts once they have stopped publishing."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and any(self.received.get(s, 0.0) <= after for s in services):
+            time.sleep(0.05)
+
     def close(self) -> None:
         self.sub.undeclare()
         if self.tty and not self.quiet:
@@ -131,11 +141,14 @@ class Progress:
 
 
 def run(args: argparse.Namespace) -> int:
+    import psutil
+
     from shared.hands.registry import load_config
     from shared.launch.compose import hand_id
     from shared.launch.graph import Graph
     from shared.launch.supervisor import free_port
     from shared.messages import Control
+    from shared.metrics.overload import cpu_seconds
     from shared.transport.channels import Outlet
 
     args.hand = args.hand or [DEFAULT_HAND]
@@ -183,6 +196,8 @@ def run(args: argparse.Namespace) -> int:
         with graph:
             progress = Progress(graph, args.seconds, quiet=args.json)
             control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
+            processes = {spec.name: psutil.Process(graph.supervisor.pid(spec.name)) for spec in graph.specs}
+            cpu_start = cpu_seconds(processes)
             control.put(Control(action=Control.START, scenario=args.scenario))
             started = time.monotonic()
             if until_done:
@@ -197,7 +212,12 @@ def run(args: argparse.Namespace) -> int:
                     progress.show(elapsed)
                     time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
             control.put(Control(action=Control.STOP))
+            stopped = time.monotonic()
+            cpu_end = cpu_seconds(processes)
             time.sleep(DRAIN_S)
+            # The publishers' counts after their last message (a status round is 1 s): what the recording must hold.
+            publishers = ["source", *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
+            progress.wait_for_round(publishers, stopped + DRAIN_S / 2, STATUS_ROUND_S)
             progress.close()
     except KeyboardInterrupt:
         # The graph has stopped (the `with` closed it): what the recorder and the metrics logger wrote is there.
@@ -213,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
     summary = json.loads(summary_path.read_text())
     summary["files"]["summary"] = str(summary_path)
     summary["files"]["log"] = str(log_path)
+    add_overload(summary, args, progress.status, cpu_start, cpu_end, stopped - started, out / "session.mcap")
     if args.json:
         print(json.dumps(summary))
     else:
@@ -222,7 +243,50 @@ def run(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def add_overload(summary: dict, args, status: dict, cpu_start: dict, cpu_end: dict, seconds: float, mcap: Path) -> None:
+    """Into the summary: `overload` (shared/metrics/overload.py: streams below 95 % of their requested rate, the
+    saturated process, CPU per process, superseded PH frames, stale holds, drops, late source ticks),
+    `overloaded` (the streams), and `published` vs `recorded` message counts per stream."""
+    from shared.hands.registry import load_config
+    from shared.launch.compose import hand_id
+    from shared.metrics.overload import counters_by_hand, cpu_percent_between, overload_report
+    from shared.recording.reader import session_info
+
+    names = {hand_id(load_config(h).name): load_config(h).name for h in args.hand}
+    by_hand = lambda counter: {names.get(k, k): v for k, v in counters_by_hand(status, counter).items()}  # noqa: E731
+    source = status.get("source")
+    report = overload_report(
+        summary["rates_hz"],
+        cpu_percent_between(cpu_start, cpu_end, seconds),
+        superseded=by_hand("superseded_frames"),
+        stale_holds=by_hand("stale_holds"),
+        drops=summary["drops_by_stream"],
+        late_ticks=int(source.counters["late_ticks"]) if source and "late_ticks" in source.counters else None,
+    )
+    summary["overload"] = report
+    summary["overloaded"] = report["overloaded"]
+    published = {}
+    if source and "frames_published" in source.counters:
+        published["ph/joints"] = int(source.counters["frames_published"])
+    for hand, n in by_hand("commands_published").items():
+        published[f"th/{hand}/command"] = n
+    for hand, n in by_hand("mapping_published").items():
+        published[f"th/{hand}/mapping"] = n
+    summary["published"] = published
+    try:
+        channels = session_info(mcap).channels
+    except HandmapError:
+        channels = {}
+    prefix = f"handmap/{args.session}/"
+    summary["recorded"] = {t.removeprefix(prefix): c["messages"] for t, c in sorted(channels.items())}
+
+
 def print_summary(summary: dict, args: argparse.Namespace) -> None:
+    from shared.metrics.overload import warning_line
+
+    overload = summary.get("overload")
+    if overload and (line := warning_line(overload)):
+        print(line)
     lat = summary["latency_us"]
     print("latency [µs]            p50      p99      max")
     for stage, v in lat.items():
@@ -237,6 +301,20 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
     print(f"drops {summary['drops']}{f' ({by_stream})' if by_stream else ''}   rejected {summary['rejected']}")
     frames = summary["rates_hz"].get("ph/joints", {}).get("messages", 0)
     print(f"PH frames {frames}")
+    if overload:
+        hands = sorted(set(overload["superseded_frames"]) | set(overload["stale_holds"]))
+        held = ", ".join(
+            f"{h}: {overload['superseded_frames'].get(h, 0)} superseded, "
+            f"{overload['stale_holds'].get(h, 0)} stale holds"
+            for h in hands
+        )
+        cpu = ", ".join(f"{n} {c:.0f} %" for n, c in overload["cpu_percent"].items())
+        print(f"PH frames mapped per hand: {held or '-'}; late source ticks {overload['late_source_ticks']}")
+        print(f"CPU [% of a core]: {cpu}")
+    if summary.get("published"):
+        recorded = summary.get("recorded", {})
+        counts = ", ".join(f"{s} {n}/{recorded.get(s, 0)}" for s, n in summary["published"].items())
+        print(f"published/recorded: {counts}")
     print("mapping quality      joint error at k = 1 [rad]   Cartesian error at k = 0 [-, of the open thumb-index gap]")
     for hand, fingers in summary["mapping"].items():
         for finger, v in fingers.items():
