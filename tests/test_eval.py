@@ -113,10 +113,31 @@ def test_report_and_valid_pngs(evaluation: Path) -> None:
     for png in pngs:
         assert png.read_bytes()[:8] == PNG_SIGNATURE
         image = imread(png)
-        assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+        height, width = image.shape[:2]
+        assert image.ndim == 3 and width >= 1600 and height >= 500, f"{png.name}: {width}×{height} px"
         assert f"]({png.name})" in report
     for metric in METRICS:
         assert metric in report
+    # The hand figures' caption names the objects they draw (this run has both grasps) and no other.
+    caption = report.split("## The hands at contact and grasp", 1)[1].strip().splitlines()[0]
+    assert "brown wireframe: the grasp's object (sphere, cylinder)" in caption, caption
+
+
+def test_hand_figure_without_an_object_has_no_object_in_its_caption(tmp_path: Path) -> None:
+    from matplotlib.image import imread
+
+    from shared.evaluation.plots import DPI, drawn_objects, hands_figure
+    from shared.evaluation.report import hands_caption
+    from shared.hands import load_hand
+
+    hand = load_hand(HAND)
+    q = hand.neutral()
+    snapshots = [{"label": f"contact {i}", "t": float(i), "q_command": q, "q_sim": q, "object": None} for i in (1, 2)]
+    assert drawn_objects(snapshots) == []
+    assert "brown" not in hands_caption(drawn_objects(snapshots)) and "object" not in hands_caption([])
+    path = hands_figure(hand, "joint", snapshots, tmp_path / "hands.png")
+    height, width = imread(path).shape[:2]
+    assert width >= 1000 and height >= 500 and DPI >= 150
 
 
 @pytest.mark.graph  # process level: the sweep's worker processes

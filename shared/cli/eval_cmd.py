@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     figures = report.write_figures(results, raw, out)
     results["timing"]["figures_s"] = time.perf_counter() - figures_started
     results["timing"]["total_s"] = time.perf_counter() - started
-    report.write_report(results, figures, out)
+    report.write_report(results, figures, out, report.hand_figure_objects(raw))
     write_results(results, out / "results.json")
     total = time.perf_counter() - started
     if args.json:

@@ -177,7 +177,21 @@ def write_figures(results: dict[str, Any], raw: dict[str, Any], out: Path) -> di
     return figures
 
 
-def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path) -> Path:
+def hand_figure_objects(raw: dict[str, Any]) -> list[str]:
+    """The shapes of the objects drawn in the hand figures (from `raw`'s snapshots), each once."""
+    return plots.drawn_objects([s for r in raw["main"] for s in r["snapshots"]])
+
+
+def hands_caption(objects: Sequence[str]) -> str:
+    """The hand figures' caption, naming only the objects they draw (`objects`: their shapes)."""
+    words = "Solid: the simulated hand (a colour per finger, black: the palm); dotted grey: the commanded pose"
+    if objects:
+        words += "; brown wireframe: the grasp's object (" + ", ".join(objects) + ")"
+    return words + ". Axes in mm, in the hand frame; every panel of a figure at one scale."
+
+
+def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, drawn: Sequence[str] = ()) -> Path:
+    """`drawn`: the shapes of the objects the hand figures draw (`hand_figure_objects`)."""
     ev = results["parameters"]["evaluation"]
     t = results["timing"]
     lines = [
@@ -277,12 +291,7 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path) -
         lines += _table(header, rows)
     hand_figures = [k for k in figures if k.startswith("hands_")]
     if hand_figures:
-        lines += [
-            "## The hands at contact and grasp",
-            "",
-            "Solid: the simulated hand; dotted grey: the commanded pose; brown: the object.",
-            "",
-        ]
+        lines += ["## The hands at contact and grasp", "", hands_caption(drawn), ""]
         for hand in results["hands"]:
             shown = [k for k in hand_figures if k.startswith(f"hands_{hand}_")]
             if shown:
