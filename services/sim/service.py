@@ -6,7 +6,7 @@ import argparse
 import time
 
 from shared.messages import Control, JointCommand
-from shared.nodes.sim import SimConfig, SimNode, frame_transforms
+from shared.nodes.sim import HandTransforms, SimConfig, SimNode
 from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
@@ -23,6 +23,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         gui=args.gui,
         phase_lead_ns=None if args.phase_lead_us < 0 else round(args.phase_lead_us * 1e3),
         stale_after_ns=round(args.stale_after * 1e6),
+        link_poses=True,  # for the TF tree on the tf key
     )
 
 
@@ -33,6 +34,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     node = SimNode(config, ctx.rejections, ctx.log, schedule=ticker)
     state_out = Outlet(ctx.session, ctx.keys.state(node.hand.name), ctx.name, latest_value=False)
     tf_out = Outlet(ctx.session, ctx.keys.tf(node.hand.name), ctx.name, latest_value=False)
+    transforms = HandTransforms.of(node.sim)
     ctx.counters["other_publishers"] = lambda: node.inbox.other_publishers
     ctx.subscribe(ctx.keys.command(node.hand.name), JointCommand, node.on_command, "command")
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
@@ -43,9 +45,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             output = node.tick(time.time_ns())
             if output is not None:
                 state_out.put(output.state)
-                tips = (output.tip_positions, output.tip_quaternions)
-                stamp_ns = output.state.header.stamp_ns
-                tf_out.put_raw(frame_transforms(node.hand.name, node.hand.fingers, *tips, stamp_ns))
+                poses = (output.tip_positions, output.tip_quaternions, output.link_positions, output.link_quaternions)
+                tf_out.put_raw(transforms.build(*poses, output.state.header.stamp_ns))
     finally:
         node.close()  # the subscribers go with the session's close, which run_service bounds in time
     ctx.log.info(

@@ -87,6 +87,13 @@ class SimulatedHand:
             links = {by_name[j] for j in f.joints} | {link_by_child[f.tip]}
             self.finger_links[f.name] = links
         self._link_finger = {link: f for f, links in self.finger_links.items() for link in links}
+        # The link tree as PyBullet holds it: a link per URDF joint (fixed ones too), the URDF root as its base.
+        self.root_link = pybullet.getBodyInfo(self.body, physicsClientId=c)[0].decode()
+        infos = [pybullet.getJointInfo(self.body, i, physicsClientId=c) for i in range(len(by_name))]
+        self.link_names = tuple(info[12].decode() for info in infos)  # PyBullet link index order
+        self.link_parents = tuple(int(info[16]) for info in infos)  # each link's parent link index (-1: the root)
+        self.root_pose = (tuple(base_pos.tolist()), tuple(base_orn))  # the root link in the hand frame [m], xyzw
+        self._links = list(range(len(infos)))
         names = hand.full_joint_names
         self._actuated_in_full = np.array([names.index(j) for j in hand.joint_names], dtype=np.intp)
         efforts = [hand.urdf.joint(n).effort for n in hand.full_joint_names]
@@ -176,6 +183,14 @@ class SimulatedHand:
                 p, q = pybullet.multiplyTransforms(pos[i], quat[i], offset, orn)
                 pos[i], quat[i] = p, q
         return pos, quat
+
+    def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(L, 3) positions [m] and (L, 4) quaternions (x, y, z, w) of every link frame (the URDF link origins,
+        not the centres of mass), hand frame, in `link_names` order; the root link is at `root_pose`."""
+        states = pybullet.getLinkStates(
+            self.body, self._links, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return np.array([s[4] for s in states]), np.array([s[5] for s in states])
 
     def contacts(self) -> list[Contact]:
         """Contacts between the hand's fingers and other bodies (objects), with the finger they touch."""

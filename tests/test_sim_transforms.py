@@ -1,0 +1,78 @@
+"""The simulator's TF tree (`HandTransforms`, in process): every link of the hand under its URDF parent, the root
+under the hand frame, the fingertips as before, and the poses composing back to the simulator's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+from shared.nodes.sim import HandTransforms, SimConfig, SimNode, relative_poses
+
+STAMP = 1_800_000_000_123_456_789  # [ns]
+
+
+def _state(hand: str, link_poses: bool = True):
+    node = SimNode(SimConfig(hand, physics_rate_hz=1000.0, state_rate_hz=100.0, link_poses=link_poses))
+    q = node.hand.neutral() + 0.3 * (node.hand.upper - node.hand.neutral())  # bent: no link pose is trivial
+    node.sim.reset(q)
+    output = next(o for o in (node.tick(i * 1_000_000) for i in range(1, 50)) if o is not None)
+    return node, output
+
+
+def _compose(parent: dict, pose: dict, frame: str, root: str) -> tuple[np.ndarray, np.ndarray]:
+    """`frame`'s pose in `root` by walking up the tree."""
+    p, q = np.zeros((1, 3)), np.array([[0.0, 0.0, 0.0, 1.0]])
+    while frame != root:
+        tp, tq = pose[frame]
+        # parent <- frame applied to what we have: p' = R(tq) p + tp, q' = tq * q
+        inverse = tq * np.array([-1.0, -1.0, -1.0, 1.0])
+        p_rel, q_rel = relative_poses(np.zeros((1, 3)), inverse, p, q)  # R(tq) p, tq * q
+        p, q = p_rel + tp, q_rel
+        frame = parent[frame]
+    return p[0], q[0]
+
+
+@pytest.mark.parametrize("hand", ["allegro", "three_finger"])
+def test_the_tf_tree_holds_every_link_under_its_urdf_parent(hand: str) -> None:
+    node, output = _state(hand)
+    tree = HandTransforms.of(node.sim)
+    msg = FrameTransforms.FromString(
+        tree.build(output.tip_positions, output.tip_quaternions, output.link_positions, output.link_quaternions, STAMP)
+    )
+    parent = {tf.child_frame_id: tf.parent_frame_id for tf in msg.transforms}
+    assert len(parent) == len(msg.transforms), "a frame with two parents"
+    assert all(tf.timestamp.ToNanoseconds() == STAMP for tf in msg.transforms)
+    urdf = node.hand.urdf
+    assert set(parent) == {f"{hand}/{link}" for link in urdf.links}  # every link, nothing else
+    tips = {f"{hand}/{f}_tip" for f in node.hand.fingers}
+    assert all(parent[t] == hand for t in tips)  # the fingertip transforms as before: in the hand frame
+    (root,) = set(urdf.links) - {j.child for j in urdf.joints}
+    assert parent[f"{hand}/{root}"] == hand
+    for joint in urdf.joints:
+        child = f"{hand}/{joint.child}"
+        assert parent[child] == (hand if child in tips else f"{hand}/{joint.parent}")
+    # Each link's transform chain composes to the simulator's pose of it in the hand frame.
+    pose = {
+        tf.child_frame_id: (
+            np.array([[tf.translation.x, tf.translation.y, tf.translation.z]]),
+            np.array([[tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w]]),
+        )
+        for tf in msg.transforms
+    }
+    for j, link in enumerate(node.sim.link_names):
+        p, q = _compose(parent, pose, f"{hand}/{link}", hand)
+        np.testing.assert_allclose(p, output.link_positions[j], atol=1e-6)  # [m]; PyBullet: float32
+        assert (
+            abs(abs(float(q @ output.link_quaternions[j])) - 1.0) < 1e-6
+        )  # same rotation (q or -q; PyBullet: float32 norms)
+    for i, finger in enumerate(node.hand.fingers):
+        np.testing.assert_allclose(pose[f"{hand}/{finger}_tip"][0][0], output.tip_positions[i], atol=1e-12)
+    node.close()
+
+
+def test_without_link_poses_the_node_computes_none() -> None:
+    """The evaluation drives the node in lock-step and reads no TF: it pays for no link poses."""
+    node, output = _state("three_finger", link_poses=False)
+    assert output.link_positions is None and output.link_quaternions is None
+    node.close()
