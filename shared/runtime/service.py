@@ -167,6 +167,19 @@ def _exit_hung(logger: logging.Logger) -> None:
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 
+def lower_priority() -> str:
+    """The observers' scheduling class: SCHED_IDLE (Linux), so that they run only on a CPU the command path leaves
+    idle; `HANDMAP_OBSERVER_SCHED=nice` keeps the nice value alone. Threads started later inherit it."""
+    if os.environ.get("HANDMAP_OBSERVER_SCHED", "idle") != "idle" or not hasattr(os, "SCHED_IDLE"):
+        return "nice"
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except OSError as exc:
+        log.warning("SCHED_IDLE refused (%s): nice only", exc)
+        return "nice"
+    return "idle"
+
+
 def run_service(
     name: str,
     args: argparse.Namespace,
@@ -183,6 +196,7 @@ def run_service(
     """
     if niceness:
         os.nice(niceness)
+        lower_priority()
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)
@@ -204,7 +218,9 @@ def run_service(
     zenoh.init_log_from_env_or("error")
     # Zenoh delivers samples on its own threads; a short GIL switch interval bounds how long they wait for a busy
     # main thread (Python's default is 5 ms, a whole command period several times over).
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    # An observer gets no samples on Zenoh's threads (shared/runtime/observer.py): it keeps Python's default.
+    if not niceness or os.environ.get("HANDMAP_OBSERVER_RECEIVE") == "callback":
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
     started = time.monotonic()
     try:
         with zenoh.open(settings.build()) as session:
