@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -20,13 +21,29 @@ from shared.runtime.service import ServiceContext
 # costs ~0.5 MB a minute, with views up to 1 s behind.
 VIEW_FLUSH_S = 1.0
 VIEW_FLUSH_ROWS = 100_000  # a backstop only: 1 s of 1 kHz rows of 12 series is 12 000
+# What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
+# mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 100 Hz, so
+# that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
+VIEW_RATE_HZ = 60.0
+SCORE_RATE_HZ = 100.0
+if os.environ.get("HANDMAP_METRICS_EVERY_MESSAGE"):  # the previous behaviour, for side-by-side measurements
+    VIEW_RATE_HZ = SCORE_RATE_HZ = None
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else session_folder(ctx.keys.session)
     out.mkdir(parents=True, exist_ok=True)
     requested = {"ph/joints": args.requested_rate} if args.requested_rate else {}
-    node = MetricsNode(ctx.keys, requested, args.primary, ctx.rejections, ctx.log, hands=args.hands)
+    node = MetricsNode(
+        ctx.keys,
+        requested,
+        args.primary,
+        ctx.rejections,
+        ctx.log,
+        hands=args.hands,
+        score_rate_hz=SCORE_RATE_HZ,
+        view_rate_hz=VIEW_RATE_HZ,
+    )
     rrd: Path | None = None
 
     def open_viewer() -> None:

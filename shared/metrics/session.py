@@ -83,10 +83,16 @@ class SessionMetrics:
         requested_hz: dict[str, float] | None = None,
         primary: str = "paradigmatic",
         hands: dict[str, str] | None = None,
+        score_period_ns: int = 0,
     ):
         """`hands`: where to load each hand the messages name (name -> a name or a folder: a hand given by path
-        has a name the registry may not know); a hand not in it is looked up by its name."""
+        has a name the registry may not know); a hand not in it is looked up by its name. `score_period_ns` > 0
+        samples the mapping's quality and tip-gap figures (forward kinematics per frame): per hand, a mapped frame
+        is scored when its PH stamp is at least that far from the last scored one. Latencies, rates, jitter and
+        gaps always cover every message."""
         self.keys = keys
+        self.score_period_ns = score_period_ns
+        self._last_scored: dict[str, int] = {}
         self.requested = requested_hz or {}
         self.primary = primary
         self.hands = dict(hands or {})
@@ -160,6 +166,11 @@ class SessionMetrics:
             pending.pop(next(iter(pending)))
 
     def _score(self, hand: str, info: MappingInfo, command: JointCommand) -> None:
+        if self.score_period_ns:
+            t, last = info.lineage.source_stamp_ns, self._last_scored.get(hand)
+            if last is not None and abs(t - last) < self.score_period_ns:
+                return
+            self._last_scored[hand] = t
         if hand not in self.quality:
             quality = Quality(self.load_hand(info.primary_hand or self.primary), self.load_hand(hand))
             self.quality[hand] = (quality, QualityMeans(quality.fingers))

@@ -44,13 +44,26 @@ class MetricsNode:
         rejections: Rejections | None = None,
         log: logging.Logger | None = None,
         hands: list[str] | None = None,
+        score_rate_hz: float | None = None,
+        view_rate_hz: float | None = None,
     ):
         """`hands`: the target hands as the graph gives them (names, or folders of hands given by path), so that
-        the messages' hand names find their hands."""
+        the messages' hand names find their hands. `score_rate_hz`: the mapping's quality and tip-gap figures over
+        mapped frames sampled at this rate (SessionMetrics `score_period_ns`); `view_rate_hz`: what goes to the
+        viewer per hand and kind (poses, targets, gains, latencies) at most at this rate, in message time. None:
+        every message (the summary's latencies, rates, jitter and gaps cover every message either way)."""
         self.keys = keys
         self.log = log or logging.getLogger("handmap.metrics")
         self.rejections = rejections or Rejections(self.log)
-        self.metrics = SessionMetrics(keys, requested, primary=primary, hands=hand_locations(hands or []))
+        self.metrics = SessionMetrics(
+            keys,
+            requested,
+            primary=primary,
+            hands=hand_locations(hands or []),
+            score_period_ns=round(1e9 / score_rate_hz) if score_rate_hz else 0,
+        )
+        self._view_period_ns = round(1e9 / view_rate_hz) if view_rate_hz else 0
+        self._last_view: dict[tuple, int] = {}
         self.viewer = None
         self._last_rates_ns: int | None = None
         self._scenario: str | None = None  # the scenario whose object the viewer shows
@@ -59,6 +72,8 @@ class MetricsNode:
         self.viewer = viewer
 
         def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
+            if not self._view_due(("latency", hand), t_ns):
+                return
             viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()}, hand=hand)
 
         self.metrics.on_receipt = on_receipt
@@ -80,6 +95,16 @@ class MetricsNode:
         except Exception as exc:  # a figure or a view failing must not end the logger: count it, go on
             self.rejections.reject(MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}")
 
+    def _view_due(self, what: tuple, t_ns: int) -> bool:
+        """Whether `what` (kind, hand) is due in the viewer at message time `t_ns` (always, without a view rate)."""
+        if not self._view_period_ns:
+            return True
+        last = self._last_view.get(what)
+        if last is not None and abs(t_ns - last) < self._view_period_ns:
+            return False
+        self._last_view[what] = t_ns
+        return True
+
     def _show(self, message) -> None:
         """Hands, targets and gains to Rerun (the viewer decimates the visuals to its own rate). Hands the viewer
         was not opened with are skipped."""
@@ -90,6 +115,10 @@ class MetricsNode:
         if isinstance(message, HandJoints) and message.scenario != self._scenario:
             self._show_objects(message.scenario, message.header.stamp_ns)
         if getattr(message, "hand", None) not in viewer.hand_names:
+            return
+        kind = type(message).__name__
+        t_view = message.lineage.source_stamp_ns if isinstance(message, MappingInfo) else message.header.stamp_ns
+        if not self._view_due((kind, message.hand), t_view):
             return
         if isinstance(message, HandJoints | HandState):
             viewer.log_target(message.hand, message.header.stamp_ns, np.array(message.positions))
