@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from pathlib import Path
 
 from shared.errors import MessageError
-from shared.messages import HandJoints, decode
+from shared.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode
 from shared.nodes.base import Rejections
 from shared.recording.writer import SessionWriter
 from shared.transport.keys import Keys, th_stream
@@ -45,6 +46,12 @@ class RecorderNode:
         for name, values in metadata.items():
             self.writer.metadata(name, values)
         self.named: set[str] = set()  # hands whose joint names were written (or could not be)
+        self._ph_named = False  # whether a PH frame has named the primary hand (its frames decode in full until)
+        self._keys_seen: set[str] = set()
+        self._has_header: dict[type, bool] = {}
+        # Only the header is parsed (and checked) of a handmap message once its hand is named: the bytes are
+        # written as sent; HANDMAP_RECORDER_DECODE=full parses every message in full, as before.
+        self.header_only = os.environ.get("HANDMAP_RECORDER_DECODE", "header") != "full"
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         """Write one message; what does not decode is rejected, never written. Raises RecordingError when the file
@@ -53,10 +60,21 @@ class RecorderNode:
         if kind is None:
             return
         try:
-            if hasattr(kind(), "header"):
+            has_header = self._has_header.get(kind)
+            if has_header is None:
+                has_header = self._has_header[kind] = hasattr(kind(), "header")
+            cheap = has_header and self.header_only and (kind is not HandJoints or self._ph_named)
+            header = header_only(payload, kind) if cheap else None
+            if header is not None:
+                publish_ns, seq = header.stamp_ns, header.seq
+                if key not in self._keys_seen:  # a TH hand's joint names, from its first message's key
+                    self._keys_seen.add(key)
+                    self._name_joints(key, None)
+            elif has_header:
                 message = decode(payload, kind)
                 publish_ns, seq = message.header.stamp_ns, message.header.seq
                 self._name_joints(key, message)
+                self._ph_named = self._ph_named or (isinstance(message, HandJoints) and bool(message.hand))
             else:  # foxglove messages carry no handmap header
                 kind.FromString(payload)
                 publish_ns, seq = received_ns, 0
@@ -69,7 +87,7 @@ class RecorderNode:
     def _name_joints(self, key: str, message) -> None:
         """The first message of a hand writes its `joint_names/<hand>` record: the PH's from its frames (their
         `joint_names`, else its hand.toml), a TH's (commands and states carry none) from its hand.toml."""
-        if isinstance(message, HandJoints):
+        if message is not None and isinstance(message, HandJoints):
             hand, names = message.hand, list(message.joint_names)
         else:
             th = th_stream(key)
@@ -103,3 +121,34 @@ class RecorderNode:
     def close(self) -> dict[str, object]:
         self.writer.close()
         return {"file": str(self.writer.path), "messages": self.writer.messages, "bytes": self.writer.bytes}
+
+
+_HEADER_TAG = 0x0A  # field 1, length-delimited: every handmap message's header, which protobuf writes first
+
+
+def header_only(payload: bytes, kind: type) -> Header | None:
+    """The header of a handmap message of type `kind`, parsed and checked (type, schema version) without parsing
+    the rest (the recorder writes the bytes as sent; the body's fields are the consumers' to check). None when
+    the payload does not start with a header this way, or is not a handmap message: decode it in full, which
+    names what is wrong."""
+    if not payload or payload[0] != _HEADER_TAG or len(payload) > MAX_PAYLOAD_BYTES:
+        return None
+    length, shift, i = 0, 0, 1
+    while i < len(payload) and i < 6:
+        byte = payload[i]
+        length |= (byte & 0x7F) << shift
+        i += 1
+        if not byte & 0x80:
+            break
+        shift += 7
+    else:
+        return None
+    if i + length > len(payload):
+        return None
+    try:
+        header = Header.FromString(payload[i : i + length])
+    except Exception:
+        return None
+    if header.message_type != kind.DESCRIPTOR.full_name or header.schema_version != SCHEMA_VERSION:
+        return None
+    return header
