@@ -167,19 +167,6 @@ def _exit_hung(logger: logging.Logger) -> None:
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 
-def lower_priority() -> str:
-    """The observers' scheduling class: SCHED_IDLE (Linux), so that they run only on a CPU the command path leaves
-    idle; `HANDMAP_OBSERVER_SCHED=nice` keeps the nice value alone. Threads started later inherit it."""
-    if os.environ.get("HANDMAP_OBSERVER_SCHED", "idle") != "idle" or not hasattr(os, "SCHED_IDLE"):
-        return "nice"
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except OSError as exc:
-        log.warning("SCHED_IDLE refused (%s): nice only", exc)
-        return "nice"
-    return "idle"
-
-
 def run_service(
     name: str,
     args: argparse.Namespace,
@@ -196,7 +183,6 @@ def run_service(
     """
     if niceness:
         os.nice(niceness)
-        lower_priority()
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)
