@@ -113,8 +113,8 @@ def test_latency_figures_agree_with_the_recorded_receipts(run: dict) -> None:
 
 
 def test_recorded_message_counts_equal_what_the_publishers_counted(run: dict) -> None:
-    """Read back from the MCAP: every PH frame the source published, every command and mapping info the mapper
-    published, is in the file (`published` comes from the services' own counters)."""
+    """Read back from the MCAP: every PH frame the source published and every mapping info the mapper published
+    is in the file, and no more commands than the mapper sent (`published` comes from the services' own counters)."""
     published = run["summary"]["published"]
     assert set(published) == {"ph/joints", "th/allegro/command", "th/allegro/mapping"}
     counts: dict[str, int] = {}
@@ -122,5 +122,9 @@ def test_recorded_message_counts_equal_what_the_publishers_counted(run: dict) ->
         stream = r.topic.split("/", 2)[2]
         counts[stream] = counts.get(stream, 0) + 1
     for stream, n in published.items():
-        assert n > 0 and counts.get(stream) == n, (stream, n, counts.get(stream))
+        if stream.endswith("/command"):
+            # A latest-value stream: dropped rather than queued when the link is congested (counted as drops).
+            assert 0 < counts.get(stream, 0) <= n, (stream, n, counts.get(stream))
+        else:  # the reliable streams: every message
+            assert n > 0 and counts.get(stream) == n, (stream, n, counts.get(stream))
     assert run["summary"]["overloaded"] == [] or run["summary"]["overload"]["streams"]

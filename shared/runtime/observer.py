@@ -1,21 +1,15 @@
 """The observers' receive path (recorder, metrics logger): a subscriber into Zenoh's own FIFO channel (no Python
-callback: no GIL taken on Zenoh's threads, no Python work per sample there), and one worker thread that takes
-what has arrived in batches, every `BATCH_S`, and hands each message, in arrival order, to the observer's node.
+callback: no GIL taken on Zenoh's threads, no Python work per sample there), and one worker thread that takes what
+has arrived in batches, every `BATCH_S`, and hands each message, in arrival order, to the observer's node.
 
 Nothing waits for the node, so however slow the disk, the figures or Rerun get, no publisher waits and the command
-path never slows; the channel absorbs a backlog. The worker thread alone runs in the `SCHED_IDLE` class (Linux),
-on what CPU the command path leaves: the process's other threads — Zenoh's, which drain the sockets into the
-channel, and Rerun's — keep the normal class at the process's nice value. Were Zenoh's threads idle-class too, a
-saturated machine would starve them, the reliable streams' blocking publishers upstream would wait for them (seen:
-a simulator stuck in a put after SIGTERM), and the command path would stall. At stop the worker returns to the
-normal class to drain what is left in time (the largest batch is reported as `backlog_max`). The receive
-time handed on is when the worker took the sample, up to `BATCH_S` after its arrival (the stamps the figures use
-are the publishers'). `HANDMAP_OBSERVER_RECEIVE=callback` restores a Python callback that queues each sample.
+path never slows; the channel absorbs a backlog. The largest batch is reported as `backlog_max`. The receive
+time handed on is when the worker took the sample, up to `BATCH_S` after its arrival (the stamps the figures use are
+the publishers'). `HANDMAP_OBSERVER_RECEIVE=callback` restores a Python callback that queues each sample.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 import queue
 import threading
@@ -27,19 +21,6 @@ import zenoh
 _STOP = object()
 BATCH_S = 0.005  # [s] the worker wakes this often to take what has arrived (a viewer needs 30–60 Hz)
 CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's receive (never at these rates)
-
-
-IDLE_CLASS = getattr(os, "SCHED_IDLE", None)
-NORMAL_CLASS = getattr(os, "SCHED_OTHER", None)
-
-
-def _set_class(policy: int | None) -> None:
-    """The calling thread's scheduling class (Linux: per thread); `HANDMAP_OBSERVER_SCHED=nice` keeps the normal
-    class, for A/B runs."""
-    if policy is None or os.environ.get("HANDMAP_OBSERVER_SCHED", "idle") != "idle":
-        return
-    with contextlib.suppress(OSError):  # not permitted here: the nice value alone then
-        os.sched_setscheduler(0, policy, os.sched_param(0))
 
 
 class QueuedObserver:
@@ -85,8 +66,6 @@ class QueuedObserver:
         while (sample := self._sub.try_recv()) is not None:
             self._handle(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
             n += 1
-            if n % 1000 == 0 and self._stopping.is_set():
-                _set_class(NORMAL_CLASS)  # a long backlog at stop: drain it in time
         self.handled += n
         self.backlog_max = max(self.backlog_max, n)
         return n
@@ -94,12 +73,10 @@ class QueuedObserver:
     def _work(self) -> None:
         try:
             if self._before is not None:
-                self._before()  # (threads it starts, e.g. Rerun's, keep the normal class)
-            _set_class(IDLE_CLASS)
+                self._before()
             if self.channel:
                 while not self._stopping.wait(BATCH_S):
                     self._drain()
-                _set_class(NORMAL_CLASS)
                 self._drain()
                 return
             while (item := self._queue.get()) is not _STOP:

@@ -167,6 +167,22 @@ def _exit_hung(logger: logging.Logger) -> None:
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 
+def lower_priority() -> str:
+    """`HANDMAP_OBSERVER_SCHED=idle` puts the observers in the SCHED_IDLE class (Linux; threads started later inherit
+    it), so that they run only on a CPU the command path leaves idle. Not the default: on a saturated machine an
+    idle-class observer gets no CPU at all, its Zenoh threads stop draining the sockets, and the reliable streams'
+    blocking publishers upstream wait for them (seen: a simulator stuck in a put after SIGTERM). By default the
+    observers run niced only."""
+    if os.environ.get("HANDMAP_OBSERVER_SCHED", "nice") != "idle" or not hasattr(os, "SCHED_IDLE"):
+        return "nice"
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except OSError as exc:
+        log.warning("SCHED_IDLE refused (%s): nice only", exc)
+        return "nice"
+    return "idle"
+
+
 def run_service(
     name: str,
     args: argparse.Namespace,
@@ -183,6 +199,7 @@ def run_service(
     """
     if niceness:
         os.nice(niceness)
+        lower_priority()
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)
