@@ -114,17 +114,20 @@ def test_latency_figures_agree_with_the_recorded_receipts(run: dict) -> None:
 
 def test_recorded_message_counts_equal_what_the_publishers_counted(run: dict) -> None:
     """Read back from the MCAP: every PH frame the source published and every mapping info the mapper published
-    is in the file, and no more commands than the mapper sent (`published` comes from the services' own counters)."""
+    is in the file — their sequence numbers run from 1 without a gap, up to at least what the publishers' last
+    status counted (`published`: a status comes once a second, so it may lag the last messages) — and commands,
+    a latest-value stream, are in it at most once each."""
     published = run["summary"]["published"]
     assert set(published) == {"ph/joints", "th/allegro/command", "th/allegro/mapping"}
-    counts: dict[str, int] = {}
+    seqs: dict[str, list[int]] = {}
     for r in iter_recorded(run["out"] / "session.mcap"):
-        stream = r.topic.split("/", 2)[2]
-        counts[stream] = counts.get(stream, 0) + 1
+        seqs.setdefault(r.topic.split("/", 2)[2], []).append(r.sequence)
     for stream, n in published.items():
-        if stream.endswith("/command"):
-            # A latest-value stream: dropped rather than queued when the link is congested (counted as drops).
-            assert 0 < counts.get(stream, 0) <= n, (stream, n, counts.get(stream))
+        got = sorted(seqs.get(stream, []))
+        assert n > 0 and got, (stream, n)
+        assert len(set(got)) == len(got), f"{stream}: a message recorded twice"
+        if stream.endswith("/command"):  # dropped rather than queued when the link is congested
+            assert got[-1] >= n, (stream, n, got[-1])
         else:  # the reliable streams: every message
-            assert n > 0 and counts.get(stream) == n, (stream, n, counts.get(stream))
+            assert got == list(range(1, got[-1] + 1)) and got[-1] >= n, (stream, n, len(got), got[-1])
     assert run["summary"]["overloaded"] == [] or run["summary"]["overload"]["streams"]
