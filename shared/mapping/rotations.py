@@ -16,3 +16,18 @@ def blend(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     for i in range(len(a)):
         out[i] = a[i] @ pin.exp3(float(t[i]) * pin.log3(a[i].T @ b[i]))
     return out
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise Hamilton product a ⊗ b of (N, 4) xyzw quaternions."""
+    ax, ay, az, aw = a.T
+    bx, by, bz, bw = b.T
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=1,
+    )

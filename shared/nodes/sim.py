@@ -14,6 +14,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from shared.errors import MessageError
 from shared.hands import HandKinematics, load_hand
+from shared.mapping.rotations import quat_mul
 from shared.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
 from shared.messages.checks import SequenceCheck
 from shared.nodes.base import Rejections
@@ -253,21 +254,6 @@ class SimNode:
         self.sim.close()
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Products a * b of (N, 4) quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a.T
-    bx, by, bz, bw = b.T
-    return np.stack(
-        (
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ),
-        axis=1,
-    )
-
-
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise a × b of (N, 3) arrays (np.cross costs ~15 µs of overhead a call on ~20 rows; this ~3)."""
     ax, ay, az = a.T
@@ -287,7 +273,7 @@ def relative_poses(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each child's pose in its parent's frame, from both in one frame: (N, 3) [m] and (N, 4) x, y, z, w."""
     inverse = parent_q * np.array([-1.0, -1.0, -1.0, 1.0])
-    return _rotate(inverse, child_p - parent_p), _qmul(inverse, child_q)
+    return _rotate(inverse, child_p - parent_p), quat_mul(inverse, child_q)
 
 
 class HandTransforms:

@@ -15,6 +15,7 @@ from rerun.chunk import Chunk
 
 from shared.errors import ParameterError
 from shared.hands import HandKinematics
+from shared.mapping.rotations import quat_mul
 from shared.viewer import columns, paths
 from shared.viewer.blueprint import Bounds
 
@@ -41,21 +42,6 @@ def quat_from_rpy(rpy: np.ndarray) -> np.ndarray:
             cr * sp * cy + sr * cp * sy,
             cr * cp * sy - sr * sp * cy,
             cr * cp * cy + sr * sp * sy,
-        ],
-        axis=1,
-    )
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise Hamilton product a ⊗ b of (N, 4) xyzw quaternions."""
-    ax, ay, az, aw = a.T
-    bx, by, bz, bw = b.T
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
         ],
         axis=1,
     )
