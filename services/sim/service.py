@@ -33,7 +33,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ticker = Ticker(config.physics_rate_hz, clock=time.time_ns)
     node = SimNode(config, ctx.rejections, ctx.log, schedule=ticker)
     state_out = Outlet(ctx.session, ctx.keys.state(node.hand.name), ctx.name, latest_value=False)
-    tf_out = Outlet(ctx.session, ctx.keys.tf(node.hand.name), ctx.name, latest_value=False)
+    # The link transforms are for viewers: dropped rather than queued, so a congested viewer's link can never hold
+    # the physics loop (or its stop) in a put. The state stays reliable: its receipts are the end-to-end figures.
+    tf_out = Outlet(ctx.session, ctx.keys.tf(node.hand.name), ctx.name, latest_value=True)
     transforms = HandTransforms.of(node.sim)
     ctx.counters["other_publishers"] = lambda: node.inbox.other_publishers
     ctx.subscribe(ctx.keys.command(node.hand.name), JointCommand, node.on_command, "command")

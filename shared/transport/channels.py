@@ -1,9 +1,9 @@
 """Publishers with the QoS of their stream, and a receiver that keeps only the newest sample.
 
 Two kinds of stream, one rule each:
-- *latest value* (joint commands): express, dropped rather than queued when the link is congested, and a receiver
-  that keeps only the newest sample (`Newest`, or a callback that stores the latest), so a command never waits
-  behind an older one;
+- *latest value* (joint commands, the simulator's link transforms): express, dropped rather than queued when the
+  link is congested, and a receiver that keeps only the newest sample (`Newest`, or a callback that stores the
+  latest), so a command never waits behind an older one and no viewer can hold the physics loop in a put;
 - *reliable* (PH frames, mapping info, state, control): blocking congestion control, so the recorder and the
   metrics see every message; still express, because these sit on the latency path too and are small.
 """

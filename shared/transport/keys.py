@@ -6,7 +6,7 @@ handmap/<session>/ph/fit                 how each keypoint frame fitted Keypoint
 handmap/<session>/th/<hand>/command      mapper → simulator             JointCommand  latest value
 handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingInfo   reliable stream
 handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
-handmap/<session>/th/<hand>/tf           fingertip poses for viewers    foxglove.FrameTransforms
+handmap/<session>/th/<hand>/tf           link poses for viewers         FrameTransforms latest value
 handmap/<session>/control                start/stop, parameters         Control       reliable
 handmap/<session>/status/<service>       counters, rejections           ServiceStatus reliable, 1 Hz
 handmap/<session>/alive/<service>        liveliness tokens
