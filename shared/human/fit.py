@@ -25,8 +25,8 @@ import numpy as np
 from shared.errors import ParameterError
 from shared.hands import HandKinematics, load_hand
 from shared.human.chains import ph_geometry
-from shared.human.fit_kernel import Vec, clamp_start, digit_points, digit_tip, refine_finger, refine_thumb, start_angles
-from shared.human.geometry import LengthCalibration, link_lengths
+from shared.human.fit_kernel import clamp_start, digit_tip, fit_finger, fit_thumb, score, start_angles
+from shared.human.geometry import LengthCalibration, link_lengths_floats
 from shared.human.keypoint_checks import (
     BONE_LENGTH_RANGE,
     PALM_LENGTH_RANGE,
@@ -50,22 +50,6 @@ _BONE_LIMITS = [(WRIST, MIDDLE_MCP, PALM_LENGTH_RANGE[0] ** 2, PALM_LENGTH_RANGE
 ]
 _CHIRAL = CHIRAL_POINTS.tolist()
 _CHIRAL_BELOW = WRONG_SIDE_BELOW * len(_CHIRAL)  # on the sum of the heights
-
-
-def _cost(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> float:
-    """Sum of squared distances [m²] of a digit's three model points to its keypoints."""
-    (a, b, c), (d, e, f), (g, h, i) = points
-    return (
-        (a - p1[0]) ** 2
-        + (b - p1[1]) ** 2
-        + (c - p1[2]) ** 2
-        + (d - p2[0]) ** 2
-        + (e - p2[1]) ** 2
-        + (f - p2[2]) ** 2
-        + (g - p3[0]) ** 2
-        + (h - p3[1]) ** 2
-        + (i - p3[2]) ** 2
-    )
 
 
 class FitResult(NamedTuple):
@@ -129,7 +113,6 @@ class KeypointFitter:
         self._warm = False  # the first frame starts from the closed form
         self.warm_start, self.restart_residual, self.restart_motion = warm_start, restart_residual, restart_motion
         self._rows: list[list[float]] = []
-        self._lengths: list[list[float]] | None = None
         self._lo = self.ph.lower.reshape(5, 4).tolist()
         self._hi = self.ph.upper.reshape(5, 4).tolist()
         self._lower_eps, self._upper_eps = self.ph.lower + 1e-9, self.ph.upper - 1e-9
@@ -158,12 +141,13 @@ class KeypointFitter:
         rows = arr.tolist()
         for parent, child, low2, high2 in _BONE_LIMITS:  # NaN, inf and all-zero frames fail here too
             (ax, ay, az), (bx, by, bz) = rows[parent], rows[child]
-            if not low2 <= (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2 <= high2:
+            x, y, z = bx - ax, by - ay, bz - az
+            if not low2 <= x * x + y * y + z * z <= high2:
                 return self._checked(points)
         rotation = np.array(palm_axes(rows[WRIST], rows[5], rows[MIDDLE_MCP], rows[17]))
         origin = arr[WRIST]
         palm = ((arr - origin) @ rotation).tolist()
-        if sum(palm[i][2] for i in _CHIRAL) < _CHIRAL_BELOW:
+        if sum([palm[i][2] for i in _CHIRAL]) < _CHIRAL_BELOW:
             return self._checked(points)
         return origin, rotation, palm
 
@@ -182,9 +166,8 @@ class KeypointFitter:
             check_time(t, self.last_time)
         origin, rotation, rows = self._frame(points)
         calibration = self.calibration
-        if not calibration.done or self._lengths is None:
-            self._lengths = calibration.update(link_lengths(np.array(rows))).tolist()
-        lengths, lo, hi, iterations, damping = self._lengths, self._lo, self._hi, self.iterations, self.damping
+        lengths = calibration.floats if calibration.done else calibration.update_floats(link_lengths_floats(rows))
+        lo, hi, iterations, damping = self._lo, self._hi, self.iterations, self.damping
         q: list[float] = []
         fitted = [0.0] * 63  # (21, 3) flat, palm frame; the wrist stays at the origin
         residual = [0.0] * 21
@@ -193,34 +176,34 @@ class KeypointFitter:
         for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
             base, p1, p2, p3 = rows[ib], rows[i1], rows[i2], rows[i3]
             thumb = c == 0
-            bx, by, bz = base
-            targets = [(p[0] - bx, p[1] - by, p[2] - bz) for p in (p1, p2, p3)]
-            refine = refine_thumb if thumb else refine_finger
+            kernel = fit_thumb if thumb else fit_finger
             cold = not warm
             if warm:  # from the previous frame's solution, unless the digit's points jumped since
-                for i in (i1, i2, i3):
-                    k, m = rows[i], moved[i]
-                    if (k[0] - m[0]) ** 2 + (k[1] - m[1]) ** 2 + (k[2] - m[2]) ** 2 > jump2:
-                        cold = True
-                        break
-                q_c = refine(previous[4 * c : 4 * c + 4], targets, lengths[c], lo[c], hi[c], iterations, damping)
-                points_c = digit_points(q_c, base, lengths[c], thumb)
-                cost = _cost(points_c, p1, p2, p3)
-                cold = cold or cost > retry2
+                m1, m2, m3 = moved[i1], moved[i2], moved[i3]
+                x, y, z = p1[0] - m1[0], p1[1] - m1[1], p1[2] - m1[2]
+                cold = x * x + y * y + z * z > jump2
+                if not cold:
+                    x, y, z = p2[0] - m2[0], p2[1] - m2[1], p2[2] - m2[2]
+                    cold = x * x + y * y + z * z > jump2
+                    if not cold:
+                        x, y, z = p3[0] - m3[0], p3[1] - m3[1], p3[2] - m3[2]
+                        cold = x * x + y * y + z * z > jump2
+                fit_c = kernel(
+                    previous[4 * c : 4 * c + 4], base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping
+                )
+                cold = cold or fit_c[2] > retry2
             if cold:  # from the closed-form start (first frame, or the warm start ended far from the points)
                 start_c = start_angles(base, p1, p2, p3, thumb, previous[4 * c])
                 q_s = clamp_start(start_c, lo[c], hi[c], thumb)
                 if iterations:
-                    q_s = refine(q_s, targets, lengths[c], lo[c], hi[c], iterations, damping)
-                points_s = digit_points(q_s, base, lengths[c], thumb)
-                if not warm or _cost(points_s, p1, p2, p3) < cost:
-                    q_c, points_c = q_s, points_s
+                    fit_s = kernel(q_s, base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping)
+                else:
+                    fit_s = score(q_s, base, p1, p2, p3, lengths[c], thumb)
+                if not warm or fit_s[2] < fit_c[2]:
+                    fit_c = fit_s
+            q_c, (u1, u2, u3), _, (residual[i1], residual[i2], residual[i3]) = fit_c
             q += q_c
-            fitted[3 * ib : 3 * ib + 3] = base
-            for i, p in zip((i1, i2, i3), points_c):
-                fitted[3 * i : 3 * i + 3] = p
-                k = rows[i]
-                residual[i] = math.sqrt((p[0] - k[0]) ** 2 + (p[1] - k[1]) ** 2 + (p[2] - k[2]) ** 2)
+            fitted[3 * ib : 3 * ib + 12] = (*base, *u1, *u2, *u3)  # a digit's four points are consecutive
         fitted_input = np.array(fitted).reshape(21, 3) @ rotation.T + origin
         tips = [rows[i] for i in _TIPS]
         human = [math.dist(tips[0], tip) for tip in tips[1:]]

@@ -1,9 +1,10 @@
-"""The fit's per-digit closed forms in plain floats: the start angles from bone directions, and the points.
+"""The fit's per-digit kernels in plain floats: the closed-form start from bone directions, the Gauss–Newton
+steps within the limits, the points, tips and tip Jacobians.
 
 Same kinematics as `chains` (which documents them and is tested against Pinocchio), written out per digit in
-Python floats: each digit's start is a few dozen float operations, and on this project's machines a numpy call
-costs about as much as fifty of them. (The Gauss–Newton step itself stays vectorized over the five digits in
-`fit.refine`: written out per digit in floats it measured slower.)
+Python floats: on this project's machines a numpy call costs about as much as fifty float operations, and a
+digit's whole step is a few hundred. `fit_finger` / `fit_thumb` return the fitted angles together with the
+points, cost and distances of their last evaluation, so that the fitter evaluates no chain twice.
 """
 
 from __future__ import annotations
@@ -210,32 +211,68 @@ def _solve4(m: list[list[float]], g: list[float]) -> list[float]:
     return [x0, x1, x2, x3]
 
 
-def refine_finger(
-    q: list[float], targets: list[Vec], lengths: Vec, lo: list[float], hi: list[float], iterations: int, damping: float
-) -> list[float]:
-    """A finger's [a, t1, t2, t3] [rad] fitted to its PIP, DIP, tip `targets` (relative to its MCP, palm frame [m]).
+def _score(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> tuple[float, list[float]]:
+    """Sum of squared distances [m²] of a digit's three model `points` to its keypoints, and the three distances
+    [m]."""
+    (a, b, c), (d, e, f), (g, h, i) = points
+    a, b, c = a - p1[0], b - p1[1], c - p1[2]
+    d, e, f = d - p2[0], e - p2[1], f - p2[2]
+    g, h, i = g - p3[0], h - p3[1], i - p3[2]
+    e0, e1, e2 = a * a + b * b + c * c, d * d + e * e + f * f, g * g + h * h + i * i
+    return e0 + e1 + e2, [math.sqrt(e0), math.sqrt(e1), math.sqrt(e2)]
+
+
+def score(q: list[float], base: Vec, p1: Vec, p2: Vec, p3: Vec, lengths: Vec, thumb: bool):
+    """The digit at joints `q` [rad] against its keypoints p1…p3 (palm frame [m]): (q, points, cost, distances) as
+    `fit_finger` returns them, with no step."""
+    points = digit_points(q, base, lengths, thumb)
+    return (q, points, *_score(points, p1, p2, p3))
+
+
+def fit_finger(
+    q: list[float],
+    base: Vec,
+    p1: Vec,
+    p2: Vec,
+    p3: Vec,
+    lengths: Vec,
+    lo: list[float],
+    hi: list[float],
+    iterations: int,
+    damping: float,
+) -> tuple[list[float], list[Vec], float, list[float]]:
+    """A finger's [a, t1, t2, t3] [rad] fitted from `q` to its PIP, DIP, tip keypoints p1…p3 (MCP `base`, palm
+    frame [m]), with the fitted points [m], their cost (sum of squared distances [m²]) and distances [m].
 
     Each iteration sets the azimuth to its exact optimum for the current flexions (the points' along-distances ρ
     weight the targets: a = atan2 of Σ ρ_k T_k seen from above), then takes one Gauss–Newton step of the three
     flexions in the finger's plane (a 3×3 system: the azimuth and the flexions do not couple for a planar
-    finger), within the limits; the azimuth is set once more at the end.
+    finger), within the limits; the azimuth is set once more at the end, and the points come from that last pass
+    (no second evaluation of the chain).
     """
     a, t1, t2, t3 = q
     l1, l2, l3 = lengths
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = targets
-    for it in range(iterations + 1):
+    bx, by, bz = base
+    x0, y0, z0 = p1[0] - bx, p1[1] - by, p1[2] - bz
+    x1, y1, z1 = p2[0] - bx, p2[1] - by, p2[2] - bz
+    x2, y2, z2 = p3[0] - bx, p3[1] - by, p3[2] - bz
+    lo0, lo1, lo2, lo3 = lo
+    hi0, hi1, hi2, hi3 = hi
+    cos, sin = math.cos, math.sin
+    it = 0
+    while True:
         f2 = t1 + t2
         f3 = f2 + t3
-        c1, s1, c2, s2, c3, s3 = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2), math.cos(f3), math.sin(f3)
-        r0, h0 = l1 * c1, l1 * s1
-        r1, h1 = r0 + l2 * c2, h0 + l2 * s2
-        r2, h2 = r1 + l3 * c3, h1 + l3 * s3
+        r0, h0 = l1 * cos(t1), l1 * sin(t1)
+        r1, h1 = r0 + l2 * cos(f2), h0 + l2 * sin(f2)
+        r2, h2 = r1 + l3 * cos(f3), h1 + l3 * sin(f3)
         sx, sy = r0 * x0 + r1 * x1 + r2 * x2, r0 * y0 + r1 * y1 + r2 * y2
         if sx * sx + sy * sy > 1e-12:
-            a = min(max(math.atan2(sx, sy), lo[0]), hi[0])
+            a = min(max(math.atan2(sx, sy), lo0), hi0)
+        sa, ca = sin(a), cos(a)
         if it == iterations:
             break
-        sa, ca = math.sin(a), math.cos(a)
+        it += 1
         e0u, e0z = r0 - (x0 * sa + y0 * ca), h0 - z0
         e1u, e1z = r1 - (x1 * sa + y1 * ca), h1 - z1
         e2u, e2z = r2 - (x2 * sa + y2 * ca), h2 - z2
@@ -255,28 +292,99 @@ def refine_finger(
         g3 = a23u * e2u + a23z * e2z
         d1, d2, d3 = _solve3(m11, m12, m13, m22, m23, m33, g1, g2, g3)
         n1, n2, n3 = t1 - d1, t2 - d2, t3 - d3
-        if lo[1] <= n1 <= hi[1] and lo[2] <= n2 <= hi[2] and lo[3] <= n3 <= hi[3]:
+        if lo1 <= n1 <= hi1 and lo2 <= n2 <= hi2 and lo3 <= n3 <= hi3:
             t1, t2, t3 = n1, n2, n3
         else:
+            t1, t2, t3 = _limited_flexions(t1, t2, t3, n1, n2, n3, m11, m12, m13, m22, m23, m33, g1, g2, g3, lo, hi)
+    u0x, u0y, u1x, u1y, u2x, u2y = bx + r0 * sa, by + r0 * ca, bx + r1 * sa, by + r1 * ca, bx + r2 * sa, by + r2 * ca
+    u0z, u1z, u2z = bz + h0, bz + h1, bz + h2
+    ex, ey, ez = u0x - p1[0], u0y - p1[1], u0z - p1[2]
+    e0 = ex * ex + ey * ey + ez * ez
+    ex, ey, ez = u1x - p2[0], u1y - p2[1], u1z - p2[2]
+    e1 = ex * ex + ey * ey + ez * ez
+    ex, ey, ez = u2x - p3[0], u2y - p3[1], u2z - p3[2]
+    e2 = ex * ex + ey * ey + ez * ez
+    return (
+        [a, t1, t2, t3],
+        [(u0x, u0y, u0z), (u1x, u1y, u1z), (u2x, u2y, u2z)],
+        e0 + e1 + e2,
+        [math.sqrt(e0), math.sqrt(e1), math.sqrt(e2)],
+    )
+
+
+def _limited_flexions(t1, t2, t3, n1, n2, n3, m11, m12, m13, m22, m23, m33, g1, g2, g3, lo, hi):
+    """A finger's flexions after a step t − m⁻¹g whose result n passes a limit: the joints past theirs are held
+    there and the others re-solved once (`_projected_step` written out for the finger's 3×3 system)."""
+    _, lo1, lo2, lo3 = lo
+    _, hi1, hi2, hi3 = hi
+    held1, held2, held3 = not lo1 <= n1 <= hi1, not lo2 <= n2 <= hi2, not lo3 <= n3 <= hi3
+    r1, r2, r3 = g1, g2, g3
+    if held1:
+        d1 = t1 - (lo1 if n1 < lo1 else hi1)  # the step that reaches the limit
+        r1, r2, r3 = r1 - m11 * d1, r2 - m12 * d1, r3 - m13 * d1
+    if held2:
+        d2 = t2 - (lo2 if n2 < lo2 else hi2)
+        r1, r2, r3 = r1 - m12 * d2, r2 - m22 * d2, r3 - m23 * d2
+    if held3:
+        d3 = t3 - (lo3 if n3 < lo3 else hi3)
+        r1, r2, r3 = r1 - m13 * d3, r2 - m23 * d3, r3 - m33 * d3
+    if held1 and held2 and held3:
+        pass
+    elif held2 and held3:
+        d1 = r1 / m11 if m11 > 1e-30 else 0.0
+    elif held1 and held3:
+        d2 = r2 / m22 if m22 > 1e-30 else 0.0
+    elif held1 and held2:
+        d3 = r3 / m33 if m33 > 1e-30 else 0.0
+    else:  # one held joint, two free ones: the 2×2 solve of `solve_spd`
+        if held1:
+            i, j, aii, aij, ajj, bi, bj = 2, 3, m22, m23, m33, r2, r3
+        elif held2:
+            i, j, aii, aij, ajj, bi, bj = 1, 3, m11, m13, m33, r1, r3
+        else:
+            i, j, aii, aij, ajj, bi, bj = 1, 2, m11, m12, m22, r1, r2
+        det = aii * ajj - aij * aij
+        if det > 1e-30:
+            xi, xj = (ajj * bi - aij * bj) / det, (aii * bj - aij * bi) / det
+        else:
             matrix = [[0.0] * 4, [0.0, m11, m12, m13], [0.0, m12, m22, m23], [0.0, m13, m23, m33]]
-            q = [a, t1, t2, t3]
-            _, t1, t2, t3 = _projected_step(q, [0.0, d1, d2, d3], matrix, [0.0, g1, g2, g3], lo, hi, 1)
-    return [a, t1, t2, t3]
+            x = solve_spd(matrix, [0.0, r1, r2, r3], [i, j])
+            xi, xj = x[i], x[j]
+        if held1:
+            d2, d3 = xi, xj
+        elif held2:
+            d1, d3 = xi, xj
+        else:
+            d1, d2 = xi, xj
+    return min(max(t1 - d1, lo1), hi1), min(max(t2 - d2, lo2), hi2), min(max(t3 - d3, lo3), hi3)
 
 
-def refine_thumb(
-    q: list[float], targets: list[Vec], lengths: Vec, lo: list[float], hi: list[float], iterations: int, damping: float
-) -> list[float]:
-    """The thumb's [a, t1, t2, t3] [rad] fitted to its MCP, IP, tip `targets` (relative to its CMC, palm frame
-    [m]): Gauss–Newton steps over all four joints (its IP turns the tip out of the flexion plane, which couples
-    the azimuth), within the limits."""
+def fit_thumb(
+    q: list[float],
+    base: Vec,
+    p1: Vec,
+    p2: Vec,
+    p3: Vec,
+    lengths: Vec,
+    lo: list[float],
+    hi: list[float],
+    iterations: int,
+    damping: float,
+) -> tuple[list[float], list[Vec], float, list[float]]:
+    """The thumb's [a, t1, t2, t3] [rad] fitted from `q` to its MCP, IP, tip keypoints p1…p3 (CMC `base`, palm
+    frame [m]), with the fitted points, cost and distances as `fit_finger`: Gauss–Newton steps over all four
+    joints (its IP turns the tip out of the flexion plane, which couples the azimuth), within the limits."""
     a, t1, t2, t3 = q
     l1, l2, l3 = lengths
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = targets
+    bx, by, bz = base
+    x0, y0, z0 = p1[0] - bx, p1[1] - by, p1[2] - bz
+    x1, y1, z1 = p2[0] - bx, p2[1] - by, p2[2] - bz
+    x2, y2, z2 = p3[0] - bx, p3[1] - by, p3[2] - bz
+    cos, sin = math.cos, math.sin
     for _ in range(iterations):
-        sa, ca = math.sin(a), math.cos(a)
+        sa, ca = sin(a), cos(a)
         f2 = t1 + t2
-        c1, s1, c2, s2, ci, si = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2), math.cos(t3), math.sin(t3)
+        c1, s1, c2, s2, ci, si = cos(t1), sin(t1), cos(f2), sin(f2), cos(t3), sin(t3)
         e = l3 * ci
         r0, h0 = l1 * c1, l1 * s1
         r1, h1 = r0 + l2 * c2, h0 + l2 * s2
@@ -308,12 +416,25 @@ def refine_thumb(
         matrix = [[m00, m01, m02, m03], [m01, m11, m12, m13], [m02, m12, m22, m23], [m03, m13, m23, m33]]
         g = [g0, g1, g2, g3]
         a, t1, t2, t3 = _projected_step([a, t1, t2, t3], _solve4(matrix, g), matrix, g, lo, hi, 0)
-    return [a, t1, t2, t3]
+    return score([a, t1, t2, t3], base, p1, p2, p3, lengths, True)
 
 
 def digit_tip(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> Vec:
-    """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`)."""
-    return tip_and_jacobian(q, base, lengths, thumb, False)[0]
+    """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`; the tip of `tip_and_jacobian`)."""
+    a, t1, t2, t3 = q
+    l1, l2, l3 = lengths
+    bx, by, bz = base
+    sa, ca = math.sin(a), math.cos(a)
+    f2 = t1 + t2
+    c2, s2 = math.cos(f2), math.sin(f2)
+    r1, h1 = l1 * math.cos(t1) + l2 * c2, l1 * math.sin(t1) + l2 * s2
+    if thumb:
+        e, side = l3 * math.cos(t3), l3 * math.sin(t3)
+        r2, h2 = r1 + e * c2, h1 + e * s2
+        return (bx + r2 * sa + side * ca, by + r2 * ca - side * sa, bz + h2)
+    f3 = f2 + t3
+    r2, h2 = r1 + l3 * math.cos(f3), h1 + l3 * math.sin(f3)
+    return (bx + r2 * sa, by + r2 * ca, bz + h2)
 
 
 def tip_and_jacobian(

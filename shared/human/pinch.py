@@ -159,40 +159,68 @@ class PinchStage:
         while True:
             thumb_tip, jt = tip_and_jacobian(q[0:4], bases[0], lengths[0], True)
             finger = [tip_and_jacobian(q[4 * f : 4 * f + 4], bases[f], lengths[f], False) for f in fingers]
+            tx, ty, tz = thumb_tip
             err = []
             for (tip, _), g in zip(finger, goal):
-                err += [tip[0] - thumb_tip[0] - g[0], tip[1] - thumb_tip[1] - g[1], tip[2] - thumb_tip[2] - g[2]]
-            if steps == self.iterations or max(abs(e) for e in err) < tolerance:
+                err += [tip[0] - tx - g[0], tip[1] - ty - g[1], tip[2] - tz - g[2]]
+            if steps == self.iterations or max(map(abs, err)) < tolerance:
                 break
             # Rows of block i: [−J_thumb, 0 …, J_finger_i, 0 …]; (J Jᵀ + λI) y = −err, step = Jᵀ y.
-            tt = [[sum(jt[r][k] * jt[s][k] for k in range(4)) for s in range(3)] for r in range(3)]
-            m = [[0.0] * (3 * n) for _ in range(3 * n)]
-            for i in range(n):
-                jf = finger[i][1]
-                for r in range(3):
-                    for k in range(n):
+            tt = _gram(jt)
+            if n == 1:
+                ff = _gram(finger[0][1])
+                m = [[tt[r][s_] + ff[r][s_] for s_ in range(3)] for r in range(3)]
+                m[0][0] += damping
+                m[1][1] += damping
+                m[2][2] += damping
+                y = solve_spd(m, [-err[0], -err[1], -err[2]], [0, 1, 2])
+                y0, y1, y2 = y
+            else:
+                m = [[0.0] * (3 * n) for _ in range(3 * n)]
+                for i in range(n):
+                    ff = _gram(finger[i][1])
+                    for r in range(3):
                         row = m[3 * i + r]
+                        for k in range(n):
+                            row[3 * k : 3 * k + 3] = tt[r]
                         for s_ in range(3):
-                            row[3 * k + s_] = tt[r][s_]
-                    for s_ in range(3):
-                        m[3 * i + r][3 * i + s_] += sum(jf[r][k] * jf[s_][k] for k in range(4))
-                    m[3 * i + r][3 * i + r] += damping
-            y = solve_spd(m, [-e for e in err], list(range(3 * n)))
-            sum_y = [sum(y[3 * i + r] for i in range(n)) for r in range(3)]
-            step = [-sum(jt[r][k] * sum_y[r] for r in range(3)) for k in range(4)]
+                            row[3 * i + s_] += ff[r][s_]
+                        row[3 * i + r] += damping
+                y = solve_spd(m, [-e for e in err], list(range(3 * n)))
+                y0, y1, y2 = (sum(y[3 * i + r] for i in range(n)) for r in range(3))
+            (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jt
+            step = [-(a0 * y0 + b0 * y1 + c0 * y2), -(a1 * y0 + b1 * y1 + c1 * y2)]
+            step += [-(a2 * y0 + b2 * y1 + c2 * y2), -(a3 * y0 + b3 * y1 + c3 * y2)]
             for i in range(n):
-                jf = finger[i][1]
-                step += [sum(jf[r][k] * y[3 * i + r] for r in range(3)) for k in range(4)]
-            biggest = max(abs(x) for x in step)
+                (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = finger[i][1]
+                z0, z1, z2 = y[3 * i : 3 * i + 3]
+                step += [a0 * z0 + b0 * z1 + c0 * z2, a1 * z0 + b1 * z1 + c1 * z2]
+                step += [a2 * z0 + b2 * z1 + c2 * z2, a3 * z0 + b3 * z1 + c3 * z2]
+            biggest = max(map(abs, step))
             if biggest > max_step:  # a trust region: far tips would otherwise overshoot
                 scale = max_step / biggest
                 step = [x * scale for x in step]
             for k, dx in zip(cols, step):
                 q[k] = min(max(q[k] + dx, lo[k]), hi[k])
             steps += 1
-        tips = self._tips(q)
-        distance = [math.dist(tips[0], t) for t in tips[1:]]
+        # The tips at the final q: the loop's own (thumb and moved fingers), the others did not move.
+        for f, (tip, _) in zip(fingers, finger):
+            tips[f] = tip
+        distance = [math.dist(thumb_tip, t) for t in tips[1:]]
         return q, distance, natural, active, steps
+
+
+def _gram(j: list[list[float]]) -> list[list[float]]:
+    """J Jᵀ (3×3) of a 3×4 tip Jacobian."""
+    (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = j
+    ab = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3
+    ac = a0 * c0 + a1 * c1 + a2 * c2 + a3 * c3
+    bc = b0 * c0 + b1 * c1 + b2 * c2 + b3 * c3
+    return [
+        [a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3, ab, ac],
+        [ab, b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3, bc],
+        [ac, bc, c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3],
+    ]
 
 
 class PinchCalibration:
