@@ -37,8 +37,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     node = RecorderNode(
         ctx.keys, out, args.flush_ms / 1e3, metadata(args, ctx.keys.session, out), ctx.rejections, ctx.log
     )
-    ctx.log.info("recording %s to %s", ctx.keys.everything, node.writer.path)
-    observer = QueuedObserver(ctx.session, ctx.keys.everything, node.on_message, on_failure=ctx.stop.set)
+    ctx.log.info("recording %s to %s", ", ".join(ctx.keys.observed), node.writer.path)
+    observer = QueuedObserver(ctx.session, ctx.keys.observed, node.on_message, ctx.rejections, on_failure=ctx.stop.set)
     ctx.counters["messages_written"] = lambda: node.writer.messages
     ctx.counters["bytes_written"] = lambda: node.writer.bytes
     ctx.counters["backlog_max"] = lambda: observer.backlog_max

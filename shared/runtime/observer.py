@@ -1,6 +1,8 @@
-"""The observers' receive path (recorder, metrics logger): a subscriber into Zenoh's own FIFO channel (no Python
+"""The observers' receive path (recorder, metrics logger): subscribers into Zenoh's own FIFO channels (no Python
 callback: no GIL taken on Zenoh's threads, no Python work per sample there), and one worker thread that takes what
-has arrived in batches, every `BATCH_S`, and hands each message, in arrival order, to the observer's node.
+has arrived, every `BATCH_S`, and hands each message, in arrival order per key, to the observer's node. The
+command-rate streams arrive as their publishers' batches (`channels.ObserverCopy`), unpacked here: the node sees
+each message on its own key, as sent.
 
 Nothing waits for the node, so however slow the disk, the figures or Rerun get, no publisher waits and the command
 path never slows; the channel absorbs a backlog. The largest batch is reported as `backlog_max`. The receive
@@ -18,33 +20,45 @@ from collections.abc import Callable
 
 import zenoh
 
+from shared.errors import MessageError
+from shared.nodes.base import Rejections
+from shared.transport.channels import BATCH_PERIOD_NS, unbatch
+from shared.transport.keys import unbatched_key
+
 _STOP = object()
 BATCH_S = 0.005  # [s] the worker wakes this often to take what has arrived (a viewer needs 30–60 Hz)
 CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's receive (never at these rates)
+# [s] At a graph's stop every service gets its SIGTERM at once, and the publishers send their last batches as they
+# close: the worker takes what arrives this long after its stop (two batch periods) before it ends.
+LAST_BATCHES_S = 2 * BATCH_PERIOD_NS / 1e9
 
 
 class QueuedObserver:
-    """`handle(key, payload, received_ns)` runs on the worker thread for every sample of `key_expr`.
+    """`handle(key, payload, received_ns)` runs on the worker thread for every message of `key_exprs`, a batch's
+    messages each on its stream's key; a batch that does not parse is rejected (logged, counted), none of it
+    handed on.
 
-    `start()` declares the subscriber and starts the worker; `stop()` ends the worker after what was queued
-    before it (samples that arrive later stay unhandled), leaving the subscriber to the session's close."""
+    `start()` declares the subscribers and starts the worker; `stop()` ends the worker after what was queued
+    before it (samples that arrive later stay unhandled), leaving the subscribers to the session's close."""
 
     def __init__(
         self,
         session: zenoh.Session,
-        key_expr: str,
+        key_exprs: tuple[str, ...],
         handle: Callable[[str, bytes, int], object],
+        rejections: Rejections,
         on_failure: Callable[[], object] | None = None,
     ):
         """`on_failure` runs on the worker thread when `handle` raises (e.g. to stop the service)."""
-        self._session, self._key_expr, self._handle, self._on_failure = session, key_expr, handle, on_failure
+        self._session, self._key_exprs, self._handle, self._on_failure = session, key_exprs, handle, on_failure
+        self._rejections = rejections
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._work, name="observer")
-        self.handled = 0
-        self.backlog_max = 0
+        self.handled = 0  # messages, a batch's each counted
+        self.backlog_max = 0  # the most samples (batches or messages) taken at once
         self.failure: BaseException | None = None  # what ended the worker early, if anything
         self.channel = os.environ.get("HANDMAP_OBSERVER_RECEIVE", "channel") != "callback"
-        self._sub = None
+        self._subs: list = []
         self._stopping = threading.Event()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -54,19 +68,37 @@ class QueuedObserver:
         """Subscribe, then start the worker, which first runs `before` (e.g. opening a viewer: what arrives
         meanwhile is queued, so the service can announce itself ready at once)."""
         self._before = before
-        if self.channel:
-            self._sub = self._session.declare_subscriber(self._key_expr, zenoh.handlers.FifoChannel(CHANNEL_CAPACITY))
-        else:
-            self._session.declare_subscriber(self._key_expr, self._on_sample)
+        for key_expr in self._key_exprs:
+            if self.channel:
+                handler = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+                self._subs.append(self._session.declare_subscriber(key_expr, handler))
+            else:
+                self._session.declare_subscriber(key_expr, self._on_sample)
         self._thread.start()
 
+    def _take(self, key: str, payload: bytes, received_ns: int) -> None:
+        """One sample: a message, or a batch of a stream's messages."""
+        stream = unbatched_key(key)
+        if stream is None:
+            self._handle(key, payload, received_ns)
+            self.handled += 1
+            return
+        try:
+            messages = unbatch(payload)
+        except Exception as exc:  # a malformed batch: none of it is handed on
+            self._rejections.reject(MessageError("undecodable", f"a malformed batch: {exc}"), f"batch on {key}")
+            return
+        for message in messages:
+            self._handle(stream, message, received_ns)
+        self.handled += len(messages)
+
     def _drain(self) -> int:
-        """Hand on every sample in the channel; how many there were."""
+        """Hand on every sample in the channels; how many there were."""
         n = 0
-        while (sample := self._sub.try_recv()) is not None:
-            self._handle(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
-            n += 1
-        self.handled += n
+        for sub in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                n += 1
         self.backlog_max = max(self.backlog_max, n)
         return n
 
@@ -78,10 +110,13 @@ class QueuedObserver:
                 while not self._stopping.wait(BATCH_S):
                     self._drain()
                 self._drain()
+                deadline = time.monotonic() + LAST_BATCHES_S
+                while time.monotonic() < deadline:
+                    time.sleep(BATCH_S)
+                    self._drain()
                 return
             while (item := self._queue.get()) is not _STOP:
-                self._handle(*item)
-                self.handled += 1
+                self._take(*item)
                 self.backlog_max = max(self.backlog_max, self._queue.qsize())
         except BaseException as exc:  # reported by `stop()` to the service, which fails with it
             self.failure = exc
@@ -91,6 +126,8 @@ class QueuedObserver:
     def stop(self) -> None:
         """Finish what is queued, end the worker; raise what ended it early."""
         self._stopping.set()
+        if not self.channel:
+            time.sleep(LAST_BATCHES_S)  # (the channel worker takes them itself)
         self._queue.put(_STOP)
         self._thread.join()
         if self.failure is not None:

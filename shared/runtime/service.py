@@ -29,6 +29,7 @@ from shared.nodes.base import Rejections
 from shared.runtime import cpu_latency, heap
 from shared.runtime.pacing import wait_for_signal
 from shared.transport import config as zconfig
+from shared.transport.channels import flush_observer_copies
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
@@ -238,6 +239,8 @@ def run_service(
                 guard = threading.Timer(CLOSE_TIMEOUT_S, _exit_hung, args=(logger,))
                 guard.daemon = True
                 guard.start()
+                with contextlib.suppress(zenoh.ZError):
+                    flush_observer_copies()  # the last messages' batches, before the observers stop
                 status.stop()
                 if ctx.token is not None:
                     ctx.token.undeclare()

@@ -3,10 +3,12 @@
 handmap/<session>/ph/joints              primary-hand frames            HandJoints    reliable stream
 handmap/<session>/ph/keypoints           a hand tracker's 3-D keypoints HandKeypoints reliable stream
 handmap/<session>/ph/fit                 how each keypoint frame fitted KeypointFit   reliable stream
+handmap/<session>/ph/tf                  PH link poses for viewers      FrameTransforms latest value
 handmap/<session>/th/<hand>/command      mapper → simulator             JointCommand  latest value
 handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingInfo   reliable stream
 handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
 handmap/<session>/th/<hand>/tf           link poses for viewers         FrameTransforms latest value
+handmap/<session>/batch/<key>            the observers' copy of <key>   MessageBatch  reliable, ≤ 10 ms late
 handmap/<session>/control                start/stop, parameters         Control       reliable
 handmap/<session>/status/<service>       counters, rejections           ServiceStatus reliable, 1 Hz
 handmap/<session>/alive/<service>        liveliness tokens
@@ -14,6 +16,7 @@ handmap/<session>/alive/<service>        liveliness tokens
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 
@@ -71,6 +74,10 @@ class Keys:
     def ph_fit(self) -> str:
         return f"{self.prefix}/ph/fit"
 
+    @property
+    def ph_tf(self) -> str:
+        return f"{self.prefix}/ph/tf"
+
     def command(self, hand: str) -> str:
         return f"{self.prefix}/th/{check_name(hand, 'hand name')}/command"
 
@@ -101,6 +108,14 @@ class Keys:
     def alive_all(self) -> str:
         return f"{self.prefix}/alive/*"
 
+    @property
+    def observed(self) -> tuple[str, ...]:
+        """What the observers (recorder, metrics logger) subscribe to: the batches of the command-rate streams and
+        every other stream itself."""
+        if not BATCHES:
+            return (self.everything,)
+        return (f"{self.prefix}/batch/**", *(f"{self.prefix}/{stream}" for stream in OBSERVED_DIRECTLY))
+
     def all_th(self, stream: str) -> str:
         """Wildcard over every target hand: `stream` is command, mapping, state or tf."""
         return f"{self.prefix}/th/*/{stream}"
@@ -126,6 +141,7 @@ PH_STREAM_TYPES: dict[str, type[Message]] = {
     "joints": HandJoints,
     "keypoints": HandKeypoints,
     "fit": KeypointFit,
+    "tf": FrameTransforms,
 }
 
 STREAM_TYPES: dict[str, type[Message]] = {
@@ -134,6 +150,40 @@ STREAM_TYPES: dict[str, type[Message]] = {
     "state": HandState,
     "tf": FrameTransforms,
 }
+
+
+# The command-rate streams. Their publishers (`channels.Outlet`) also send the observers a copy in batches on
+# handmap/<session>/batch/<stream>, so that an observer receives a hundred batches a second, not a thousand
+# messages, whatever the command rate. A process of another kind publishing one of these streams sends its batches
+# too (an `Outlet` does), or its messages are neither recorded nor in the figures.
+BATCHED_STREAMS = ("ph/joints", "th/*/command", "th/*/mapping")
+# What the observers receive message by message: every other stream (at a person's, a tracker's or the state's
+# rate; some published by processes outside handmap, such as a tracker's keypoints).
+_STREAMS = (*(f"ph/{s}" for s in PH_STREAM_TYPES), *(f"th/*/{s}" for s in STREAM_TYPES), "control", "status/*")
+OBSERVED_DIRECTLY = tuple(stream for stream in _STREAMS if stream not in BATCHED_STREAMS)
+BATCH = "batch"
+# HANDMAP_OBSERVER_BATCHES=0: every stream message by message, as before (for side-by-side measurements; every
+# process of the graph must agree).
+BATCHES = os.environ.get("HANDMAP_OBSERVER_BATCHES", "1") != "0"
+
+
+def batch_key(key: str) -> str | None:
+    """`handmap/<session>/batch/<stream>` for a key of a batched stream, else None."""
+    parts = key.split("/")
+    if not BATCHES or len(parts) < 4 or parts[0] != ROOT:
+        return None
+    stream = parts[2:]
+    for pattern in BATCHED_STREAMS:
+        chunks = pattern.split("/")
+        if len(chunks) == len(stream) and all(c in ("*", s) for c, s in zip(chunks, stream, strict=True)):
+            return f"{ROOT}/{parts[1]}/{BATCH}/{'/'.join(stream)}"
+    return None
+
+
+def unbatched_key(key: str) -> str | None:
+    """The stream's own key of a batch key `handmap/<session>/batch/<stream>`, else None."""
+    parts = key.split("/", 3)
+    return f"{ROOT}/{parts[1]}/{parts[3]}" if len(parts) == 4 and parts[0] == ROOT and parts[2] == BATCH else None
 
 
 def th_stream(key: str) -> tuple[str, str] | None:
