@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from shared.nodes.sim import HandTransforms, SimConfig, SimNode, relative_poses
+from shared.messages.transforms import HandTransforms, relative_poses
+from shared.nodes.sim import SimConfig, SimNode
 
 STAMP = 1_800_000_000_123_456_789  # [ns]
 

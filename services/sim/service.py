@@ -6,7 +6,8 @@ import argparse
 import time
 
 from shared.messages import Control, JointCommand
-from shared.nodes.sim import HandTransforms, SimConfig, SimNode
+from shared.messages.transforms import HandTransforms
+from shared.nodes.sim import SimConfig, SimNode
 from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet

@@ -10,11 +10,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from shared.errors import MessageError
 from shared.hands import HandKinematics, load_hand
-from shared.mapping.rotations import quat_mul
 from shared.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
 from shared.messages.checks import SequenceCheck
 from shared.nodes.base import Rejections
@@ -252,112 +250,3 @@ class SimNode:
 
     def close(self) -> None:
         self.sim.close()
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b of (N, 3) arrays (np.cross costs ~15 µs of overhead a call on ~20 rows; this ~3)."""
-    ax, ay, az = a.T
-    bx, by, bz = b.T
-    return np.stack((ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx), axis=1)
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(N, 3) vectors `v` rotated by (N, 4) unit quaternions `q` (x, y, z, w)."""
-    u, w = q[:, :3], q[:, 3:]
-    t = 2.0 * _cross(u, v)
-    return v + w * t + _cross(u, t)
-
-
-def relative_poses(
-    parent_p: np.ndarray, parent_q: np.ndarray, child_p: np.ndarray, child_q: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each child's pose in its parent's frame, from both in one frame: (N, 3) [m] and (N, 4) x, y, z, w."""
-    inverse = parent_q * np.array([-1.0, -1.0, -1.0, 1.0])
-    return _rotate(inverse, child_p - parent_p), quat_mul(inverse, child_q)
-
-
-class HandTransforms:
-    """The simulated hand's TF tree as foxglove.FrameTransforms, for Foxglove and ROS tools:
-
-    - `<hand>/<finger>_tip` under the hand frame `<hand>`: the fingertip points in the hand frame, as always;
-    - `<hand>/<root link>` under `<hand>`, and every other link `<hand>/<link>` under its URDF parent link, its
-      pose in the parent's frame. A link named like a fingertip frame (the built-in hands' `<finger>_tip` tip
-      links) that is that fingertip's frame is not repeated: the fingertip transform is it (same pose). One that
-      is not (a tip offset in hand.toml) is published as `<hand>/<link>_link`, so that no frame has two parents.
-
-    One message object is reused (its frame ids set once); `build` only writes the poses and serializes."""
-
-    def __init__(
-        self,
-        hand: str,
-        fingers: tuple[str, ...],
-        tip_links: tuple[str, ...],
-        tip_is_link: tuple[bool, ...],
-        root_link: str,
-        link_names: tuple[str, ...],
-        link_parents: tuple[int, ...],
-        root_pose: tuple[tuple[float, ...], tuple[float, ...]],
-    ):
-        """`tip_links[i]`: finger i's tip link; `tip_is_link[i]`: its fingertip frame is that link's own frame;
-        `link_parents[j]`: link j's parent link index (-1: `root_link`); `root_pose`: the root link in the hand
-        frame ([m], x y z w)."""
-        tips = {f"{f}_tip": (link, same) for f, link, same in zip(fingers, tip_links, tip_is_link)}
-        names = []
-        self.links = []  # indices of the links published, in message order after the tips
-        for j, link in enumerate(link_names):
-            if link in tips and tips[link] == (link, True):
-                names.append(f"{hand}/{link}")  # published as the fingertip
-                continue
-            names.append(f"{hand}/{link}_link" if link in tips else f"{hand}/{link}")
-            self.links.append(j)
-        root = f"{hand}/{root_link}"
-        frames = [(hand, f"{hand}/{f}_tip") for f in fingers] + [(hand, root)]
-        frames += [(root if link_parents[j] < 0 else names[link_parents[j]], names[j]) for j in self.links]
-        self.frames = tuple(frames)  # (parent, child) of each transform, in message order
-        self._parents = np.array([link_parents[j] + 1 for j in self.links], dtype=np.intp)  # into [root, links...]
-        self._root_p = np.array([root_pose[0]], dtype=float)
-        self._root_q = np.array([root_pose[1]], dtype=float)
-        self._links = np.array(self.links, dtype=np.intp)
-        self.msg = FrameTransforms()
-        for parent, child in frames:
-            self.msg.transforms.add(parent_frame_id=parent, child_frame_id=child)
-        self._tfs = list(self.msg.transforms)
-
-    @classmethod
-    def of(cls, sim: SimulatedHand) -> HandTransforms:
-        fingers = sim.hand.config.fingers
-        return cls(
-            sim.hand.name,
-            sim.hand.fingers,
-            tuple(f.tip for f in fingers),
-            tuple(f.tip_frame == f.tip for f in fingers),
-            sim.root_link,
-            sim.link_names,
-            sim.link_parents,
-            sim.root_pose,
-        )
-
-    def build(
-        self,
-        tip_p: np.ndarray,
-        tip_q: np.ndarray,
-        link_p: np.ndarray,
-        link_q: np.ndarray,
-        stamp_ns: int,
-    ) -> bytes:
-        """The message for one state: fingertip and link poses in the hand frame ((F, 3), (F, 4), (L, 3), (L, 4);
-        [m], x y z w), stamped `stamp_ns` [ns]."""
-        all_p = np.concatenate((self._root_p, link_p))
-        all_q = np.concatenate((self._root_q, link_q))
-        rel_p, rel_q = relative_poses(
-            all_p[self._parents], all_q[self._parents], link_p[self._links], link_q[self._links]
-        )
-        p = np.concatenate((tip_p, self._root_p, rel_p)).tolist()
-        q = np.concatenate((tip_q, self._root_q, rel_q)).tolist()
-        seconds, nanos = divmod(stamp_ns, 1_000_000_000)
-        for tf, (x, y, z), (qx, qy, qz, qw) in zip(self._tfs, p, q):
-            tf.timestamp.seconds, tf.timestamp.nanos = seconds, nanos
-            t, r = tf.translation, tf.rotation
-            t.x, t.y, t.z = x, y, z
-            r.x, r.y, r.z, r.w = qx, qy, qz, qw
-        return self.msg.SerializeToString()
