@@ -13,9 +13,11 @@ import argparse
 import threading
 import time
 
+from services.source.ph_out import PHOut
+from shared.hands import load_hand
 from shared.human.input_sources import FrameSource, InputSpec, check_input, open_input, parse_input
 from shared.messages import Control, HandKeypoints
-from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
+from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
 from shared.runtime.pacing import SIGNAL_POLL_S
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
@@ -46,7 +48,7 @@ def serve_keypoints(ctx: ServiceContext, args: argparse.Namespace) -> None:
     spec = parse_input(args.input)
     check_input(spec, args.input_rate, args.hand_model)
     node = KeypointNode(config_from(args, spec), ctx.rejections, ctx.log)
-    joints = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+    joints = PHOut(ctx, load_hand(PRIMARY))  # the fitted frames, and the PH's link transforms
     fits = Outlet(ctx.session, ctx.keys.ph_fit, ctx.name, latest_value=False)
     playback = Playback(node.running)
     ctx.counters["frames_published"] = lambda: joints.stamper.seq

@@ -8,20 +8,21 @@ import threading
 import time
 from pathlib import Path
 
+from services.source.ph_out import PHOut
 from shared.errors import ParameterError
+from shared.hands import load_hand
 from shared.messages import Control, HandJoints, HandState
 from shared.nodes.source import SourceConfig, SourceNode
 from shared.recording.reader import iter_recorded
 from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
-from shared.transport.channels import Outlet
 
 
 def config_from(args: argparse.Namespace) -> SourceConfig:
     return SourceConfig(args.hand, args.scenario, args.rate, args.noise, args.seed, args.once, args.paused)
 
 
-def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: Outlet) -> None:
+def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: PHOut) -> None:
     """Republish a recording's PH frames with their recorded timing (divided by --speed), freshly stamped."""
     if not args.speed > 0:
         raise ParameterError(f"--speed {args.speed}: expected a positive factor")
@@ -29,6 +30,8 @@ def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: Outlet) -> Non
     if not frames:
         raise ParameterError(f"{args.replay}: no primary-hand frames recorded")
     first = frames[0].header.stamp_ns
+    if frames[0].hand != outlet.transforms.hand.name:
+        ctx.log.warning("no PH link transforms: the frames are of %r, --hand is %r", frames[0].hand, args.hand)
     ctx.log.info(
         "replaying %d frames (%.1f s) at %gx", len(frames), (frames[-1].header.stamp_ns - first) / 1e9, args.speed
     )
@@ -56,13 +59,13 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
 
         serve_keypoints(ctx, args)
         return
-    outlet = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+    node = None if args.replay else SourceNode(config_from(args), ctx.rejections, ctx.log)
+    outlet = PHOut(ctx, load_hand(args.hand) if node is None else node.hand)
     ctx.counters["frames_published"] = lambda: outlet.stamper.seq
-    if args.replay:
+    if node is None:
         ctx.ready()
         replay(ctx, args, outlet)
         return
-    node = SourceNode(config_from(args), ctx.rejections, ctx.log)
     lock = threading.Lock()  # controls and states arrive on Zenoh's threads, ticks on this one
 
     def locked(handler):

@@ -19,6 +19,7 @@ import pinocchio as pin
 from shared.errors import HandConfigError, JointVectorError, UrdfError
 from shared.hands.config import HandConfig, HandFrame
 from shared.hands.urdf import UrdfInfo, read_urdf
+from shared.mapping.rotations import quat_from_matrix
 from shared.runtime.c_output import silenced
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -282,6 +283,36 @@ class HandKinematics:
         f = self.config.finger(finger)
         tip = fk.root_poses(q, [self.tip_ids[self.fingers.index(finger)]])[0]
         return np.vstack([fk.joint_origins([self.model.getJointId(j) for j in f.joints]), tip])
+
+
+class LinkPoses:
+    """Every URDF link's frame and the fingertips of a hand at joint vectors, in the hand frame, with quaternions:
+    a hand's TF tree from its kinematics (the primary hand's; a simulator reads its links from PyBullet). The tree
+    is described as `SimulatedHand` describes its own (`messages.transforms.LinkTree`): `link_names` every link but
+    the root, in URDF joint order, `link_parents` indices into them (-1: the root link), `root_pose` the root link
+    in the hand frame. One forward-kinematics pass a call, on a `pinocchio.Data` of its own."""
+
+    def __init__(self, hand: HandKinematics):
+        self.hand = hand
+        self.root_link = hand.urdf.root_link
+        self.link_names = tuple(j.child for j in hand.urdf.joints)  # a tree: each link but the root is one's child
+        index = {name: i for i, name in enumerate(self.link_names)}
+        self.link_parents = tuple(index.get(j.parent, -1) for j in hand.urdf.joints)
+        self._fk = hand.frame_kinematics()
+        body = pin.FrameType.BODY
+        self._ids = list(hand.tip_ids) + [hand.model.getFrameId(name, body) for name in self.link_names]
+        self._tips = len(hand.tip_ids)
+        root_p = self._fk.to_hand(np.zeros(3))
+        self.root_pose = (tuple(root_p.tolist()), tuple(quat_from_matrix(self._fk.r_t[None])[0].tolist()))
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At q (nq,) [rad]: the fingertips' positions (F, 3) [m] and quaternions (F, 4), then every link's (L, 3),
+        (L, 4) in `link_names` order; hand frame, x y z w."""
+        fk = self._fk
+        pos, rot = fk.root_poses(q, self._ids)
+        p, r = fk.to_hand(pos), quat_from_matrix(fk.r_t @ rot)
+        n = self._tips
+        return p[:n], r[:n], p[n:], r[n:]
 
 
 def _hold(model: pin.Model, held: dict[str, float]) -> pin.Model:

@@ -1,5 +1,6 @@
 """The glove emulator's logic: a primary-hand motion sampled once a tick, stopped finger by finger by grasp
-feedback, started and stopped by control messages."""
+feedback, started and stopped by control messages; and the primary hand's TF tree for viewers (`PHTransforms`),
+at most 100 times a second whatever the frame rate."""
 
 from __future__ import annotations
 
@@ -9,13 +10,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from shared.errors import HandmapError, MessageError, ParameterError
-from shared.hands import HandConfig, load_hand
+from shared.hands import HandConfig, HandKinematics, load_hand
+from shared.hands.kinematics import LinkPoses
 from shared.human.motions import MOTIONS, Motion, make_motion
 from shared.messages import Control, HandJoints, HandState
+from shared.messages.transforms import HandTransforms
 from shared.nodes.base import Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 
 MAX_RATE_HZ = 2000.0
+PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>
+TF_RATE_HZ = 100.0  # [Hz] the PH's TF tree at most this often (the simulators' state rate: their trees' rate)
 
 
 @dataclass(frozen=True)
@@ -120,3 +125,42 @@ class SourceNode:
             q = self.hand.clamp(q + self._rng.normal(0.0, self.config.noise_rad, q.shape))
         self._last_q = q
         return HandJoints(hand=self.hand.name, positions=q.tolist(), scenario=self.scenario, scenario_time_s=t)
+
+
+class PHTransforms:
+    """The primary hand's TF tree for its frames, as the simulator's for a target hand (`HandTransforms`): every
+    link `ph/<link>` under its URDF parent, the root link and the fingertips under `ph`, from the PH's kinematics.
+
+    For viewers and recordings, not the command path: `build(frame)` after the frame is published (and stamped)
+    gives the tree of at most `rate_hz` [Hz] of the frames, on an absolute schedule of their stamps (one due every
+    period, so 1000 Hz frames give exactly 100 Hz), restarting at a frame a period late or more (a pause, a
+    replay's loop) or early (a clock stepped back)."""
+
+    def __init__(self, hand: HandKinematics, rate_hz: float = TF_RATE_HZ):
+        self.hand = hand
+        self.poses = LinkPoses(hand)
+        self.tree = HandTransforms.of(self.poses, prefix=PH_FRAME)
+        self.period_ns = round(1e9 / rate_hz)
+        self._due_ns: int | None = None
+        self.published = 0  # trees built
+
+    def due(self, stamp_ns: int) -> bool:
+        """Whether a frame stamped `stamp_ns` [ns] gets a tree (and if so, the schedule moves on)."""
+        due, period = self._due_ns, self.period_ns
+        if due is None or not due - period <= stamp_ns < due + period:
+            self._due_ns = stamp_ns + period
+            return True
+        if stamp_ns < due:
+            return False
+        self._due_ns = due + period
+        return True
+
+    def build(self, frame: HandJoints) -> bytes | None:
+        """The serialized foxglove.FrameTransforms of a stamped PH frame, stamped as it, if due; None if not due or
+        the frame is of another hand."""
+        if frame.hand != self.hand.name or len(frame.positions) != self.hand.nq:
+            return None
+        if not self.due(frame.header.stamp_ns):
+            return None
+        self.published += 1
+        return self.tree.build(*self.poses(np.asarray(frame.positions)), frame.header.stamp_ns)

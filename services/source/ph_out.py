@@ -1,0 +1,28 @@
+"""The source's PH outputs: its frames on ph/joints and, after each due one, the PH's TF tree on ph/tf."""
+
+from __future__ import annotations
+
+from shared.hands import HandKinematics
+from shared.messages import HandJoints
+from shared.nodes.source import PHTransforms
+from shared.runtime.service import ServiceContext
+from shared.transport.channels import Outlet
+
+
+class PHOut:
+    """`put(frame)` publishes a PH frame (reliable: the recorder and the metrics see every one), then, at most
+    100 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped
+    rather than queued, so a congested viewer's link can never hold the frames' loop in a put)."""
+
+    def __init__(self, ctx: ServiceContext, hand: HandKinematics):
+        self.frames = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+        self.tf = Outlet(ctx.session, ctx.keys.ph_tf, ctx.name, latest_value=True)
+        self.transforms = PHTransforms(hand)
+        self.stamper = self.frames.stamper
+        ctx.counters["tf_published"] = lambda: self.transforms.published
+
+    def put(self, frame: HandJoints) -> None:
+        self.frames.put(frame)  # the command path first; the tree uses the stamp this gave the frame
+        tree = self.transforms.build(frame)
+        if tree is not None:
+            self.tf.put_raw(tree)
