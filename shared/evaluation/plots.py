@@ -3,7 +3,7 @@
 - gains: k of every non-thumb finger over the tip-to-tip motion, a panel per hand and mapping (the paper's Fig. 4);
 - metrics: the four metrics as grouped bars, hands × mappings (Fig. 6);
 - hands_<hand>_<mapping>: line drawings of the TH link chains at the contact and grasp moments (Fig. 5);
-- sweep: the two tip-to-tip metrics against r_in, r_out and s on one hand.
+- sweep: the two tip-to-tip metrics against r_in, r_out and s on one hand, a row per metric from 0.
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ METRIC_TITLES = {
     "sphere_cartesian_error": "Cartesian error at the sphere grasp",
     "cylinder_joint_error": "joint error at the cylinder grasp",
 }
-SWEEP_UNITS = {"r_in": "m", "r_out": "m", "s": "-"}
 METRIC_UNITS = {"rad": "rad", "-": "normalised, -"}
 BASE_FONT = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8}
 
@@ -229,35 +228,66 @@ def _or_nan(value: float | None) -> float:
     return np.nan if value is None else value
 
 
+SWEEP_SCALES = {"r_in": (1e3, "mm"), "r_out": (1e3, "mm"), "s": (1.0, "-")}  # results.json's [m] shown in mm
+SWEEP_MEANINGS = {
+    "r_in": "k = 1 below this thumb–finger distance",
+    "r_out": "k = 0 beyond this thumb–finger distance",
+    "s": "outer hull scale",
+}
+SWEEP_ROWS = (
+    ("joint_error_cartesian_phase", "joint error while k = 1"),
+    ("cartesian_error_joint_phase", "Cartesian error while k = 0"),
+)
+
+
 def sweep_figure(rows: Sequence[dict[str, Any]], defaults: dict[str, float], path: Path) -> Path:
-    """The two tip-to-tip metrics against each swept parameter (left axis: joint error, right: Cartesian)."""
+    """The two tip-to-tip metrics (a row each, one scale per row from 0, so that a change reads at its true size)
+    against each swept parameter (a column each), every point labelled with its value, the hand's default marked;
+    r_in and r_out in mm."""
     parameters = list(dict.fromkeys(r["parameter"] for r in rows))
+    cols = max(1, len(parameters))
     with mpl.rc_context(BASE_FONT):
-        fig = _figure(max(11.0, 4.6 * max(1, len(parameters))), 4.0)
-        axes = np.atleast_1d(fig.subplots(1, max(1, len(parameters)), squeeze=False)).ravel()
-        for ax, parameter in zip(axes, parameters):
+        fig = _figure(max(11.0, 3.7 * cols + 0.6), 5.6)
+        axes = fig.subplots(len(SWEEP_ROWS), cols, squeeze=False, sharey="row")
+        mappings: list[str] = []
+        hands: list[str] = []
+        for c, parameter in enumerate(parameters):
             points = sorted((r for r in rows if r["parameter"] == parameter), key=lambda r: r["value"])
-            xs = [r["value"] for r in points]
-            joint = [_or_nan(r["joint_error_cartesian_phase"]) for r in points]
-            cart = [_or_nan(r["cartesian_error_joint_phase"]) for r in points]
-            ax.plot(xs, joint, "o-", color="#1f77b4", label="joint error while k = 1 [rad]")
-            ax.set_xlabel(
-                f"{parameter} [{SWEEP_UNITS.get(parameter, '-')}]"
-                + (f" ({points[0]['mapping']} mapping)" if points else "")
-            )
-            ax.set_ylabel("joint error while k = 1 [rad]", color="#1f77b4")
-            twin = ax.twinx()
-            twin.plot(xs, cart, "s--", color="#ff7f0e", label="Cartesian error while k = 0 [-]")
-            twin.set_ylabel("Cartesian error while k = 0 [-]", color="#ff7f0e")
-            if parameter in defaults:
-                ax.axvline(defaults[parameter], color="grey", ls=":", lw=1)
-            ax.grid(alpha=0.3)
-            ax.set_title(f"{points[0]['hand']} · tip-to-tip · {parameter}" if points else parameter)
+            scale, unit = SWEEP_SCALES.get(parameter, (1.0, "-"))
+            xs = [r["value"] * scale for r in points]
+            mapping = points[0]["mapping"]
+            mappings += [mapping] if mapping not in mappings else []
+            hands += [points[0]["hand"]] if points[0]["hand"] not in hands else []
+            color = MAPPING_COLORS.get(mapping, "black")
+            for r, (metric, title) in enumerate(SWEEP_ROWS):
+                ax = axes[r][c]
+                ys = [_or_nan(p[metric]) for p in points]
+                ax.plot(xs, ys, "o-", color=color, ms=4)
+                for x, y in zip(xs, ys):
+                    label, at = ("n/a", 0.0) if np.isnan(y) else (f"{y:#.3g}", y)
+                    ax.annotate(label, (x, at), textcoords="offset points", xytext=(0, 5), ha="center", fontsize=7)
+                if parameter in defaults:
+                    ax.axvline(defaults[parameter] * scale, color="grey", ls=":", lw=1)
+                ax.set_xticks(xs, [f"{x:g}" for x in xs])
+                ax.grid(alpha=0.3)
+                if c == 0:
+                    ax.set_ylabel(f"{title}\n[{METRIC_UNITS.get(UNITS[metric], UNITS[metric])}]")
+                if r == 0:
+                    ax.set_title(f"{parameter} ({mapping} mapping)")
+                else:
+                    meaning = SWEEP_MEANINGS.get(parameter)
+                    ax.set_xlabel(f"{parameter} [{unit}]" + (f": {meaning}" if meaning else ""))
+        for r, (metric, _) in enumerate(SWEEP_ROWS):
+            top = np.nanmax([_or_nan(p[metric]) for p in rows] + [0.0]) or 1.0
+            axes[r][0].set_ylim(0, top * 1.3)  # from 0, room for the labels
         handles = [
-            Line2D([], [], color="#1f77b4", marker="o", label="joint error while k = 1 [rad] (left axis)"),
-            Line2D([], [], color="#ff7f0e", marker="s", ls="--", label="Cartesian error while k = 0 [-] (right axis)"),
-            Line2D([], [], color="grey", ls=":", label="the hand's default"),
+            Line2D([], [], color=MAPPING_COLORS.get(m, "black"), marker="o", ms=4, label=f"{m} mapping")
+            for m in mappings
         ]
-        fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
-        fig.suptitle("Sensitivity of the tip-to-tip metrics to the transition parameters")
+        handles.append(Line2D([], [], color="grey", ls=":", label="the hand's default"))
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
+        fig.suptitle(
+            f"{', '.join(hands)} · tip-to-tip: the two metrics against each transition parameter\n"
+            "(one changed at a time, the others at the hand's default; lower is better)"
+        )
         return _save(fig, path)
