@@ -9,7 +9,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from shared.hands import load_hand
-from shared.messages import HandJoints, HandState, JointCommand, Stamper
+from shared.messages import Control, HandJoints, HandState, JointCommand, Stamper
 from shared.nodes.recorder import RecorderNode
 from shared.transport.keys import Keys
 
@@ -39,3 +39,26 @@ def test_every_hand_gets_its_joint_names_once(tmp_path: Path) -> None:
         record = by_name[f"joint_names/{kin.name}"]
         assert json.loads(record["joint_names"]) == list(kin.joint_names)
         assert len(kin.joint_names) == len(kin.neutral())
+
+
+def test_the_recording_starts_at_the_first_control_or_primary_hand_message(tmp_path: Path) -> None:
+    """A simulator's idle states and the services' status before the START are the paused lead-in: counted, not
+    written; from the START on, everything is."""
+    keys = Keys("v")
+    node = RecorderNode(keys, tmp_path, 0.05, {})
+    stamper = Stamper("test")
+    allegro = load_hand("allegro")
+
+    def send(key: str, msg) -> None:
+        stamper.stamp(msg, T0)
+        node.on_message(key, msg.SerializeToString(), T0)
+
+    for _ in range(5):
+        send(keys.state("allegro"), HandState(hand="allegro", positions=allegro.neutral().tolist()))
+    send(keys.control, Control(action=Control.START))
+    send(keys.state("allegro"), HandState(hand="allegro", positions=allegro.neutral().tolist()))
+    summary = node.close()
+    assert summary["lead_in_skipped"] == 5 and summary["messages"] == 2
+    with (tmp_path / "session.mcap").open("rb") as f:
+        topics = [channel.topic for _, channel, _ in make_reader(f).iter_messages()]
+    assert topics == [keys.control, keys.state("allegro")]

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from rerun.chunk import RrdReader
 
-from shared.messages import HandState
+from shared.messages import Control, HandState
 from shared.recording.reader import decode_recorded, iter_recorded
 
 pytestmark = pytest.mark.graph
@@ -80,6 +80,15 @@ def test_every_recorded_channel_decodes_with_its_schema(run: dict) -> None:
     assert {"ph/joints", "th/allegro/command", "th/allegro/mapping", "th/allegro/state"} <= kinds
     # The metrics logger and the recorder get the same reliable stream: the summary counts what was recorded.
     assert counts["handmap/run/ph/joints"] == run["summary"]["rates_hz"]["ph/joints"]["messages"]
+
+
+def test_the_recording_starts_with_the_runs_start(run: dict) -> None:
+    """Not with the paused lead-in: the first message written is the START (or a PH frame just after it), and
+    nothing of the simulator's idle states before it."""
+    first = next(iter_recorded(run["out"] / "session.mcap"))
+    assert first.topic in ("handmap/run/control", "handmap/run/ph/joints"), first.topic
+    if first.topic.endswith("/control"):
+        assert decode_recorded(first).action == Control.START
 
 
 def test_rrd_holds_the_hands_gains_and_latencies(run: dict) -> None:

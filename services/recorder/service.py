@@ -41,6 +41,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     observer = QueuedObserver(ctx.session, ctx.keys.observed, node.on_message, ctx.rejections, on_failure=ctx.stop.set)
     ctx.counters["messages_written"] = lambda: node.writer.messages
     ctx.counters["bytes_written"] = lambda: node.writer.bytes
+    ctx.counters["lead_in_skipped"] = lambda: node.lead_in_skipped
     ctx.counters["backlog_max"] = lambda: observer.backlog_max
     observer.start()
     ctx.ready()

@@ -1,6 +1,11 @@
 """The recorder's logic: every message of a session into one MCAP file, the bytes as sent, with their schemas and
 the publisher's stamp and sequence number; and, for tools that read the file without handmap (Foxglove, ROS
-bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`)."""
+bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`).
+
+The recording starts with the session's first control message or primary-hand message (the START of `handmap
+run`, or the first frame of a source that runs at once): what the graph publishes while it waits for them (a
+simulator's idle states, the services' start-up status) is counted as `lead_in_skipped`, not written, so that a
+10 s run is a 10 s recording."""
 
 from __future__ import annotations
 
@@ -52,6 +57,9 @@ class RecorderNode:
         # Only the header is parsed (and checked) of a handmap message once its hand is named: the bytes are
         # written as sent; HANDMAP_RECORDER_DECODE=full parses every message in full, as before.
         self.header_only = os.environ.get("HANDMAP_RECORDER_DECODE", "header") != "full"
+        self.started = False
+        self.lead_in_skipped = 0
+        self._starts = (keys.control, f"{keys.prefix}/ph/")
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         """Write one message; what does not decode is rejected, never written. Raises RecordingError when the file
@@ -59,6 +67,11 @@ class RecorderNode:
         kind = self.keys.message_type(key)
         if kind is None:
             return
+        if not self.started:
+            if not key.startswith(self._starts):
+                self.lead_in_skipped += 1
+                return
+            self.started = True
         try:
             has_header = self._has_header.get(kind)
             if has_header is None:
@@ -120,7 +133,12 @@ class RecorderNode:
 
     def close(self) -> dict[str, object]:
         self.writer.close()
-        return {"file": str(self.writer.path), "messages": self.writer.messages, "bytes": self.writer.bytes}
+        return {
+            "file": str(self.writer.path),
+            "messages": self.writer.messages,
+            "bytes": self.writer.bytes,
+            "lead_in_skipped": self.lead_in_skipped,
+        }
 
 
 _HEADER_TAG = 0x0A  # field 1, length-delimited: every handmap message's header, which protobuf writes first
