@@ -73,7 +73,10 @@ class Histogram:
 
     def __init__(self) -> None:
         self._inv = 1.0 / math.log(self.RATIO)
-        self.counts = np.zeros(int(math.log(self.TOP_NS) * self._inv) + 2, dtype=np.int64)
+        # A list, not an array: `add` runs for every message, and a numpy element update costs several times a
+        # list's (the metrics logger's largest single cost at 1 kHz).
+        self._counts = [0] * (int(math.log(self.TOP_NS) * self._inv) + 2)
+        self._last = len(self._counts) - 1
         self.count = 0
         self.max = -math.inf
         self.min = math.inf
@@ -86,13 +89,19 @@ class Histogram:
         if value_ns < self.min:
             self.min = value_ns
         if value_ns < 1.0:
-            self.counts[0] += 1
+            self._counts[0] += 1
         else:
-            self.counts[min(int(math.log(value_ns) * self._inv) + 1, len(self.counts) - 1)] += 1
+            i = int(math.log(value_ns) * self._inv) + 1
+            self._counts[i if i < self._last else self._last] += 1
+
+    @property
+    def counts(self) -> np.ndarray:
+        """The count of each bin."""
+        return np.array(self._counts, dtype=np.int64)
 
     def centers(self) -> np.ndarray:
         """The value each bin stands for [ns]: 0 for the first, the geometric middle of the others."""
-        i = np.arange(len(self.counts), dtype=float)
+        i = np.arange(len(self._counts), dtype=float)
         return np.where(i == 0, 0.0, self.RATIO ** (i - 0.5))
 
     def percentile(self, q: float) -> float:

@@ -16,6 +16,7 @@ handmap/<session>/alive/<service>        liveliness tokens
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from dataclasses import dataclass
@@ -122,19 +123,24 @@ class Keys:
 
     def message_type(self, key: str) -> type[Message] | None:
         """The message type published on a key of this session, or None for keys that carry no data."""
-        rest = key.removeprefix(self.prefix + "/")
-        if rest == key:
-            return None
-        if rest.startswith("ph/"):
-            return PH_STREAM_TYPES.get(rest[3:])
-        if rest == "control":
-            return Control
-        parts = rest.split("/")
-        if len(parts) == 2 and parts[0] == "status":
-            return ServiceStatus
-        if len(parts) == 3 and parts[0] == "th":
-            return STREAM_TYPES.get(parts[2])
+        return _message_type(self.prefix, key)
+
+
+@functools.lru_cache(maxsize=4096)  # an observer asks for every message; a session has a few dozen keys
+def _message_type(prefix: str, key: str) -> type[Message] | None:
+    rest = key.removeprefix(prefix + "/")
+    if rest == key:
         return None
+    if rest.startswith("ph/"):
+        return PH_STREAM_TYPES.get(rest[3:])
+    if rest == "control":
+        return Control
+    parts = rest.split("/")
+    if len(parts) == 2 and parts[0] == "status":
+        return ServiceStatus
+    if len(parts) == 3 and parts[0] == "th":
+        return STREAM_TYPES.get(parts[2])
+    return None
 
 
 PH_STREAM_TYPES: dict[str, type[Message]] = {
