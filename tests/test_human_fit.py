@@ -12,10 +12,11 @@ from shared.hands import load_hand
 from shared.human.chains import chain_points, chain_points_and_jacobian, ph_geometry
 from shared.human.filters import OneEuroFilter
 from shared.human.fit import FITTED_POINTS, KeypointFitter
+from shared.human.fit_kernel import _limited_flexions, _projected_step
 from shared.human.keypoint_files import load_keypoints
 from shared.human.layouts import DIGIT_POINTS, TIPS
 from shared.human.motions import contact_pose
-from shared.human.pinch import FINGERS, PinchCalibration, pinch_weight
+from shared.human.pinch import FINGERS, PinchCalibration, _gram, _solve_pair, pinch_weight
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"
@@ -224,6 +225,40 @@ def test_pinch_stage_array_and_float_entries_agree(ph, geometry):
         out = fitter.pinch_stage.apply(r.q_fit, r.human_distance)
         np.testing.assert_array_equal(out.q, r.q)
         np.testing.assert_allclose(out.ph_distance, r.ph_distance, atol=1e-15)
+
+
+def test_pinch_two_finger_block_solve_matches_the_full_dual_system():
+    """The two-finger step's 3×3-block (Schur) solve equals the 6×6 dual system's, also with a rank-1 finger."""
+    rng = np.random.default_rng(5)
+    stage = KeypointFitter(load_hand("paradigmatic")).pinch_stage
+    for k in range(300):
+        jt, j1 = (rng.normal(size=(3, 4)) * 0.05).tolist(), (rng.normal(size=(3, 4)) * 0.05).tolist()
+        j2 = rng.normal(size=(3, 4)) * 0.05
+        if k % 3 == 0:
+            j2 = np.outer([1.0, 0.3, 0.2], j2[0])  # a straight finger: its Gram matrix is singular
+        err = (rng.normal(size=6) * 0.01).tolist()
+        pair = _solve_pair(_gram(jt), _gram(j1), _gram(j2.tolist()), stage.damping, err)
+        full = stage._solve_dual(_gram(jt), [(None, j1), (None, j2.tolist())], err)
+        np.testing.assert_allclose(pair, full, rtol=1e-9, atol=1e-9 * np.abs(full).max())
+
+
+def test_finger_limited_step_matches_the_general_projected_step():
+    """`_limited_flexions` (the finger's held-joint step written out) equals `_projected_step` on its matrix."""
+    rng = np.random.default_rng(6)
+    lo, hi = [-0.4, -0.2, 0.0, 0.0], [0.4, 1.6, 1.9, 1.2]
+    for _ in range(2000):
+        t = rng.uniform(lo[1:], hi[1:])
+        jac = rng.normal(size=(6, 3)) * 0.03
+        m = jac.T @ jac + 1e-6 * np.eye(3)
+        g = rng.normal(size=3) * 1e-3
+        d = np.linalg.solve(m, g) * rng.uniform(1.0, 30.0)
+        n = t - d
+        if np.all((n >= lo[1:]) & (n <= hi[1:])):
+            continue
+        matrix = [[0.0] * 4] + [[0.0, *row] for row in m.tolist()]
+        general = _projected_step([0.1, *t], [0.0, *d], matrix, [0.0, *g], lo, hi, 1)
+        written = _limited_flexions(*t, *n, m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2], *g, lo, hi)
+        assert list(written) == general[1:]  # the same arithmetic, bit for bit
 
 
 def test_pinch_calibration():

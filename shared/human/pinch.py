@@ -15,8 +15,9 @@ The tip-to-tip vector keeps its natural direction; the IK moves the joints as li
 
 The stage runs in plain floats (the fitter calls it per frame): tips and tip Jacobians per digit
 (`fit_kernel.tip_and_jacobian`), a damped least-squares step in its dual form (a 3n×3n solve for n moved
-fingers, usually one), at most `iterations` steps; the fitter does not call it when no finger is nearer than
-`far`.
+fingers, usually one; two by 3×3 blocks), at most `iterations` steps, fewer once every tip is within `tolerance`
+of its goal or a step moved no joint by more than `settle` [rad] (a goal out of reach within the limits: more
+steps would repeat it); the fitter does not call it when no finger is nearer than `far`.
 
 Calibration (per person, a few seconds): the person touches the thumb to each finger in turn, once, firmly.
 `PinchCalibration.observe` takes every frame's person distances; `contact_distances()` gives each finger's
@@ -83,12 +84,14 @@ class PinchStage:
         tolerance: float = 0.0005,
         damping: float = 1e-6,
         max_step: float = 0.3,
+        settle: float = 1e-3,
     ):
         if not far > 0:
             raise ParameterError(f"far distance {far} m: expected > 0")
         self.geometry, self.lower, self.upper = geometry, lower, upper
         self.contact, self.far = contact_array(contact, far), far
         self.iterations, self.tolerance, self.damping, self.max_step = iterations, tolerance, damping, max_step
+        self.settle = settle
         self.contact_poses = np.asarray(contact_poses, dtype=float)  # (4, 20) [rad]
         if self.contact_poses.shape != (4, lower.size):
             raise ParameterError(f"contact poses: expected shape (4, {lower.size}), got {self.contact_poses.shape}")
@@ -112,6 +115,7 @@ class PinchStage:
             self.tolerance,
             self.damping,
             self.max_step,
+            self.settle,
         )
 
     def apply(self, q: np.ndarray, human_distance: np.ndarray) -> PinchResult:
@@ -128,6 +132,22 @@ class PinchStage:
     def _tips(self, q: list[float]) -> list[tuple[float, float, float]]:
         bases, lengths = self._bases, self._lengths
         return [digit_tip(q[4 * c : 4 * c + 4], bases[c], lengths[c], c == 0) for c in range(5)]
+
+    def _solve_dual(self, tt: list[list[float]], finger: list, err: list[float]) -> list[float]:
+        """y of (J Jᵀ + λI) y = −err over n fingers, the 3n×3n matrix written out (blocks: thumb Gram `tt`, plus
+        the finger's own on the diagonal)."""
+        n, damping = len(finger), self.damping
+        m = [[0.0] * (3 * n) for _ in range(3 * n)]
+        for i in range(n):
+            ff = _gram(finger[i][1])
+            for r in range(3):
+                row = m[3 * i + r]
+                for k in range(n):
+                    row[3 * k : 3 * k + 3] = tt[r]
+                for s_ in range(3):
+                    row[3 * i + s_] += ff[r][s_]
+                row[3 * i + r] += damping
+        return solve_spd(m, [-e for e in err], list(range(3 * n)))
 
     def _run(self, q: list[float], human: list[float]):
         tips = self._tips(q)
@@ -155,7 +175,7 @@ class PinchStage:
         lo, hi = self._lo, self._hi
         bases, lengths = self._bases, self._lengths
         tolerance, damping, max_step = self.tolerance, self.damping, self.max_step
-        steps = 0
+        steps, settled, settle = 0, False, self.settle
         while True:
             thumb_tip, jt = tip_and_jacobian(q[0:4], bases[0], lengths[0], True)
             finger = [tip_and_jacobian(q[4 * f : 4 * f + 4], bases[f], lengths[f], False) for f in fingers]
@@ -163,7 +183,7 @@ class PinchStage:
             err = []
             for (tip, _), g in zip(finger, goal):
                 err += [tip[0] - tx - g[0], tip[1] - ty - g[1], tip[2] - tz - g[2]]
-            if steps == self.iterations or max(map(abs, err)) < tolerance:
+            if steps == self.iterations or settled or max(map(abs, err)) < tolerance:
                 break
             # Rows of block i: [−J_thumb, 0 …, J_finger_i, 0 …]; (J Jᵀ + λI) y = −err, step = Jᵀ y.
             tt = _gram(jt)
@@ -176,17 +196,9 @@ class PinchStage:
                 y = solve_spd(m, [-err[0], -err[1], -err[2]], [0, 1, 2])
                 y0, y1, y2 = y
             else:
-                m = [[0.0] * (3 * n) for _ in range(3 * n)]
-                for i in range(n):
-                    ff = _gram(finger[i][1])
-                    for r in range(3):
-                        row = m[3 * i + r]
-                        for k in range(n):
-                            row[3 * k : 3 * k + 3] = tt[r]
-                        for s_ in range(3):
-                            row[3 * i + s_] += ff[r][s_]
-                        row[3 * i + r] += damping
-                y = solve_spd(m, [-e for e in err], list(range(3 * n)))
+                y = _solve_pair(tt, _gram(finger[0][1]), _gram(finger[1][1]), damping, err) if n == 2 else None
+                if y is None:
+                    y = self._solve_dual(tt, finger, err)
                 y0, y1, y2 = (sum(y[3 * i + r] for i in range(n)) for r in range(3))
             (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jt
             step = [-(a0 * y0 + b0 * y1 + c0 * y2), -(a1 * y0 + b1 * y1 + c1 * y2)]
@@ -200,14 +212,74 @@ class PinchStage:
             if biggest > max_step:  # a trust region: far tips would otherwise overshoot
                 scale = max_step / biggest
                 step = [x * scale for x in step]
+            moved = 0.0  # the largest joint motion of this step, after the limits
             for k, dx in zip(cols, step):
-                q[k] = min(max(q[k] + dx, lo[k]), hi[k])
+                new = min(max(q[k] + dx, lo[k]), hi[k])
+                moved = max(moved, abs(new - q[k]))
+                q[k] = new
+            settled = moved < settle
             steps += 1
         # The tips at the final q: the loop's own (thumb and moved fingers), the others did not move.
         for f, (tip, _) in zip(fingers, finger):
             tips[f] = tip
         distance = [math.dist(thumb_tip, t) for t in tips[1:]]
         return q, distance, natural, active, steps
+
+
+def _solve_pair(
+    t: list[list[float]], f1: list[list[float]], f2: list[list[float]], damping: float, err: list[float]
+) -> list[float] | None:
+    """y of the two-finger dual system [[T + F1 + λI, T], [T, T + F2 + λI]] y = −err by its Schur complement in
+    3×3 blocks (T the thumb's Gram matrix, F_i the fingers'): A = T + F1 + λI, S = T + F2 + λI − T A⁻¹ T,
+    y2 = S⁻¹(b2 − T A⁻¹ b1), y1 = A⁻¹ b1 − A⁻¹ T y2. None when a pivot vanishes (the caller solves the 6×6)."""
+    (t00, t01, t02), (_, t11, t12), (_, _, t22) = t
+    a00, a01, a02 = t00 + f1[0][0] + damping, t01 + f1[0][1], t02 + f1[0][2]
+    a11, a12, a22 = t11 + f1[1][1] + damping, t12 + f1[1][2], t22 + f1[2][2] + damping
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 1e-30:
+        return None
+    c11, c12, c22 = (a00 * a22 - a02 * a02) / det, (a01 * a02 - a00 * a12) / det, (a00 * a11 - a01 * a01) / det
+    c00, c01, c02 = c00 / det, c01 / det, c02 / det  # A⁻¹
+    # P = A⁻¹ T (rows), then T P = T A⁻¹ T (symmetric)
+    p00, p01, p02 = (
+        c00 * t00 + c01 * t01 + c02 * t02,
+        c00 * t01 + c01 * t11 + c02 * t12,
+        c00 * t02 + c01 * t12 + c02 * t22,
+    )
+    p10, p11, p12 = (
+        c01 * t00 + c11 * t01 + c12 * t02,
+        c01 * t01 + c11 * t11 + c12 * t12,
+        c01 * t02 + c11 * t12 + c12 * t22,
+    )
+    p20, p21, p22 = (
+        c02 * t00 + c12 * t01 + c22 * t02,
+        c02 * t01 + c12 * t11 + c22 * t12,
+        c02 * t02 + c12 * t12 + c22 * t22,
+    )
+    s00 = t00 + f2[0][0] + damping - (t00 * p00 + t01 * p10 + t02 * p20)
+    s01 = t01 + f2[0][1] - (t00 * p01 + t01 * p11 + t02 * p21)
+    s02 = t02 + f2[0][2] - (t00 * p02 + t01 * p12 + t02 * p22)
+    s11 = t11 + f2[1][1] + damping - (t01 * p01 + t11 * p11 + t12 * p21)
+    s12 = t12 + f2[1][2] - (t01 * p02 + t11 * p12 + t12 * p22)
+    s22 = t22 + f2[2][2] + damping - (t02 * p02 + t12 * p12 + t22 * p22)
+    b0, b1, b2, b3, b4, b5 = (-e for e in err)
+    u0, u1, u2 = c00 * b0 + c01 * b1 + c02 * b2, c01 * b0 + c11 * b1 + c12 * b2, c02 * b0 + c12 * b1 + c22 * b2
+    r0 = b3 - (t00 * u0 + t01 * u1 + t02 * u2)
+    r1 = b4 - (t01 * u0 + t11 * u1 + t12 * u2)
+    r2 = b5 - (t02 * u0 + t12 * u1 + t22 * u2)
+    k00, k01, k02 = s11 * s22 - s12 * s12, s02 * s12 - s01 * s22, s01 * s12 - s02 * s11
+    det = s00 * k00 + s01 * k01 + s02 * k02
+    if not det > 1e-30:
+        return None
+    k11, k12, k22 = s00 * s22 - s02 * s02, s01 * s02 - s00 * s12, s00 * s11 - s01 * s01
+    y3 = (k00 * r0 + k01 * r1 + k02 * r2) / det
+    y4 = (k01 * r0 + k11 * r1 + k12 * r2) / det
+    y5 = (k02 * r0 + k12 * r1 + k22 * r2) / det
+    y0 = u0 - (p00 * y3 + p01 * y4 + p02 * y5)
+    y1 = u1 - (p10 * y3 + p11 * y4 + p12 * y5)
+    y2 = u2 - (p20 * y3 + p21 * y4 + p22 * y5)
+    return [y0, y1, y2, y3, y4, y5]
 
 
 def _gram(j: list[list[float]]) -> list[list[float]]:
