@@ -21,7 +21,7 @@ import numpy as np
 
 from shared.errors import HandmapError
 from shared.evaluation.metrics import PHASE_METRICS, tip_contacts, trace_metrics
-from shared.evaluation.runner import EXPERIMENTS, RunSettings, make_mapper, run
+from shared.evaluation.runner import EXPERIMENTS, HYBRIDS, RunSettings, make_mapper, run
 from shared.hands import load_hand
 from shared.mapping import MODES, resolve_parameters
 from shared.metrics.quality import Quality
@@ -81,6 +81,9 @@ class Job:
     settings: RunSettings
     overrides: tuple[tuple[str, float], ...] = ()  # sweep: the parameter changed
     figures: str | None = None  # folder for this job's figure of the hand at contact and grasp
+    # Experiments another job of the same hand runs for this one: (experiment, that job's mapping). The hybrids'
+    # sphere enforces the joint mapping, so it is one run per hand (`share_sphere`).
+    borrows: tuple[tuple[str, str], ...] = ()
 
     @property
     def label(self) -> str:
@@ -107,6 +110,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "series": {},
         "snapshots": [],
         "runs": {},
+        "borrows": job.borrows,
     }
     for experiment in job.experiments:
         t0 = time.perf_counter()
@@ -153,12 +157,43 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def main_jobs(config: EvalConfig, figures: str | None = None) -> list[Job]:
     """One job per hand and mapping; each draws its hand figure into `figures` (drawing is spread over the
-    workers and overlaps the other runs)."""
-    return [
-        Job("main", h, m, config.experiments, config.settings, figures=figures)
-        for h in config.hands
-        for m in config.mappings
-    ]
+    workers and overlaps the other runs), except a job that borrows a run, whose figure is drawn once it has it
+    (`report.write_figures`)."""
+    jobs = []
+    for h in config.hands:
+        provider = sphere_provider(config.mappings) if "sphere" in config.experiments else None
+        for m in config.mappings:
+            if provider is not None and m != provider and m in HYBRIDS:
+                own = tuple(e for e in config.experiments if e != "sphere")
+                jobs.append(Job("main", h, m, own, config.settings, borrows=(("sphere", provider),)))
+            else:
+                jobs.append(Job("main", h, m, config.experiments, config.settings, figures=figures))
+    return jobs
+
+
+def sphere_provider(mappings: Sequence[str]) -> str | None:
+    """The mapping whose sphere run stands for the joint mapping's and both hybrids': the hybrids enforce the
+    joint mapping there (`runner.plan`), so the three command the same joints frame by frame and the simulator
+    does the same (asserted in tests/test_eval_grasps.py); the first of joint, distance, workspace selected."""
+    return next((m for m in ("joint", *HYBRIDS) if m in mappings), None)
+
+
+def share_sphere(config: EvalConfig, results: list[dict[str, Any]]) -> None:
+    """Give every job that borrows a run the lender's entries (relabelled with the borrower's mapping, the joint
+    mapping as the one enforced), run record and snapshots, in experiment order."""
+    by_pair = {(r["hand"], r["mapping"]): r for r in results if r["kind"] == "main"}
+    for result in results:
+        for experiment, lender_mapping in result.get("borrows", ()):
+            lender = by_pair[(result["hand"], lender_mapping)]
+            for entry in lender["entries"]:
+                if entry["experiment"] == experiment:
+                    result["entries"].append({**entry, "mapping": result["mapping"], "enforced_mapping": "joint"})
+            result["runs"][experiment] = {**lender["runs"][experiment], "run_by": lender_mapping}
+            result["snapshots"] += [s for s in lender["snapshots"] if s["experiment"] == experiment]
+        if result.get("borrows"):
+            rank = {e: i for i, e in enumerate(config.experiments)}
+            result["snapshots"].sort(key=lambda s: rank[s["experiment"]])  # stable: each experiment's own order
+            result["runs"] = {e: result["runs"][e] for e in config.experiments if e in result["runs"]}
 
 
 def sweep_jobs(config: EvalConfig) -> tuple[list[Job], list[dict[str, Any]]]:
@@ -267,6 +302,7 @@ def evaluate(config: EvalConfig, progress: Progress | None = None, figures: str 
         + f" on {min(config.jobs, len(jobs) + len(extra))} process(es)"
     )
     results = execute([*jobs, *extra], config.jobs, progress.finished)
+    share_sphere(config, results)
     progress.close()
     return {
         "main": [r for r in results if r["kind"] == "main"],
