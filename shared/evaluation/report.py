@@ -52,7 +52,9 @@ The four metrics (Figure 6 of the paper):
   mappings coincide"), the hybrids run the sphere with k ≡ 0: the joint mapping. No PH motion could give that
   through the distance-based gains, whose thumb gain is 1 throughout (eq. 17). So distance, workspace and joint
   command the same joints frame by frame and give the same figures (`enforced_mapping`: joint); the Cartesian
-  baseline keeps k ≡ 1.
+  baseline keeps k ≡ 1. The suite therefore runs the sphere once per hand (the joint mapping's run, or the first
+  hybrid's without it) and reports it for all three (`runs`: `run_by`); tests/test_eval_grasps.py runs all three
+  and asserts they are identical.
 - **Objects.** The sphere is the scenario's (`scenarios.sphere_for`, the same for every mapping of a TH), chosen
   from the hand's geometry, not from any result: the PH closing mapped through the joint map gives the TH's open
   and closed poses; for a centre c, each finger's distance from c to its nearest link surface (PyBullet collision
@@ -62,8 +64,12 @@ The four metrics (Figure 6 of the paper):
   object). The cylinder keeps the scenario's size, but is placed for each TH *and mapping* where that mapping
   puts the TH thumb and index tips when the PH tips meet (a mapper-only run of the pinch to the contact; the
   midpoint of the two tips). The scenario's placement solves the pinch with the pure Cartesian mapping from the
-  joint map, which is not where the hybrids' tips meet. `contact_gain`: the index's gain k when each finger first
-  touched (1: in the Cartesian phase; 0: still on the joint map).
+  joint map, which is not where the hybrids' tips meet. Its axis is the hand frame's x (the knuckle row), across
+  the thumb–index line. `contact_gain`: the index's gain k when each finger first touched (1: in the Cartesian
+  phase; 0: still on the joint map). On some hands the index's own path crosses that meeting point before its gain
+  reaches 1 (dlr_hit2 with both hybrids, allegro with the workspace mapping: the index's links pass through the
+  point at k < 0.99 in the mapper's command, so no rod through it, whatever its axis or radius, is first touched
+  in the Cartesian phase); there the grasp is real but partly closed on the joint map, as its k shows.
 - **Motions.** tip_to_tip: the PH thumb meets index, middle, ring and little in turn (1.5 s in, 0.5 s held, 1.5 s
   out each); every TH gets the whole PH motion, its fingers following the PH fingers that drive them (3-fingered:
   index, middle; Allegro: index, middle, ring). sphere: every PH flexion joint closes uniformly over 4 s. cylinder:
@@ -190,11 +196,11 @@ def hands_caption(objects: Sequence[str]) -> str:
     return words + ". Axes in mm, in the hand frame; every panel of a figure at one scale."
 
 
-def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, drawn: Sequence[str] = ()) -> Path:
-    """`drawn`: the shapes of the objects the hand figures draw (`hand_figure_objects`)."""
+def _header_section(results: dict[str, Any]) -> list[str]:
+    """The title, what ran, and the wall time."""
     ev = results["parameters"]["evaluation"]
     t = results["timing"]
-    lines = [
+    return [
         "# handmap evaluation: the seed paper's Section 3 protocol",
         "",
         f"Hands: {', '.join(results['hands'])}. Mappings: {', '.join(results['mappings'])}. "
@@ -205,6 +211,12 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, d
         f"(the runs {t['wall_s']:.1f} s on {t['jobs']} process(es), workspace precompute included where the cache "
         "was cold; the rest, figures and files).",
         "",
+    ]
+
+
+def _results_section(results: dict[str, Any], figures: dict[str, Path]) -> list[str]:
+    """The main tables (command and simulated joints), the metrics and gains figures."""
+    lines = [
         "## Results (from the mapper's command)",
         "",
         *_table(summary_header(results), summary_rows(results)),
@@ -216,7 +228,12 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, d
         lines += ["![the four metrics](metrics.png)", ""]
     if "gains" in figures:
         lines += ["## Transition gains (tip-to-tip)", "", "![gains over time](gains.png)", ""]
-    lines += ["## Per finger", ""]
+    return lines
+
+
+def _per_finger_section(results: dict[str, Any]) -> list[str]:
+    """Each metric's per-finger values, window sizes and notes."""
+    lines = ["## Per finger", ""]
     for metric in METRICS:
         entries = [e for e in results["results"] if e["metric"] == metric]
         if not entries:
@@ -234,91 +251,108 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, d
         ]
         lines += [f"### {metric} [{UNITS[metric]}]", ""]
         lines += _table(["hand", "mapping", *fingers, "frames per finger", "note"], rows)
-    lines += ["## Which mappings coincide, and why", ""]
+    return lines
+
+
+def _coincide_section(results: dict[str, Any]) -> list[str]:
+    lines = ["## Which mappings coincide, and why", ""]
     for experiment in results["experiments"]:
         lines += [f"**{experiment}**: {COINCIDE_WHY.get(experiment, '')}.", ""]
         lines += _table(
             ["hand", "mappings with the same figures", "no figures (no grasp)"], coinciding(results, experiment)
         )
+    return lines
+
+
+def _grasps_section(results: dict[str, Any]) -> list[str]:
+    """Grasp success over the runs, and per run which TH fingers touched, when, at which index gain."""
     grasps = [e for e in results["results"] if "grasped" in e]
-    if grasps:
-        lines += ["## Grasp success (runs grasped / runs, over the hands)", ""]
-        lines += _table(["experiment", *results["mappings"], "all"], success_rows(results))
-        lines += ["## Grasps: which TH fingers touched the object, and when", ""]
-        rows = [
-            [
-                e["experiment"],
-                e["hand"],
-                e["mapping"] + (f" (runs {e['enforced_mapping']})" if e.get("enforced_mapping") else ""),
-                ", ".join(
-                    f"{f} {t:.2f} s (k {e['contact_gain'].get(f, 0.0):.2f})" for f, t in e["contact_time_s"].items()
-                )
-                or "none",
-                ", ".join(e["touching"]) or "none",
-                "yes" if e["grasped"] else "no",
-            ]
-            for e in grasps
+    if not grasps:
+        return []
+    lines = ["## Grasp success (runs grasped / runs, over the hands)", ""]
+    lines += _table(["experiment", *results["mappings"], "all"], success_rows(results))
+    lines += ["## Grasps: which TH fingers touched the object, and when", ""]
+    rows = [
+        [
+            e["experiment"],
+            e["hand"],
+            e["mapping"] + (f" (runs {e['enforced_mapping']})" if e.get("enforced_mapping") else ""),
+            ", ".join(f"{f} {t:.2f} s (k {e['contact_gain'].get(f, 0.0):.2f})" for f, t in e["contact_time_s"].items())
+            or "none",
+            ", ".join(e["touching"]) or "none",
+            "yes" if e["grasped"] else "no",
         ]
-        header = ["experiment", "hand", "mapping", "first contact (index k then)", "touching at the grasp", "grasped"]
-        lines += _table(header, rows)
-    if results["tip_contacts"]:
-        lines += ["## Tip contact (tip-to-tip): TH thumb–finger tip distance while the PH tips touch [mm]", ""]
-        rows = [
-            [
-                c["hand"],
-                c["mapping"],
-                c["finger"],
-                c["frames"],
-                c["gap_command_mm_min"],
-                c["gap_command_mm_mean"],
-                c["gap_command_mm_max"],
-                c["gap_sim_mm_mean"],
-                c["gap_sim_mm_max"],
-            ]
-            for c in results["tip_contacts"]
-        ]
-        header = [
-            "hand",
-            "mapping",
-            "finger",
-            "frames",
-            "command min",
-            "command mean",
-            "command max",
-            "sim mean",
-            "sim max",
-        ]
-        lines += _table(header, rows)
+        for e in grasps
+    ]
+    header = ["experiment", "hand", "mapping", "first contact (index k then)", "touching at the grasp", "grasped"]
+    return lines + _table(header, rows)
+
+
+def _tip_contact_section(results: dict[str, Any]) -> list[str]:
+    if not results["tip_contacts"]:
+        return []
+    lines = ["## Tip contact (tip-to-tip): TH thumb–finger tip distance while the PH tips touch [mm]", ""]
+    keys = (
+        "hand",
+        "mapping",
+        "finger",
+        "frames",
+        "gap_command_mm_min",
+        "gap_command_mm_mean",
+        "gap_command_mm_max",
+        "gap_sim_mm_mean",
+        "gap_sim_mm_max",
+    )
+    rows = [[c[k] for k in keys] for c in results["tip_contacts"]]
+    header = [
+        "hand",
+        "mapping",
+        "finger",
+        "frames",
+        "command min",
+        "command mean",
+        "command max",
+        "sim mean",
+        "sim max",
+    ]
+    return lines + _table(header, rows)
+
+
+def _hands_section(results: dict[str, Any], figures: dict[str, Path], drawn: Sequence[str]) -> list[str]:
     hand_figures = [k for k in figures if k.startswith("hands_")]
-    if hand_figures:
-        lines += ["## The hands at contact and grasp", "", hands_caption(drawn), ""]
-        for hand in results["hands"]:
-            shown = [k for k in hand_figures if k.startswith(f"hands_{hand}_")]
-            if shown:
-                lines += [f"### {hand}", ""] + [f"![{k[6:]}]({figures[k].name})" for k in shown] + [""]
+    if not hand_figures:
+        return []
+    lines = ["## The hands at contact and grasp", "", hands_caption(drawn), ""]
+    for hand in results["hands"]:
+        shown = [k for k in hand_figures if k.startswith(f"hands_{hand}_")]
+        if shown:
+            lines += [f"### {hand}", ""] + [f"![{k[6:]}]({figures[k].name})" for k in shown] + [""]
+    return lines
+
+
+def _sweep_section(results: dict[str, Any], figures: dict[str, Path]) -> list[str]:
     sweep = results.get("sweep")
-    if sweep and sweep["points"]:
-        lines += [
-            f"## Sensitivity ({sweep['hand']}, tip-to-tip, mapper only)",
-            "",
-            "Each parameter varied alone, the others at the hand's defaults.",
-            "",
-        ]
-        rows = [
-            [
-                p["parameter"],
-                p["value"],
-                p["mapping"],
-                p["joint_error_cartesian_phase"],
-                p["cartesian_error_joint_phase"],
-            ]
-            for p in sweep["points"]
-        ]
-        header = ["parameter", "value", "mapping", *(f"{m} [{UNITS[m]}]" for m in PHASE_METRICS)]
-        lines += _table(header, rows)
-        if "sweep" in figures:
-            lines += ["![sensitivity sweep](sweep.png)", ""]
-    lines += ["## Definitions", "", DEFINITIONS, "## Parameters", ""]
+    if not (sweep and sweep["points"]):
+        return []
+    lines = [
+        f"## Sensitivity ({sweep['hand']}, tip-to-tip, mapper only)",
+        "",
+        "Each parameter varied alone, the others at the hand's defaults.",
+        "",
+    ]
+    keys = ("parameter", "value", "mapping", "joint_error_cartesian_phase", "cartesian_error_joint_phase")
+    rows = [[p[k] for k in keys] for p in sweep["points"]]
+    header = ["parameter", "value", "mapping", *(f"{m} [{UNITS[m]}]" for m in PHASE_METRICS)]
+    lines += _table(header, rows)
+    if "sweep" in figures:
+        lines += ["![sensitivity sweep](sweep.png)", ""]
+    return lines
+
+
+def _definitions_section(results: dict[str, Any]) -> list[str]:
+    """The definitions, every run's mapping parameters, the evaluation settings and the software."""
+    ev = results["parameters"]["evaluation"]
+    lines = ["## Definitions", "", DEFINITIONS, "## Parameters", ""]
     params = results["parameters"]["mapping"]
     names = list(dict.fromkeys(k for per_hand in params.values() for p in per_hand.values() for k in p))
     rows = [
@@ -329,6 +363,23 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, d
     lines += _table(["hand", "mapping", *[n for n in names if n != "mode"]], rows)
     lines += ["Evaluation: " + ", ".join(f"{k} = {v}" for k, v in ev.items() if k != "sweep_values"), ""]
     lines += ["## Software", "", *[f"- {k}: {v}" for k, v in results["software"].items()], ""]
+    return lines
+
+
+def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, drawn: Sequence[str] = ()) -> Path:
+    """report.md, section by section. `drawn`: the shapes of the objects the hand figures draw
+    (`hand_figure_objects`)."""
+    lines = [
+        *_header_section(results),
+        *_results_section(results, figures),
+        *_per_finger_section(results),
+        *_coincide_section(results),
+        *_grasps_section(results),
+        *_tip_contact_section(results),
+        *_hands_section(results, figures, drawn),
+        *_sweep_section(results, figures),
+        *_definitions_section(results),
+    ]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
