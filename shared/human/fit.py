@@ -3,15 +3,16 @@
 One frame: check the points (`keypoint_checks`), mirror a left hand, estimate the palm frame (`palm`), take
 the person's link lengths (`geometry`, calibrated over the first frames), start each digit from the previous
 frame's angles (or, on the first frame, after a jump or a poor warm result, from its bone directions: closed
-form in `fit_kernel`, clamped to the PH's limits base to tip), refine them by damped Gauss–Newton steps within
+form in `fit_kernel`, clamped to the PH's limits base to tip; a poor warm result no worse than one whose
+restart lost keeps the warm start, see README), refine them by damped Gauss–Newton steps within
 the limits on the positions of every joint and tip after the digit bases (per digit in plain floats,
 `fit_kernel`; digits share no joint), then make the person's thumb–finger contacts the PH's (`pinch`). The
 joint angles are the PH's; the positions are the person's, so the residual measures how well the PH's joint
 structure explains this hand.
 
 `KeypointFitter` carries what spans frames (the calibration, the previous solution and points for the warm
-start, the previous time stamp); it knows no transport and no clock beyond the frame times it
-is given. Filtering (`filters.OneEuroFilter`) is the caller's choice, before the fit.
+start, the costs at which restarts lost, the previous time stamp); it knows no transport and no clock beyond
+the frame times it is given. Filtering (`filters.OneEuroFilter`) is the caller's choice, before the fit.
 """
 
 from __future__ import annotations
@@ -111,6 +112,8 @@ class KeypointFitter:
         self.calibration = LengthCalibration(calibration_frames)
         self._previous: list[float] = self.ph.neutral().tolist()
         self._warm = False  # the first frame starts from the closed form
+        # per digit, the warm cost [m²] at which its last residual restart lost (0: none): no restart below it
+        self._held = [0.0] * 5
         self.warm_start, self.restart_residual, self.restart_motion = warm_start, restart_residual, restart_motion
         self._rows: list[list[float]] = []
         self._lo = self.ph.lower.reshape(5, 4).tolist()
@@ -172,6 +175,7 @@ class KeypointFitter:
         fitted = [0.0] * 63  # (21, 3) flat, palm frame; the wrist stays at the origin
         residual = [0.0] * 21
         previous, warm, retry2 = self._previous, self._warm, self.restart_residual**2 * 3
+        held = list(self._held)
         moved, jump2 = self._rows, self.restart_motion**2
         for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
             base, p1, p2, p3 = rows[ib], rows[i1], rows[i2], rows[i3]
@@ -191,7 +195,8 @@ class KeypointFitter:
                 fit_c = kernel(
                     previous[4 * c : 4 * c + 4], base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping
                 )
-                cold = cold or fit_c[2] > retry2
+                jumped = cold
+                cold = cold or (fit_c[2] > retry2 and fit_c[2] > held[c])
             if cold:  # from the closed-form start (first frame, or the warm start ended far from the points)
                 start_c = start_angles(base, p1, p2, p3, thumb, previous[4 * c])
                 q_s = clamp_start(start_c, lo[c], hi[c], thumb)
@@ -199,6 +204,8 @@ class KeypointFitter:
                     fit_s = kernel(q_s, base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping)
                 else:
                     fit_s = score(q_s, base, p1, p2, p3, lengths[c], thumb)
+                if warm and not jumped:  # a residual restart: hold off the next while the warm result is no worse
+                    held[c] = 0.0 if fit_s[2] < fit_c[2] else fit_c[2]
                 if not warm or fit_s[2] < fit_c[2]:
                     fit_c = fit_s
             q_c, (u1, u2, u3), _, (residual[i1], residual[i2], residual[i3]) = fit_c
@@ -218,7 +225,7 @@ class KeypointFitter:
             q_out, active = q_fit, np.zeros(4, dtype=bool)
             ph_distance = np.array([math.dist(ph_tips[0], tip) for tip in ph_tips[1:]])
         at_limit = (q_fit <= self._lower_eps) | (q_fit >= self._upper_eps)
-        self._previous, self._warm, self._rows = q, self.warm_start, rows
+        self._previous, self._warm, self._rows, self._held = q, self.warm_start, rows, held
         if t is not None:
             self.last_time = t
         if self.side == "left":
