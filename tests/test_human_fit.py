@@ -16,7 +16,7 @@ from shared.human.fit_kernel import _limited_flexions, _projected_step
 from shared.human.keypoint_files import load_keypoints
 from shared.human.layouts import DIGIT_POINTS, TIPS
 from shared.human.motions import contact_pose
-from shared.human.pinch import FINGERS, PinchCalibration, _gram, _solve_pair, pinch_weight
+from shared.human.pinch import FINGERS, PinchCalibration, _gram, _solve_pair, calibrate_contact, pinch_weight
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"
@@ -267,6 +267,22 @@ def test_pinch_calibration():
         cal.observe(np.array(d))
     contact = cal.contact_distances()
     np.testing.assert_allclose(contact, [0.009, 0.015, 0.010, 0.007])  # ring never pinched: the default
+
+
+def test_pinch_calibration_from_a_recording(ph):
+    """`calibrate_contact` on keypoints takes the fit's own person distances, skips frames that fail the checks."""
+    points = load_keypoints(KEYPOINTS).points[:200].copy()
+    points[5] = np.nan  # no hand
+    points[6] *= 10.0  # bones far too long
+    fitter, expected = KeypointFitter(ph), PinchCalibration()
+    for i, frame in enumerate(points):
+        if i not in (5, 6):
+            expected.observe(fitter.fit(frame).human_distance)
+    contact = calibrate_contact(points)
+    np.testing.assert_allclose(contact, expected.contact_distances(), rtol=1e-12)
+    mirrored = calibrate_contact(points * [-1.0, 1.0, 1.0], side="left")
+    np.testing.assert_allclose(mirrored, contact, rtol=1e-12)
+    assert KeypointFitter(ph, contact_distance=contact).pinch_stage.contact.tolist() == contact.tolist()
 
 
 # --- filter ----------------------------------------------------------------------------------------------------

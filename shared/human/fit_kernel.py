@@ -380,6 +380,8 @@ def fit_thumb(
     x0, y0, z0 = p1[0] - bx, p1[1] - by, p1[2] - bz
     x1, y1, z1 = p2[0] - bx, p2[1] - by, p2[2] - bz
     x2, y2, z2 = p3[0] - bx, p3[1] - by, p3[2] - bz
+    lo0, lo1, lo2, lo3 = lo
+    hi0, hi1, hi2, hi3 = hi
     cos, sin = math.cos, math.sin
     for _ in range(iterations):
         sa, ca = sin(a), cos(a)
@@ -415,7 +417,13 @@ def fit_thumb(
         g3 = pu * e2u + pw * e2w + pz * e2z
         matrix = [[m00, m01, m02, m03], [m01, m11, m12, m13], [m02, m12, m22, m23], [m03, m13, m23, m33]]
         g = [g0, g1, g2, g3]
-        a, t1, t2, t3 = _projected_step([a, t1, t2, t3], _solve4(matrix, g), matrix, g, lo, hi, 0)
+        step = _solve4(matrix, g)
+        d0, d1, d2, d3 = step
+        n0, n1, n2, n3 = a - d0, t1 - d1, t2 - d2, t3 - d3
+        if lo0 <= n0 <= hi0 and lo1 <= n1 <= hi1 and lo2 <= n2 <= hi2 and lo3 <= n3 <= hi3:
+            a, t1, t2, t3 = n0, n1, n2, n3
+        else:
+            a, t1, t2, t3 = _projected_step([a, t1, t2, t3], step, matrix, g, lo, hi, 0)
     return score([a, t1, t2, t3], base, p1, p2, p3, lengths, True)
 
 

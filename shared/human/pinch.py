@@ -32,9 +32,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.errors import ParameterError
+from shared.errors import MessageError, ParameterError
 from shared.human.chains import ChainGeometry
 from shared.human.fit_kernel import digit_tip, solve_spd, tip_and_jacobian
+from shared.human.keypoint_checks import checked_frame
+from shared.human.layouts import MEDIAPIPE21, TIPS
 
 FINGERS = ("index", "middle", "ring", "little")
 DEFAULT_CONTACT = 0.010  # [m] for mediapipe21
@@ -305,6 +307,17 @@ class PinchCalibration:
         """Take one frame's person thumb–finger distances (4,) [m]."""
         np.minimum(self.smallest, human_distance, out=self.smallest)
 
+    def observe_points(self, points: np.ndarray, side: str = "right", layout: str = MEDIAPIPE21) -> bool:
+        """Take one frame of keypoints (N, 3) [m] in `layout`: its thumb–finger tip distances, if the frame passes
+        the fit's checks (`keypoint_checks`); False (and nothing taken) for one that does not."""
+        try:
+            palm = checked_frame(points, side, layout)[3]
+        except MessageError:
+            return False
+        tips = palm[TIPS]
+        self.observe(np.sqrt(((tips[1:] - tips[0]) ** 2).sum(axis=1)))
+        return True
+
     def contact_distances(
         self, margin: float = 0.003, default: float = DEFAULT_CONTACT, ceiling: float = 0.025
     ) -> np.ndarray:
@@ -314,3 +327,13 @@ class PinchCalibration:
         """
         c = self.smallest + margin
         return np.where(np.isfinite(self.smallest) & (c <= ceiling), c, default)
+
+
+def calibrate_contact(frames: np.ndarray, side: str = "right", layout: str = MEDIAPIPE21) -> np.ndarray:
+    """(4,) per-finger contact distances [m] (index, middle, ring, little) from a calibration recording: keypoints
+    (T, N, 3) [m] of the person touching the thumb to each finger once (`PinchCalibration`). Frames without a
+    hand (NaN) or failing the fit's checks are skipped; `KeypointFitter(contact_distance=...)` takes the result."""
+    calibration = PinchCalibration()
+    for points in frames:
+        calibration.observe_points(points, side, layout)
+    return calibration.contact_distances()
