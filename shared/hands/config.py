@@ -146,8 +146,40 @@ def load_hand_config(folder: Path) -> HandConfig:
         raise HandConfigError(f"{where}: role must be one of {ROLES}, got {role!r}")
     urdf = folder / raw.get("urdf", "hand.urdf")
     frame = _frame(_need(raw, "frame", dict, where), f"{where} [frame]")
+    fingers = _fingers(_need(raw, "fingers", dict, where), where)
+    all_joints = [j for f in fingers for j in f.joints]
+    coupled = _coupled(raw.get("coupled", {}), all_joints, where)
+    joint_map = _joint_map(raw.get("joint_map", {}), where)
+    if role == "target":
+        actuated = [j for j in all_joints if j not in coupled]
+        missing = [j for j in actuated if j not in joint_map]
+        if missing:
+            raise HandConfigError(f"{where}: [joint_map] has no entry for actuated joint(s) {missing}")
+        extra = [j for j in joint_map if j not in actuated]
+        if extra:
+            raise HandConfigError(f"{where}: [joint_map] names {extra}, which are not actuated joints of the fingers")
+    held = _held(raw.get("held", {}), all_joints, where)
+    mapping = raw.get("mapping", {})
+    if not isinstance(mapping, dict):
+        raise HandConfigError(f"{where}: [mapping] must be a table")
+    return HandConfig(
+        name=name,
+        title=raw.get("title", name),
+        role=role,
+        approximation=bool(raw.get("approximation", False)),
+        folder=folder,
+        urdf=urdf,
+        frame=frame,
+        fingers=tuple(fingers),
+        coupled=MappingProxyType(coupled),
+        joint_map=MappingProxyType(joint_map),
+        mapping=MappingProxyType(mapping),
+        held=MappingProxyType(held),
+    )
 
-    fingers_raw = _need(raw, "fingers", dict, where)
+
+def _fingers(fingers_raw: dict, where: str) -> tuple[Finger, ...]:
+    """The [fingers] tables: names, joints (each in one finger only), tips, bases, sources; a thumb among them."""
     if not fingers_raw:
         raise HandConfigError(f"{where}: [fingers] must name at least one finger")
     fingers = []
@@ -182,9 +214,13 @@ def load_hand_config(folder: Path) -> HandConfig:
     all_joints = [j for f in fingers for j in f.joints]
     if len(set(all_joints)) != len(all_joints):
         raise HandConfigError(f"{where}: a joint is listed in more than one finger")
+    return tuple(fingers)
 
+
+def _coupled(tables: dict, all_joints: list[str], where: str) -> dict[str, tuple[str, float, float]]:
+    """[coupled]: joint -> (driver, multiplier, offset), both joints of the fingers."""
     coupled = {}
-    for joint, table in raw.get("coupled", {}).items():
+    for joint, table in tables.items():
         cwhere = f"{where} [coupled.{joint}]"
         if not isinstance(table, dict):
             raise HandConfigError(f"{cwhere}: must be a table {{ driver = ..., multiplier = ..., offset = ... }}")
@@ -196,9 +232,13 @@ def load_hand_config(folder: Path) -> HandConfig:
         if joint not in all_joints or driver not in all_joints:
             raise HandConfigError(f"{cwhere}: joint and driver must be joints of the fingers")
         coupled[joint] = (driver, mult, off)
+    return coupled
 
+
+def _joint_map(entries: dict, where: str) -> dict[str, JointMapEntry]:
+    """[joint_map]: target joint -> the primary joint it copies, with scale and offset."""
     joint_map = {}
-    for joint, entry in raw.get("joint_map", {}).items():
+    for joint, entry in entries.items():
         mwhere = f"{where} [joint_map] {joint}"
         if isinstance(entry, str):
             entry = {"from": entry}
@@ -208,40 +248,18 @@ def load_hand_config(folder: Path) -> HandConfig:
         if not all(isinstance(v, int | float) and math.isfinite(v) for v in (scale, offset)):
             raise HandConfigError(f"{mwhere}: scale and offset must be finite numbers")
         joint_map[joint] = JointMapEntry(_need(entry, "from", str, mwhere), float(scale), float(offset))
-    if role == "target":
-        actuated = [j for j in all_joints if j not in coupled]
-        missing = [j for j in actuated if j not in joint_map]
-        if missing:
-            raise HandConfigError(f"{where}: [joint_map] has no entry for actuated joint(s) {missing}")
-        extra = [j for j in joint_map if j not in actuated]
-        if extra:
-            raise HandConfigError(f"{where}: [joint_map] names {extra}, which are not actuated joints of the fingers")
+    return joint_map
 
-    held = {}
-    held_raw = raw.get("held", {})
+
+def _held(held_raw: object, all_joints: list[str], where: str) -> dict[str, float]:
+    """[held]: joints outside the fingers (a wrist) held at an angle [rad]."""
     if not isinstance(held_raw, dict):
         raise HandConfigError(f"{where}: [held] must be a table of joint = angle [rad]")
+    held = {}
     for joint, value in held_raw.items():
         if not (isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)):
             raise HandConfigError(f"{where} [held] {joint}: must be a finite angle [rad], got {value!r}")
         if joint in all_joints:
             raise HandConfigError(f"{where} [held] {joint}: a joint of a finger cannot be held")
         held[joint] = float(value)
-
-    mapping = raw.get("mapping", {})
-    if not isinstance(mapping, dict):
-        raise HandConfigError(f"{where}: [mapping] must be a table")
-    return HandConfig(
-        name=name,
-        title=raw.get("title", name),
-        role=role,
-        approximation=bool(raw.get("approximation", False)),
-        folder=folder,
-        urdf=urdf,
-        frame=frame,
-        fingers=tuple(fingers),
-        coupled=MappingProxyType(coupled),
-        joint_map=MappingProxyType(joint_map),
-        mapping=MappingProxyType(mapping),
-        held=MappingProxyType(held),
-    )
+    return held
