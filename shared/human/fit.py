@@ -26,7 +26,7 @@ import numpy as np
 from shared.errors import ParameterError
 from shared.hands import HandKinematics, load_hand
 from shared.human.chains import ph_geometry
-from shared.human.fit_kernel import clamp_start, digit_tip, fit_finger, fit_thumb, score, start_angles
+from shared.human.fit_kernel import clamp_start, fit_finger, fit_thumb, score, start_angles
 from shared.human.geometry import LengthCalibration, link_lengths_floats
 from shared.human.keypoint_checks import (
     BONE_LENGTH_RANGE,
@@ -118,9 +118,14 @@ class KeypointFitter:
         self._rows: list[list[float]] = []
         self._lo = self.ph.lower.reshape(5, 4).tolist()
         self._hi = self.ph.upper.reshape(5, 4).tolist()
-        self._lower_eps, self._upper_eps = self.ph.lower + 1e-9, self.ph.upper - 1e-9
         self._ph_bases = self.ph_geometry.bases.tolist()
         self._ph_lengths = self.ph_geometry.lengths.tolist()
+        # per digit: index, base point, thumb?, its kernel, its limits [rad], the PH's own base and lengths [m]
+        self._digits = [
+            (c, row[0], c == 0, fit_thumb if c == 0 else fit_finger, self._lo[c], self._hi[c], ph)
+            for c, row, ph in zip(range(5), _DIGIT_ROWS, zip(self._ph_bases, self._ph_lengths))
+        ]
+        self._lower_eps, self._upper_eps = self.ph.lower + 1e-9, self.ph.upper - 1e-9
         self.last_time: float | None = None
 
     def set_contact_distance(self, contact_distance: float | np.ndarray) -> None:
@@ -170,20 +175,20 @@ class KeypointFitter:
         origin, rotation, rows = self._frame(points)
         calibration = self.calibration
         lengths = calibration.floats if calibration.done else calibration.update_floats(link_lengths_floats(rows))
-        lo, hi, iterations, damping = self._lo, self._hi, self.iterations, self.damping
+        iterations, damping = self.iterations, self.damping
         q: list[float] = []
-        fitted = [0.0] * 63  # (21, 3) flat, palm frame; the wrist stays at the origin
-        residual = [0.0] * 21
+        fitted = [0.0, 0.0, 0.0]  # (21, 3) flat, palm frame; the wrist stays at the origin
+        residual = [0.0]
         previous, warm, retry2 = self._previous, self._warm, self.restart_residual**2 * 3
         held = list(self._held)
         moved, jump2 = self._rows, self.restart_motion**2
-        for c, (ib, i1, i2, i3) in enumerate(_DIGIT_ROWS):
-            base, p1, p2, p3 = rows[ib], rows[i1], rows[i2], rows[i3]
-            thumb = c == 0
-            kernel = fit_thumb if thumb else fit_finger
+        ph_tips = []
+        for c, ib, thumb, kernel, lo_c, hi_c, ph in self._digits:
+            base, p1, p2, p3 = rows[ib : ib + 4]  # a digit's four points are consecutive
+            lengths_c = lengths[c]
             cold = not warm
             if warm:  # from the previous frame's solution, unless the digit's points jumped since
-                m1, m2, m3 = moved[i1], moved[i2], moved[i3]
+                _, m1, m2, m3 = moved[ib : ib + 4]
                 x, y, z = p1[0] - m1[0], p1[1] - m1[1], p1[2] - m1[2]
                 cold = x * x + y * y + z * z > jump2
                 if not cold:
@@ -193,35 +198,34 @@ class KeypointFitter:
                         x, y, z = p3[0] - m3[0], p3[1] - m3[1], p3[2] - m3[2]
                         cold = x * x + y * y + z * z > jump2
                 fit_c = kernel(
-                    previous[4 * c : 4 * c + 4], base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping
+                    previous[4 * c : 4 * c + 4], base, p1, p2, p3, lengths_c, lo_c, hi_c, iterations, damping, ph
                 )
                 jumped = cold
                 cold = cold or (fit_c[2] > retry2 and fit_c[2] > held[c])
             if cold:  # from the closed-form start (first frame, or the warm start ended far from the points)
-                start_c = start_angles(base, p1, p2, p3, thumb, previous[4 * c])
-                q_s = clamp_start(start_c, lo[c], hi[c], thumb)
+                q_s = clamp_start(start_angles(base, p1, p2, p3, thumb, previous[4 * c]), lo_c, hi_c, thumb)
                 if iterations:
-                    fit_s = kernel(q_s, base, p1, p2, p3, lengths[c], lo[c], hi[c], iterations, damping)
+                    fit_s = kernel(q_s, base, p1, p2, p3, lengths_c, lo_c, hi_c, iterations, damping, ph)
                 else:
-                    fit_s = score(q_s, base, p1, p2, p3, lengths[c], thumb)
+                    fit_s = score(q_s, base, p1, p2, p3, lengths_c, thumb, ph)
                 if warm and not jumped:  # a residual restart: hold off the next while the warm result is no worse
                     held[c] = 0.0 if fit_s[2] < fit_c[2] else fit_c[2]
                 if not warm or fit_s[2] < fit_c[2]:
                     fit_c = fit_s
-            q_c, (u1, u2, u3), _, (residual[i1], residual[i2], residual[i3]) = fit_c
+            q_c, (u1, u2, u3), _, (d1, d2, d3), ph_tip = fit_c
+            ph_tips.append(ph_tip)
             q += q_c
-            fitted[3 * ib : 3 * ib + 12] = (*base, *u1, *u2, *u3)  # a digit's four points are consecutive
+            fitted += (*base, *u1, *u2, *u3)
+            residual += (0.0, d1, d2, d3)
         fitted_input = np.array(fitted).reshape(21, 3) @ rotation.T + origin
         tips = [rows[i] for i in _TIPS]
         human = [math.dist(tips[0], tip) for tip in tips[1:]]
         q_fit = np.array(q)
         stage = self.pinch_stage
         if self.pinch and min(human) < stage.far:
-            q_out, ph_distance, active = stage.apply_floats(q, human)
+            q_out, ph_distance, active = stage.apply_floats(q, human, ph_tips)
             q_out, ph_distance, active = np.array(q_out), np.array(ph_distance), np.array(active)
         else:
-            bases, ph_lengths = self._ph_bases, self._ph_lengths
-            ph_tips = [digit_tip(q[4 * c : 4 * c + 4], bases[c], ph_lengths[c], c == 0) for c in range(5)]
             q_out, active = q_fit, np.zeros(4, dtype=bool)
             ph_distance = np.array([math.dist(ph_tips[0], tip) for tip in ph_tips[1:]])
         at_limit = (q_fit <= self._lower_eps) | (q_fit >= self._upper_eps)

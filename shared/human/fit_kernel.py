@@ -222,11 +222,11 @@ def _score(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> tuple[float, list[fl
     return e0 + e1 + e2, [math.sqrt(e0), math.sqrt(e1), math.sqrt(e2)]
 
 
-def score(q: list[float], base: Vec, p1: Vec, p2: Vec, p3: Vec, lengths: Vec, thumb: bool):
-    """The digit at joints `q` [rad] against its keypoints p1…p3 (palm frame [m]): (q, points, cost, distances) as
-    `fit_finger` returns them, with no step."""
+def score(q: list[float], base: Vec, p1: Vec, p2: Vec, p3: Vec, lengths: Vec, thumb: bool, ph: tuple[Vec, Vec]):
+    """The digit at joints `q` [rad] against its keypoints p1…p3 (palm frame [m]): (q, points, cost, distances,
+    PH tip) as `fit_finger` returns them, with no step."""
     points = digit_points(q, base, lengths, thumb)
-    return (q, points, *_score(points, p1, p2, p3))
+    return (q, points, *_score(points, p1, p2, p3), digit_tip(q, ph[0], ph[1], thumb))
 
 
 def fit_finger(
@@ -240,9 +240,11 @@ def fit_finger(
     hi: list[float],
     iterations: int,
     damping: float,
-) -> tuple[list[float], list[Vec], float, list[float]]:
+    ph: tuple[Vec, Vec],
+) -> tuple[list[float], list[Vec], float, list[float], Vec]:
     """A finger's [a, t1, t2, t3] [rad] fitted from `q` to its PIP, DIP, tip keypoints p1…p3 (MCP `base`, palm
-    frame [m]), with the fitted points [m], their cost (sum of squared distances [m²]) and distances [m].
+    frame [m]), with the fitted points [m], their cost (sum of squared distances [m²]) and distances [m], and the
+    tip of the PH's own finger at those angles (`ph`: its base and lengths [m], as `digit_tip`).
 
     Each iteration sets the azimuth to its exact optimum for the current flexions (the points' along-distances ρ
     weight the targets: a = atan2 of Σ ρ_k T_k seen from above), then takes one Gauss–Newton step of the three
@@ -263,9 +265,10 @@ def fit_finger(
     while True:
         f2 = t1 + t2
         f3 = f2 + t3
-        r0, h0 = l1 * cos(t1), l1 * sin(t1)
-        r1, h1 = r0 + l2 * cos(f2), h0 + l2 * sin(f2)
-        r2, h2 = r1 + l3 * cos(f3), h1 + l3 * sin(f3)
+        c1, s1, c2, s2, c3, s3 = cos(t1), sin(t1), cos(f2), sin(f2), cos(f3), sin(f3)
+        r0, h0 = l1 * c1, l1 * s1
+        r1, h1 = r0 + l2 * c2, h0 + l2 * s2
+        r2, h2 = r1 + l3 * c3, h1 + l3 * s3
         sx, sy = r0 * x0 + r1 * x1 + r2 * x2, r0 * y0 + r1 * y1 + r2 * y2
         if sx * sx + sy * sy > 1e-12:
             a = min(max(math.atan2(sx, sy), lo0), hi0)
@@ -304,11 +307,15 @@ def fit_finger(
     e1 = ex * ex + ey * ey + ez * ez
     ex, ey, ez = u2x - p3[0], u2y - p3[1], u2z - p3[2]
     e2 = ex * ex + ey * ey + ez * ez
+    (px, py, pz), (k1, k2, k3) = ph  # the PH's tip at the same angles (`digit_tip`'s arithmetic)
+    r, h = k1 * c1 + k2 * c2, k1 * s1 + k2 * s2
+    r, h = r + k3 * c3, h + k3 * s3
     return (
         [a, t1, t2, t3],
         [(u0x, u0y, u0z), (u1x, u1y, u1z), (u2x, u2y, u2z)],
         e0 + e1 + e2,
         [math.sqrt(e0), math.sqrt(e1), math.sqrt(e2)],
+        (px + r * sa, py + r * ca, pz + h),
     )
 
 
@@ -370,10 +377,11 @@ def fit_thumb(
     hi: list[float],
     iterations: int,
     damping: float,
-) -> tuple[list[float], list[Vec], float, list[float]]:
+    ph: tuple[Vec, Vec],
+) -> tuple[list[float], list[Vec], float, list[float], Vec]:
     """The thumb's [a, t1, t2, t3] [rad] fitted from `q` to its MCP, IP, tip keypoints p1…p3 (CMC `base`, palm
-    frame [m]), with the fitted points, cost and distances as `fit_finger`: Gauss–Newton steps over all four
-    joints (its IP turns the tip out of the flexion plane, which couples the azimuth), within the limits."""
+    frame [m]), with the fitted points, cost, distances and PH tip as `fit_finger`: Gauss–Newton steps over all
+    four joints (its IP turns the tip out of the flexion plane, which couples the azimuth), within the limits."""
     a, t1, t2, t3 = q
     l1, l2, l3 = lengths
     bx, by, bz = base
@@ -424,7 +432,25 @@ def fit_thumb(
             a, t1, t2, t3 = n0, n1, n2, n3
         else:
             a, t1, t2, t3 = _projected_step([a, t1, t2, t3], step, matrix, g, lo, hi, 0)
-    return score([a, t1, t2, t3], base, p1, p2, p3, lengths, True)
+    # The points (`digit_points`) and the PH's tip (`digit_tip`) at the result, on one set of sines and cosines.
+    sa, ca = sin(a), cos(a)
+    f2 = t1 + t2
+    c1, s1, c2, s2, ci, si = cos(t1), sin(t1), cos(f2), sin(f2), cos(t3), sin(t3)
+    r1, z1 = l1 * c1, l1 * s1
+    r2, z2 = r1 + l2 * c2, z1 + l2 * s2
+    e, side = l3 * ci, l3 * si
+    r3, z3 = r2 + e * c2, z2 + e * s2
+    points = [
+        (bx + r1 * sa, by + r1 * ca, bz + z1),
+        (bx + r2 * sa, by + r2 * ca, bz + z2),
+        (bx + r3 * sa + side * ca, by + r3 * ca - side * sa, bz + z3),
+    ]
+    (px, py, pz), (k1, k2, k3) = ph
+    r, h = k1 * c1 + k2 * c2, k1 * s1 + k2 * s2
+    e, side = k3 * ci, k3 * si
+    r, h = r + e * c2, h + e * s2
+    tip = (px + r * sa + side * ca, py + r * ca - side * sa, pz + h)
+    return ([a, t1, t2, t3], points, *_score(points, p1, p2, p3), tip)
 
 
 def digit_tip(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> Vec:

@@ -126,9 +126,12 @@ class PinchStage:
         q_out, distance, natural, active, steps = out
         return PinchResult(np.array(q_out), np.array(distance), np.array(natural), np.array(active), steps)
 
-    def apply_floats(self, q: list[float], human_distance: list[float]) -> tuple[list[float], list[float], list[bool]]:
-        """`apply` on plain lists: the joints (20) [rad], the PH distances after the stage (4) [m], moved fingers."""
-        q_out, distance, _, active, _ = self._run(q, human_distance)
+    def apply_floats(
+        self, q: list[float], human_distance: list[float], tips: list[tuple[float, float, float]] | None = None
+    ) -> tuple[list[float], list[float], list[bool]]:
+        """`apply` on plain lists: the joints (20) [rad], the PH distances after the stage (4) [m], moved fingers.
+        `tips`: the PH's five tips [m] at `q` when the caller has them (the fitter's kernels do)."""
+        q_out, distance, _, active, _ = self._run(q, human_distance, tips)
         return q_out, distance, active
 
     def _tips(self, q: list[float]) -> list[tuple[float, float, float]]:
@@ -151,8 +154,8 @@ class PinchStage:
                 row[3 * i + r] += damping
         return solve_spd(m, [-e for e in err], list(range(3 * n)))
 
-    def _run(self, q: list[float], human: list[float]):
-        tips = self._tips(q)
+    def _run(self, q: list[float], human: list[float], tips: list[tuple[float, float, float]] | None = None):
+        tips = self._tips(q) if tips is None else list(tips)
         vec = [[t[0] - tips[0][0], t[1] - tips[0][1], t[2] - tips[0][2]] for t in tips[1:]]
         natural = [math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) for v in vec]
         far = self.far
