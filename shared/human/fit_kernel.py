@@ -271,7 +271,11 @@ def fit_finger(
         r2, h2 = r1 + l3 * c3, h1 + l3 * s3
         sx, sy = r0 * x0 + r1 * x1 + r2 * x2, r0 * y0 + r1 * y1 + r2 * y2
         if sx * sx + sy * sy > 1e-12:
-            a = min(max(math.atan2(sx, sy), lo0), hi0)
+            a = math.atan2(sx, sy)  # within the limits (if-chains: min/max calls cost more here)
+            if a < lo0:
+                a = lo0
+            elif a > hi0:
+                a = hi0
         sa, ca = sin(a), cos(a)
         if it == iterations:
             break
@@ -363,7 +367,20 @@ def _limited_flexions(t1, t2, t3, n1, n2, n3, m11, m12, m13, m22, m23, m33, g1, 
             d1, d3 = xi, xj
         else:
             d1, d2 = xi, xj
-    return min(max(t1 - d1, lo1), hi1), min(max(t2 - d2, lo2), hi2), min(max(t3 - d3, lo3), hi3)
+    t1, t2, t3 = t1 - d1, t2 - d2, t3 - d3
+    if t1 < lo1:
+        t1 = lo1
+    elif t1 > hi1:
+        t1 = hi1
+    if t2 < lo2:
+        t2 = lo2
+    elif t2 > hi2:
+        t2 = hi2
+    if t3 < lo3:
+        t3 = lo3
+    elif t3 > hi3:
+        t3 = hi3
+    return t1, t2, t3
 
 
 def fit_thumb(

@@ -219,9 +219,17 @@ class PinchStage:
                 step = [x * scale for x in step]
             moved = 0.0  # the largest joint motion of this step, after the limits
             for k, dx in zip(cols, step):
-                new = min(max(q[k] + dx, lo[k]), hi[k])
-                moved = max(moved, abs(new - q[k]))
+                old = q[k]
+                new = old + dx
+                if new < lo[k]:
+                    new = lo[k]
+                elif new > hi[k]:
+                    new = hi[k]
                 q[k] = new
+                if new - old > moved:
+                    moved = new - old
+                elif old - new > moved:
+                    moved = old - new
             settled = moved < settle
             steps += 1
         # The tips at the final q: the loop's own (thumb and moved fingers), the others did not move.
