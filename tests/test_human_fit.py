@@ -13,6 +13,7 @@ from shared.human.chains import chain_points, chain_points_and_jacobian, ph_geom
 from shared.human.filters import OneEuroFilter
 from shared.human.fit import FITTED_POINTS, KeypointFitter
 from shared.human.fit_kernel import _limited_flexions, _projected_step
+from shared.human.geometry import LengthCalibration
 from shared.human.keypoint_files import load_keypoints
 from shared.human.layouts import DIGIT_POINTS, TIPS
 from shared.human.motions import contact_pose
@@ -128,6 +129,25 @@ def test_fit_with_noise_and_calibration(ph, geometry):
     np.testing.assert_allclose(fitter.calibration.lengths, geometry.lengths * 1.1, rtol=0.05)
     assert np.median(errors) < 0.05
     assert np.median(residuals) < 0.002
+
+
+def test_length_calibration_is_the_running_median_and_set_takes_effect(ph, geometry):
+    """The calibration's sorted-list median equals np.median over the frames so far (odd and even counts); known
+    lengths set after some frames are the ones the next fit uses."""
+    rng = np.random.default_rng(9)
+    samples = geometry.lengths * rng.uniform(0.9, 1.1, size=(12, 5, 3))
+    calibration = LengthCalibration(12)
+    for n, sample in enumerate(samples, 1):
+        np.testing.assert_array_equal(calibration.update(sample), np.median(samples[:n], axis=0))
+    assert calibration.done and calibration.floats == calibration.lengths.tolist()
+    fitter = KeypointFitter(ph, calibration_frames=1)
+    points = ph_keypoints(ph.neutral(), geometry)
+    fitter.fit(points)
+    fitter.calibration.set(geometry.lengths * 1.2)
+    scaled = fitter.fit(points)
+    np.testing.assert_allclose(  # the fitted chain has the set lengths
+        np.linalg.norm(np.diff(scaled.fitted[DIGIT_POINTS[1]], axis=0), axis=1), geometry.lengths[1] * 1.2
+    )
 
 
 def test_left_hand_drives_the_ph_mirrored(ph, geometry):
