@@ -340,11 +340,14 @@ class PinchCalibration:
         return np.where(np.isfinite(self.smallest) & (c <= ceiling), c, default)
 
 
-def calibrate_contact(frames: np.ndarray, side: str = "right", layout: str = MEDIAPIPE21) -> np.ndarray:
+def calibrate_contact(
+    frames: np.ndarray, side: str = "right", layout: str = MEDIAPIPE21, default: float = DEFAULT_CONTACT
+) -> np.ndarray:
     """(4,) per-finger contact distances [m] (index, middle, ring, little) from a calibration recording: keypoints
-    (T, N, 3) [m] of the person touching the thumb to each finger once (`PinchCalibration`). Frames without a
-    hand (NaN) or failing the fit's checks are skipped; `KeypointFitter(contact_distance=...)` takes the result."""
+    (T, N, 3) [m] of the person touching the thumb to each finger once (`PinchCalibration`; a finger never
+    pinched gets `default` [m]). Frames without a hand (NaN) or failing the fit's checks are skipped;
+    `KeypointFitter(contact_distance=...)` takes the result."""
     calibration = PinchCalibration()
     for points in frames:
         calibration.observe_points(points, side, layout)
-    return calibration.contact_distances()
+    return calibration.contact_distances(default=default)
