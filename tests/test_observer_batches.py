@@ -30,6 +30,10 @@ def test_the_command_rate_streams_are_batched_and_every_other_stream_observed_di
         assert f"{KEYS.prefix}/{key.removeprefix(KEYS.prefix + '/').replace('allegro', '*')}" in KEYS.observed
     assert KEYS.observed[0] == f"{KEYS.prefix}/batch/**"
     assert not {f"{KEYS.prefix}/{s}" for s in BATCHED_STREAMS} & set(KEYS.observed), "a batched stream twice"
+    assert set(KEYS.observed) - set(KEYS.observed_without_transforms) == {
+        f"{KEYS.prefix}/ph/tf",
+        f"{KEYS.prefix}/th/*/tf",
+    }
     assert KEYS.message_type(f"{KEYS.prefix}/batch/ph/joints") is None  # subscribers of everything skip batches
     assert unbatched_key(KEYS.ph_joints) is None
 

@@ -70,7 +70,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             raise HandmapError(f"cannot open the Rerun views: {exc}") from None
         node.attach_viewer(viewer)
 
-    observer = QueuedObserver(ctx.session, ctx.keys.observed, node.on_message, ctx.rejections, on_failure=ctx.stop.set)
+    observer = QueuedObserver(
+        ctx.session, ctx.keys.observed_without_transforms, node.on_message, ctx.rejections, on_failure=ctx.stop.set
+    )
     ctx.counters["messages_processed"] = lambda: observer.handled
     ctx.counters["backlog_max"] = lambda: observer.backlog_max
     observer.start(before=open_viewer)

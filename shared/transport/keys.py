@@ -117,6 +117,14 @@ class Keys:
             return (self.everything,)
         return (f"{self.prefix}/batch/**", *(f"{self.prefix}/{stream}" for stream in OBSERVED_DIRECTLY))
 
+    @property
+    def observed_without_transforms(self) -> tuple[str, ...]:
+        """`observed` but the link transforms (`ph/tf`, `th/*/tf`: a few KB each, 100 Hz a hand), which the metrics
+        logger's figures and views do not use."""
+        if not BATCHES:
+            return self.observed
+        return tuple(key for key in self.observed if not key.endswith("/tf"))
+
     def all_th(self, stream: str) -> str:
         """Wildcard over every target hand: `stream` is command, mapping, state or tf."""
         return f"{self.prefix}/th/*/{stream}"
