@@ -1,6 +1,6 @@
 """The primary hand's TF tree (`PHTransforms`, in process): every PH link `ph/<link>` under its URDF parent, the
 root and the fingertips under `ph`, the poses composing back to the PH's kinematics, its link poses the same as a
-simulator's of the same hand (one convention for both trees), at most 100 Hz of the frames."""
+simulator's of the same hand (one convention for both trees), at most 50 Hz of the frames."""
 
 from __future__ import annotations
 
@@ -117,8 +117,8 @@ def test_kinematic_link_poses_are_the_simulators(name: str) -> None:
         sim.close()
 
 
-@pytest.mark.parametrize(("rate_hz", "every"), [(1000.0, 10), (500.0, 5), (100.0, 1), (30.0, 1)])
-def test_at_most_100_hz_of_the_frames(rate_hz: float, every: int) -> None:
+@pytest.mark.parametrize(("rate_hz", "every"), [(1000.0, 20), (500.0, 10), (100.0, 2), (30.0, 1)])
+def test_at_most_50_hz_of_the_frames(rate_hz: float, every: int) -> None:
     node = SourceNode(SourceConfig(rate_hz=rate_hz))
     transforms = PHTransforms(node.hand)
     period_ns = round(1e9 / rate_hz)
@@ -133,7 +133,7 @@ def test_at_most_100_hz_of_the_frames(rate_hz: float, every: int) -> None:
 
 
 def test_the_schedule_restarts_after_a_pause_and_a_clock_stepped_back() -> None:
-    transforms = PHTransforms(load_hand("paradigmatic"))
+    transforms = PHTransforms(load_hand("paradigmatic"), rate_hz=100.0)
     ms = 1_000_000
     due = [transforms.due(STAMP + t * ms) for t in (0, 5, 10, 13, 20, 5000, 5004, 5010, 100, 104, 110)]
     assert due == [True, False, True, False, True, True, False, True, True, False, True]

@@ -11,7 +11,7 @@ from shared.transport.channels import Outlet
 
 class PHOut:
     """`put(frame)` publishes a PH frame (reliable: the recorder and the metrics see every one), then, at most
-    100 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped
+    50 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped
     rather than queued, so a congested viewer's link can never hold the frames' loop in a put)."""
 
     def __init__(self, ctx: ServiceContext, hand: HandKinematics):

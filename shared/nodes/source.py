@@ -1,6 +1,6 @@
 """The glove emulator's logic: a primary-hand motion sampled once a tick, stopped finger by finger by grasp
 feedback, started and stopped by control messages; and the primary hand's TF tree for viewers (`PHTransforms`),
-at most 100 times a second whatever the frame rate."""
+at most 50 times a second whatever the frame rate."""
 
 from __future__ import annotations
 
@@ -20,7 +20,10 @@ from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 
 MAX_RATE_HZ = 2000.0
 PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>
-TF_RATE_HZ = 100.0  # [Hz] the PH's TF tree at most this often (the simulators' state rate: their trees' rate)
+# [Hz] the PH's TF tree at most this often: a viewer's rate. A tree costs the source a few hundred µs (36 link
+# poses): at 100 Hz, 7-8 % of a core on the 1 kHz command path's process (alternating 1 kHz runs, 29-30 against
+# 21-23 % for the source).
+TF_RATE_HZ = 50.0
 
 
 @dataclass(frozen=True)
@@ -133,7 +136,7 @@ class PHTransforms:
 
     For viewers and recordings, not the command path: `build(frame)` after the frame is published (and stamped)
     gives the tree of at most `rate_hz` [Hz] of the frames, on an absolute schedule of their stamps (one due every
-    period, so 1000 Hz frames give exactly 100 Hz), restarting at a frame a period late or more (a pause, a
+    period, so 1000 Hz frames give exactly 50 Hz), restarting at a frame a period late or more (a pause, a
     replay's loop) or early (a clock stepped back)."""
 
     def __init__(self, hand: HandKinematics, rate_hz: float = TF_RATE_HZ):
