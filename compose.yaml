@@ -25,7 +25,8 @@
 # HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT;
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
 # HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
-# path the source can read: in a container, mount it).
+# path the source can read: in a container, mount it), HANDMAP_PINCH_CALIBRATION (a keypoint file of the person
+# pinching each finger once).
 
 name: handmap
 
@@ -94,6 +95,7 @@ services:
       HANDMAP_INPUT_RATE: ${HANDMAP_INPUT_RATE:-}
       HANDMAP_INPUT_FILTER: ${HANDMAP_INPUT_FILTER:-}
       HANDMAP_HAND_MODEL: ${HANDMAP_HAND_MODEL:-}
+      HANDMAP_PINCH_CALIBRATION: ${HANDMAP_PINCH_CALIBRATION:-}
     depends_on: [router]
     restart: always
 

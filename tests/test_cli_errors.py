@@ -45,6 +45,11 @@ CASES = {
     "run an unknown scenario": (["run", "--scenario", "juggle"], "--scenario 'juggle'"),
     "bench an unknown hand": (["bench", "mapper", "--hand", "nosuch"], "unknown hand 'nosuch'"),
     "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
+    "calibrate pinches without an input": (["run", "--pinch-calibration", "{garbage}"], "--pinch-calibration needs"),
+    "calibrate pinches from what is not keypoints": (
+        ["run", "--input", "zenoh", "--pinch-calibration", "{garbage}"],
+        "garbage.mcap",
+    ),
     "show a broken URDF": (["hands", "show", "{broken_hand}"], "hand.urdf"),
     "map to a broken URDF": (["bench", "mapper", "--hand", "{broken_hand}", "--frames", "10"], "hand.urdf"),
     "log views to an impossible file": (

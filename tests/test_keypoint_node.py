@@ -214,3 +214,24 @@ def test_the_summary_gets_the_input_block(real) -> None:
         assert v["th_command_min_mm"] == pytest.approx(mm) and v["th_sim_min_mm"] == pytest.approx(mm)
         assert v["human_min_mm"] > 0
     assert "input" not in SessionMetrics(keys).summary()  # a glove session has none
+
+
+def test_a_pinch_calibration_sets_each_fingers_contact_distance() -> None:
+    """`--pinch-calibration`: the real clip's closest thumb–finger distances + 3 mm per finger (those at most
+    25 mm), the rest at `--contact-mm`; the node's fit takes the four values; bad values are refused."""
+    import argparse
+
+    from services.source.keypoint_input import contact_distance
+    from shared.errors import ParameterError
+
+    clip = str(Path(__file__).parent / "data" / "human" / "keypoints_mediapipe.npz")
+    args = argparse.Namespace(pinch_calibration=clip, input_side="right", contact_mm=10.0)
+    per_finger = contact_distance(args)
+    assert len(per_finger) == 4 and all(0.003 < c <= 0.025 + 1e-9 or c == 0.010 for c in per_finger)
+    assert len(set(per_finger)) > 1, per_finger  # the clip's fingers came to the thumb at different distances
+    node = KeypointNode(KeypointConfig(input="file", contact_distance=per_finger))
+    assert node.fitter is not None
+    assert contact_distance(argparse.Namespace(pinch_calibration=None, contact_mm=12.0)) == pytest.approx(0.012)
+    for bad in ((0.01, 0.01), (0.01, -0.01, 0.01, 0.01), float("nan")):
+        with pytest.raises(ParameterError):
+            KeypointConfig(contact_distance=bad)

@@ -94,6 +94,13 @@ def add_input_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MM",
         help="a person's thumb-finger tip distance at or below this is a touch [mm] [%(default)s]",
     )
+    group.add_argument(
+        "--pinch-calibration",
+        metavar="FILE.npy|FILE.npz",
+        default=env("HANDMAP_PINCH_CALIBRATION") or None,
+        help="keypoints of the person touching the thumb to each finger once: per-finger contact distances from "
+        "it (a finger never pinched keeps --contact-mm) [env HANDMAP_PINCH_CALIBRATION]",
+    )
 
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:

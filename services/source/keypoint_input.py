@@ -13,9 +13,13 @@ import argparse
 import threading
 import time
 
+import numpy as np
+
 from services.source.ph_out import PHOut
 from shared.hands import load_hand
 from shared.human.input_sources import FrameSource, InputSpec, check_input, open_input, parse_input
+from shared.human.keypoint_files import load_keypoints
+from shared.human.pinch import calibrate_contact
 from shared.messages import Control, HandKeypoints
 from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
 from shared.runtime.pacing import SIGNAL_POLL_S
@@ -30,9 +34,18 @@ def config_from(args: argparse.Namespace, spec: InputSpec) -> KeypointConfig:
         filter=spec.filtered_by_default if args.filter is None else args.filter,
         min_cutoff=args.filter_min_cutoff,
         beta=args.filter_beta,
-        contact_distance=args.contact_mm / 1e3,
+        contact_distance=contact_distance(args),
         paused=args.paused,
     )
+
+
+def contact_distance(args: argparse.Namespace) -> float | tuple[float, ...]:
+    """[m] `--contact-mm`, or per finger from `--pinch-calibration` (fingers it never saw pinched: `--contact-mm`)."""
+    if not args.pinch_calibration:
+        return args.contact_mm / 1e3
+    recording = load_keypoints(args.pinch_calibration)
+    per_finger = calibrate_contact(recording.points, args.input_side, default=args.contact_mm / 1e3)
+    return tuple(float(c) for c in per_finger)
 
 
 class Playback:
@@ -47,7 +60,13 @@ class Playback:
 def serve_keypoints(ctx: ServiceContext, args: argparse.Namespace) -> None:
     spec = parse_input(args.input)
     check_input(spec, args.input_rate, args.hand_model)
-    node = KeypointNode(config_from(args, spec), ctx.rejections, ctx.log)
+    config = config_from(args, spec)
+    ctx.log.info(
+        "contact distance %s mm%s",
+        np.round(np.asarray(config.contact_distance) * 1e3, 1).tolist(),
+        f" (index, middle, ring, little; from {args.pinch_calibration})" if args.pinch_calibration else "",
+    )
+    node = KeypointNode(config, ctx.rejections, ctx.log)
     joints = PHOut(ctx, load_hand(PRIMARY))  # the fitted frames, and the PH's link transforms
     fits = Outlet(ctx.session, ctx.keys.ph_fit, ctx.name, latest_value=False)
     playback = Playback(node.running)

@@ -1,7 +1,7 @@
 """The keypoint-input options of `handmap run` and `handmap up`: the source's `--input` family, checked here up
 front (a missing file, no mediapipe, no hand model fail before any process starts) and handed to the source as
 compose variables (HANDMAP_INPUT, HANDMAP_INPUT_SIDE, HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER,
-HANDMAP_HAND_MODEL)."""
+HANDMAP_HAND_MODEL, HANDMAP_PINCH_CALIBRATION)."""
 
 from __future__ import annotations
 
@@ -27,6 +27,11 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         help="One-Euro filter the keypoints [on for video and camera, off for files and zenoh]",
     )
+    group.add_argument(
+        "--pinch-calibration",
+        metavar="FILE.npy|FILE.npz",
+        help="keypoints of the person touching the thumb to each finger once: per-finger contact distances",
+    )
 
 
 def check_input_options(args: argparse.Namespace):
@@ -35,7 +40,7 @@ def check_input_options(args: argparse.Namespace):
     from shared.human.input_sources import check_input, parse_input
 
     if not args.input:
-        for option in ("input_side", "input_rate", "hand_model", "filter"):
+        for option in ("input_side", "input_rate", "hand_model", "filter", "pinch_calibration"):
             if getattr(args, option) is not None:
                 raise HandmapError(f"--{option.replace('_', '-')} needs --input")
         return None
@@ -46,6 +51,11 @@ def check_input_options(args: argparse.Namespace):
     if args.hand_model:
         args.hand_model = str(Path(args.hand_model).resolve())
     check_input(spec, args.input_rate, args.hand_model)
+    if args.pinch_calibration:
+        from shared.human.keypoint_files import load_keypoints
+
+        args.pinch_calibration = str(Path(args.pinch_calibration).resolve())
+        load_keypoints(args.pinch_calibration)  # a file that does not load fails here, naming what is wrong
     return spec
 
 
@@ -57,5 +67,6 @@ def input_settings(args: argparse.Namespace) -> dict[str, str]:
         "HANDMAP_INPUT_RATE": args.input_rate,
         "HANDMAP_HAND_MODEL": args.hand_model,
         "HANDMAP_INPUT_FILTER": None if args.filter is None else ("on" if args.filter else "off"),
+        "HANDMAP_PINCH_CALIBRATION": args.pinch_calibration,
     }
     return {k: str(v) for k, v in values.items() if v is not None}

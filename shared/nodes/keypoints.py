@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -41,7 +40,8 @@ class KeypointConfig:
     """side: the person's hand when a frame does not say ("left" is mirrored onto the right PH); input: what
     feeds the source ("file", "video", "camera", "zenoh"), for the records; filter: One-Euro filter the points
     before the fit, with min_cutoff [Hz], beta [s/m], d_cutoff [Hz]; contact_distance [m]: a person's
-    thumb–finger tip distance at or below this is a touch (`shared.human.pinch`); paused: fit nothing until a
+    thumb–finger tip distance at or below this is a touch (`shared.human.pinch`), one for every finger or four
+    (index, middle, ring, little: a person's calibration, `pinch.calibrate_contact`); paused: fit nothing until a
     START control message."""
 
     side: str = "right"
@@ -50,13 +50,14 @@ class KeypointConfig:
     min_cutoff: float = 1.0
     beta: float = 40.0
     d_cutoff: float = 1.0
-    contact_distance: float = DEFAULT_CONTACT
+    contact_distance: float | tuple[float, float, float, float] = DEFAULT_CONTACT
     paused: bool = False
 
     def __post_init__(self) -> None:
         check_side(self.side)
-        if not (math.isfinite(self.contact_distance) and self.contact_distance > 0):
-            raise ParameterError(f"contact distance {self.contact_distance} m: expected > 0")
+        contact = np.asarray(self.contact_distance, dtype=float)
+        if contact.shape not in ((), (4,)) or not (np.isfinite(contact).all() and (contact > 0).all()):
+            raise ParameterError(f"contact distance {self.contact_distance} m: expected > 0, one or four values")
         OneEuroFilter(self.min_cutoff, self.beta, self.d_cutoff)  # checks the parameters
 
 
@@ -94,7 +95,9 @@ class KeypointNode:
         self.config = config
         self.log = log or logging.getLogger("handmap.source")
         self.rejections = rejections or Rejections(self.log)
-        self.fitter = KeypointFitter(side=config.side, contact_distance=config.contact_distance)
+        self.fitter = KeypointFitter(
+            side=config.side, contact_distance=np.asarray(config.contact_distance, dtype=float)
+        )
         self.filter = OneEuroFilter(config.min_cutoff, config.beta, config.d_cutoff) if config.filter else None
         self.running = not config.paused
         self.figures = FitFigures()
