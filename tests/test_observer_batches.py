@@ -109,3 +109,30 @@ def test_a_malformed_batch_is_rejected_whole_and_never_handed_on(session) -> Non
     observer.stop()
     assert [key for key, _ in got.items] == [KEYS.state("allegro")]
     assert rejections.counts == {"undecodable": 1}
+
+
+def test_the_stop_hands_on_a_backlog_for_a_bounded_time_and_counts_the_rest(session) -> None:
+    """A niced observer on a saturated machine can be far behind at its SIGTERM: what it cannot take before its
+    drain time ends is counted as unhandled, so that it ends (with its file or summary) before the launcher's
+    SIGKILL. Here the drain time is 0 and the worker is held in its first message until the stop has begun."""
+    entered, release = threading.Event(), threading.Event()
+    handled: list[str] = []
+
+    def slow(key: str, _payload: bytes, _received_ns: int) -> None:
+        handled.append(key)
+        entered.set()
+        release.wait()
+
+    observer = QueuedObserver(session, KEYS.observed, slow, Rejections(), stop_drain_s=0.0)
+    observer.start()
+    states = Outlet(session, KEYS.state("allegro"), "sim-allegro", latest_value=False)
+    for _ in range(50):
+        states.put(HandState(hand="allegro"))
+    assert entered.wait(WAIT_S)
+    stopper = threading.Thread(target=observer.stop)
+    stopper.start()
+    assert observer._stopping.wait(WAIT_S)
+    release.set()
+    stopper.join()
+    assert handled == [KEYS.state("allegro")]
+    assert 1 <= observer.unhandled <= 49

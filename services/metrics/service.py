@@ -75,6 +75,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     )
     ctx.counters["messages_processed"] = lambda: observer.handled
     ctx.counters["backlog_max"] = lambda: observer.backlog_max
+    ctx.counters["unhandled_at_stop"] = lambda: observer.unhandled
     observer.start(before=open_viewer)
     ctx.ready()
     ctx.wait_for_stop()
@@ -85,6 +86,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         files["rrd"] = str(rrd) if rrd else None
         node.viewer.close()
     summary = node.summary(files)
+    summary["unhandled_at_stop"] = observer.unhandled  # messages queued at the stop the figures could not take
+    if observer.unhandled:
+        ctx.log.warning("%d samples still queued at the stop are not in the figures (a backlog)", observer.unhandled)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     p50 = summary["latency_us"].get("end_to_end", {}).get("p50")
     ctx.log.info("wrote %s (end to end p50 %s)", out / "summary.json", "none" if p50 is None else f"{p50:.0f} µs")

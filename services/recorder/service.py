@@ -43,6 +43,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["bytes_written"] = lambda: node.writer.bytes
     ctx.counters["lead_in_skipped"] = lambda: node.lead_in_skipped
     ctx.counters["backlog_max"] = lambda: observer.backlog_max
+    ctx.counters["unhandled_at_stop"] = lambda: observer.unhandled
     observer.start()
     ctx.ready()
     ctx.wait_for_stop()
@@ -54,5 +55,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     except BaseException:
         node.abandon()
         raise
-    summary = {**node.close(), "backlog_max": observer.backlog_max}
+    if observer.unhandled:
+        ctx.log.warning("%d samples still queued at the stop were not written (a backlog)", observer.unhandled)
+    summary = {**node.close(), "backlog_max": observer.backlog_max, "unhandled_at_stop": observer.unhandled}
     ctx.log.info("finished %s", json.dumps(summary))

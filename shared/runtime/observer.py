@@ -12,6 +12,7 @@ the publishers'). `HANDMAP_OBSERVER_RECEIVE=callback` restores a Python callback
 
 from __future__ import annotations
 
+import math
 import os
 import queue
 import threading
@@ -31,6 +32,10 @@ CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's rece
 # [s] At a graph's stop every service gets its SIGTERM at once, and the publishers send their last batches as they
 # close: the worker takes what arrives this long after its stop (two batch periods) before it ends.
 LAST_BATCHES_S = 2 * BATCH_PERIOD_NS / 1e9
+# [s] What is still queued at the stop is handled for at most this long, then counted (`unhandled`) and let go:
+# a niced observer on a saturated machine can be seconds behind, and a launcher SIGKILLs what is still running 10 s
+# after its SIGTERM (then the recording's index and the summary would be lost, not only the backlog's tail).
+STOP_DRAIN_S = 5.0
 
 
 class QueuedObserver:
@@ -48,14 +53,19 @@ class QueuedObserver:
         handle: Callable[[str, bytes, int], object],
         rejections: Rejections,
         on_failure: Callable[[], object] | None = None,
+        stop_drain_s: float = STOP_DRAIN_S,
     ):
-        """`on_failure` runs on the worker thread when `handle` raises (e.g. to stop the service)."""
+        """`on_failure` runs on the worker thread when `handle` raises (e.g. to stop the service); `stop_drain_s`
+        [s]: how long the stop goes on handling what is queued."""
         self._session, self._key_exprs, self._handle, self._on_failure = session, key_exprs, handle, on_failure
         self._rejections = rejections
+        self._stop_drain_s = stop_drain_s
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._work, name="observer")
         self.handled = 0  # messages, a batch's each counted
         self.backlog_max = 0  # the most samples (batches or messages) taken at once
+        self.unhandled = 0  # samples left unhandled at the stop (`STOP_DRAIN_S`)
+        self._cutoff = math.inf  # [s] time.monotonic() after which nothing more is handled (set by `stop`)
         self.failure: BaseException | None = None  # what ended the worker early, if anything
         self.channel = os.environ.get("HANDMAP_OBSERVER_RECEIVE", "channel") != "callback"
         self._subs: list = []
@@ -93,10 +103,14 @@ class QueuedObserver:
         self.handled += len(messages)
 
     def _drain(self) -> int:
-        """Hand on every sample in the channels; how many there were."""
+        """Hand on every sample in the channels (past the stop's cutoff, count it as unhandled); how many were
+        handed on."""
         n = 0
         for sub in self._subs:
             while (sample := sub.try_recv()) is not None:
+                if time.monotonic() > self._cutoff:
+                    self.unhandled += 1
+                    continue
                 self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
                 n += 1
         self.backlog_max = max(self.backlog_max, n)
@@ -110,12 +124,15 @@ class QueuedObserver:
                 while not self._stopping.wait(BATCH_S):
                     self._drain()
                 self._drain()
-                deadline = time.monotonic() + LAST_BATCHES_S
-                while time.monotonic() < deadline:
+                last = time.monotonic() + LAST_BATCHES_S
+                while time.monotonic() < last:
                     time.sleep(BATCH_S)
                     self._drain()
                 return
             while (item := self._queue.get()) is not _STOP:
+                if time.monotonic() > self._cutoff:
+                    self.unhandled += 1
+                    continue
                 self._take(*item)
                 self.backlog_max = max(self.backlog_max, self._queue.qsize())
         except BaseException as exc:  # reported by `stop()` to the service, which fails with it
@@ -124,7 +141,8 @@ class QueuedObserver:
                 self._on_failure()
 
     def stop(self) -> None:
-        """Finish what is queued, end the worker; raise what ended it early."""
+        """Finish what is queued (for at most `stop_drain_s`), end the worker; raise what ended it early."""
+        self._cutoff = time.monotonic() + self._stop_drain_s
         self._stopping.set()
         if not self.channel:
             time.sleep(LAST_BATCHES_S)  # (the channel worker takes them itself)
