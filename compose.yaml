@@ -22,7 +22,8 @@
 #   volumes: ["cache:/cache", "./my_hand:/app/hands/my_hand:ro"]
 # (or mount a folder of hands and set HANDMAP_HANDS_PATH to it), in both services.
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
-# HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT;
+# HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
+# HANDMAP_HAND_RATES (hands mapped below the source's rate, e.g. dlr_hit2=250,ubhand4=250);
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
 # HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
 # path the source can read: in a container, mount it), HANDMAP_PINCH_CALIBRATION (a keypoint file of the person
@@ -48,6 +49,7 @@ x-mapper: &mapper
   environment:
     <<: *peer-env
     HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
+    HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always
@@ -118,6 +120,7 @@ services:
       HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
       HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
+      HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
     volumes: ["./recordings:/app/recordings"]
     depends_on: [router]
     restart: always

@@ -1,6 +1,7 @@
 """`handmap run --hand ./folder`: a hand that is neither built in nor on HANDMAP_HANDS_PATH runs through the whole
 graph, given by a path relative to the caller's directory (the services run elsewhere), with services named after
-its folder, and the summary reports its tip-to-tip gaps while the PH tips touch, commanded and simulated."""
+its folder, and the summary reports its tip-to-tip gaps while the PH tips touch, commanded and simulated. The hand
+is mapped below the source's rate (`--hand-rate`, given by the same path): its commands are judged by that rate."""
 
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ def test_a_hand_by_relative_path_runs_through_handmap_run(tmp_path: Path) -> Non
     toml.write_text(toml.read_text().replace('name = "allegro"', 'name = "my_allegro"', 1))
     out = tmp_path / "session"
     args = ["run", "--hand", "hands here/my allegro", "--seconds", "3", "--mode", "joint", "--rate", "300"]
+    args += ["--hand-rate", "hands here/my allegro=100"]
     proc = subprocess.run(
         [sys.executable, "-m", "shared.cli.main", *args, "--out", str(out), "--json"],
         capture_output=True,
@@ -53,3 +55,11 @@ def test_a_hand_by_relative_path_runs_through_handmap_run(tmp_path: Path) -> Non
     log = (out / "services.log").read_text()
     assert "mapper-my_allegro" in log and "sim-my_allegro" in log
     assert f"--hand {folder.resolve()}" in log or str(folder.resolve()) in log
+    # Every third frame mapped, chosen by the frames' stamps; the others counted apart, not as superseded.
+    for stream in ("command", "mapping"):
+        assert summary["rates_hz"][f"th/my_allegro/{stream}"]["requested"] == 100
+    # (mapping infos: one per mapped frame; the command count has the held commands after the source stops too)
+    frames, mapped = summary["published"]["ph/joints"], summary["published"]["th/my_allegro/mapping"]
+    decimated = summary["overload"]["decimated_frames"]["my_allegro"]
+    assert 0 < mapped <= frames / 3 + 1 and decimated >= frames / 2, (frames, mapped, decimated)
+    assert "at most 100 frames/s" in log

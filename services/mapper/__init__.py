@@ -30,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
     )
+    parser.add_argument(
+        "--max-rate",
+        type=float,
+        metavar="HZ",
+        help="map at most HZ frames a second, chosen by their stamps [env HANDMAP_HAND_RATES' entry for this "
+        "hand; every frame]",
+    )
     add_cpu_latency_argument(parser)
     add_stale_argument(parser, "PH frame")
 

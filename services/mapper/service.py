@@ -3,23 +3,33 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import threading
 import time
+from collections.abc import Mapping
 
 import zenoh
 
-from shared.errors import MessageError
+from shared.errors import MessageError, ParameterError
+from shared.hands.registry import load_config
 from shared.messages import Control, HandJoints, decode
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
+from shared.runtime.hand_rates import hand_rates_from
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
 
 
-def config_from(args: argparse.Namespace) -> MapperConfig:
+def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.environ) -> MapperConfig:
     overrides = parse_overrides(args.param)
     if args.mode:
         overrides["mode"] = args.mode
-    return MapperConfig(args.hand, args.primary, overrides, round(args.stale_after * 1e6))
+    max_rate = args.max_rate
+    if max_rate is None:  # the graph's per-hand rates name hands as their configs do
+        max_rate = hand_rates_from(environ).get(load_config(args.hand).name)
+    elif not (math.isfinite(max_rate) and max_rate > 0):
+        raise ParameterError(f"--max-rate {max_rate:g}: expected a positive number of Hz")
+    return MapperConfig(args.hand, args.primary, overrides, round(args.stale_after * 1e6), max_rate)
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
@@ -27,17 +37,19 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     mapper = node.session.mapper
     cached = mapper.workspace_from_cache
     ctx.log.info(
-        "mapping %s → %s, mode %s%s",
+        "mapping %s → %s, mode %s%s%s",
         mapper.primary.name,
         mapper.target.name,
         mapper.params.mode,
         "" if cached is None else f" (workspace {'cached' if cached else 'built'})",
+        "" if node.rate is None else f", at most {node.config.max_rate_hz:g} frames/s",
     )
     commands = Outlet(ctx.session, ctx.keys.command(node.hand.name), ctx.name, latest_value=True)
     infos = Outlet(ctx.session, ctx.keys.mapping(node.hand.name), ctx.name, latest_value=False)
     ctx.counters["stale_holds"] = lambda: node.stale_holds
     ctx.counters["other_publishers"] = lambda: node.other_publishers
     ctx.counters["superseded_frames"] = lambda: node.check.sequence.gaps  # PH frames a newer one replaced
+    ctx.counters["decimated_frames"] = lambda: node.decimated  # PH frames --max-rate left unmapped
     ctx.counters["commands_published"] = lambda: commands.stamper.seq
     ctx.counters["mapping_published"] = lambda: infos.stamper.seq
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
@@ -59,9 +71,11 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                 except zenoh.ZError:  # publishing while the session closes at shutdown
                     break
         ctx.log.info(
-            "published %d commands; %d PH frames superseded before mapping; rejected %s",
+            "published %d commands; %d PH frames superseded before mapping, %d left unmapped by --max-rate; "
+            "rejected %s",
             commands.stamper.seq,
             node.check.sequence.gaps,
+            node.decimated,
             dict(ctx.rejections.counts) or "none",
         )
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from shared.errors import HandmapError
 from shared.nodes.metrics import MetricsNode
 from shared.recording.folders import session_folder
+from shared.runtime.hand_rates import hand_rates_from
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 
@@ -34,6 +35,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else session_folder(ctx.keys.session)
     out.mkdir(parents=True, exist_ok=True)
     requested = {"ph/joints": args.requested_rate} if args.requested_rate else {}
+    for hand, rate in hand_rates_from(os.environ).items():  # a hand mapped below the source's rate
+        for stream in ("command", "mapping"):
+            requested[f"th/{hand}/{stream}"] = min(rate, args.requested_rate or rate)
     node = MetricsNode(
         ctx.keys,
         requested,

@@ -21,9 +21,16 @@ from pathlib import Path
 
 from shared import __version__
 from shared.cli.input_options import add_input_options, check_input_options, input_settings
-from shared.cli.up_cmd import add_graph_arguments, check_graph_options, graph_settings
+from shared.cli.up_cmd import (
+    add_graph_arguments,
+    add_hand_rate_argument,
+    check_graph_options,
+    graph_settings,
+    hand_rate_settings,
+)
 from shared.errors import HandmapError
 from shared.recording.folders import RUN_FILE
+from shared.runtime.hand_rates import hand_rates_from
 
 DEFAULT_HAND = "allegro"
 DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder and metrics
@@ -50,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
+    add_hand_rate_argument(p)
     add_input_options(p)
     p.set_defaults(func=run)
 
@@ -60,6 +68,7 @@ def _run_meta(args: argparse.Namespace) -> dict:
 
     return {
         "hands": args.hand,
+        "hand_rates_hz": dict(args.hand_rates),
         "mode": args.mode,
         "scenario": args.scenario,
         "rate_hz": args.rate,
@@ -154,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
     args.hand = args.hand or [DEFAULT_HAND]
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     spec = check_input_options(args)
+    rates = hand_rate_settings(args.hand_rate, args.hand)
+    args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
     until_done = spec is not None and spec.kind in ("file", "video") and args.seconds is None
     what = args.scenario
     expected_s = args.seconds or DEFAULT_SECONDS
@@ -174,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     args.router_port = args.router_port or int(env.get("HANDMAP_ROUTER_PORT") or 0) or free_port()
     args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
-    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args)})
+    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates})
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
@@ -263,6 +274,8 @@ def add_overload(summary: dict, args, status: dict, cpu_start: dict, cpu_end: di
         drops=summary["drops_by_stream"],
         late_ticks=int(source.counters["late_ticks"]) if source and "late_ticks" in source.counters else None,
     )
+    # Frames a hand's --hand-rate left unmapped: chosen, not lost, so beside the overload figures, not in them.
+    report["decimated_frames"] = {h: n for h, n in by_hand("decimated_frames").items() if n}
     summary["overload"] = report
     summary["overloaded"] = report["overloaded"]
     published = {}
@@ -303,9 +316,11 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
     print(f"PH frames {frames}")
     if overload:
         hands = sorted(set(overload["superseded_frames"]) | set(overload["stale_holds"]))
+        decimated = overload.get("decimated_frames", {})
         held = ", ".join(
             f"{h}: {overload['superseded_frames'].get(h, 0)} superseded, "
             f"{overload['stale_holds'].get(h, 0)} stale holds"
+            + (f", {decimated[h]} left to its --hand-rate" if decimated.get(h) else "")
             for h in hands
         )
         cpu = ", ".join(f"{n} {c:.0f} %" for n, c in overload["cpu_percent"].items())

@@ -23,6 +23,36 @@ def add_graph_arguments(
     )
 
 
+def add_hand_rate_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--hand-rate",
+        action="append",
+        default=[],
+        metavar="HAND=HZ",
+        help="map HAND at most HZ frames a second, chosen by their stamps (repeatable) [every frame]",
+    )
+
+
+def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, str]:
+    """`--hand-rate` items as the graph's HANDMAP_HAND_RATES, keyed by the hands' config names; each hand must be
+    a target hand and, when `hands` are given, one of them."""
+    from shared.errors import HandmapError
+    from shared.hands.registry import load_config
+    from shared.runtime.hand_rates import HAND_RATES_ENV, format_hand_rates, parse_hand_rates
+
+    rates = parse_hand_rates(items, "--hand-rate")
+    if not rates:
+        return {}
+    running = None if hands is None else {load_config(h).name for h in hands}
+    named = {}
+    for hand, rate in rates.items():
+        name = load_config(hand).name
+        if running is not None and name not in running:
+            raise HandmapError(f"--hand-rate {hand}={rate:g}: {hand} is not one of the --hand options")
+        named[name] = rate
+    return {HAND_RATES_ENV: format_hand_rates(named)}
+
+
 def check_graph_options(
     hands: list[str] | None, mode: str | None, scenario: str | None, rate: float | None, seconds: float | None
 ) -> None:
@@ -77,6 +107,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
     parser.add_argument("--mode", help="mapping mode [env HANDMAP_MODE, workspace]")
     parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    add_hand_rate_argument(parser)
     add_input_options(parser)
     parser.set_defaults(func=run)
 
@@ -90,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     check_input_options(args)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
+    settings.update(hand_rate_settings(args.hand_rate, args.hand))
     if not os.environ.get("HANDMAP_OUT_DIR"):
         # One folder for the session, chosen once: the recorder and the metrics logger, each picking its own
         # from the time it starts, could pick two.

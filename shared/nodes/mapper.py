@@ -16,6 +16,7 @@ from shared.mapping.mapper import Mapper, MappingResult, MappingSession
 from shared.messages import Control, HandJoints, JointCommand, MappingInfo
 from shared.messages.checks import FrameCheck
 from shared.nodes.base import Rejections
+from shared.runtime.pacing import StampRate
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
 
@@ -37,20 +38,23 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
 @dataclass(frozen=True)
 class MapperConfig:
     """hand: the target hand (name or folder); overrides: mapping parameters over the hand's defaults (`mode`
-    among them); stale_after_ns [ns]: no PH frame for this long holds the last command."""
+    among them); stale_after_ns [ns]: no PH frame for this long holds the last command; max_rate_hz [Hz]: map at
+    most this many frames a second, chosen by their source stamps (None: every frame)."""
 
     hand: str
     primary: str = "paradigmatic"
     overrides: Mapping[str, object] = field(default_factory=lambda: MappingProxyType({}))
     stale_after_ns: int = 50_000_000
+    max_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", MappingProxyType(dict(self.overrides)))
 
 
 class MapperNode:
-    """`on_frame(frame, now_ns)` → the command to send (None if the frame was rejected), then `mapping_info()`
-    describes how it was made; `poll(now_ns)` → the held command to send again while frames have stopped.
+    """`on_frame(frame, now_ns)` → the command to send (None if the frame was rejected, or is not one to map at
+    `max_rate_hz`), then `mapping_info()` describes how it was made; `poll(now_ns)` → the held command to send
+    again while frames have stopped.
 
     `now_ns` is the node's clock [ns], the one the frames' stamps are on (wall-clock time in a service)."""
 
@@ -78,6 +82,9 @@ class MapperNode:
         self.stale_holds = 0  # times the input went stale
         self.other_publishers = 0  # publishers of PH frames that appeared beside the first
         self._last_repeat_ns = 0
+        # Below the source's rate: the frames to map, by their stamps, so that a replay maps the frames live did.
+        self.rate = None if config.max_rate_hz is None else StampRate(config.max_rate_hz)
+        self.decimated = 0  # checked frames left unmapped by `max_rate_hz` (not superseded: chosen, not lost)
 
     def on_control(self, msg: Control) -> None:
         """Parameters change before the next frame (never during one)."""
@@ -120,6 +127,10 @@ class MapperNode:
         origin = frame.lineage if frame.HasField("lineage") else None
         source_seq = frame.header.seq if origin is None else origin.source_seq
         source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
+        if self.rate is not None and not self.rate.due(source_stamp_ns):
+            self.decimated += 1
+            self.last_frame_ns = now_ns  # frames are coming: not stale
+            return None
         result = self.session.step(q_primary, source_stamp_ns)
         q = result.q
         hand = self.hand

@@ -17,6 +17,7 @@ from shared.messages import Control, HandJoints, HandState
 from shared.messages.transforms import HandTransforms
 from shared.nodes.base import Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
+from shared.runtime.pacing import StampRate
 
 MAX_RATE_HZ = 2000.0
 PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>
@@ -135,28 +136,16 @@ class PHTransforms:
     link `ph/<link>` under its URDF parent, the root link and the fingertips under `ph`, from the PH's kinematics.
 
     For viewers and recordings, not the command path: `build(frame)` after the frame is published (and stamped)
-    gives the tree of at most `rate_hz` [Hz] of the frames, on an absolute schedule of their stamps (one due every
-    period, so 1000 Hz frames give exactly 50 Hz), restarting at a frame a period late or more (a pause, a
-    replay's loop) or early (a clock stepped back)."""
+    gives the tree of at most `rate_hz` [Hz] of the frames, chosen by their stamps (`StampRate`: 1000 Hz frames
+    give exactly 50 Hz)."""
 
     def __init__(self, hand: HandKinematics, rate_hz: float = TF_RATE_HZ):
         self.hand = hand
         self.poses = LinkPoses(hand)
         self.tree = HandTransforms.of(self.poses, prefix=PH_FRAME)
-        self.period_ns = round(1e9 / rate_hz)
-        self._due_ns: int | None = None
+        self.rate = StampRate(rate_hz)
+        self.due = self.rate.due  # whether a frame stamped so gets a tree
         self.published = 0  # trees built
-
-    def due(self, stamp_ns: int) -> bool:
-        """Whether a frame stamped `stamp_ns` [ns] gets a tree (and if so, the schedule moves on)."""
-        due, period = self._due_ns, self.period_ns
-        if due is None or not due - period <= stamp_ns < due + period:
-            self._due_ns = stamp_ns + period
-            return True
-        if stamp_ns < due:
-            return False
-        self._due_ns = due + period
-        return True
 
     def build(self, frame: HandJoints) -> bytes | None:
         """The serialized foxglove.FrameTransforms of a stamped PH frame, stamped as it, if due; None if not due or

@@ -41,6 +41,30 @@ class Schedule:
         return self.tick * self.period_ns / 1e9
 
 
+class StampRate:
+    """At most `rate_hz` of a stream's messages, chosen by their stamps [ns]: on an absolute schedule (one due
+    every period, so 1000 Hz input gives exactly 250 Hz at 250 Hz), restarting at a message a period late or more
+    (a pause, a replay's loop) or early (a clock stepped back). A pure function of the stamps seen, so a replay
+    chooses the messages the live run chose."""
+
+    def __init__(self, rate_hz: float):
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate {rate_hz} Hz must be positive and finite")
+        self.period_ns = round(1e9 / rate_hz)
+        self._due_ns: int | None = None
+
+    def due(self, stamp_ns: int) -> bool:
+        """Whether the message stamped `stamp_ns` is taken (and if so, the schedule moves on)."""
+        due, period = self._due_ns, self.period_ns
+        if due is None or not due - period <= stamp_ns < due + period:
+            self._due_ns = stamp_ns + period
+            return True
+        if stamp_ns < due:
+            return False
+        self._due_ns = due + period
+        return True
+
+
 class Ticker(Schedule):
     """A `Schedule` on a real clock (monotonic by default) that sleeps until each tick is due."""
 
