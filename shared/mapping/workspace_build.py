@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from shared.cache import model_digest
 from shared.hands import HandKinematics
 from shared.mapping.parameters import MappingParameters
 from shared.mapping.workspace_data import Hull, PairWorkspace, Workspaces, workspace_key
@@ -30,19 +31,35 @@ SAMPLE_BUDGET_JOINTS = 4  # a finger gets about samples_per_joint ** 4 samples, 
 G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, the palm normal
 
 
+# Fingertip samples by (hand model digest, finger, samples per joint): they depend on nothing else, so the
+# builds of one process (the evaluation's sweep of s, the PH's fingers for every target hand) sample each once.
+_SAMPLES: dict[tuple[str, str, int], np.ndarray] = {}
+
+
 def finger_samples(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarray:
-    """(N, 3) fingertip positions over a joint-space grid of the finger's actuated joints, others at neutral."""
+    """(N, 3) fingertip positions over a joint-space grid of the finger's actuated joints, others at neutral
+    (read-only: shared by the builds of this process)."""
+    key = (model_digest((hand,)).hexdigest(), finger, per_joint)
+    samples = _SAMPLES.get(key)
+    if samples is None:
+        samples = _SAMPLES[key] = _sample_tips(hand, finger, per_joint)
+        samples.setflags(write=False)
+    return samples
+
+
+def _sample_tips(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarray:
     idx = hand.finger_joint_index[finger]
     n = max(2, round(per_joint ** (SAMPLE_BUDGET_JOINTS / len(idx))))
     axes = [np.linspace(hand.lower[i], hand.upper[i], n) for i in idx]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(idx))
-    row = hand.fingers.index(finger)
+    kinematics = hand.frame_kinematics()
+    tip = [kinematics.tip_ids[hand.fingers.index(finger)]]
     q = hand.neutral().copy()
-    out = np.empty((len(grid), 3))
-    for k, values in enumerate(grid):
+    root = np.empty((len(grid), 3))
+    for k, values in enumerate(grid):  # this finger's tip only, in the root frame; into the hand frame at once
         q[idx] = values
-        out[k] = hand.tip_positions(q)[row]
-    return out
+        root[k] = kinematics.root_poses(q, tip)[0][0]
+    return kinematics.to_hand(root)
 
 
 def _voxels(points: np.ndarray, voxel: float) -> set[tuple[int, int, int]]:
@@ -113,6 +130,29 @@ def _closest_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
     return (a[best] + b[idx[best]]) / 2.0, float(dist[best])
 
 
+# The primary hand's side of a pair (its intersection's voxel count, hull and transition grid) by (PH model
+# digest, finger, the parameters it depends on): the same for every target hand with a finger mapped from it.
+_PRIMARY_PAIRS: dict[tuple, tuple[int, Hull, np.ndarray, np.ndarray]] = {}
+
+
+def _primary_pair(
+    primary: HandKinematics, source: str, thumb_tips: np.ndarray, params: MappingParameters
+) -> tuple[int, Hull, np.ndarray, np.ndarray]:
+    """(voxels in the thumb–`source` intersection, its hull H, the grid's origin [m], f on the grid)."""
+    per_joint, voxel = params.samples_per_joint, params.voxel
+    key = (model_digest((primary,)).hexdigest(), source, per_joint, voxel, params.s, params.rbf_kernel)
+    pair = _PRIMARY_PAIRS.get(key)
+    if pair is None:
+        cells, _ = _intersection(primary, source, thumb_tips, per_joint, voxel)
+        if not cells:
+            raise ValueError(f"primary hand {primary.name!r}: thumb and {source} workspaces do not meet")
+        hull = _hull(cells, voxel)
+        origin, grid = _transition_grid(hull, params.s, voxel, params.rbf_kernel)
+        grid.setflags(write=False)
+        pair = _PRIMARY_PAIRS[key] = (len(cells), hull, origin, grid)
+    return pair
+
+
 def build_workspaces(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> Workspaces:
     """Sample, voxelize, intersect, hull and tabulate every thumb–finger pair of both hands."""
     from scipy.spatial import QhullError  # build time only (as ConvexHull)
@@ -126,10 +166,7 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
         if finger == "thumb":
             continue
         source = target.config.finger(finger).source
-        ph_cells, _ = _intersection(primary, source, ph_thumb, per_joint, voxel)
-        if not ph_cells:
-            raise ValueError(f"primary hand {primary.name!r}: thumb and {source} workspaces do not meet")
-        ph_hull = _hull(ph_cells, voxel)
+        ph_voxels, ph_hull, origin, grid = _primary_pair(primary, source, ph_thumb, params)
         th_cells, th_tips = _intersection(target, finger, th_thumb, per_joint, voxel)
         th_hull: Hull | None = None
         if len(th_cells) > 0:
@@ -146,7 +183,6 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
             th_g, gap = _closest_points(th_thumb, th_tips)
             log.warning("%s: thumb and %s workspaces do not meet (closest %.1f mm)", target.name, finger, gap * 1e3)
             b = 1.0
-        origin, grid = _transition_grid(ph_hull, params.s, voxel, params.rbf_kernel)
         pairs.append(
             PairWorkspace(
                 finger,
@@ -158,7 +194,7 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
                 origin,
                 voxel,
                 grid,
-                len(ph_cells),
+                ph_voxels,
                 len(th_cells),
             )
         )
