@@ -48,35 +48,8 @@ def test_sphere_hybrids_coincide_with_the_joint_mapping(hand: str) -> None:
             assert entry[key] == baseline[key], key
 
 
-# Not yet (issue 22 open on these). The pinch stops thumb and index together once both touch (shared/nodes/grasp.py).
-# What is left is geometric, traced on the mapper-only pinch (the command a run follows up to its first hold): on
-# these three runs the index's links pass through the rod's centre (the tips' meeting point at the PH contact)
-# while its gain is still below 0.99 — a rod of zero radius through that point, at any axis perpendicular to the
-# thumb–index line (12 tried) or along the hand's x, is crossed by the index before k = 0.99 (clearance −1.7 mm
-# at best on dlr_hit2 distance, −9 mm on dlr_hit2 workspace, −2.5 mm on allegro workspace). Under eq. 6 the index
-# is (1 − k) of the way from its Cartesian target at gain k, and on these hands its joint-phase path or transition
-# crosses the meeting point itself; so no placement there closes the rod in the Cartesian phase alone.
-# allegro distance: the index touches at k = 1 but the PH is held before the tips meet, and the held pose's tips
-# close ~6-8 mm beside the rod's axis (the meeting point drifts along the pinch as the PH closes), so the index
-# loses the rod.
-CYLINDER_NOT_YET = {
-    ("allegro", "distance"): "the index touches at k = 1, then loses the rod: the held pose's tips close beside it",
-    ("allegro", "workspace"): "the index's links cross the meeting point during the transition (first touch k = 0.71)",
-    ("dlr_hit2", "distance"): "the index's joint-phase path crosses the meeting point (first touch k = 0.09)",
-    ("dlr_hit2", "workspace"): "the index's joint-phase path and transition cross the meeting point (k = 0)",
-}
-
-
-@pytest.mark.parametrize(
-    ("hand", "mapping"),
-    [
-        pytest.param(h, m, marks=pytest.mark.xfail(strict=True, reason=CYLINDER_NOT_YET[(h, m)]))
-        if (h, m) in CYLINDER_NOT_YET
-        else (h, m)
-        for h in HANDS
-        for m in HYBRIDS
-    ],
-)
+@pytest.mark.parametrize("hand", HANDS)
+@pytest.mark.parametrize("mapping", HYBRIDS)
 def test_every_hybrid_cylinder_run_grasps(hand: str, mapping: str) -> None:
     """Thumb and index touch the rod at the end of the pinch's hold, both PH fingers held there, the index having
     first touched in the Cartesian phase (k = 1: the pinch, not the joint map, closed on the rod)."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from shared.errors import HandmapError, ParameterError
 from shared.hands import HandKinematics, load_hand
-from shared.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, tip_to_tip
+from shared.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, rod_pinch, tip_to_tip
 from shared.mapping import Mapper, MappingSession, resolve_parameters
 from shared.nodes.grasp import object_touches
 from shared.nodes.lockstep import LockStep
@@ -107,8 +107,8 @@ def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
         enforce = "joint" if mapper.params.mode in HYBRIDS else None
         return Plan(experiment, motion, duration, target.fingers, obj, {"sphere grasp": duration}, enforce)
     if experiment == "cylinder":
-        # The thumb–index pinch in to contact and held (its release is not part of the grasp).
-        motion = tip_to_tip(primary, ("index",))
+        # The rod pinch (motions.rod_pinch) in to contact and held (its release is not part of the grasp).
+        motion = rod_pinch(primary)
         obj = place_cylinder(mapper, motion, settings)
         return Plan(experiment, motion, APPROACH + HOLD, ("thumb", "index"), obj, {"cylinder grasp": APPROACH + HOLD})
     raise ParameterError(f"unknown experiment {experiment!r}: known experiments are {', '.join(EXPERIMENTS)}")

@@ -1,7 +1,7 @@
 """Primary-hand motions: deterministic functions of time [s] → PH joint vector [rad].
 
 The glove emulator plays them and the evaluation and benchmarks map them. Contact poses are found by PH inverse
-kinematics, so in the tip-to-tip and pinch motions the PH thumb and finger tips really meet (to < 0.01 mm).
+kinematics, so in the tip-to-tip, pinch and rod-pinch motions the PH thumb and finger tips really meet (to < 0.01 mm).
 """
 
 from __future__ import annotations
@@ -20,9 +20,12 @@ from shared.hands import HandKinematics, load_hand
 
 log = logging.getLogger("handmap.motions")
 CONTACT_FORMAT_VERSION = 1  # bump when how contact poses are solved changes
+ROD_PINCH_FORMAT_VERSION = 1  # bump when how the rod pinch's contact pose is solved changes
 
 OPPOSING = ("index", "middle", "ring", "little")
 APPROACH, HOLD, RELEASE = 1.5, 0.5, 1.5  # [s] each tip-to-tip contact: in, held, out
+# The rod pinch's index closes from the tip: each joint's share of the approach [fraction of APPROACH].
+ROD_PINCH_WINDOWS = {"index_dip": (0.0, 0.6), "index_pip": (0.2, 0.8), "index_mcp": (0.4, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,100 @@ def _solve_contact_pose(hand: HandKinematics, finger: str) -> tuple[float, ...]:
     return tuple(float(v) for v in q)
 
 
+def _cached_pose(hand: HandKinematics, label: str, solve: Callable[[], tuple[float, ...]]) -> tuple[float, ...]:
+    """A solved pose from the cache (shared/cache.py), keyed by the hand model and `label`, else `solve()` stored."""
+    key = model_digest((hand,), label.encode()).hexdigest()[:32]
+    path = cache_dir() / "motions" / f"{hand.name}--{label.split(':')[0]}--{key}.json"
+    try:
+        q = json.loads(path.read_text())
+        if len(q) == hand.nq and all(isinstance(v, float) for v in q):
+            return tuple(q)
+    except (OSError, ValueError):
+        pass
+    q = solve()
+    try:
+        write_atomically(path, json.dumps(q).encode())  # floats round-trip exactly through JSON
+    except OSError as exc:
+        log.warning("cannot write the pose cache %s (%s); continuing without it", path, exc)
+    return q
+
+
+@cache
+def rod_pinch_pose(hand_name: str) -> tuple[float, ...]:
+    """The thin rod's pinch contact: the index's MCP extended and its PIP and DIP fully flexed (at their limits),
+    the thumb tip meeting the index tip (the thumb's joints and the index's abduction solved, least squares).
+
+    Not a pad-to-pad pinch with the index nearly extended: this PH's thumb is short (25 + 15 + 10 mm from its CMC,
+    31 mm from the index's MCP), and its tip meets the 82 mm index's tip only once the index has flexed 2.5 rad
+    in all (MCP + PIP + DIP, the least there is). The pose nearest the open hand flexes the MCP 1.1 rad, and under
+    the joint maps the TH index then swings its whole finger through the point where the tips later meet before
+    the Cartesian phase (first touch at k = 0 on dlr_hit2 and ubhand4 workspace). With the MCP extended, all the
+    flexion is distal: the finger hooks onto the thumb instead of swinging down onto it.
+    """
+    hand = load_hand(hand_name)
+    label = f"rod_pinch:v{ROD_PINCH_FORMAT_VERSION}"
+    return _cached_pose(hand, label, lambda: _solve_rod_pinch_pose(hand))
+
+
+def _solve_rod_pinch_pose(hand: HandKinematics) -> tuple[float, ...]:
+    from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
+
+    q = open_pose(hand)
+    names = {n: i for i, n in enumerate(hand.joint_names)}
+    q[names["index_mcp"]] = hand.lower[names["index_mcp"]]
+    for joint in ("index_pip", "index_dip"):
+        q[names[joint]] = hand.upper[names[joint]]
+    free = np.concatenate([hand.finger_joint_index["thumb"], [names["index_abd"]]])
+    thumb, index = hand.fingers.index("thumb"), hand.fingers.index("index")
+    lo, hi = hand.lower[free], hand.upper[free]
+    natural = np.clip(q[free] + 0.25 * (hi - lo), lo, hi)  # a quarter of each range from the open hand
+
+    def gap(x: np.ndarray, reg: float) -> np.ndarray:
+        trial = q.copy()
+        trial[free] = x
+        tips = hand.tip_positions(trial)
+        return np.concatenate([tips[thumb] - tips[index], reg * (x - natural)])
+
+    best = None
+    for seed in range(6):
+        start = natural if seed == 0 else np.random.default_rng(seed).uniform(lo, hi)
+        rough = least_squares(gap, start, bounds=(lo, hi), args=(0.01,))
+        fine = least_squares(gap, rough.x, bounds=(lo, hi), args=(0.0,), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        d = float(np.linalg.norm(fine.fun[:3]))
+        if best is None or d < best[0] - 1e-9:
+            best = (d, fine.x)
+        if d < 1e-6:
+            break
+    q[free] = best[1]
+    return tuple(float(v) for v in q)
+
+
+def rod_pinch(hand: HandKinematics) -> Motion:
+    """The thin cylinder's pinch: from the open hand to `rod_pinch_pose`, held, and back to open.
+
+    On the way in the index closes from its tip, DIP first, then PIP, then MCP (`ROD_PINCH_WINDOWS`), the thumb
+    and the abduction over the whole approach, so that the distal phalanx leads into the pinch. With every joint
+    in step, allegro's index (workspace mapping) still crossed the tips' meeting point at k = 0.08, and dlr_hit2's
+    (workspace) closed beside the rod once held.
+    """
+    q_open = open_pose(hand)
+    q_contact = np.array(rod_pinch_pose(hand.name))
+    windows = np.array([ROD_PINCH_WINDOWS.get(name, (0.0, 1.0)) for name in hand.joint_names])
+
+    def approach(x: float) -> np.ndarray:
+        s = np.array([ease((x - a) / (b - a)) for a, b in windows])
+        return q_open + s * (q_contact - q_open)
+
+    def at(t: float) -> np.ndarray:
+        if t <= APPROACH:
+            return approach(t / APPROACH)
+        if t <= APPROACH + HOLD:
+            return q_contact.copy()
+        return q_open + (1.0 - ease((t - APPROACH - HOLD) / RELEASE)) * (q_contact - q_open)
+
+    return Motion("cylinder", APPROACH + HOLD + RELEASE, at)
+
+
 def tip_to_tip(hand: HandKinematics, fingers: tuple[str, ...] = OPPOSING) -> Motion:
     """From the open hand the thumb meets each finger in turn, holds, and returns to open."""
     q_open = open_pose(hand)
@@ -167,7 +264,7 @@ def make_motion(name: str, hand: HandKinematics) -> Motion:
     if name == "tip_to_tip":
         return tip_to_tip(hand)
     if name == "cylinder":
-        return tip_to_tip(hand, ("index",))
+        return rod_pinch(hand)
     if name == "sphere":
         return closing(hand)
     if name == "open_close":
