@@ -66,14 +66,20 @@ The four metrics (Figure 6 of the paper):
   midpoint of the two tips). The scenario's placement solves the pinch with the pure Cartesian mapping from the
   joint map, which is not where the hybrids' tips meet. Its axis is the hand frame's x (the knuckle row), across
   the thumb–index line. `contact_gain`: the index's gain k when each finger first touched (1: in the Cartesian
-  phase; 0: still on the joint map). On some hands the index's own path crosses that meeting point before its gain
-  reaches 1 (dlr_hit2 with both hybrids, allegro with the workspace mapping: the index's links pass through the
-  point at k < 0.99 in the mapper's command, so no rod through it, whatever its axis or radius, is first touched
-  in the Cartesian phase); there the grasp is real but partly closed on the joint map, as its k shows.
+  phase; 0: still on the joint map). Under a joint map the TH index goes where the PH index's joints take it, so
+  the PH pinch decides whether it crosses the tips' meeting point before its gain reaches 1: with the tip-to-tip
+  pinch (the index's MCP flexed 0.54 rad) dlr_hit2's index did, with both hybrids, and allegro's with the
+  workspace mapping. The cylinder's PH motion is therefore a rod pinch of its own (below), with which every
+  hybrid run's index first touches the rod at k ≥ 0.99.
 - **Motions.** tip_to_tip: the PH thumb meets index, middle, ring and little in turn (1.5 s in, 0.5 s held, 1.5 s
   out each); every TH gets the whole PH motion, its fingers following the PH fingers that drive them (3-fingered:
   index, middle; Allegro: index, middle, ring). sphere: every PH flexion joint closes uniformly over 4 s. cylinder:
-  the thumb–index pinch alone.
+  the rod pinch (`motions.rod_pinch`, the glove emulator's cylinder scenario too), 1.5 s in and 0.5 s held: its
+  contact has the PH index's MCP extended and its PIP and DIP at their limits, the thumb (and the index's
+  abduction) solved so that the tips meet; on the way in the index closes from its tip (DIP over the first 60 %
+  of the approach, PIP from 20 to 80 %, MCP from 40 % on), the thumb over the whole approach. A pad-to-pad pinch
+  with the index nearly extended is out of this PH's reach: its thumb (50 mm from the CMC) meets the 82 mm
+  index's tip only with 2.5 rad of index flexion or more.
 - **Tip contact** (a diagnostic): while the PH thumb and finger tips touch (closer than `ph_touch_m`), how far apart
   the TH thumb and finger tips are [mm].
 - **Lock-step.** Each PH frame is mapped, the command applied and the simulator stepped `steps_per_frame` times
