@@ -59,6 +59,7 @@ x-sim: &sim
   environment:
     <<: *peer-env
     HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
+    HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always

@@ -25,6 +25,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         phase_lead_ns=None if args.phase_lead_us < 0 else round(args.phase_lead_us * 1e3),
         stale_after_ns=round(args.stale_after * 1e6),
         link_poses=True,  # for the TF tree on the tf key
+        mode=args.mode,
     )
 
 

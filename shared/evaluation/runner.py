@@ -20,13 +20,13 @@ import numpy as np
 from shared.errors import HandmapError, ParameterError
 from shared.hands import HandKinematics, load_hand
 from shared.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, rod_pinch, tip_to_tip
-from shared.mapping import Mapper, MappingSession, resolve_parameters
+from shared.mapping import Mapper, resolve_parameters
 from shared.nodes.grasp import object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
 from shared.nodes.source import SourceConfig, SourceNode
-from shared.simulation.scenarios import GraspObject, grasp_object
+from shared.simulation.scenarios import GraspObject, grasp_object, rod_for
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
 HYBRIDS = ("distance", "workspace")
@@ -109,30 +109,9 @@ def plan(experiment: str, mapper: Mapper, settings: RunSettings) -> Plan:
     if experiment == "cylinder":
         # The rod pinch (motions.rod_pinch) in to contact and held (its release is not part of the grasp).
         motion = rod_pinch(primary)
-        obj = place_cylinder(mapper, motion, settings)
+        obj = rod_for(mapper, settings.frame_rate)
         return Plan(experiment, motion, APPROACH + HOLD, ("thumb", "index"), obj, {"cylinder grasp": APPROACH + HOLD})
     raise ParameterError(f"unknown experiment {experiment!r}: known experiments are {', '.join(EXPERIMENTS)}")
-
-
-def place_cylinder(mapper: Mapper, pinch: Callable[[float], np.ndarray], settings: RunSettings) -> GraspObject:
-    """The thin cylinder where this TH's thumb and index tips are when the PH tips meet, under this mapping.
-
-    Found by mapping the pinch up to the PH contact (no simulator, no object: up to the first touch the run with
-    the object follows the same path). The scenario's own placement (`scenarios.grasp_object`) solves the
-    pinch from the joint map with the pure Cartesian mapping, which is not where the hybrids' tips meet (their
-    IK starts elsewhere and is pulled towards the joint map): the object would be missed. Its size is kept.
-    """
-    target = mapper.target
-    session = MappingSession(mapper)
-    frames = round(APPROACH * settings.frame_rate)
-    for i in range(frames + 1):
-        t = i / settings.frame_rate
-        result = session.step(pinch(t), round(t * 1e9))
-    tips = target.tip_positions(result.q)
-    centre = 0.5 * (tips[target.fingers.index("thumb")] + tips[target.fingers.index("index")])
-    size = grasp_object("cylinder", target.name, mapper.primary.name)
-    assert size is not None
-    return GraspObject("cylinder", "cylinder", tuple(float(v) for v in centre), size.radius, size.length)
 
 
 @dataclass

@@ -28,7 +28,8 @@ class SimConfig:
     """physics_rate_hz [Hz]: physics steps a second; state_rate_hz [Hz]: state messages a second; phase_lead_ns
     [ns]: tick this long after the commands' usual arrival (None: the ticks keep their phase); stale_after_ns
     [ns]: no command for this long reports the commands stale; start_at_first_command: the hand starts at rest in
-    the first command's pose rather than moving there (the evaluation's runs start without a transient)."""
+    the first command's pose rather than moving there (the evaluation's runs start without a transient); mode: the
+    mapping that drives the hand, which decides where the cylinder scenario's rod goes (`scenarios.rod_for`)."""
 
     hand: str
     physics_rate_hz: float = 1000.0
@@ -41,6 +42,7 @@ class SimConfig:
     stale_after_ns: int = 50_000_000
     start_at_first_command: bool = False
     link_poses: bool = False  # every link's pose in each output, for the service's TF tree (the evaluation reads none)
+    mode: str = "workspace"
 
 
 class SimOutput(NamedTuple):
@@ -163,7 +165,7 @@ class SimNode:
         self._arrivals: list[int] = []
         self._started = not config.start_at_first_command
         self._pending_scenario: str | None = None
-        self.place(grasp_object(config.scenario, self.hand.name))
+        self.place(self._object(config.scenario))
 
     def on_command(self, command: JointCommand, now_ns: int) -> bool:
         return self.inbox.receive(command, now_ns)
@@ -172,6 +174,9 @@ class SimNode:
         """A START of another scenario swaps the object at the next tick."""
         if msg.action == Control.START and msg.scenario:
             self._pending_scenario = msg.scenario
+
+    def _object(self, scenario: str) -> GraspObject | None:
+        return grasp_object(scenario, self.hand.name, mode=self.config.mode)
 
     def place(self, obj: GraspObject | None) -> None:
         """The scenario's object in front of the hand (None: nothing), replacing any placed before."""
@@ -182,7 +187,7 @@ class SimNode:
 
     def tick(self, now_ns: int) -> SimOutput | None:
         if self._pending_scenario:
-            self.place(grasp_object(self._pending_scenario, self.hand.name))
+            self.place(self._object(self._pending_scenario))
             self._pending_scenario = None
         q, receipts, arrivals = self.inbox.take()
         if q is not None:

@@ -9,9 +9,12 @@ place the same object at the same spot.
   from the closed fingertips' centroid); the radius is capped at `SPHERE_MAX_RADIUS_FRACTION` of the TH's open
   thumb–index tip distance, a hand-sized object (without the cap the margin grows with ever larger spheres
   resting on the fingertips).
-- cylinder: a thin rod (axis along the hand frame's x) centred where the target's thumb and index tips meet when
-  the PH pinch is mapped Cartesian, so the pinch closes on it. (The evaluation places its own per mapping:
-  `shared.evaluation.runner.place_cylinder`.)
+- cylinder: a thin rod (axis along the hand frame's x) centred where the target's thumb and index tips are when
+  the PH's rod pinch (`motions.rod_pinch`, the cylinder scenario's motion) reaches its contact, mapped by the
+  mapping that drives the hand (`rod_for`): the hybrids' tips meet where their IK, pulled towards the joint map,
+  brings them, not where a Cartesian solve from the joint map would, so each mapping has its own place. Found
+  by mapping the pinch up to the PH contact, without a simulator: up to the first touch a run with the rod
+  follows the same path. The service simulator and the evaluation place it the same way.
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ from functools import cache
 import numpy as np
 
 from shared.hands import HandKinematics, load_hand
-from shared.human.motions import closing, contact_pose
-from shared.mapping import build_mapper
+from shared.human.motions import APPROACH, closing, rod_pinch
+from shared.mapping import Mapper, MappingSession, build_mapper
 from shared.mapping.joint_map import JointMap
 
 SHAPES = ("sphere", "cylinder")
@@ -126,20 +129,32 @@ def sphere_for(target: str, primary: str = "paradigmatic") -> SpherePlacement:
     return SpherePlacement(sphere, float(margin), float(cap), far, near)
 
 
+PLACEMENT_RATE_HZ = 200.0  # [Hz] the pinch's frames when placing the rod (the evaluation's frame rate)
+
+
+def rod_for(mapper: Mapper, frame_rate: float = PLACEMENT_RATE_HZ) -> GraspObject:
+    """The thin rod where `mapper`'s TH thumb and index tips are when the PH's rod pinch, mapped at `frame_rate`
+    [Hz] frames of motion time (as the velocity limit sees them), reaches its contact."""
+    target = mapper.target
+    pinch = rod_pinch(mapper.primary)
+    session = MappingSession(mapper)
+    frames = round(APPROACH * frame_rate)
+    for i in range(frames + 1):
+        t = i / frame_rate
+        result = session.step(pinch(t), round(t * 1e9))
+    tips = target.tip_positions(result.q)
+    centre = 0.5 * (tips[target.fingers.index("thumb")] + tips[target.fingers.index("index")])
+    return GraspObject("cylinder", "cylinder", tuple(float(v) for v in centre), CYLINDER_RADIUS, CYLINDER_LENGTH)
+
+
 @cache
-def grasp_object(scenario: str, target: str, primary: str = "paradigmatic") -> GraspObject | None:
-    """The object of `scenario` for the target hand, or None for scenarios without one."""
+def grasp_object(
+    scenario: str, target: str, primary: str = "paradigmatic", mode: str = "workspace"
+) -> GraspObject | None:
+    """The object of `scenario` for the target hand driven by the mapping `mode`, or None for scenarios without
+    one (the sphere's place does not depend on the mapping: it is grasped on the joint map)."""
     if scenario not in SHAPES:
         return None
     if scenario == "sphere":
         return sphere_for(target, primary).sphere
-    ph, th = load_hand(primary), load_hand(target)
-    mapper = build_mapper(primary, target, {"mode": "cartesian"})
-    q = np.array(contact_pose(ph.name, "index"))
-    result = None
-    for _ in range(20):  # warm-started solves converge onto the pinch
-        result = mapper.solve(q, None if result is None else result.q)
-    tips = th.tip_positions(result.q)
-    fingers = th.fingers
-    centre = 0.5 * (tips[fingers.index("thumb")] + tips[fingers.index("index")])
-    return GraspObject("cylinder", "cylinder", tuple(float(v) for v in centre), CYLINDER_RADIUS, CYLINDER_LENGTH)
+    return rod_for(build_mapper(primary, target, {"mode": mode}))
