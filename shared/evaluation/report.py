@@ -61,11 +61,10 @@ The four metrics (Figure 6 of the paper):
   shapes) in the open and the closed pose; the radius halfway between the farthest closed finger and the nearest
   open one, so that every finger, the thumb included, starts clear of the sphere and ends pressing into it; the
   centre maximizes that margin; the radius at most 0.3 × the TH's open thumb–index tip distance (a hand-sized
-  object). The cylinder keeps the scenario's size, but is placed for each TH *and mapping* where that mapping
-  puts the TH thumb and index tips when the PH tips meet (a mapper-only run of the pinch to the contact; the
-  midpoint of the two tips). The scenario's placement solves the pinch with the pure Cartesian mapping from the
-  joint map, which is not where the hybrids' tips meet. Its axis is the hand frame's x (the knuckle row), across
-  the thumb–index line. `contact_gain`: the index's gain k when each finger first touched (1: in the Cartesian
+  object). The cylinder (radius 4 mm) is placed for each TH *and mapping* where that mapping puts the TH thumb
+  and index tips when the PH tips meet (a mapper-only run of the pinch to the contact; the midpoint of the two
+  tips: `scenarios.rod_for`, which the service simulator uses too, for the graph's mapping). Its axis is the hand
+  frame's x (the knuckle row), across the thumb–index line. `contact_gain`: the index's gain k when each finger first touched (1: in the Cartesian
   phase; 0: still on the joint map). Under a joint map the TH index goes where the PH index's joints take it, so
   the PH pinch decides whether it crosses the tips' meeting point before its gain reaches 1: with the tip-to-tip
   pinch (the index's MCP flexed 0.54 rad) dlr_hit2's index did, with both hybrids, and allegro's with the
