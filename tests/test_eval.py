@@ -202,3 +202,29 @@ def test_bad_arguments_exit_non_zero_with_a_message(tmp_path: Path, capsys, argv
     assert main(["eval", *argv, "--out", str(out), "--quiet"]) != 0
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.graph  # process level: the figures drawn in the worker processes
+def test_a_borrowing_jobs_figure_is_drawn_in_a_worker(tmp_path: Path) -> None:
+    """The distance job borrows the joint job's sphere run: once both are in, a worker draws its hand figure
+    (with the lent sphere snapshot), so nothing is left to draw after the runs."""
+    from shared.evaluation.runner import RunSettings
+    from shared.evaluation.suite import EvalConfig, Progress, evaluate
+
+    config = EvalConfig(
+        hands=(HAND,),
+        mappings=("joint", "distance"),
+        experiments=("sphere",),
+        settings=RunSettings(frame_rate=100.0),
+        sweep=False,
+        jobs=2,
+    )
+    raw = evaluate(config, Progress(0, quiet=True), figures=str(tmp_path))
+    by_mapping = {r["mapping"]: r for r in raw["main"]}
+    borrower = by_mapping["distance"]
+    assert borrower["borrowed"] and borrower["runs"]["sphere"]["run_by"] == "joint"
+    assert [s["experiment"] for s in borrower["snapshots"]] == ["sphere"]
+    assert [e["mapping"] for e in borrower["entries"]] == ["distance"] * len(borrower["entries"])
+    for mapping, result in by_mapping.items():
+        path = Path(result["figure"])
+        assert path == tmp_path / f"hands_{HAND}_{mapping}.png" and path.read_bytes()[:8] == PNG_SIGNATURE

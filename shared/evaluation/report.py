@@ -64,12 +64,12 @@ The four metrics (Figure 6 of the paper):
   object). The cylinder (radius 4 mm) is placed for each TH *and mapping* where that mapping puts the TH thumb
   and index tips when the PH tips meet (a mapper-only run of the pinch to the contact; the midpoint of the two
   tips: `scenarios.rod_for`, which the service simulator uses too, for the graph's mapping). Its axis is the hand
-  frame's x (the knuckle row), across the thumb–index line. `contact_gain`: the index's gain k when each finger first touched (1: in the Cartesian
-  phase; 0: still on the joint map). Under a joint map the TH index goes where the PH index's joints take it, so
-  the PH pinch decides whether it crosses the tips' meeting point before its gain reaches 1: with the tip-to-tip
-  pinch (the index's MCP flexed 0.54 rad) dlr_hit2's index did, with both hybrids, and allegro's with the
-  workspace mapping. The cylinder's PH motion is therefore a rod pinch of its own (below), with which every
-  hybrid run's index first touches the rod at k ≥ 0.99.
+  frame's x (the knuckle row), across the thumb–index line. `contact_gain`: the index's gain k when each finger
+  first touched (1: in the Cartesian phase; 0: still on the joint map). Under a joint map the TH index goes where the
+  PH index's joints take it, so the PH pinch decides whether it crosses the tips' meeting point before its gain
+  reaches 1: with the tip-to-tip pinch (the index's MCP flexed 0.54 rad) dlr_hit2's index did, with both hybrids, and
+  allegro's with the workspace mapping. The cylinder's PH motion is therefore a rod pinch of its own (below), with
+  which every hybrid run's index first touches the rod at k ≥ 0.99.
 - **Motions.** tip_to_tip: the PH thumb meets index, middle, ring and little in turn (1.5 s in, 0.5 s held, 1.5 s
   out each); every TH gets the whole PH motion, its fingers following the PH fingers that drive them (3-fingered:
   index, middle; Allegro: index, middle, ring). sphere: every PH flexion joint closes uniformly over 4 s. cylinder:

@@ -157,8 +157,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def main_jobs(config: EvalConfig, figures: str | None = None) -> list[Job]:
     """One job per hand and mapping; each draws its hand figure into `figures` (drawing is spread over the
-    workers and overlaps the other runs), except a job that borrows a run, whose figure is drawn once it has it
-    (`report.write_figures`)."""
+    workers and overlaps the other runs), except a job that borrows a run, whose figure a worker draws once the
+    lender's result is in (`evaluate`)."""
     jobs = []
     for h in config.hands:
         provider = sphere_provider(config.mappings) if "sphere" in config.experiments else None
@@ -179,21 +179,38 @@ def sphere_provider(mappings: Sequence[str]) -> str | None:
 
 
 def share_sphere(config: EvalConfig, results: list[dict[str, Any]]) -> None:
-    """Give every job that borrows a run the lender's entries (relabelled with the borrower's mapping, the joint
-    mapping as the one enforced), run record and snapshots, in experiment order."""
+    """Give every job that borrows a run the lender's entries, run record and snapshots (`borrow`)."""
     by_pair = {(r["hand"], r["mapping"]): r for r in results if r["kind"] == "main"}
     for result in results:
-        for experiment, lender_mapping in result.get("borrows", ()):
-            lender = by_pair[(result["hand"], lender_mapping)]
-            for entry in lender["entries"]:
-                if entry["experiment"] == experiment:
-                    result["entries"].append({**entry, "mapping": result["mapping"], "enforced_mapping": "joint"})
-            result["runs"][experiment] = {**lender["runs"][experiment], "run_by": lender_mapping}
-            result["snapshots"] += [s for s in lender["snapshots"] if s["experiment"] == experiment]
-        if result.get("borrows"):
-            rank = {e: i for i, e in enumerate(config.experiments)}
-            result["snapshots"].sort(key=lambda s: rank[s["experiment"]])  # stable: each experiment's own order
-            result["runs"] = {e: result["runs"][e] for e in config.experiments if e in result["runs"]}
+        if result.get("borrows") and not result.get("borrowed"):
+            borrow(config, result, by_pair)
+
+
+def borrow(config: EvalConfig, result: dict[str, Any], by_pair: dict[tuple[str, str], dict[str, Any]]) -> bool:
+    """Give a job that borrows runs the lenders' entries (relabelled with the borrower's mapping, the joint
+    mapping as the one enforced), run records and snapshots, in experiment order; False (nothing done) while a
+    lender's result is not in `by_pair` ((hand, mapping) -> result)."""
+    lenders = [(e, by_pair.get((result["hand"], m))) for e, m in result.get("borrows", ())]
+    if any(lender is None for _, lender in lenders):
+        return False
+    for (experiment, lender_mapping), (_, lender) in zip(result["borrows"], lenders, strict=True):
+        for entry in lender["entries"]:
+            if entry["experiment"] == experiment:
+                result["entries"].append({**entry, "mapping": result["mapping"], "enforced_mapping": "joint"})
+        result["runs"][experiment] = {**lender["runs"][experiment], "run_by": lender_mapping}
+        result["snapshots"] += [s for s in lender["snapshots"] if s["experiment"] == experiment]
+    rank = {e: i for i, e in enumerate(config.experiments)}
+    result["snapshots"].sort(key=lambda s: rank[s["experiment"]])  # stable: each experiment's own order
+    result["runs"] = {e: result["runs"][e] for e in config.experiments if e in result["runs"]}
+    result["borrowed"] = True
+    return True
+
+
+def draw_hand_figure(hand: str, mapping: str, snapshots: list[dict[str, Any]], path: str) -> str:
+    """A borrowing job's hand figure, drawn in a worker once it has the lent snapshots."""
+    from shared.evaluation.plots import hands_figure  # matplotlib only where a figure is drawn
+
+    return str(hands_figure(load_hand(hand), mapping, snapshots, Path(path)))
 
 
 def sweep_jobs(config: EvalConfig) -> tuple[list[Job], list[dict[str, Any]]]:
@@ -261,21 +278,38 @@ class Progress:
             print(file=self.stream, flush=True)
 
 
-def execute(jobs: Sequence[Job], processes: int, on_result: Callable[[dict[str, Any]], None]) -> list[dict]:
-    """Run the jobs (the longest first), on `processes` spawned workers when more than one."""
+def execute(
+    jobs: Sequence[Job],
+    processes: int,
+    on_result: Callable[[dict[str, Any]], None],
+    drawable: Callable[[dict[str, Any]], list[tuple[dict[str, Any], tuple]]] | None = None,
+) -> list[dict]:
+    """Run the jobs (the longest first), on `processes` spawned workers when more than one. `drawable(result)`,
+    after each result: the figures that result made possible, as (result, `draw_hand_figure` arguments), drawn
+    in the workers beside the runs still going; each result gets its "figure"."""
     ordered = sorted(jobs, key=_cost, reverse=True)
-    results = []
+    results: list[dict] = []
     if processes <= 1 or len(ordered) <= 1:
         for job in ordered:
             results.append(run_job(job))
             on_result(results[-1])
+            for result, args in drawable(results[-1]) if drawable else ():
+                result["figure"] = draw_hand_figure(*args)
         return results
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(min(processes, len(ordered))) as pool:
+        drawing = []
         for result in pool.imap_unordered(run_job, ordered, chunksize=1):
             results.append(result)
             on_result(result)
+            drawing += [(r, pool.apply_async(draw_hand_figure, args)) for r, args in (drawable or _none)(result)]
+        for result, task in drawing:
+            result["figure"] = task.get()
     return results
+
+
+def _none(_: dict[str, Any]) -> list:
+    return []
 
 
 def _cost(job: Job) -> float:
@@ -301,8 +335,26 @@ def evaluate(config: EvalConfig, progress: Progress | None = None, figures: str 
         + (f" + {len(extra)} sweep runs" if extra else "")
         + f" on {min(config.jobs, len(jobs) + len(extra))} process(es)"
     )
-    results = execute([*jobs, *extra], config.jobs, progress.finished)
-    share_sphere(config, results)
+    by_pair: dict[tuple[str, str], dict[str, Any]] = {}
+    waiting: list[dict[str, Any]] = []
+
+    def drawable(result: dict[str, Any]) -> list[tuple[dict[str, Any], tuple]]:
+        """The borrowing jobs whose runs are all in once `result` is: their runs shared, their figures to draw."""
+        if result["kind"] != "main":
+            return []
+        by_pair[(result["hand"], result["mapping"])] = result
+        if result.get("borrows"):
+            waiting.append(result)
+        ready = [r for r in waiting if borrow(config, r, by_pair)]
+        waiting[:] = [r for r in waiting if r not in ready]
+        return [
+            (r, (r["hand"], r["mapping"], r["snapshots"], str(Path(figures) / f"hands_{r['hand']}_{r['mapping']}.png")))
+            for r in ready
+            if figures and r["snapshots"]
+        ]
+
+    results = execute([*jobs, *extra], config.jobs, progress.finished, drawable)
+    share_sphere(config, results)  # (every borrower already has its runs, unless a lender was not selected)
     progress.close()
     return {
         "main": [r for r in results if r["kind"] == "main"],
