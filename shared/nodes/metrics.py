@@ -16,6 +16,7 @@ from shared.transport.keys import Keys
 
 RATE_LOG_PERIOD_NS = 1_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): 1 Hz
 RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
+RATE_RETRY_NS = 100_000_000  # no stream with two samples yet: the rates are tried again this much later
 
 
 def hand_locations(hands: list[str]) -> dict[str, str]:
@@ -167,15 +168,24 @@ class MetricsNode:
     def _log_rates_if_due(self, now_ns: int) -> None:
         if self._last_rates_ns is None:
             self._last_rates_ns = now_ns - RATE_LOG_PERIOD_NS + 1_000_000_000  # the first rates after a second
-        if now_ns - self._last_rates_ns >= RATE_LOG_PERIOD_NS and self.log_rates(now_ns):
-            self._last_rates_ns = now_ns  # (until a stream has two samples, it tries again at the next message)
+        if now_ns - self._last_rates_ns >= RATE_LOG_PERIOD_NS:
+            # Until a stream has two samples, again a little later: not at every message, where a logger that is
+            # behind would spend what it needs to catch up.
+            logged = self.log_rates(now_ns)
+            self._last_rates_ns = now_ns if logged else now_ns - RATE_LOG_PERIOD_NS + RATE_RETRY_NS
 
     def log_rates(self, now_ns: int) -> bool:
-        """Each stream's rate over its last 2 s to the viewer; whether any stream had one."""
+        """Each stream's rate over the session's last 2 s to the viewer at `now_ns`; whether any stream had one.
+        The window is on the messages' own stamps, ending at the newest of any stream: a logger seconds behind the
+        session (a backlog after a pause of the machine) still shows the rates the streams had then."""
+        streams = [(name, st) for name, st in self.metrics.streams.items() if st.recent]
+        if not streams:
+            return False
+        start = max(st.recent[-1] for _, st in streams) - RATE_WINDOW_NS
         logged = False
-        for name, st in self.metrics.streams.items():
+        for name, st in streams:
             window = np.asarray(st.recent)
-            window = window[window > now_ns - RATE_WINDOW_NS]
+            window = window[window > start]
             if window.size > 1:
                 self.viewer.log_rate(name, now_ns, (window.size - 1) / ((window[-1] - window[0]) / 1e9))
                 logged = True
