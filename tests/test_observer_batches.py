@@ -9,9 +9,9 @@ import threading
 import pytest
 import zenoh
 
-from shared.messages import HandJoints, HandState, decode
+from shared.messages import HandJoints, HandState, MessageBatch, decode
 from shared.nodes.base import Rejections
-from shared.runtime.observer import QueuedObserver
+from shared.runtime.observer import TURN, QueuedObserver
 from shared.transport.channels import BATCH_MAX_BYTES, Outlet, unbatch
 from shared.transport.config import ZenohSettings
 from shared.transport.keys import BATCHED_STREAMS, Keys, batch_key, unbatched_key
@@ -136,3 +136,32 @@ def test_the_stop_hands_on_a_backlog_for_a_bounded_time_and_counts_the_rest(sess
     stopper.join()
     assert handled == [KEYS.state("allegro")]
     assert 1 <= observer.unhandled <= 49
+
+
+def test_a_full_channel_cannot_hold_back_the_others(session) -> None:
+    """Behind a backlog of command-rate batches, the simulator's state (its receipts are the latency figures) is
+    handed on in its channel's turn, not after the whole backlog. The worker is held in its first message while
+    the backlog builds."""
+    entered, release = threading.Event(), threading.Event()
+    got = Collected()
+
+    def held(key: str, payload: bytes, received_ns: int) -> None:
+        got(key, payload, received_ns)
+        entered.set()
+        release.wait()
+
+    observer = QueuedObserver(session, KEYS.observed, held, Rejections())
+    observer.start()
+    frame = HandJoints(hand="paradigmatic", positions=[0.0] * 20).SerializeToString()
+    batch = MessageBatch(payloads=[frame]).SerializeToString()
+    batches = f"{KEYS.prefix}/batch/ph/joints"
+    session.put(batches, batch)
+    assert entered.wait(WAIT_S)
+    for _ in range(1000):
+        session.put(batches, batch)
+    Outlet(session, KEYS.state("allegro"), "sim-allegro", latest_value=False).put(HandState(hand="allegro"))
+    release.set()
+    assert got.wait_for(1002), f"{len(got.items)} of 1002 messages handled"
+    observer.stop()
+    keys = [key for key, _ in got.items]
+    assert keys.index(KEYS.state("allegro")) <= 2 * TURN

@@ -29,6 +29,7 @@ from shared.transport.keys import unbatched_key
 _STOP = object()
 BATCH_S = 0.005  # [s] the worker wakes this often to take what has arrived (a viewer needs 30–60 Hz)
 CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's receive (never at these rates)
+TURN = 64  # samples a channel hands on before the next channel's turn
 # [s] At a graph's stop every service gets its SIGTERM at once, and the publishers send their last batches as they
 # close: the worker takes what arrives this long after its stop (two batch periods) before it ends.
 LAST_BATCHES_S = 2 * BATCH_PERIOD_NS / 1e9
@@ -104,15 +105,26 @@ class QueuedObserver:
 
     def _drain(self) -> int:
         """Hand on every sample in the channels (past the stop's cutoff, count it as unhandled); how many were
-        handed on."""
+        handed on. The channels take turns, `TURN` samples each, so that one the publishers keep full (a backlog
+        of command-rate batches) cannot hold back the others (the simulators' states, whose receipts are the
+        latency figures)."""
         n = 0
-        for sub in self._subs:
-            while (sample := sub.try_recv()) is not None:
-                if time.monotonic() > self._cutoff:
-                    self.unhandled += 1
-                    continue
-                self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
-                n += 1
+        busy = list(self._subs)
+        while busy:
+            still = []
+            for sub in busy:
+                for _ in range(TURN):
+                    sample = sub.try_recv()
+                    if sample is None:
+                        break
+                    if time.monotonic() > self._cutoff:
+                        self.unhandled += 1
+                        continue
+                    self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                    n += 1
+                else:
+                    still.append(sub)
+            busy = still
         self.backlog_max = max(self.backlog_max, n)
         return n
 
