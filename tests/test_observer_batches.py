@@ -5,6 +5,7 @@ batch rejected whole. One session in process (its own subscribers receive its pu
 from __future__ import annotations
 
 import threading
+from types import SimpleNamespace
 
 import pytest
 import zenoh
@@ -165,3 +166,36 @@ def test_a_full_channel_cannot_hold_back_the_others(session) -> None:
     observer.stop()
     keys = [key for key, _ in got.items]
     assert keys.index(KEYS.state("allegro")) <= 2 * TURN
+
+
+class _Channel:
+    """A receive channel of samples on one key (what `try_recv` gives the drain)."""
+
+    def __init__(self, key: str) -> None:
+        self.key, self.queue = key, []
+
+    def try_recv(self):
+        if not self.queue:
+            return None
+        payload = self.queue.pop(0)
+        return SimpleNamespace(key_expr=self.key, payload=SimpleNamespace(to_bytes=lambda: payload))
+
+
+def test_a_sample_arriving_in_the_middle_of_a_drain_gets_its_turn(session) -> None:
+    """A state that arrives while the drain works through a backlog of batches (its channel was empty when the
+    drain began) is handed on within a round of its arrival, not after the backlog."""
+    batches, states = _Channel(f"{KEYS.prefix}/batch/ph/joints"), _Channel(KEYS.state("allegro"))
+    frame = HandJoints(hand="paradigmatic", positions=[0.0] * 20).SerializeToString()
+    batches.queue = [MessageBatch(payloads=[frame]).SerializeToString()] * 1000
+    state = HandState(hand="allegro").SerializeToString()
+    handled: list[str] = []
+
+    def handle(key: str, _payload: bytes, _received_ns: int) -> None:
+        handled.append(key)
+        if len(handled) == 100:
+            states.queue.append(state)  # arrives mid-drain
+
+    observer = QueuedObserver(session, KEYS.observed, handle, Rejections())
+    observer._subs = [batches, states]
+    assert observer._drain() == 1001
+    assert 100 < handled.index(KEYS.state("allegro")) <= 100 + 2 * TURN

@@ -105,26 +105,24 @@ class QueuedObserver:
 
     def _drain(self) -> int:
         """Hand on every sample in the channels (past the stop's cutoff, count it as unhandled); how many were
-        handed on. The channels take turns, `TURN` samples each, so that one the publishers keep full (a backlog
-        of command-rate batches) cannot hold back the others (the simulators' states, whose receipts are the
-        latency figures)."""
+        handed on. The channels take turns, at most `TURN` samples each a round, every channel every round, until
+        a round finds them all empty: one the publishers keep full (a backlog of command-rate batches) cannot hold
+        back the others (the simulators' states, whose receipts are the latency figures)."""
         n = 0
-        busy = list(self._subs)
-        while busy:
-            still = []
-            for sub in busy:
+        taken = True
+        while taken:
+            taken = False
+            for sub in self._subs:
                 for _ in range(TURN):
                     sample = sub.try_recv()
                     if sample is None:
                         break
+                    taken = True
                     if time.monotonic() > self._cutoff:
                         self.unhandled += 1
                         continue
                     self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
                     n += 1
-                else:
-                    still.append(sub)
-            busy = still
         self.backlog_max = max(self.backlog_max, n)
         return n
 
