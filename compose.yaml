@@ -122,7 +122,8 @@ services:
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
       HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
       HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
-    volumes: ["./recordings:/app/recordings"]
+      HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
+    volumes: ["./recordings:/app/recordings", "cache:/cache"]
     depends_on: [router]
     restart: always
 

@@ -141,3 +141,24 @@ def test_the_mapper_service_takes_its_hands_rate_from_the_graph_unless_given() -
     assert config_from(_mapper_args(hand="ubhand4"), env).max_rate_hz is None
     with pytest.raises(ParameterError, match="--max-rate"):
         config_from(_mapper_args(max_rate=-1.0), env)
+
+
+def test_without_the_option_the_graphs_setting_is_checked_too(monkeypatch) -> None:
+    """A HANDMAP_HAND_RATES set in the shell reaches the services anyway: it is checked and reported like the
+    option's."""
+    monkeypatch.setenv(HAND_RATES_ENV, "allegro=250")
+    assert hand_rate_settings([], ["allegro"]) == {HAND_RATES_ENV: "allegro=250.0"}
+    monkeypatch.setenv(HAND_RATES_ENV, "dlr_hit2=250")
+    with pytest.raises(HandmapError, match=f"{HAND_RATES_ENV} dlr_hit2=250: dlr_hit2 is not one of"):
+        hand_rate_settings([], ["allegro"])
+
+
+def test_a_decimated_frame_after_a_pause_ends_the_stale_hold() -> None:
+    """Frames back after a pause: the first, even one left unmapped by the rate, ends the stale hold."""
+    node = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}, max_rate_hz=10.0))
+    frames = _frames(100)
+    assert node.on_frame(frames[0], frames[0].header.stamp_ns) is not None
+    assert node.poll(frames[0].header.stamp_ns + 60 * MS) is not None and node.stale  # 60 ms without a frame
+    back = frames[70]  # 70 ms: before the next due time (100 ms)
+    assert node.on_frame(back, back.header.stamp_ns) is None and node.decimated == 1
+    assert not node.stale and node.poll(back.header.stamp_ns + MS) is None

@@ -30,15 +30,18 @@ def test_samples_are_taken_once_and_cannot_be_changed(hands) -> None:
 
 
 def test_reused_parts_give_the_build_from_nothing(hands) -> None:
-    ph, _, allegro = hands
-    reused = wb.build_workspaces(ph, allegro, _params(allegro, s=1.7))
+    ph, three, allegro = hands
+    wb.build_workspaces(ph, three, _params(three, s=1.7))  # the PH's samples and its index, middle pairs
+    reused = wb.build_workspaces(ph, allegro, _params(allegro, s=1.7))  # reuses them
     wb._SAMPLES.clear()
     wb._PRIMARY_PAIRS.clear()
     fresh = wb.build_workspaces(ph, allegro, _params(allegro, s=1.7))
     for a, b in zip(reused.pairs, fresh.pairs, strict=True):
+        assert a.grid is not b.grid
         assert np.array_equal(a.grid, b.grid) and np.array_equal(a.grid_origin, b.grid_origin)
         assert np.array_equal(a.ph_hull.equations, b.ph_hull.equations) and a.ph_voxels == b.ph_voxels
         assert np.array_equal(a.th_centroid, b.th_centroid) and a.b == b.b and a.th_voxels == b.th_voxels
+        assert not a.grid.flags.writeable and not a.ph_hull.equations.flags.writeable
 
 
 def test_target_hands_share_the_primary_pair_only_for_the_same_parameters(hands) -> None:

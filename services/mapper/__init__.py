@@ -12,7 +12,12 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
+from shared.runtime.service import (
+    add_common_arguments,
+    add_cpu_latency_argument,
+    add_mode_argument,
+    add_stale_argument,
+)
 
 NAME = "mapper"
 
@@ -22,11 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     env = os.environ.get
     parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
     parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
-    parser.add_argument(
-        "--mode",
-        default=env("HANDMAP_MODE"),
-        help="joint, cartesian, distance or workspace [env HANDMAP_MODE; hand.toml's]",
-    )
+    add_mode_argument(parser, "the mapping")
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"
     )

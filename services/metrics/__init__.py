@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.runtime.service import add_common_arguments
+from shared.runtime.service import add_common_arguments, add_mode_argument
 
 NAME = "metrics"
 
@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the source's requested rate [Hz], to judge the achieved one [env HANDMAP_RATE]",
     )
     parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand")
+    add_mode_argument(parser, "the graph's mapping: where the cylinder's rod is shown")
     parser.add_argument(
         "--hand",
         dest="hands",

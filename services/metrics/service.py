@@ -45,6 +45,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         ctx.rejections,
         ctx.log,
         hands=args.hands,
+        mode=args.mode,
         score_rate_hz=SCORE_RATE_HZ,
         view_rate_hz=VIEW_RATE_HZ,
     )

@@ -10,7 +10,12 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.runtime.service import add_common_arguments, add_cpu_latency_argument, add_stale_argument
+from shared.runtime.service import (
+    add_common_arguments,
+    add_cpu_latency_argument,
+    add_mode_argument,
+    add_stale_argument,
+)
 
 NAME = "sim"
 
@@ -26,11 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=env("HANDMAP_SCENARIO", "tip_to_tip"),
         help="scenario whose object to place (sphere, cylinder; others have none) [env HANDMAP_SCENARIO]",
     )
-    parser.add_argument(
-        "--mode",
-        default=env("HANDMAP_MODE", "workspace"),
-        help="the mapping that drives the hand: where the cylinder's rod goes [env HANDMAP_MODE, %(default)s]",
-    )
+    add_mode_argument(parser, "the mapping that drives the hand: where the cylinder's rod goes")
     parser.add_argument("--gui", action="store_true", help="open PyBullet's GUI (needs a display)")
     parser.add_argument("--position-gain", type=float, default=0.3, help="PyBullet position gain [%(default)s]")
     parser.add_argument("--velocity-gain", type=float, default=1.0, help="PyBullet velocity gain [%(default)s]")

@@ -34,13 +34,15 @@ def add_hand_rate_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, str]:
-    """`--hand-rate` items as the graph's HANDMAP_HAND_RATES, keyed by the hands' config names; each hand must be
-    a target hand and, when `hands` are given, one of them."""
+    """`--hand-rate` items (none given: HANDMAP_HAND_RATES's, which the services would see anyway) as the
+    graph's HANDMAP_HAND_RATES, keyed by the hands' config names; each hand must be a target hand and, when
+    `hands` are given, one of them."""
     from shared.errors import HandmapError
     from shared.hands.registry import load_config
     from shared.runtime.hand_rates import HAND_RATES_ENV, format_hand_rates, parse_hand_rates
 
-    rates = parse_hand_rates(items, "--hand-rate")
+    where = "--hand-rate" if items else HAND_RATES_ENV
+    rates = parse_hand_rates(items or os.environ.get(HAND_RATES_ENV, "").split(","), where)
     if not rates:
         return {}
     running = None if hands is None else {load_config(h).name for h in hands}
@@ -48,7 +50,7 @@ def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, s
     for hand, rate in rates.items():
         name = load_config(hand).name
         if running is not None and name not in running:
-            raise HandmapError(f"--hand-rate {hand}={rate:g}: {hand} is not one of the --hand options")
+            raise HandmapError(f"{where} {hand}={rate:g}: {hand} is not one of the --hand options")
         named[name] = rate
     return {HAND_RATES_ENV: format_hand_rates(named)}
 

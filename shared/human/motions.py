@@ -66,24 +66,11 @@ def contact_pose(hand_name: str, finger: str) -> tuple[float, ...]:
     which a restarted glove emulator would otherwise spend before its first frame.
     """
     hand = load_hand(hand_name)
-    key = model_digest((hand,), f"contact:{finger}:v{CONTACT_FORMAT_VERSION}".encode()).hexdigest()[:32]
-    path = cache_dir() / "motions" / f"{hand.name}--{finger}--{key}.json"
-    try:
-        q = json.loads(path.read_text())
-        if len(q) == hand.nq and all(isinstance(v, float) for v in q):
-            return tuple(q)
-    except (OSError, ValueError):
-        pass
-    q = _solve_contact_pose(hand, finger)
-    try:
-        write_atomically(path, json.dumps(q).encode())  # floats round-trip exactly through JSON
-    except OSError as exc:
-        log.warning("cannot write the contact pose cache %s (%s); continuing without it", path, exc)
-    return q
+    label = f"contact:{finger}:v{CONTACT_FORMAT_VERSION}"
+    return _cached_pose(hand, label, lambda: _solve_contact_pose(hand, finger), name=finger)
 
 
 def _solve_contact_pose(hand: HandKinematics, finger: str) -> tuple[float, ...]:
-    from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
 
     q_open = open_pose(hand)
     idx = np.concatenate([hand.finger_joint_index["thumb"], hand.finger_joint_index[finger]])
@@ -98,6 +85,17 @@ def _solve_contact_pose(hand: HandKinematics, finger: str) -> tuple[float, ...]:
         tips = hand.tip_positions(q)
         return np.concatenate([tips[thumb] - tips[row], reg * (x - natural)])
 
+    q = q_open.copy()
+    q[idx] = _multistart(gap, natural, lo, hi)
+    return tuple(float(v) for v in q)
+
+
+def _multistart(gap: Callable[..., np.ndarray], natural: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The joints x within [lo, hi] whose tips meet: `gap(x, reg)` (the tip gap [m], 3 rows, then reg-weighted
+    pulls towards `natural`) solved from `natural`, then from seeded random starts until a gap under 1 µm; each
+    start a regularized solve, then an unregularized one from there. Deterministic."""
+    from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
+
     best = None
     for seed in range(6):
         start = natural if seed == 0 else np.random.default_rng(seed).uniform(lo, hi)
@@ -108,15 +106,16 @@ def _solve_contact_pose(hand: HandKinematics, finger: str) -> tuple[float, ...]:
             best = (d, fine.x)
         if d < 1e-6:
             break
-    q = q_open.copy()
-    q[idx] = best[1]
-    return tuple(float(v) for v in q)
+    return best[1]
 
 
-def _cached_pose(hand: HandKinematics, label: str, solve: Callable[[], tuple[float, ...]]) -> tuple[float, ...]:
-    """A solved pose from the cache (shared/cache.py), keyed by the hand model and `label`, else `solve()` stored."""
+def _cached_pose(
+    hand: HandKinematics, label: str, solve: Callable[[], tuple[float, ...]], name: str | None = None
+) -> tuple[float, ...]:
+    """A solved pose from the cache (shared/cache.py), keyed by the hand model and `label`, else `solve()` stored;
+    the file is named after `name` (default: the label's first field)."""
     key = model_digest((hand,), label.encode()).hexdigest()[:32]
-    path = cache_dir() / "motions" / f"{hand.name}--{label.split(':')[0]}--{key}.json"
+    path = cache_dir() / "motions" / f"{hand.name}--{name or label.split(':')[0]}--{key}.json"
     try:
         q = json.loads(path.read_text())
         if len(q) == hand.nq and all(isinstance(v, float) for v in q):
@@ -149,7 +148,6 @@ def rod_pinch_pose(hand_name: str) -> tuple[float, ...]:
 
 
 def _solve_rod_pinch_pose(hand: HandKinematics) -> tuple[float, ...]:
-    from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
 
     q = open_pose(hand)
     names = {n: i for i, n in enumerate(hand.joint_names)}
@@ -167,17 +165,7 @@ def _solve_rod_pinch_pose(hand: HandKinematics) -> tuple[float, ...]:
         tips = hand.tip_positions(trial)
         return np.concatenate([tips[thumb] - tips[index], reg * (x - natural)])
 
-    best = None
-    for seed in range(6):
-        start = natural if seed == 0 else np.random.default_rng(seed).uniform(lo, hi)
-        rough = least_squares(gap, start, bounds=(lo, hi), args=(0.01,))
-        fine = least_squares(gap, rough.x, bounds=(lo, hi), args=(0.0,), xtol=1e-12, ftol=1e-12, gtol=1e-12)
-        d = float(np.linalg.norm(fine.fun[:3]))
-        if best is None or d < best[0] - 1e-9:
-            best = (d, fine.x)
-        if d < 1e-6:
-            break
-    q[free] = best[1]
+    q[free] = _multistart(gap, natural, lo, hi)
     return tuple(float(v) for v in q)
 
 

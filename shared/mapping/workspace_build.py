@@ -34,6 +34,7 @@ G_AXIS = 2  # G-x (normal to the finger's frontal plane) is the hand frame's z, 
 # Fingertip samples by (hand model digest, finger, samples per joint): they depend on nothing else, so the
 # builds of one process (the evaluation's sweep of s, the PH's fingers for every target hand) sample each once.
 _SAMPLES: dict[tuple[str, str, int], np.ndarray] = {}
+MEMO_ENTRIES = 64  # entries of each memo at most (then it starts again)
 
 
 def finger_samples(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarray:
@@ -42,6 +43,8 @@ def finger_samples(hand: HandKinematics, finger: str, per_joint: int) -> np.ndar
     key = (model_digest((hand,)).hexdigest(), finger, per_joint)
     samples = _SAMPLES.get(key)
     if samples is None:
+        if len(_SAMPLES) >= MEMO_ENTRIES:
+            _SAMPLES.clear()
         samples = _SAMPLES[key] = _sample_tips(hand, finger, per_joint)
         samples.setflags(write=False)
     return samples
@@ -148,7 +151,10 @@ def _primary_pair(
             raise ValueError(f"primary hand {primary.name!r}: thumb and {source} workspaces do not meet")
         hull = _hull(cells, voxel)
         origin, grid = _transition_grid(hull, params.s, voxel, params.rbf_kernel)
-        grid.setflags(write=False)
+        for shared_array in (hull.equations, hull.vertices, hull.centroid, origin, grid):
+            shared_array.setflags(write=False)
+        if len(_PRIMARY_PAIRS) >= MEMO_ENTRIES:  # a long-lived process changing s or voxel again and again
+            _PRIMARY_PAIRS.clear()
         pair = _PRIMARY_PAIRS[key] = (len(cells), hull, origin, grid)
     return pair
 

@@ -82,7 +82,7 @@ class MapperNode:
         self.stale_holds = 0  # times the input went stale
         self.other_publishers = 0  # publishers of PH frames that appeared beside the first
         self._last_repeat_ns = 0
-        # Below the source's rate: the frames to map, by their stamps, so that a replay maps the frames live did.
+        # Below the source's rate: the frames to map, chosen by their stamps (the clock they were made on).
         self.rate = None if config.max_rate_hz is None else StampRate(config.max_rate_hz)
         self.decimated = 0  # checked frames left unmapped by `max_rate_hz` (not superseded: chosen, not lost)
 
@@ -129,7 +129,7 @@ class MapperNode:
         source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
         if self.rate is not None and not self.rate.due(source_stamp_ns):
             self.decimated += 1
-            self.last_frame_ns = now_ns  # frames are coming: not stale
+            self._frames_arrive(now_ns)  # (not mapped, but the input is not stale)
             return None
         result = self.session.step(q_primary, source_stamp_ns)
         q = result.q
@@ -144,12 +144,16 @@ class MapperNode:
         lineage.source_seq, lineage.source_stamp_ns = source_seq, source_stamp_ns
         lineage.mapper_received_ns = now_ns
         lineage.mapper_compute_ns = result.compute_ns
+        self._frames_arrive(now_ns)
+        self._last = (frame, command, result)
+        return command
+
+    def _frames_arrive(self, now_ns: int) -> None:
+        """A good frame came at `now_ns`: the input is fresh (again)."""
         if self.stale:
             self.stale = False
             self.log.info("PH frames back after %.0f ms: resuming", (now_ns - (self.last_frame_ns or now_ns)) / 1e6)
         self.last_frame_ns = now_ns
-        self._last = (frame, command, result)
-        return command
 
     def mapping_info(self) -> MappingInfo | None:
         """How the last command was made: gains, targets and residuals per finger (built after the command is

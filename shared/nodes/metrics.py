@@ -47,12 +47,14 @@ class MetricsNode:
         hands: list[str] | None = None,
         score_rate_hz: float | None = None,
         view_rate_hz: float | None = None,
+        mode: str | None = None,
     ):
         """`hands`: the target hands as the graph gives them (names, or folders of hands given by path), so that
         the messages' hand names find their hands. `score_rate_hz`: the mapping's quality and tip-gap figures over
         mapped frames sampled at this rate (SessionMetrics `score_period_ns`); `view_rate_hz`: what goes to the
         viewer per hand and kind (poses, targets, gains, latencies) at most at this rate, in message time. None:
-        every message (the summary's latencies, rates, jitter and gaps cover every message either way)."""
+        every message (the summary's latencies, rates, jitter and gaps cover every message either way). `mode`: the
+        graph's mapping (None: each hand's own), where the simulators place the cylinder's rod."""
         self.keys = keys
         self.log = log or logging.getLogger("handmap.metrics")
         self.rejections = rejections or Rejections(self.log)
@@ -68,6 +70,7 @@ class MetricsNode:
         self.viewer = None
         self._last_rates_ns: int | None = None
         self._scenario: str | None = None  # the scenario whose object the viewer shows
+        self.mode = mode
 
     def attach_viewer(self, viewer) -> None:
         self.viewer = viewer
@@ -147,7 +150,7 @@ class MetricsNode:
             if hand == self.viewer.primary:
                 continue
             try:
-                obj = grasp_object(scenario, hand)
+                obj = grasp_object(scenario, hand, mode=self.mode)
             except Exception as exc:  # a view must not end the logger: say it, show nothing
                 self.log.warning("no %s object shown for %s: %s: %s", scenario, hand, type(exc).__name__, exc)
                 obj = None

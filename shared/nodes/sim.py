@@ -29,7 +29,8 @@ class SimConfig:
     [ns]: tick this long after the commands' usual arrival (None: the ticks keep their phase); stale_after_ns
     [ns]: no command for this long reports the commands stale; start_at_first_command: the hand starts at rest in
     the first command's pose rather than moving there (the evaluation's runs start without a transient); mode: the
-    mapping that drives the hand, which decides where the cylinder scenario's rod goes (`scenarios.rod_for`)."""
+    mapping that drives the hand (None: the hand's own), which decides where the cylinder scenario's rod goes
+    (`scenarios.rod_for`)."""
 
     hand: str
     physics_rate_hz: float = 1000.0
@@ -42,7 +43,7 @@ class SimConfig:
     stale_after_ns: int = 50_000_000
     start_at_first_command: bool = False
     link_poses: bool = False  # every link's pose in each output, for the service's TF tree (the evaluation reads none)
-    mode: str = "workspace"
+    mode: str | None = None
 
 
 class SimOutput(NamedTuple):

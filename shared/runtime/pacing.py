@@ -44,8 +44,8 @@ class Schedule:
 class StampRate:
     """At most `rate_hz` of a stream's messages, chosen by their stamps [ns]: on an absolute schedule (one due
     every period, so 1000 Hz input gives exactly 250 Hz at 250 Hz), restarting at a message a period late or more
-    (a pause, a replay's loop) or early (a clock stepped back). A pure function of the stamps seen, so a replay
-    chooses the messages the live run chose."""
+    (a pause, a replay's loop) or early (a clock stepped back). A pure function of the stamps seen: the same stamps
+    choose the same messages."""
 
     def __init__(self, rate_hz: float):
         if not (math.isfinite(rate_hz) and rate_hz > 0):

@@ -145,6 +145,19 @@ def add_cpu_latency_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_mode_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """`--mode`: the graph's mapping mode, for the mapper (which maps with it) and for the simulator and the
+    metrics logger (which place and show the cylinder's rod where it brings the tips); unset: the hand's own."""
+    from shared.mapping.parameters import MODES
+
+    parser.add_argument(
+        "--mode",
+        default=os.environ.get("HANDMAP_MODE") or None,
+        choices=MODES,
+        help=f"{what}: {', '.join(MODES)} [env HANDMAP_MODE; the hand's [mapping] mode]",
+    )
+
+
 def add_stale_argument(parser: argparse.ArgumentParser, what: str) -> None:
     """`--stale-after`: shared by the mapper and the simulator, which both hold their output when input stops."""
     parser.add_argument(

@@ -129,7 +129,9 @@ def sphere_for(target: str, primary: str = "paradigmatic") -> SpherePlacement:
     return SpherePlacement(sphere, float(margin), float(cap), far, near)
 
 
-PLACEMENT_RATE_HZ = 200.0  # [Hz] the pinch's frames when placing the rod (the evaluation's frame rate)
+# [Hz] the pinch's frames when placing the rod: the evaluation's frame rate. A graph maps at its source's rate;
+# the place differs only where the velocity limit binds (allegro and ubhand4, workspace: 0.02 and 0.4 mm at 500 Hz).
+PLACEMENT_RATE_HZ = 200.0
 
 
 def rod_for(mapper: Mapper, frame_rate: float = PLACEMENT_RATE_HZ) -> GraspObject:
@@ -149,12 +151,13 @@ def rod_for(mapper: Mapper, frame_rate: float = PLACEMENT_RATE_HZ) -> GraspObjec
 
 @cache
 def grasp_object(
-    scenario: str, target: str, primary: str = "paradigmatic", mode: str = "workspace"
+    scenario: str, target: str, primary: str = "paradigmatic", mode: str | None = None
 ) -> GraspObject | None:
-    """The object of `scenario` for the target hand driven by the mapping `mode`, or None for scenarios without
-    one (the sphere's place does not depend on the mapping: it is grasped on the joint map)."""
+    """The object of `scenario` for the target hand driven by the mapping `mode` (None: the hand's own, its
+    hand.toml `[mapping]`), or None for scenarios without one (the sphere's place does not depend on the mapping:
+    it is grasped on the joint map)."""
     if scenario not in SHAPES:
         return None
     if scenario == "sphere":
         return sphere_for(target, primary).sphere
-    return rod_for(build_mapper(primary, target, {"mode": mode}))
+    return rod_for(build_mapper(primary, target, {"mode": mode} if mode else {}))
