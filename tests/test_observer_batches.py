@@ -5,14 +5,13 @@ batch rejected whole. One session in process (its own subscribers receive its pu
 from __future__ import annotations
 
 import threading
-from types import SimpleNamespace
 
 import pytest
 import zenoh
 
 from shared.messages import HandJoints, HandState, MessageBatch, decode
 from shared.nodes.base import Rejections
-from shared.runtime.observer import TURN, QueuedObserver
+from shared.runtime.observer import QueuedObserver
 from shared.transport.channels import BATCH_MAX_BYTES, Outlet, unbatch
 from shared.transport.config import ZenohSettings
 from shared.transport.keys import BATCHED_STREAMS, Keys, batch_key, unbatched_key
@@ -139,10 +138,10 @@ def test_the_stop_hands_on_a_backlog_for_a_bounded_time_and_counts_the_rest(sess
     assert 1 <= observer.unhandled <= 49
 
 
-def test_a_full_channel_cannot_hold_back_the_others(session) -> None:
-    """Behind a backlog of command-rate batches, the simulator's state (its receipts are the latency figures) is
-    handed on in its channel's turn, not after the whole backlog. The worker is held in its first message while
-    the backlog builds."""
+def test_the_batches_go_before_the_states_that_name_their_messages(session) -> None:
+    """A simulator state's receipts name commands of the batched streams: in a drain the batches come first, even
+    from a backlog, so the metrics logger's joins (tip gaps while the PH tips touch, keyed by the receipts) find
+    the frames. The worker is held in its first message while the backlog builds."""
     entered, release = threading.Event(), threading.Event()
     got = Collected()
 
@@ -158,44 +157,10 @@ def test_a_full_channel_cannot_hold_back_the_others(session) -> None:
     batches = f"{KEYS.prefix}/batch/ph/joints"
     session.put(batches, batch)
     assert entered.wait(WAIT_S)
-    for _ in range(1000):
-        session.put(batches, batch)
     Outlet(session, KEYS.state("allegro"), "sim-allegro", latest_value=False).put(HandState(hand="allegro"))
+    for _ in range(500):
+        session.put(batches, batch)
     release.set()
-    assert got.wait_for(1002), f"{len(got.items)} of 1002 messages handled"
+    assert got.wait_for(502), f"{len(got.items)} of 502 messages handled"
     observer.stop()
-    keys = [key for key, _ in got.items]
-    assert keys.index(KEYS.state("allegro")) <= 2 * TURN
-
-
-class _Channel:
-    """A receive channel of samples on one key (what `try_recv` gives the drain)."""
-
-    def __init__(self, key: str) -> None:
-        self.key, self.queue = key, []
-
-    def try_recv(self):
-        if not self.queue:
-            return None
-        payload = self.queue.pop(0)
-        return SimpleNamespace(key_expr=self.key, payload=SimpleNamespace(to_bytes=lambda: payload))
-
-
-def test_a_sample_arriving_in_the_middle_of_a_drain_gets_its_turn(session) -> None:
-    """A state that arrives while the drain works through a backlog of batches (its channel was empty when the
-    drain began) is handed on within a round of its arrival, not after the backlog."""
-    batches, states = _Channel(f"{KEYS.prefix}/batch/ph/joints"), _Channel(KEYS.state("allegro"))
-    frame = HandJoints(hand="paradigmatic", positions=[0.0] * 20).SerializeToString()
-    batches.queue = [MessageBatch(payloads=[frame]).SerializeToString()] * 1000
-    state = HandState(hand="allegro").SerializeToString()
-    handled: list[str] = []
-
-    def handle(key: str, _payload: bytes, _received_ns: int) -> None:
-        handled.append(key)
-        if len(handled) == 100:
-            states.queue.append(state)  # arrives mid-drain
-
-    observer = QueuedObserver(session, KEYS.observed, handle, Rejections())
-    observer._subs = [batches, states]
-    assert observer._drain() == 1001
-    assert 100 < handled.index(KEYS.state("allegro")) <= 100 + 2 * TURN
+    assert [key for key, _ in got.items].index(KEYS.state("allegro")) == 501

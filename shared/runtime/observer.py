@@ -29,7 +29,6 @@ from shared.transport.keys import unbatched_key
 _STOP = object()
 BATCH_S = 0.005  # [s] the worker wakes this often to take what has arrived (a viewer needs 30–60 Hz)
 CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's receive (never at these rates)
-TURN = 64  # samples a channel hands on before the next channel's turn
 # [s] At a graph's stop every service gets its SIGTERM at once, and the publishers send their last batches as they
 # close: the worker takes what arrives this long after its stop (two batch periods) before it ends.
 LAST_BATCHES_S = 2 * BATCH_PERIOD_NS / 1e9
@@ -105,24 +104,18 @@ class QueuedObserver:
 
     def _drain(self) -> int:
         """Hand on every sample in the channels (past the stop's cutoff, count it as unhandled); how many were
-        handed on. The channels take turns, at most `TURN` samples each a round, every channel every round, until
-        a round finds them all empty: one the publishers keep full (a backlog of command-rate batches) cannot hold
-        back the others (the simulators' states, whose receipts are the latency figures)."""
+        handed on. Channel by channel, in `key_exprs`' order (`Keys.observed`: the batches first), each to empty:
+        the metrics logger joins a simulator state's receipts with the mapped frames they name, so those must come
+        first. (Taking turns between the channels let states of a backlog overtake their frames: the Shadow hand's
+        index touches went uncounted.)"""
         n = 0
-        taken = True
-        while taken:
-            taken = False
-            for sub in self._subs:
-                for _ in range(TURN):
-                    sample = sub.try_recv()
-                    if sample is None:
-                        break
-                    taken = True
-                    if time.monotonic() > self._cutoff:
-                        self.unhandled += 1
-                        continue
-                    self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
-                    n += 1
+        for sub in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                if time.monotonic() > self._cutoff:
+                    self.unhandled += 1
+                    continue
+                self._take(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                n += 1
         self.backlog_max = max(self.backlog_max, n)
         return n
 
