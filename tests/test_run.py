@@ -83,12 +83,17 @@ def test_every_recorded_channel_decodes_with_its_schema(run: dict) -> None:
 
 
 def test_the_recording_starts_with_the_runs_start(run: dict) -> None:
-    """Not with the paused lead-in: the first message written is the START (or a PH frame just after it), and
-    nothing of the simulator's idle states before it."""
-    first = next(iter_recorded(run["out"] / "session.mcap"))
-    assert first.topic in ("handmap/run/control", "handmap/run/ph/joints"), first.topic
+    """Not with the paused lead-in: the first message written is the START or a primary-hand message just after it
+    (the observer takes its channels one after another, so the first frame's link transforms may come before the
+    START), and nothing of the simulator's idle states before it; the START is in the recording."""
+    records = iter_recorded(run["out"] / "session.mcap")
+    first = next(records)
+    assert first.topic == "handmap/run/control" or first.topic.startswith("handmap/run/ph/"), first.topic
     if first.topic.endswith("/control"):
         assert decode_recorded(first).action == Control.START
+    else:
+        start = next(r for r in records if r.topic == "handmap/run/control")
+        assert decode_recorded(start).action == Control.START
 
 
 def test_rrd_holds_the_hands_gains_and_latencies(run: dict) -> None:
