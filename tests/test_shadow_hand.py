@@ -28,7 +28,9 @@ def test_shadow_from_its_urdf_to_a_simulated_pinch(tmp_path: Path) -> None:
     check = handmap("hands", "check", str(folder), "--json")
     assert check.returncode == 0, check.stdout + check.stderr  # WARN at most
     out = tmp_path / "session"
-    argv = ["run", "--hand", str(folder), "--seconds", "8", "--out", str(out), "--json"]
+    # 200 Hz: the 5-fingered hand's mapper at a rate this machine holds beside two CPU burners (at 500 Hz a
+    # stressed run once left the simulated middle finger 26 mm short: the hand had not followed the pinch).
+    argv = ["run", "--hand", str(folder), "--seconds", "8", "--rate", "200", "--out", str(out), "--json"]
     run = subprocess.run(
         [sys.executable, "-m", "shared.cli.main", *argv],
         capture_output=True,
