@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import pytest
+import zenoh
 
 from shared.hands import load_hand
 from shared.launch.graph import Graph
@@ -28,6 +29,12 @@ HAND = "allegro"
 STALE_AFTER_NS = 50_000_000  # the mapper's default --stale-after (50 ms)
 MAX_JOINT_VELOCITY = 10.0  # [rad/s] the mapping's default max_joint_velocity
 MAX_DT_S = 0.02  # [s] the longest frame step the velocity limit allows for
+
+
+def send_reliably(session: zenoh.Session, key: str, payload: bytes) -> None:
+    """A bad payload as the services' reliable publishers send: blocking, never dropped. A plain put may be
+    dropped under congestion (seen beside two CPU burners: the 70 KB oversized frame, fragmented, never came)."""
+    session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
 def serialized(message) -> bytes:
@@ -77,7 +84,7 @@ def test_bad_frames_are_rejected_counted_and_never_forwarded(glove_graph) -> Non
     cases = bad_ph_payloads(g)
     for reason, payload in cases.items():
         since = len(g.lines)
-        g.session.put(g.keys.ph_joints, payload)
+        send_reliably(g.session, g.keys.ph_joints, payload)
         assert g.lines.wait_for(f"rejected ph frame ({reason_logged(reason)}", since), f"{reason}: no rejection logged"
     good.append(glove_send_good(g))  # good frames around the bad ones are mapped as usual
     # Nothing but good frames was mapped: every fresh command descends from one of the glove's good frames.
@@ -185,7 +192,7 @@ def test_rejections_reach_the_summary(tmp_path) -> None:
         glove_send_good(g)  # the glove's sequence past 2, for the "sequence" case
         for reason, payload in bad_ph_payloads(g).items():
             since = len(lines)
-            g.session.put(g.keys.ph_joints, payload)
+            send_reliably(g.session, g.keys.ph_joints, payload)
             assert lines.wait_for(f"rejected ph frame ({reason_logged(reason)}", since), reason
         # Two statuses that count all 12 (one a second): the metrics logger has had the first of them.
         counted = status.wait_count(2, lambda s: sum(s.rejected.values()) == 12)
