@@ -1,6 +1,9 @@
 """A real third-party URDF, as downloaded, with no edit: `hands init` proposes the folder, `hands check` passes it
-(warnings only: what the simulator patches), and `handmap run` drives the simulated Shadow hand so that its
-thumb meets each finger the primary hand touches, within 2 mm of the closest the kinematics allow."""
+(warnings only: what the simulator patches), `handmap run` drives the simulated Shadow hand through the whole
+graph, and the simulated thumb meets each finger the primary hand touches within 2 mm of the closest the
+kinematics allow. That last figure is taken in lock-step (the evaluation's runner, the same nodes): in the
+real-time graph it depends on the simulator keeping up with the wall clock, and beside two CPU burners the
+simulated hand lagged its commands by more than the pinch's 0.5 s hold (a finger 21-26 mm short)."""
 
 from __future__ import annotations
 
@@ -11,8 +14,11 @@ from pathlib import Path
 
 import pytest
 
+from shared.evaluation.metrics import tip_contacts
+from shared.evaluation.runner import run_named
 from shared.hands import load_hand
 from shared.mapping.reach import closest_approach
+from shared.metrics.quality import Quality
 from tests.support import handmap
 
 pytestmark = pytest.mark.graph
@@ -28,8 +34,6 @@ def test_shadow_from_its_urdf_to_a_simulated_pinch(tmp_path: Path) -> None:
     check = handmap("hands", "check", str(folder), "--json")
     assert check.returncode == 0, check.stdout + check.stderr  # WARN at most
     out = tmp_path / "session"
-    # 200 Hz: the 5-fingered hand's mapper at a rate this machine holds beside two CPU burners (at 500 Hz a
-    # stressed run once left the simulated middle finger 26 mm short: the hand had not followed the pinch).
     argv = ["run", "--hand", str(folder), "--seconds", "8", "--rate", "200", "--out", str(out), "--json"]
     run = subprocess.run(
         [sys.executable, "-m", "shared.cli.main", *argv],
@@ -42,8 +46,11 @@ def test_shadow_from_its_urdf_to_a_simulated_pinch(tmp_path: Path) -> None:
     th = load_hand(str(folder))
     touched = {f: v for f, v in summary["mapping"][hand].items() if v["sim_touch_states"]}
     assert {"index", "middle"} <= set(touched)  # 8 s of tip-to-tip: the index, then the middle finger
-    for finger, v in touched.items():
-        reach_mm = closest_approach(th, finger).distance * 1e3
-        assert v["gap_sim_mm_min"] <= reach_mm + SLACK_MM, (finger, v, reach_mm)
+    trace = run_named(str(folder), "workspace", "tip_to_tip")
+    contacts = tip_contacts(trace, Quality(load_hand("paradigmatic"), th))
+    assert {c["finger"] for c in contacts if c["frames"]} == {"index", "middle", "ring", "little"}
+    for c in contacts:
+        reach_mm = closest_approach(th, c["finger"]).distance * 1e3
+        assert c["gap_sim_mm_min"] <= reach_mm + SLACK_MM, (c, reach_mm)
     log = (out / "services.log").read_text()
     assert "get small ones in simulation" in log and "get a 4 mm sphere" in log  # said, never silent

@@ -185,7 +185,7 @@ def run(
     if settings.simulate:
         sim = SimNode(
             SimConfig(
-                hand=target.name,
+                hand=str(target.config.folder),  # (a hand given by path has a name no registry knows)
                 physics_rate_hz=settings.physics_rate,
                 state_rate_hz=settings.frame_rate,
                 phase_lead_ns=None,
