@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import threading
 import time
@@ -11,11 +10,11 @@ from collections.abc import Mapping
 
 import zenoh
 
-from shared.errors import MessageError, ParameterError
+from shared.errors import MessageError
 from shared.hands.registry import load_config
 from shared.messages import Control, HandJoints, decode
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
-from shared.runtime.hand_rates import hand_rates_from
+from shared.runtime.hand_rates import checked_rate, hand_rates_from
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
 
@@ -27,8 +26,8 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
     max_rate = args.max_rate
     if max_rate is None:  # the graph's per-hand rates name hands as their configs do
         max_rate = hand_rates_from(environ).get(load_config(args.hand).name)
-    elif not (math.isfinite(max_rate) and max_rate > 0):
-        raise ParameterError(f"--max-rate {max_rate:g}: expected a positive number of Hz")
+    else:
+        checked_rate(max_rate, f"--max-rate {max_rate:g}")
     return MapperConfig(args.hand, args.primary, overrides, round(args.stale_after * 1e6), max_rate)
 
 

@@ -25,9 +25,14 @@ def parse_rate(item: str, where: str) -> tuple[str, float]:
         rate = float(value)
     except ValueError:
         raise ParameterError(f"{where} {item!r}: {value!r} is not a number of Hz") from None
+    return hand, checked_rate(rate, f"{where} {item!r}")
+
+
+def checked_rate(rate: float, where: str) -> float:
+    """`rate` [Hz] if it is a positive finite number, else an error naming `where` it came from."""
     if not (math.isfinite(rate) and rate > 0):
-        raise ParameterError(f"{where} {item!r}: the rate must be a positive number of Hz")
-    return hand, rate
+        raise ParameterError(f"{where}: the rate must be a positive number of Hz")
+    return rate
 
 
 def parse_hand_rates(items: Iterable[str], where: str = HAND_RATES_ENV) -> dict[str, float]:
