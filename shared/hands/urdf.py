@@ -34,6 +34,7 @@ class UrdfJoint:
     effort: float  # [N m]
     velocity: float  # [rad/s]
     mimic: Mimic | None
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)  # unit rotation axis in the joint frame (URDF default x)
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,20 @@ def _float(elem: ET.Element, attr: str, default: float | None, where: str) -> fl
     if not math.isfinite(value):
         raise UrdfError(f"{where}: attribute {attr}={raw!r} is not finite")
     return value
+
+
+def _axis(joint: ET.Element, where: str) -> tuple[float, float, float]:
+    """The joint's <axis xyz>, normalized (as Pinocchio and PyBullet normalize it); x where it is absent."""
+    elem = joint.find("axis")
+    raw = "1 0 0" if elem is None else elem.get("xyz", "1 0 0")
+    try:
+        xyz = [float(v) for v in raw.split()]
+    except ValueError:
+        raise UrdfError(f"{where}: <axis xyz={raw!r}> is not three numbers") from None
+    norm = math.sqrt(sum(v * v for v in xyz)) if len(xyz) == 3 and all(map(math.isfinite, xyz)) else 0.0
+    if norm < 1e-9:
+        raise UrdfError(f"{where}: <axis xyz={raw!r}> must be three finite numbers, not all zero")
+    return (xyz[0] / norm, xyz[1] / norm, xyz[2] / norm)
 
 
 def read_urdf(path: Path) -> UrdfInfo:
@@ -117,7 +132,8 @@ def read_urdf(path: Path) -> UrdfInfo:
         mimic = None
         if (m := elem.find("mimic")) is not None:
             mimic = Mimic(m.get("joint", ""), _float(m, "multiplier", 1.0, where), _float(m, "offset", 0.0, where))
-        joints.append(UrdfJoint(name, jtype, parent_link, child_link, lower, upper, effort, velocity, mimic))
+        axis = _axis(elem, where)
+        joints.append(UrdfJoint(name, jtype, parent_link, child_link, lower, upper, effort, velocity, mimic, axis))
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise UrdfError(f"{path}: duplicate joint names")

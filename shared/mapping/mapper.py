@@ -30,7 +30,8 @@ import numpy as np
 
 from shared.errors import ParameterError
 from shared.hands import HandKinematics
-from shared.mapping import rotations
+from shared.hands.tree import TipKinematics
+from shared.mapping import hybrid_kernel
 from shared.mapping.distance import DistanceCartesian
 from shared.mapping.ik import FingertipIK
 from shared.mapping.joint_map import JointMap
@@ -80,9 +81,9 @@ class Mapper:
             if workspaces is None:
                 workspaces, self.workspace_from_cache = load_or_build(primary, target, params)
             self.workspace = WorkspaceCartesian(primary, target, workspaces)
-        self.ph_tips = primary.frame_kinematics()  # the per-frame path's own pinocchio.Data, one per hand
-        self.th_tips = target.frame_kinematics()
-        self.ik = FingertipIK(target, self.th_tips)
+        self.ph_tips = TipKinematics(primary)  # the per-frame path's compiled forward kinematics, one per hand
+        self.th_tips = TipKinematics(target)
+        self.ik = FingertipIK(target)
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
@@ -102,17 +103,6 @@ class Mapper:
             assert self.workspace is not None
             return self.workspace.targets(ph_tips, k)
         return self.distance.thumb_target(ph_tips), self.distance.offsets(ph_tips)
-
-    def _task_weights(self, ph_tips: np.ndarray) -> np.ndarray:
-        """Each finger's position task weighs by how near its PH finger is to the PH thumb, relative to the nearest
-        (1 for the nearest, down to TASK_WEIGHT_MIN): when several fingers follow the thumb at once (the Cartesian
-        baseline, a grasp), the thumb goes to the finger it is meeting instead of a compromise between all."""
-        rel = ph_tips[self._sources] - ph_tips[self._ph_thumb]
-        d = np.sqrt(np.einsum("fd,fd->f", rel, rel)) + TASK_WEIGHT_EPS
-        d[self._thumb] = np.inf
-        w = np.maximum(d.min() / d, TASK_WEIGHT_MIN)  # ≤ 1 by construction
-        w[self._thumb] = 1.0
-        return w
 
     def solve(
         self, q_primary: np.ndarray, warm_start: np.ndarray | None = None, dt: float | None = None
@@ -143,24 +133,34 @@ class Mapper:
             return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         thumb_target, offsets = self.targets(ph_pos, k)
         th_pos, th_rot = self.th_tips.poses(q_q)
-        base = (1.0 - k)[:, None] * th_pos + k[:, None] * offsets
-        coupling = k.copy()
-        base[self._thumb] = (1.0 - k[self._thumb]) * th_pos[self._thumb] + k[self._thumb] * thumb_target
-        coupling[self._thumb] = 0.0
-        # o_input: o_Q blended geodesically towards o_map by k (only the rows with 0 < k < 1 need the blend).
-        rotation = th_rot.copy()
-        full = k >= 1.0
-        rotation[full] = ph_rot[self._sources[full]]
-        partial = np.flatnonzero(active & ~full)
-        if len(partial):
-            rotation[partial] = rotations.blend(th_rot[partial], ph_rot[self._sources[partial]], k[partial])
-        # Warm start: the previous command (so that no joint moves more than ik_frame_step in a frame); the IK's
-        # secondary task pulls towards q_Q, to which the input tends as k → 0, so leaving the Cartesian phase
-        # converges to the joint map continuously.
-        q0 = q_q.copy()
-        if warm_start is not None:
-            cols = self.ik.active_set(active).cols
-            q0[cols] = warm_start[cols]
+        # The IK's inputs (compiled, `hybrid_kernel`): position input (1 − k) p_Q + k p_C, the thumb coupled to
+        # no one; o_input o_Q blended geodesically towards o_map by k; the warm start the previous command for the
+        # active fingers (so that no joint moves more than ik_frame_step in a frame), the posture pull towards
+        # q_Q at weight POSTURE_WEIGHT (1 − k), to which the input tends as k → 0, so leaving the Cartesian phase
+        # converges to the joint map continuously. Each finger's position task weighs by how near its PH finger is
+        # to the PH thumb, relative to the nearest (1 for the nearest, down to TASK_WEIGHT_MIN): when several
+        # fingers follow the thumb at once (the Cartesian baseline, a grasp), the thumb goes to the finger it is
+        # meeting instead of a compromise between all.
+        has_warm = warm_start is not None
+        q0, base, coupling, rotation, posture_weight, task_weight = hybrid_kernel.hybrid_inputs(
+            q_q,
+            th_pos,
+            th_rot,
+            ph_pos,
+            ph_rot,
+            k,
+            np.asarray(thumb_target, dtype=float),
+            offsets,
+            self._sources,
+            self._thumb,
+            self._ph_thumb,
+            warm_start if has_warm else q_q,
+            has_warm,
+            *self.ik.finger_groups,
+            POSTURE_WEIGHT,
+            TASK_WEIGHT_EPS,
+            TASK_WEIGHT_MIN,
+        )
         p = self.params
         res = self.ik.solve(
             q0,
@@ -174,8 +174,8 @@ class Mapper:
             orientation_weight=p.orientation_weight,
             frame_step=p.ik_frame_step,
             posture=q_q,
-            posture_weight=POSTURE_WEIGHT * (1.0 - k),
-            task_weight=self._task_weights(ph_pos),
+            posture_weight=posture_weight,
+            task_weight=task_weight,
         )
         q = self.target.clamp(res.q)
         if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise
