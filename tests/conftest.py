@@ -24,6 +24,15 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     os.environ["HANDMAP_CACHE_DIR"] = str(tmp_path_factory.mktemp("handmap-cache"))
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _compiled_kernels() -> None:
+    """The per-frame kernels compiled before the first test (once after a checkout: 30-60 s), so that the
+    services a test starts load them instead of compiling them side by side."""
+    from shared.mapping import compiled
+
+    compiled.prepare()
+
+
 GLOVE_HAND = "allegro"
 GLOVE_SERVICES = ["router", f"mapper-{GLOVE_HAND}", f"sim-{GLOVE_HAND}", "recorder", "metrics"]
 

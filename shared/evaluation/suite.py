@@ -23,7 +23,7 @@ from shared.errors import HandmapError
 from shared.evaluation.metrics import PHASE_METRICS, tip_contacts, trace_metrics
 from shared.evaluation.runner import EXPERIMENTS, HYBRIDS, RunSettings, make_mapper, run
 from shared.hands import load_hand
-from shared.mapping import MODES, resolve_parameters
+from shared.mapping import MODES, compiled, resolve_parameters
 from shared.metrics.quality import Quality
 
 HANDS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
@@ -296,6 +296,7 @@ def execute(
             for result, args in drawable(results[-1]) if drawable else ():
                 result["figure"] = draw_hand_figure(*args)
         return results
+    compiled.prepare()  # here, once: not in every worker at the same time
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(min(processes, len(ordered))) as pool:
         drawing = []

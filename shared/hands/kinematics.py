@@ -1,8 +1,9 @@
 """Forward kinematics and Jacobians of a hand's fingers, in its hand frame, on Pinocchio: the one module that does
 either. `FrameKinematics` owns the conversion of a joint vector to Pinocchio's order, the forward-kinematics pass,
 frame placements and Jacobians, and the change from the root link's frame to the hand frame; `HandKinematics`
-(the hand's model, names, limits and frame) answers through one of them, and the mapper's per-frame path and its
-IK use others (`HandKinematics.frame_kinematics()`), each on its own `pinocchio.Data`.
+(the hand's model, names, limits and frame) answers through one of them, and callers that read one pass in several
+calls use others (`HandKinematics.frame_kinematics()`), each on its own `pinocchio.Data`. The mapper's per-frame
+path runs compiled kernels on the same model instead (`shared/hands/tree.py`), tested against this module.
 
 Joint vectors are *actuated* coordinates in the hand's canonical order: fingers in hand.toml order, each finger's
 joints base to tip, coupled (mimic) joints left out — they follow their drivers, in Pinocchio (URDF mimic tags

@@ -39,6 +39,9 @@ class KinematicTree(NamedTuple):
     tip_position: np.ndarray  # (F, 3) [m]
 
 
+WRITABLE = ("C", "W")  # what every array a kernel takes is: Numba compiles read-only arrays as another signature
+
+
 class TipKinematics:
     """The fingertips' frames in the hand frame, compiled: the mapper's per-frame forward kinematics (the PH's
     tips for the gains and targets, the TH's at the joint map). Not thread-safe: it reuses its buffers, and the
@@ -58,6 +61,7 @@ class TipKinematics:
     def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (F, 3) [m], rotations (F, 3, 3)) of every fingertip at q (nq,) [rad], hand frame."""
         pos, rot = np.empty((self.n_tips, 3)), np.empty((self.n_tips, 3, 3))
+        q = np.require(q, dtype=float, requirements=WRITABLE)  # one compiled signature: no read-only variant
         tree_kernel.hand_tip_poses(*self.tree, *self._frame, q, self._o_rot, self._o_pos, rot, pos)
         return pos, rot
 

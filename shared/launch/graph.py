@@ -14,6 +14,7 @@ import zenoh
 from shared.errors import HandmapError
 from shared.launch.compose import default_compose_file, hand_location, load_compose, select
 from shared.launch.supervisor import Supervisor, router_endpoint
+from shared.mapping import compiled
 from shared.transport.config import settings_for
 from shared.transport.keys import Keys
 
@@ -140,6 +141,10 @@ class Graph:
     def __enter__(self) -> Graph:
         try:
             self._refuse_a_taken_port()
+            if any(spec.argv[:1] == ["mapper"] for spec in self.specs):  # one compile, not one per mapper
+                took = compiled.prepare()
+                if took is not None:
+                    self.supervisor.output("handmap", f"compiled the per-frame kernels in {took:.0f} s (once)")
             self.supervisor.start(alive=self._alive, timeout=self.startup_timeout)
             if self.session is None:
                 self._open_session()

@@ -19,24 +19,39 @@ from numba import njit
 
 from shared.hands.tree_kernel import JIT, forward, tip_jacobian, tip_pose
 
+PIVOT_FLOOR = 1e-12  # [-] a failed Cholesky factorization retries with the diagonal raised by this × its largest
+
 
 @njit(**JIT)
 def _cholesky_solve(h, b):
-    """h⁻¹ b for a symmetric positive definite h (n, n), b (n, m); least squares where h is not (numerically)
-    positive definite."""
+    """h⁻¹ b for a symmetric positive definite h (n, n), b (n, m). A pivot that is not positive (h is SPD by
+    construction: a Gram matrix plus a positive damping, so only round-off or a non-finite input does this)
+    restarts the factorization with the diagonal raised by `PIVOT_FLOOR` × its largest entry."""
     n = h.shape[0]
     low = np.zeros((n, n))
-    for i in range(n):
+    shift = 0.0
+    i = 0
+    while i < n:
+        restart = False
         for j in range(i + 1):
-            s = h[i, j]
+            s = h[i, j] + (shift if i == j else 0.0)
             for k in range(j):
                 s -= low[i, k] * low[j, k]
             if i == j:
                 if not s > 0.0:
-                    return np.linalg.lstsq(h, b)[0]
+                    restart = True
+                    break
                 low[i, i] = math.sqrt(s)
             else:
                 low[i, j] = s / low[j, j]
+        if restart:
+            top = 0.0
+            for d in range(n):
+                top = max(top, abs(h[d, d]))
+            shift = max(2.0 * shift, PIVOT_FLOOR * max(top, 1.0))
+            i = 0
+            continue
+        i += 1
     x = b.copy()
     for c in range(x.shape[1]):
         for i in range(n):

@@ -30,10 +30,10 @@ import numpy as np
 
 from shared.errors import ParameterError
 from shared.hands import HandKinematics
-from shared.hands.tree import TipKinematics
+from shared.hands.tree import WRITABLE, TipKinematics
 from shared.mapping import hybrid_kernel
 from shared.mapping.distance import DistanceCartesian
-from shared.mapping.ik import FingertipIK
+from shared.mapping.ik import FingertipIK, IKResult
 from shared.mapping.joint_map import JointMap
 from shared.mapping.parameters import MappingParameters
 from shared.mapping.workspace import WorkspaceCartesian
@@ -88,6 +88,8 @@ class Mapper:
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
         self._ph_thumb = ph_index["thumb"]
+        if params.mode != "joint":
+            self._warm_up()
 
     def gains(self, ph_tips: np.ndarray) -> np.ndarray:
         """k (F,) for the PH fingertips (F_PH, 3): all a frame needs when every k is 0 (the joint phase)."""
@@ -132,6 +134,32 @@ class Mapper:
         if not active.any():
             return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         thumb_target, offsets = self.targets(ph_pos, k)
+        res = self._ik(q_q, ph_pos, ph_rot, k, thumb_target, offsets, warm_start)
+        q = self.target.clamp(res.q)
+        if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise
+            q = q_q
+        return MappingResult(
+            q,
+            k,
+            res.target,
+            res.position_error,
+            res.orientation_error,
+            res.iterations,
+            res.converged,
+            0,
+        )
+
+    def _ik(
+        self,
+        q_q: np.ndarray,
+        ph_pos: np.ndarray,
+        ph_rot: np.ndarray,
+        k: np.ndarray,
+        thumb_target: np.ndarray,
+        offsets: np.ndarray,
+        warm_start: np.ndarray | None,
+    ) -> IKResult:
+        """The IK of a frame with some k > 0, from the joint map q_q, the PH tips and the realization's targets."""
         th_pos, th_rot = self.th_tips.poses(q_q)
         # The IK's inputs (compiled, `hybrid_kernel`): position input (1 − k) p_Q + k p_C, the thumb coupled to
         # no one; o_input o_Q blended geodesically towards o_map by k; the warm start the previous command for the
@@ -154,7 +182,7 @@ class Mapper:
             self._sources,
             self._thumb,
             self._ph_thumb,
-            warm_start if has_warm else q_q,
+            np.require(warm_start, dtype=float, requirements=WRITABLE) if has_warm else q_q,
             has_warm,
             *self.ik.finger_groups,
             POSTURE_WEIGHT,
@@ -162,9 +190,9 @@ class Mapper:
             TASK_WEIGHT_MIN,
         )
         p = self.params
-        res = self.ik.solve(
+        return self.ik.solve(
             q0,
-            active,
+            k > 0.0,
             base,
             coupling,
             rotation,
@@ -177,19 +205,15 @@ class Mapper:
             posture_weight=posture_weight,
             task_weight=task_weight,
         )
-        q = self.target.clamp(res.q)
-        if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise
-            q = q_q
-        return MappingResult(
-            q,
-            k,
-            res.target,
-            res.position_error,
-            res.orientation_error,
-            res.iterations,
-            res.converged,
-            0,
-        )
+
+    def _warm_up(self) -> None:
+        """Compile the per-frame kernels now (or load them from Numba's cache), with the argument types of every
+        frame, so that a service's first Cartesian frame does not wait for the compiler."""
+        q_ph = self.primary.neutral()
+        ph_pos, ph_rot = self.ph_tips.poses(q_ph)
+        q_q = self.joint_map(q_ph)
+        k = np.full(len(self.fingers), 0.5)
+        self._ik(q_q, ph_pos, ph_rot, k, ph_pos[self._ph_thumb].copy(), np.zeros((len(self.fingers), 3)), q_q)
 
 
 class MappingSession:
