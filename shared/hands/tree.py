@@ -39,7 +39,13 @@ class KinematicTree(NamedTuple):
     tip_position: np.ndarray  # (F, 3) [m]
 
 
-WRITABLE = ("C", "W")  # what every array a kernel takes is: Numba compiles read-only arrays as another signature
+def kernel_array(a: np.ndarray) -> np.ndarray:
+    """`a` as the kernels' one compiled signature takes it: C-contiguous float64, writable (Numba compiles a
+    read-only or strided array as another signature, which a service would wait for mid-run). No copy when it
+    already is (`np.require` costs ~5 µs a call, these checks ~0.3)."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64)
 
 
 class TipKinematics:
@@ -61,7 +67,7 @@ class TipKinematics:
     def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (F, 3) [m], rotations (F, 3, 3)) of every fingertip at q (nq,) [rad], hand frame."""
         pos, rot = np.empty((self.n_tips, 3)), np.empty((self.n_tips, 3, 3))
-        q = np.require(q, dtype=float, requirements=WRITABLE)  # one compiled signature: no read-only variant
+        q = kernel_array(q)
         tree_kernel.hand_tip_poses(*self.tree, *self._frame, q, self._o_rot, self._o_pos, rot, pos)
         return pos, rot
 

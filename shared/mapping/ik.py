@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.hands import HandKinematics
-from shared.hands.tree import WRITABLE, kinematic_tree
+from shared.hands.tree import kernel_array, kinematic_tree
 from shared.mapping import ik_kernel
 
 STALL = 0.95  # an accepted step that keeps more than this share of the weighted squared error is the last
@@ -84,7 +84,7 @@ class FingertipIK:
             tuple(tree[7:]),
             np.concatenate(groups),
             np.cumsum([0] + [len(g) for g in groups]).astype(np.int64),
-            np.array(hand.lower),  # writable copies: one compiled signature (`tree.WRITABLE`)
+            np.array(hand.lower),  # writable copies: one compiled signature (`tree.kernel_array`)
             np.array(hand.upper),
             np.ascontiguousarray(frame.rotation.T, dtype=float),  # root -> hand rotation
             np.asarray(frame.origin, dtype=float).copy(),  # [m] hand-frame origin, root frame
@@ -129,19 +129,19 @@ class FingertipIK:
         has_posture = posture is not None and posture_weight is not None
         q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(
             *self._hand_args,
-            np.require(q0, dtype=float, requirements=WRITABLE),
-            np.require(active, dtype=np.bool_, requirements=WRITABLE),
-            np.require(base, dtype=float, requirements=WRITABLE),
-            np.require(coupling, dtype=float, requirements=WRITABLE),
-            np.require(rotation, dtype=float, requirements=WRITABLE),
+            kernel_array(q0),
+            np.array(active, dtype=np.bool_),
+            kernel_array(base),
+            kernel_array(coupling),
+            kernel_array(rotation),
             float(damping),
             float(tolerance),
             int(max_iterations),
             float(orientation_weight),
             float(frame_step),
-            np.require(posture if has_posture else q0, dtype=float, requirements=WRITABLE),
-            np.require(posture_weight if has_posture else np.zeros(n_f), dtype=float, requirements=WRITABLE),
+            kernel_array(posture if has_posture else q0),
+            kernel_array(posture_weight if has_posture else np.zeros(n_f)),
             has_posture,
-            np.ones(n_f) if task_weight is None else np.require(task_weight, dtype=float, requirements=WRITABLE),
+            np.ones(n_f) if task_weight is None else kernel_array(task_weight),
         )
         return IKResult(q, target, pos_err, rot_err, int(iterations), bool(converged))

@@ -30,7 +30,7 @@ import numpy as np
 
 from shared.errors import ParameterError
 from shared.hands import HandKinematics
-from shared.hands.tree import WRITABLE, TipKinematics
+from shared.hands.tree import TipKinematics, kernel_array
 from shared.mapping import hybrid_kernel
 from shared.mapping.distance import DistanceCartesian
 from shared.mapping.ik import FingertipIK, IKResult
@@ -182,7 +182,7 @@ class Mapper:
             self._sources,
             self._thumb,
             self._ph_thumb,
-            np.require(warm_start, dtype=float, requirements=WRITABLE) if has_warm else q_q,
+            kernel_array(warm_start) if has_warm else q_q,
             has_warm,
             *self.ik.finger_groups,
             POSTURE_WEIGHT,
