@@ -9,20 +9,38 @@ compiles them once, in the process that starts the others, before it does.
 
 from __future__ import annotations
 
+import sys
+import threading
 import time
 
 COMPILE_NOTICE_S = 5.0  # [s] a prepare that took longer than this compiled (a cache load takes ~1 s)
 
 
-def prepare() -> float | None:
+def prepare(say: bool = True) -> float | None:
     """Compile (or load) every per-frame kernel with the argument types of the mapper's frames; the seconds it
-    took if it compiled, else None."""
+    took if it compiled, else None. With `say`, a compile that outlasts `COMPILE_NOTICE_S` is announced on
+    stderr: the wait would otherwise look like a hang."""
     from shared.hands import load_hand
     from shared.mapping.mapper import Mapper
     from shared.mapping.parameters import resolve_parameters
 
     started = time.perf_counter()
-    target = load_hand("three_finger")
-    Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "distance"}))
+    notice = threading.Timer(COMPILE_NOTICE_S, _announce)
+    notice.daemon = True
+    if say:
+        notice.start()
+    try:
+        target = load_hand("three_finger")
+        Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "distance"}))
+    finally:
+        notice.cancel()
     took = time.perf_counter() - started
     return took if took > COMPILE_NOTICE_S else None
+
+
+def _announce() -> None:
+    print(
+        "handmap: compiling the per-frame kernels (once after an install or an edit of them: 30-60 s)",
+        file=sys.stderr,
+        flush=True,
+    )
