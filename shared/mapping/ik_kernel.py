@@ -52,19 +52,42 @@ def _cholesky_solve(h, b):
             i = 0
             continue
         i += 1
+    # The substitutions row by row: each row update is an axpy over the right-hand sides, which the compiler
+    # vectorizes without reordering any sum (no fast-math needed).
     x = b.copy()
-    for c in range(x.shape[1]):
-        for i in range(n):
-            s = x[i, c]
-            for k in range(i):
-                s -= low[i, k] * x[k, c]
-            x[i, c] = s / low[i, i]
-        for i in range(n - 1, -1, -1):
-            s = x[i, c]
-            for k in range(i + 1, n):
-                s -= low[k, i] * x[k, c]
-            x[i, c] = s / low[i, i]
+    m = x.shape[1]
+    for i in range(n):
+        for k in range(i):
+            f = low[i, k]
+            for c in range(m):
+                x[i, c] -= f * x[k, c]
+        d = low[i, i]
+        for c in range(m):
+            x[i, c] /= d
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            f = low[k, i]
+            for c in range(m):
+                x[i, c] -= f * x[k, c]
+        d = low[i, i]
+        for c in range(m):
+            x[i, c] /= d
     return x
+
+
+@njit(**JIT)
+def _gram(a, e, grad, ata):
+    """grad += aᵀ e, ata += aᵀ a, for a (rows, n): row by row, as axpys over contiguous rows (vectorized, each
+    entry summed over the rows in order)."""
+    rows, n = a.shape
+    for r in range(rows):
+        er = e[r]
+        for j in range(n):
+            arj = a[r, j]
+            grad[j] += arj * er
+            if arj != 0.0:
+                for k in range(n):
+                    ata[j, k] += arj * a[r, k]
 
 
 @njit(**JIT)
@@ -121,20 +144,7 @@ def _damped_step(aw_all, grad_all, ata_all, jo0, e_o, ew, e_r, pw, pw2, has_post
             resid[i] -= s
         grad = np.zeros(n)
         ata = np.zeros((n, n))
-        for j in range(n):
-            if frozen[j]:
-                continue
-            s = 0.0
-            for i in range(rows):
-                s += aw[i, j] * resid[i]
-            grad[j] = s
-            for k in range(n):
-                if frozen[k]:
-                    continue
-                t = 0.0
-                for i in range(rows):
-                    t += aw[i, j] * aw[i, k]
-                ata[j, k] = t
+        _gram(aw, resid, grad, ata)  # the frozen columns of aw are 0: so are their rows and columns here
         if has_posture:
             for j in range(n):
                 if not frozen[j]:
@@ -142,26 +152,24 @@ def _damped_step(aw_all, grad_all, ata_all, jo0, e_o, ew, e_r, pw, pw2, has_post
                     ata[j, j] += pw2[j]
     else:
         grad, ata = grad_all, ata_all
-    rhs = np.empty((n, n + 1))
+    # h⁻¹ [grad, ata]: the step and, for the orientation step only, the damped null-space projector I − h⁻¹ ata.
+    width = n + 1 if orient else 1
+    rhs = np.empty((n, width))
     h = ata.copy()
     for j in range(n):
         h[j, j] += lam
         rhs[j, 0] = grad[j]
-        for k in range(n):
+        for k in range(width - 1):
             rhs[j, k + 1] = ata[j, k]
     sol = _cholesky_solve(h, rhs)
     dq = np.empty(n)
-    null = np.empty((n, n))
     for j in range(n):
         dq[j] = sol[j, 0] + fixed[j]
-        for k in range(n):
-            null[j, k] = (1.0 if j == k else 0.0) - sol[j, k + 1]
     if orient:
-        if any_frozen:
-            for j in range(n):
-                for k in range(n):
-                    if frozen[k]:
-                        null[j, k] = 0.0
+        null = np.empty((n, n))
+        for j in range(n):
+            for k in range(n):
+                null[j, k] = 0.0 if frozen[k] and any_frozen else (1.0 if j == k else 0.0) - sol[j, k + 1]
         jo = jo0.copy()
         if any_frozen:
             for i in range(rows):
@@ -347,18 +355,12 @@ def solve(tree_a, tree_b, group_cols, group_start, lower, upper, r_t, origin, th
                     e_o[3 * a] = 0.5 * (m[2, 1] - m[1, 2])
                     e_o[3 * a + 1] = 0.5 * (m[0, 2] - m[2, 0])
                     e_o[3 * a + 2] = 0.5 * (m[1, 0] - m[0, 1])
-            for j in range(n):
-                s = 0.0
-                for r in range(3 * n_a):
-                    s += aw[r, j] * b_ew[r]
-                grad[j] = s + (pw[j] * b_e_r[j] if use_posture else 0.0)
-                for k in range(j, n):
-                    t = 0.0
-                    for r in range(3 * n_a):
-                        t += aw[r, j] * aw[r, k]
-                    ata[j, k] = t
-                    ata[k, j] = t
-                if use_posture:
+            grad[:] = 0.0
+            ata[:] = 0.0
+            _gram(aw, b_ew, grad, ata)
+            if use_posture:
+                for j in range(n):
+                    grad[j] += pw[j] * b_e_r[j]
                     ata[j, j] += pw2[j]
         lam = mu * (0.5 * b_cost + damping) + 1e-12  # Sugihara: E + w̄, raised after a rejected step
         # Box step by active set: joints at the box pushed outwards held from the start; a joint a step would
