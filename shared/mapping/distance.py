@@ -11,7 +11,8 @@ import itertools
 import numpy as np
 
 from shared.hands import HandKinematics
-from shared.mapping.gains import distance_gain
+from shared.hands.tree import kernel_array
+from shared.mapping.gains import distance_gains
 from shared.mapping.parameters import MappingParameters
 
 KNUCKLE_ORDER = ("index", "middle", "ring", "little")
@@ -68,7 +69,7 @@ class DistanceCartesian:
 
     def gains(self, ph_tips: np.ndarray) -> np.ndarray:
         """(F_TH,) k per TH finger: the thumb's is 1 (eq. 17), the others' from the PH tip distances (eq. 18)."""
-        delta = np.linalg.norm(ph_tips[self.ph_rows] - ph_tips[self.ph_thumb], axis=1)
-        k = distance_gain(delta, self.params.r_in, self.params.r_out)
-        k[self.th_thumb] = 1.0
-        return k
+        tips = kernel_array(ph_tips)
+        return distance_gains(
+            tips, self.ph_rows, self.ph_thumb, self.th_thumb, float(self.params.r_in), float(self.params.r_out)
+        )
