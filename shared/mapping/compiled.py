@@ -31,7 +31,8 @@ def prepare(say: bool = True) -> float | None:
         notice.start()
     try:
         target = load_hand("three_finger")
-        Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "distance"}))
+        # Workspace mode: its warm-up compiles the workspace gains, the distance gains and the IK path.
+        Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "workspace"}))
     finally:
         notice.cancel()
     took = time.perf_counter() - started

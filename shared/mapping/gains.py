@@ -37,6 +37,7 @@ def distance_gains(ph_tips, ph_rows, ph_thumb, th_thumb, r_in, r_out):
     return k
 
 
+@njit(**JIT)
 def workspace_gain(f: np.ndarray) -> np.ndarray:
     """Eq. 22: k = ½(1 − cos(π f)), f ∈ [0, 1] the transition function (1 on H, 0 on H_s)."""
     return 0.5 * (1.0 - np.cos(np.pi * np.minimum(np.maximum(f, 0.0), 1.0)))

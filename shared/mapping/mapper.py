@@ -211,7 +211,8 @@ class Mapper:
         frame, so that a service's first Cartesian frame does not wait for the compiler."""
         q_ph = self.primary.neutral()
         ph_pos, ph_rot = self.ph_tips.poses(q_ph)
-        self.distance.gains(ph_pos)  # compiled in every mode: the evaluation's reference gains use them
+        self.gains(ph_pos)
+        self.distance.gains(ph_pos)  # in every mode: the evaluation's reference gains use them
         q_q = self.joint_map(q_ph)
         k = np.full(len(self.fingers), 0.5)
         self._ik(q_q, ph_pos, ph_rot, k, ph_pos[self._ph_thumb].copy(), np.zeros((len(self.fingers), 3)), q_q)

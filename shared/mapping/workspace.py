@@ -6,11 +6,60 @@ A translation, a scale and a table look-up per pair, on the data built by `works
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from shared.hands import HandKinematics
+from shared.hands.tree import kernel_array
+from shared.hands.tree_kernel import JIT
 from shared.mapping.gains import workspace_gain
 from shared.mapping.workspace_data import Workspaces
+
+
+@njit(**JIT)
+def trilinear(points, origin, inv_step, last, start, stride, corner_offsets, flat):
+    """f of each point (N, 3) in its grid (the per-point layout of `WorkspaceCartesian._layout`), trilinear; 0
+    outside the grid. A point outside is clamped onto the grid's border, whose nodes are all 0 (checked in
+    `WorkspaceCartesian.__init__`): f is exactly 0 there with no mask, and a point inside reads the same cell and
+    fraction as unclamped."""
+    out = np.empty(len(points))
+    v = np.empty(8)
+    frac = np.empty(3)
+    for i in range(len(points)):
+        index = start[i]
+        for d in range(3):
+            rel = min(max((points[i, d] - origin[i, d]) * inv_step[i, 0], 0.0), last[i, d])
+            cell = min(math.floor(rel), last[i, d] - 1.0)
+            frac[d] = rel - cell
+            index += int(cell) * stride[i, d]
+        for c in range(8):
+            v[c] = flat[index + corner_offsets[i, c]]
+        # Along x, then y, then z (corner index = 4 dx + 2 dy + dz).
+        for c in range(4):
+            v[c] = v[c] + frac[0] * (v[c + 4] - v[c])
+        for c in range(2):
+            v[c] = v[c] + frac[1] * (v[c + 2] - v[c])
+        out[i] = v[0] + frac[2] * (v[1] - v[0])
+    return out
+
+
+@njit(**JIT)
+def pair_gains(ph_tips, points, origin, inv_step, last, start, stride, corner_offsets, flat, th_rows, th_thumb,
+               n_fingers):  # fmt: skip
+    """k (F_TH,): each pair's from the lower of its thumb's and its finger's f (`points`: every pair's PH thumb
+    row, then every pair's finger row), the TH thumb's the largest pair gain."""
+    n = len(th_rows)
+    f = trilinear(ph_tips[points], origin, inv_step, last, start, stride, corner_offsets, flat)
+    k_pair = workspace_gain(np.minimum(f[:n], f[n:]))
+    k = np.zeros(n_fingers)
+    top = 0.0
+    for p in range(n):
+        k[th_rows[p]] = k_pair[p]
+        top = max(top, k_pair[p])
+    k[th_thumb] = top
+    return k
 
 
 class WorkspaceCartesian:
@@ -69,7 +118,7 @@ class WorkspaceCartesian:
 
     def transition(self, points: np.ndarray, pair_rows: np.ndarray) -> np.ndarray:
         """f of each point (N, 3) in its pair's grid (pair_rows (N,)), trilinear; 0 outside the grid."""
-        return self._transition(points, *self._layout(pair_rows))
+        return trilinear(kernel_array(points), *self._layout(pair_rows), self.flat)
 
     def _layout(self, pair_rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """Per point: its grid's origin, inverse step, last node index (float), flat start, strides and 8 corner
@@ -84,28 +133,11 @@ class WorkspaceCartesian:
             stride @ self.corners.T,
         )
 
-    def _transition(self, points, origin, inv_step, last, start, stride, corner_offsets) -> np.ndarray:
-        # A point outside its grid is clamped onto the grid's border, whose nodes are all 0 (checked in __init__):
-        # f is exactly 0 there with no mask, and a point inside reads the same cell and fraction as unclamped.
-        rel = np.minimum(np.maximum((points - origin) * inv_step, 0.0), last)
-        cell = np.minimum(np.floor(rel), last - 1.0)
-        frac = rel - cell
-        v = self.flat[(start + (cell.astype(np.intp) * stride).sum(axis=1))[:, None] + corner_offsets]  # (N, 8)
-        # Trilinear: interpolate along x, then y, then z (corner index = 4 dx + 2 dy + dz).
-        fx, fy, fz = frac[:, 0:1], frac[:, 1:2], frac[:, 2]
-        v = v[:, :4] + fx * (v[:, 4:] - v[:, :4])
-        v = v[:, :2] + fy * (v[:, 2:] - v[:, :2])
-        return v[:, 0] + fz * (v[:, 1] - v[:, 0])
-
     def gains(self, ph_tips: np.ndarray) -> np.ndarray:
         """k (F_TH,) for the PH tips (F_PH, 3): each finger's its pair's (eqs. 21-22), the thumb's the largest."""
-        n = len(self.ph_rows)
-        f = self._transition(ph_tips[self._points], *self._pattern)
-        k_pair = workspace_gain(np.minimum(f[:n], f[n:]))
-        k = np.zeros(self.n_fingers)
-        k[self.th_rows] = k_pair
-        k[self.th_thumb] = k_pair.max(initial=0.0)
-        return k
+        return pair_gains(
+            kernel_array(ph_tips), self._points, *self._pattern, self.flat, self.th_rows, self.th_thumb, self.n_fingers
+        )
 
     def targets(self, ph_tips: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(thumb target (3,), finger offsets from the thumb (F_TH, 3)) for the PH tips and their gains `k`."""
