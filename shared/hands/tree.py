@@ -56,7 +56,7 @@ class TipKinematics:
     def __init__(self, hand: HandKinematics):
         self.tree = kinematic_tree(hand)
         frame = hand.config.frame
-        self._frame = (
+        self.hand_frame = (  # (root -> hand rotation (3, 3), hand-frame origin (3,) [m] in the root link's frame)
             np.ascontiguousarray(frame.rotation.T, dtype=float),
             np.asarray(frame.origin, dtype=float).copy(),
         )
@@ -68,7 +68,7 @@ class TipKinematics:
         """(positions (F, 3) [m], rotations (F, 3, 3)) of every fingertip at q (nq,) [rad], hand frame."""
         pos, rot = np.empty((self.n_tips, 3)), np.empty((self.n_tips, 3, 3))
         q = kernel_array(q)
-        tree_kernel.hand_tip_poses(*self.tree, *self._frame, q, self._o_rot, self._o_pos, rot, pos)
+        tree_kernel.hand_tip_poses(*self.tree, *self.hand_frame, q, self._o_rot, self._o_pos, rot, pos)
         return pos, rot
 
 

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.hands import HandKinematics
-from shared.hands.tree import kernel_array, kinematic_tree
+from shared.hands.tree import TipKinematics, kernel_array
 from shared.mapping import ik_kernel
 
 STALL = 0.95  # an accepted step that keeps more than this share of the weighted squared error is the last
@@ -72,13 +72,13 @@ class IKResult(NamedTuple):
 
 
 class FingertipIK:
-    def __init__(self, hand: HandKinematics):
+    def __init__(self, hand: HandKinematics, tips: TipKinematics | None = None):
+        """`tips`: the hand's `TipKinematics`, whose tree and frame the IK shares (default: its own)."""
         self.hand = hand
-        tree = kinematic_tree(hand)
+        tips = tips if tips is not None else TipKinematics(hand)
+        tree = tips.tree
         groups = [np.asarray(hand.finger_joint_index[f], dtype=np.int64) for f in hand.fingers]
-        self.groups = groups
         self.thumb = hand.fingers.index("thumb")
-        frame = hand.config.frame
         self._hand_args = (
             tuple(tree[:7]),
             tuple(tree[7:]),
@@ -86,8 +86,7 @@ class FingertipIK:
             np.cumsum([0] + [len(g) for g in groups]).astype(np.int64),
             np.array(hand.lower),  # writable copies: one compiled signature (`tree.kernel_array`)
             np.array(hand.upper),
-            np.ascontiguousarray(frame.rotation.T, dtype=float),  # root -> hand rotation
-            np.asarray(frame.origin, dtype=float).copy(),  # [m] hand-frame origin, root frame
+            *tips.hand_frame,
             self.thumb,
             IK_CONSTANTS,
         )

@@ -83,7 +83,7 @@ class Mapper:
             self.workspace = WorkspaceCartesian(primary, target, workspaces)
         self.ph_tips = TipKinematics(primary)  # the per-frame path's compiled forward kinematics, one per hand
         self.th_tips = TipKinematics(target)
-        self.ik = FingertipIK(target)
+        self.ik = FingertipIK(target, self.th_tips)
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
