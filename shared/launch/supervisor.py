@@ -6,6 +6,7 @@ Dependencies are waited for by their liveliness tokens (the router: by its TCP p
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from shared.errors import HandmapError
 from shared.launch.compose import ServiceSpec
+from shared.runtime.entry import STACKS_SIGNAL
 
 log = logging.getLogger("handmap.launch")
 # Restarts closer together than this count as a crash loop and back off (at most CRASH_BACKOFF_S).
@@ -28,6 +30,7 @@ CRASH_WINDOW_S = 10.0
 CRASH_LOOP_RESTARTS = 5
 CRASH_BACKOFF_S = 2.0
 STARTUP_POLL_S = 0.1  # [s] how often a start-up wait looks whether the child has exited
+STACKS_WAIT_S = 1.0  # [s] a hung child's stack dump gets this long to reach the log before its SIGKILL
 LAST_LINES = 8  # a service's last output lines, shown when it fails to start
 
 
@@ -272,6 +275,10 @@ class Supervisor:
         try:
             return proc.wait(max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
+            self.output(child.spec.name, "did not stop on SIGTERM; its threads' stacks follow, then SIGKILL")
+            proc.send_signal(STACKS_SIGNAL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(STACKS_WAIT_S)  # while its stderr is pumped into the log
             proc.kill()
             self.output(child.spec.name, "did not stop on SIGTERM; killed")
             return proc.wait()

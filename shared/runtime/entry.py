@@ -9,8 +9,10 @@ the graph need (measured: mapper compute ×3 under the graph's load).
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import logging
 import os
+import signal
 import sys
 from collections.abc import Callable
 from types import ModuleType
@@ -20,6 +22,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from shared.errors import HandmapError  # noqa: E402
 
+STACKS_SIGNAL = signal.SIGUSR1
 LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
@@ -44,6 +47,10 @@ def service_main(module: ModuleType, argv: list[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     module.add_arguments(parser)
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    # A service that does not stop on SIGTERM gets SIGUSR1 from the launcher before its SIGKILL: the Python stack
+    # of every thread then goes to stderr (the graph's services.log), dumped from the signal itself, so also
+    # while the main thread is held inside a library call where no Python signal handler can run.
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)
     code = guarded(lambda: module.run(args), args.verbose)
     # What the service had to finish is finished (its files and its session closed). The interpreter's teardown
     # would only run the libraries' exit handlers (Rerun's, Zenoh's) once more: seconds on a loaded machine, seen
