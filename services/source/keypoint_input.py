@@ -22,9 +22,10 @@ from shared.human.keypoint_files import load_keypoints
 from shared.human.pinch import calibrate_contact
 from shared.messages import Control, HandKeypoints
 from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
-from shared.runtime.pacing import SIGNAL_POLL_S
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
+
+PLAYBACK_POLL_S = 0.1  # [s] how often an input that has played (or is paused) looks for a new play request
 
 
 def config_from(args: argparse.Namespace, spec: InputSpec) -> KeypointConfig:
@@ -106,7 +107,7 @@ def serve_keypoints(ctx: ServiceContext, args: argparse.Namespace) -> None:
     try:
         while not ctx.stop.is_set():
             if playback.generation == playback.played or not node.running:
-                ctx.stop.wait(SIGNAL_POLL_S)
+                ctx.stop.wait(PLAYBACK_POLL_S)
                 continue
             playback.played = playback.generation
             if play(ctx, source, playback, node, keypoints, fit):

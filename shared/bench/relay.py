@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import signal
 import threading
 
 import zenoh
 
-from shared.runtime.pacing import wait_for_signal
+from shared.runtime.signals import stop_on_signals
 from shared.transport import config as zconfig
 
 
@@ -25,8 +24,7 @@ def main() -> None:
     zconfig.add_arguments(parser)
     args = parser.parse_args()
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     pad = bytes(max(0, args.size - 8))
     with zenoh.open(zconfig.settings_for("relay", args).build()) as session:
         pub = session.declare_publisher(
@@ -41,7 +39,7 @@ def main() -> None:
                 pub.put(sample.payload.to_bytes()[:8] + pad)
 
         session.declare_subscriber(f"{args.prefix}/in", relay)
-        wait_for_signal(stop)
+        stop.wait()
 
 
 if __name__ == "__main__":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import threading
 from pathlib import Path
 
@@ -117,7 +116,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from shared.launch.graph import Graph
     from shared.recording.folders import session_folder
-    from shared.runtime.pacing import wait_for_signal
+    from shared.runtime.signals import stop_on_signals
 
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     check_input_options(args)
@@ -130,8 +129,7 @@ def run(args: argparse.Namespace) -> int:
         session = settings.get("HANDMAP_SESSION") or os.environ.get("HANDMAP_SESSION") or "default"
         settings["HANDMAP_OUT_DIR"] = str(session_folder(session).resolve())
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     graph = Graph(
         compose_file=args.file, hands=args.hand, profiles=args.profile, services=args.services, settings=settings
     )
@@ -140,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         out = settings.get("HANDMAP_OUT_DIR") or os.environ["HANDMAP_OUT_DIR"]
         print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
         print(f"handmap up: recording to {out}", flush=True)
-        wait_for_signal(stop, args.seconds)
+        stop.wait(args.seconds)
     codes = graph.exit_codes
     bad = {n: c for n, c in codes.items() if c not in (0, None)}
     print(f"handmap up: stopped ({'all exited 0' if not bad else f'non-zero exits: {bad}'})", flush=True)

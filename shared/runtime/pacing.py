@@ -133,20 +133,3 @@ class PhaseLock:
         self.arrival_lead_ns = previous + SMOOTHING * (-arrival - previous)
         error = (arrival + self.lead_ns + period / 2) % period - period / 2  # to the wanted phase, the short way
         return round(max(-self.max_step_ns, min(self.max_step_ns, error / 2)))
-
-
-SIGNAL_POLL_S = 0.1  # [s] how soon a waiting main thread sees a signal that another thread received
-
-
-def wait_for_signal(stop: threading.Event, timeout_s: float | None = None) -> bool:
-    """Wait until `stop` is set (True) or `timeout_s` passes (False), in short waits, never one untimed wait.
-
-    The kernel delivers SIGTERM/SIGINT to any thread of the process; when one of Zenoh's or Rerun's threads takes
-    it, Python runs the handler (which sets `stop`) only once the main thread wakes. An untimed wait slept through
-    it: 1 stop in 3 of a 1 kHz graph ended with an observer SIGKILLed.
-    """
-    deadline = None if timeout_s is None else time.monotonic() + timeout_s
-    while not stop.wait(SIGNAL_POLL_S):
-        if deadline is not None and time.monotonic() >= deadline:
-            return False
-    return True

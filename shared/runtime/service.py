@@ -14,7 +14,6 @@ import contextlib
 import json
 import logging
 import os
-import signal
 import sys
 import threading
 import time
@@ -27,7 +26,7 @@ from shared.errors import HandmapError, MessageError
 from shared.messages import M, decode
 from shared.nodes.base import Rejections
 from shared.runtime import cpu_latency, heap
-from shared.runtime.pacing import wait_for_signal
+from shared.runtime.signals import stop_on_signals
 from shared.transport import config as zconfig
 from shared.transport.channels import flush_observer_copies
 from shared.transport.keys import DEFAULT_SESSION, Keys, check_name
@@ -62,8 +61,8 @@ class ServiceContext:
             self.log.info("ready")
 
     def wait_for_stop(self) -> None:
-        """Block until a signal (or the service itself) asks to stop (see `pacing.wait_for_signal`)."""
-        wait_for_signal(self.stop)
+        """Block until a signal (or the service itself) asks to stop."""
+        self.stop.wait()
 
     def subscribe(self, key: str, kind: type[M], handler: Callable[[M, int], object], what: str) -> None:
         """Deliver each sample on `key` decoded as `kind`, with its receive time (`time.time_ns()`), to
@@ -222,12 +221,7 @@ def run_service(
     if trim_heap:
         heap.start_trimming(stop)
 
-    def on_signal(signum: int, _frame: object) -> None:
-        logger.info("received %s, stopping", signal.Signals(signum).name)
-        stop.set()
-
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stop_on_signals(stop, lambda sig: logger.info("received %s, stopping", sig.name))
     effective = {k: v for k, v in vars(args).items() if k != "func"}
     if hasattr(args, "cpu_latency_us"):  # the command-path services
         effective["cpu_latency"] = cpu_latency.hold_cpu_latency(args.cpu_latency_us)
