@@ -80,7 +80,8 @@ def reason_logged(reason: str) -> str:
 
 def test_bad_frames_are_rejected_counted_and_never_forwarded(glove_graph) -> None:
     g = glove_graph
-    good = [glove_send_good(g), glove_send_good(g)]  # the glove's sequence is past 2 (1 is allowed again: a restart)
+    # The glove's sequence is past 2 (1 is allowed again: a restart); the fixture's warm-up frames were good too.
+    good = [*g.warm_up, glove_send_good(g), glove_send_good(g)]
     cases = bad_ph_payloads(g)
     for reason, payload in cases.items():
         since = len(g.lines)
@@ -142,6 +143,18 @@ def test_stale_input_is_held_and_resumes_velocity_limited(glove_graph) -> None:
     step = np.abs(np.array(first.positions) - np.array(held.positions)).max()
     assert 0 < step <= MAX_JOINT_VELOCITY * MAX_DT_S + 1e-9, step
     assert g.states.wait_for(lambda s: not s.command_stale and s.header.stamp_ns > first.header.stamp_ns)
+
+
+def test_a_burst_of_frames_is_mapped_frame_by_frame(glove_graph) -> None:
+    """Frames sent back to back (a source tick that woke late sends two; a hiccup of the machine, a few) are each
+    mapped, in order: the mapper keeps a backlog of up to 4 (services/mapper FRAME_BACKLOG), not only the newest."""
+    g = glove_graph
+    glove_send_good(g)
+    burst = [glove_publish(g, glove_frame(g)) for _ in range(4)]
+    last = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == burst[-1])
+    assert last is not None, g.lines.tail()
+    mapped = [c.lineage.source_stamp_ns for c in g.commands.snapshot() if c.lineage.source_stamp_ns in burst]
+    assert mapped == burst
 
 
 def test_stalled_observers_do_not_hold_up_the_command_path(glove_graph) -> None:

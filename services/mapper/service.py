@@ -18,6 +18,13 @@ from shared.runtime.hand_rates import checked_rate, hand_rates_from
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
 
+# PH frames waiting to be mapped, at most, mapped oldest first; a frame pushed out of them is superseded (skipped,
+# counted). Keeping only the newest left 3-5 % of a 1 kHz session's frames unmapped: a source tick that wakes late
+# sends two frames back to back (its schedule is absolute), and a mapper thread that the two cores left waiting for
+# a millisecond finds two or three. With 4 (side by side at 1 kHz: commands 965-972 -> 991-993 Hz) no frame older
+# than ~4 periods is mapped; 2 gave 970 Hz.
+FRAME_BACKLOG = 4
+
 
 def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.environ) -> MapperConfig:
     overrides = parse_overrides(args.param)
@@ -90,7 +97,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                         return
 
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
-    worker = threading.Thread(target=map_frames, args=(Newest(ctx.session, ctx.keys.ph_joints),), name="mapper")
+    worker = threading.Thread(
+        target=map_frames, args=(Newest(ctx.session, ctx.keys.ph_joints, FRAME_BACKLOG),), name="mapper"
+    )
     worker.start()
     threading.Thread(target=watch_staleness, name="stale-watchdog", daemon=True).start()
     ctx.ready()

@@ -177,14 +177,15 @@ class Received(NamedTuple):
 
 
 class Newest:
-    """A subscriber that keeps only the newest sample, in Zenoh's own ring buffer (no Python callback, no GIL on
-    the receive path), for one consumer thread that blocks in `__iter__` until the session closes.
+    """A subscriber that keeps only the newest `depth` samples, handed over oldest first, in Zenoh's own ring
+    buffer (no Python callback, no GIL on the receive path), for one consumer thread that blocks in `__iter__`
+    until the session closes. A sample that arrives when `depth` are waiting pushes out the oldest.
 
     Undeclaring a subscriber while a thread blocks in it fails, so the consumer ends when the session is closed.
     """
 
-    def __init__(self, session: zenoh.Session, key: str):
-        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+    def __init__(self, session: zenoh.Session, key: str, depth: int = 1):
+        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(depth))
 
     def __iter__(self) -> Iterator[Received]:
         while True:
