@@ -46,7 +46,7 @@ def glove_graph(tmp_path_factory: pytest.TempPathFactory):
     from shared.launch.graph import Graph
     from shared.messages import HandState, JointCommand, ServiceStatus
     from shared.transport.channels import Outlet
-    from tests.support import Inbox, Lines, graph_settings
+    from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
 
     lines = Lines()
     out = tmp_path_factory.mktemp("glove")
@@ -62,6 +62,18 @@ def glove_graph(tmp_path_factory: pytest.TempPathFactory):
         ]
         g.glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
         g.primary = load_hand("paradigmatic")
+        # Every service's token is up, and yet frames published at once can be lost: seen twice in ~60 starts, a
+        # burst of frames right after the start of which the last was never mapped, nothing rejected (our reading:
+        # the peers' direct links still forming, the router's brokering of the first frames ending meanwhile). So
+        # a frame is re-sent until one is mapped end to end, and the tests start on a working path.
+        sent: set[int] = set()
+
+        def send_open_hand() -> None:
+            sent.add(glove_publish(g, glove_frame(g)))
+            g.commands.wait_for(lambda c: c.lineage.source_stamp_ns in sent, timeout=0.2)
+
+        assert until(lambda: any(c.lineage.source_stamp_ns in sent for c in g.commands.snapshot()), send_open_hand)
+        g.warm_up = sent  # the stamps of those frames
         yield g
         for sub in subs:
             sub.undeclare()
