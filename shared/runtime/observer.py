@@ -27,7 +27,10 @@ from shared.transport.channels import BATCH_PERIOD_NS, unbatch
 from shared.transport.keys import unbatched_key
 
 _STOP = object()
-BATCH_S = 0.005  # [s] the worker wakes this often to take what has arrived (a viewer needs 30–60 Hz)
+# [s] The worker wakes this often to take what has arrived: 50 Hz, what a viewer shows (30-60 Hz). Waking every
+# 5 ms cost more than it showed (side by side at 1 kHz, 20 ms against 5 ms: recorder 13.1/12.0 against 15.3/15.2 %
+# of a core, metrics logger 18.1/16.1 against 21.2/20.6 %).
+BATCH_S = 0.02
 CHANNEL_CAPACITY = 1 << 20  # samples; a full channel would hold up Zenoh's receive (never at these rates)
 # [s] At a graph's stop every service gets its SIGTERM at once, and the publishers send their last batches as they
 # close: the worker takes what arrives this long after its stop (two batch periods) before it ends.
