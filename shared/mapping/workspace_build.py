@@ -187,7 +187,16 @@ def build_workspaces(primary: HandKinematics, target: HandKinematics, params: Ma
             b = max(th_rel.max() / ph_rel.max(), th_rel.min() / ph_rel.min())
         else:
             th_g, gap = _closest_points(th_thumb, th_tips)
-            log.warning("%s: thumb and %s workspaces do not meet (closest %.1f mm)", target.name, finger, gap * 1e3)
+            # No hull: no common voxel (workspaces apart, or touching only, as a planar thumb's), or common voxels
+            # that span no volume.
+            log.warning(
+                "%s: thumb and %s workspaces share no volume (%d common voxels, closest %.1f mm): b = 1, g where "
+                "they come closest",
+                target.name,
+                finger,
+                len(th_cells),
+                gap * 1e3,
+            )
             b = 1.0
         pairs.append(
             PairWorkspace(
