@@ -145,16 +145,18 @@ def test_stale_input_is_held_and_resumes_velocity_limited(glove_graph) -> None:
     assert g.states.wait_for(lambda s: not s.command_stale and s.header.stamp_ns > first.header.stamp_ns)
 
 
-def test_a_burst_of_frames_is_mapped_frame_by_frame(glove_graph) -> None:
-    """Frames sent back to back (a source tick that woke late sends two; a hiccup of the machine, a few) are each
-    mapped, in order: the mapper keeps a backlog of up to 4 (services/mapper FRAME_BACKLOG), not only the newest."""
+def test_a_burst_of_frames_is_mapped_in_order_up_to_the_newest(glove_graph) -> None:
+    """Frames sent back to back (a source tick that woke late sends two; a hiccup of the machine, a few) wait for
+    the mapper (services/mapper FRAME_BACKLOG): each is mapped in order, unless it has waited longer than
+    `BACKLOG_AGE_NS` behind a newer one (on a loaded machine: then superseded); the newest is always mapped."""
     g = glove_graph
     glove_send_good(g)
     burst = [glove_publish(g, glove_frame(g)) for _ in range(4)]
     last = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == burst[-1])
     assert last is not None, g.lines.tail()
     mapped = [c.lineage.source_stamp_ns for c in g.commands.snapshot() if c.lineage.source_stamp_ns in burst]
-    assert mapped == burst
+    assert mapped == sorted(mapped) and mapped[-1] == burst[-1], (mapped, burst)
+    print(f"mapped {len(mapped)} of a burst of {len(burst)}")
 
 
 def test_stalled_observers_do_not_hold_up_the_command_path(glove_graph) -> None:

@@ -13,7 +13,7 @@ from shared.human.motions import open_pose
 from shared.messages import Control, HandJoints, HandState, JointCommand, Stamper
 from shared.nodes.grasp import GRASP_RULES, GraspHold, GraspRule, object_touches
 from shared.nodes.lockstep import LockStep
-from shared.nodes.mapper import STALE_REPEAT_NS, MapperConfig, MapperNode
+from shared.nodes.mapper import BACKLOG_AGE_NS, STALE_REPEAT_NS, MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
 from shared.nodes.source import SourceConfig, SourceNode
 
@@ -358,3 +358,13 @@ def test_the_pinch_stops_thumb_and_index_together_once_both_touch(primary) -> No
 def test_tip_to_tip_has_no_grasp_feedback() -> None:
     node = SourceNode(SourceConfig(scenario="tip_to_tip"))
     assert node.hold is None
+
+
+def test_a_frame_waiting_behind_a_newer_one_is_outdated_after_the_backlog_age() -> None:
+    """The mapper service maps a backlog frame by frame, but not a frame that has waited longer than
+    BACKLOG_AGE_NS (a standing queue would add its wait to every command)."""
+    node = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}))
+    frame = HandJoints(hand="paradigmatic")
+    frame.header.stamp_ns = 1_000_000_000
+    assert not node.outdated(frame, frame.header.stamp_ns + BACKLOG_AGE_NS)
+    assert node.outdated(frame, frame.header.stamp_ns + BACKLOG_AGE_NS + 1)

@@ -18,11 +18,10 @@ from shared.runtime.hand_rates import checked_rate, hand_rates_from
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Newest, Outlet
 
-# PH frames waiting to be mapped, at most, mapped oldest first; a frame pushed out of them is superseded (skipped,
-# counted). Keeping only the newest left 3-5 % of a 1 kHz session's frames unmapped: a source tick that wakes late
-# sends two frames back to back (its schedule is absolute), and a mapper thread that the two cores left waiting for
-# a millisecond finds two or three. With 4 (side by side at 1 kHz: commands 965-972 -> 991-993 Hz) no frame older
-# than ~4 periods is mapped; 2 gave 970 Hz.
+# PH frames waiting to be mapped, at most, mapped oldest first unless outdated (`MapperNode.outdated`); a frame
+# pushed out of them is superseded (skipped, counted). Keeping only the newest left 3-5 % of a 1 kHz session's
+# frames unmapped: a source tick that wakes late sends two frames back to back (its schedule is absolute), and a
+# mapper thread that the two cores left waiting for a millisecond finds two or three.
 FRAME_BACKLOG = 4
 
 
@@ -61,21 +60,25 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
     def map_frames(frames: Newest) -> None:
-        # Blocked in the receive of the newest frame; ends when the session closes.
-        for item in frames:
-            try:
-                frame = decode(item.payload, HandJoints)
-            except MessageError as exc:
-                ctx.rejections.reject(exc, "ph frame")
-                continue
-            with lock:
-                command = node.on_frame(frame, item.received_ns)
-                try:
-                    if command is not None:
-                        commands.put(command)
-                        infos.put(node.mapping_info())
-                except zenoh.ZError:  # publishing while the session closes at shutdown
-                    break
+        try:
+            for batch in frames.batches():  # blocked in the receive of the next frames until the session closes
+                newest = len(batch) - 1
+                for i, payload in enumerate(batch):
+                    received_ns = time.time_ns()  # when its mapping starts: the wait behind a frame is before
+                    try:
+                        frame = decode(payload, HandJoints)
+                    except MessageError as exc:
+                        ctx.rejections.reject(exc, "ph frame")
+                        continue
+                    if i < newest and node.outdated(frame, received_ns):
+                        continue
+                    with lock:
+                        command = node.on_frame(frame, received_ns)
+                        if command is not None:
+                            commands.put(command)
+                            infos.put(node.mapping_info())
+        except zenoh.ZError:  # publishing while the session closes at shutdown
+            pass
         ctx.log.info(
             "published %d commands; %d PH frames superseded before mapping, %d left unmapped by --max-rate; "
             "rejected %s",

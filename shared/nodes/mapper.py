@@ -19,6 +19,10 @@ from shared.nodes.base import Rejections
 from shared.runtime.pacing import StampRate
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
+# [ns] A frame with a newer one waiting behind it is mapped only if it was published at most this long ago: a burst
+# (a late source tick, a mapper thread kept waiting a moment) is mapped frame by frame, a standing queue (a mapper
+# that cannot keep up) is not, where every frame would wait for the ones before it.
+BACKLOG_AGE_NS = 2_000_000
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:
@@ -105,6 +109,11 @@ class MapperNode:
         self.session = MappingSession(mapper)
         self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
         self.log.info("parameters now %s", self._parameters_json)
+
+    def outdated(self, frame: HandJoints, now_ns: int) -> bool:
+        """Whether `frame`, which a newer frame waits behind, is too old to map at `now_ns` (`BACKLOG_AGE_NS`):
+        then it is skipped, and counted as superseded (the next frame's sequence gap)."""
+        return now_ns - frame.header.stamp_ns > BACKLOG_AGE_NS
 
     def on_frame(self, frame: HandJoints, now_ns: int) -> JointCommand | None:
         if self._pending is not None:

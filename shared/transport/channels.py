@@ -19,7 +19,6 @@ import threading
 import time
 import weakref
 from collections.abc import Iterator
-from typing import NamedTuple
 
 import zenoh
 from google.protobuf.message import Message
@@ -171,15 +170,10 @@ class Outlet:
             self.observer_copy.undeclare()
 
 
-class Received(NamedTuple):
-    payload: bytes
-    received_ns: int  # time.time_ns() when this process took the sample
-
-
 class Newest:
-    """A subscriber that keeps only the newest `depth` samples, handed over oldest first, in Zenoh's own ring
-    buffer (no Python callback, no GIL on the receive path), for one consumer thread that blocks in `__iter__`
-    until the session closes. A sample that arrives when `depth` are waiting pushes out the oldest.
+    """A subscriber that keeps only the newest `depth` samples, in Zenoh's own ring buffer (no Python callback, no
+    GIL on the receive path), for one consumer thread that blocks in `batches` until the session closes. A sample
+    that arrives when `depth` are waiting pushes out the oldest.
 
     Undeclaring a subscriber while a thread blocks in it fails, so the consumer ends when the session is closed.
     """
@@ -187,10 +181,13 @@ class Newest:
     def __init__(self, session: zenoh.Session, key: str, depth: int = 1):
         self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(depth))
 
-    def __iter__(self) -> Iterator[Received]:
+    def batches(self) -> Iterator[list[bytes]]:
+        """The payloads waiting, oldest first: blocks for one, then takes every other one there is."""
         while True:
             try:
-                sample = self._sub.recv()
+                batch = [self._sub.recv().payload.to_bytes()]
+                while (sample := self._sub.try_recv()) is not None:
+                    batch.append(sample.payload.to_bytes())
             except zenoh.ZError:  # the session closed
                 return
-            yield Received(sample.payload.to_bytes(), time.time_ns())
+            yield batch
