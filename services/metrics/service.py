@@ -16,12 +16,14 @@ from shared.runtime.hand_rates import hand_rates_from
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 
-# Rerun's file sink keeps a few KB per chunk (a chunk per series and flush) until the .rrd closes. The views are
-# flushed every second, and not earlier by row count: at 1 kHz the SDK's default of a flush per 2000 rows made
-# ~3 flushes a second and grew the logger by ~4.5 MB a minute (measured in-process, 12 series); a flush a second
-# costs ~0.5 MB a minute, with views up to 1 s behind.
-VIEW_FLUSH_S = 1.0
-VIEW_FLUSH_ROWS = 100_000  # a backstop only: 1 s of 1 kHz rows of 12 series is 12 000
+# Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
+# index. A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every 10 s:
+# fed a recorded 1 kHz session, the logger grew by 2.5 MB a minute of session with a flush a second (~0.9 MB of it
+# the streams' rates, an entity each) and was flat after warm-up with a flush per 10 s. The views are that much
+# later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has every message).
+LIVE_VIEW_FLUSH_S = 1.0
+FILE_VIEW_FLUSH_S = 10.0
+VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 100 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
@@ -62,13 +64,14 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         sink = argparse.Namespace(
             connect=args.rerun_connect, serve=args.serve, url=args.url, save=args.save, stdout=args.stdout
         )
+        live = bool(args.spawn or args.rerun_connect or args.serve or args.url or args.stdout)
         try:
             viewer, rrd = open_session_viewer(
                 sink,
                 out / "session.rrd",
                 [args.primary, *args.hands],
                 spawn=args.spawn,
-                flush_period_s=VIEW_FLUSH_S,
+                flush_period_s=LIVE_VIEW_FLUSH_S if live else FILE_VIEW_FLUSH_S,
                 flush_rows=VIEW_FLUSH_ROWS,
             )
         except Exception as exc:  # e.g. a Rerun sink that cannot open: the service stops with this error
