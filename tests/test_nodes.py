@@ -360,11 +360,24 @@ def test_tip_to_tip_has_no_grasp_feedback() -> None:
     assert node.hold is None
 
 
-def test_a_frame_waiting_behind_a_newer_one_is_outdated_after_the_backlog_age() -> None:
-    """The mapper service maps a backlog frame by frame, but not a frame that has waited longer than
-    BACKLOG_AGE_NS (a standing queue would add its wait to every command)."""
+def test_a_frame_waiting_behind_a_newer_one_is_outdated_after_two_frame_periods() -> None:
+    """The mapper service maps a backlog frame by frame, but not a frame that has waited longer than two of the
+    frames' periods (at least BACKLOG_AGE_NS): a standing queue would add its wait to every command."""
     node = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}))
-    frame = HandJoints(hand="paradigmatic")
-    frame.header.stamp_ns = 1_000_000_000
-    assert not node.outdated(frame, frame.header.stamp_ns + BACKLOG_AGE_NS)
-    assert node.outdated(frame, frame.header.stamp_ns + BACKLOG_AGE_NS + 1)
+    stamper = Stamper("glove")
+    q = open_pose(node.session.mapper.primary).tolist()
+    t0 = 1_000_000_000_000
+    period = 4_000_000  # 250 Hz: two periods are more than BACKLOG_AGE_NS
+    for k in range(20):
+        frame = HandJoints(hand="paradigmatic", positions=q)
+        stamper.stamp(frame, t0 + k * period)
+        assert node.on_frame(frame, frame.header.stamp_ns + 100_000) is not None
+    assert node.frame_period_ns == pytest.approx(period)
+    waiting = HandJoints(hand="paradigmatic", positions=q)
+    stamper.stamp(waiting, t0 + 20 * period)
+    stamp = waiting.header.stamp_ns
+    assert not node.outdated(waiting, stamp + 2 * period)
+    assert node.outdated(waiting, stamp + 2 * period + 1)
+    fresh = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}))  # no period measured yet
+    assert not fresh.outdated(waiting, stamp + BACKLOG_AGE_NS)
+    assert fresh.outdated(waiting, stamp + BACKLOG_AGE_NS + 1)

@@ -19,10 +19,13 @@ from shared.nodes.base import Rejections
 from shared.runtime.pacing import StampRate
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
-# [ns] A frame with a newer one waiting behind it is mapped only if it was published at most this long ago: a burst
-# (a late source tick, a mapper thread kept waiting a moment) is mapped frame by frame, a standing queue (a mapper
-# that cannot keep up) is not, where every frame would wait for the ones before it.
-BACKLOG_AGE_NS = 2_000_000
+# A frame with a newer one waiting behind it is mapped only if it was published at most BACKLOG_PERIODS frame
+# periods ago (the frames' own period, measured; at least BACKLOG_AGE_NS): a burst (a late source tick, a mapper
+# thread kept waiting a moment) is mapped frame by frame, a standing queue (a mapper that cannot keep up) is not,
+# where every frame would wait for the ones before it.
+BACKLOG_AGE_NS = 2_000_000  # [ns]
+BACKLOG_PERIODS = 2
+PERIOD_SMOOTHING = 0.05  # weight of the newest step in the measured frame period
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:
@@ -89,6 +92,8 @@ class MapperNode:
         # Below the source's rate: the frames to map, chosen by their stamps (the clock they were made on).
         self.rate = None if config.max_rate_hz is None else StampRate(config.max_rate_hz)
         self.decimated = 0  # checked frames left unmapped by `max_rate_hz` (not superseded: chosen, not lost)
+        self.frame_period_ns = 0.0  # [ns] the frames' period, measured (0 until two frames)
+        self._previous_header: tuple[int, int] | None = None  # (seq, stamp_ns) of the last checked frame
 
     def on_control(self, msg: Control) -> None:
         """Parameters change before the next frame (never during one)."""
@@ -111,9 +116,24 @@ class MapperNode:
         self.log.info("parameters now %s", self._parameters_json)
 
     def outdated(self, frame: HandJoints, now_ns: int) -> bool:
-        """Whether `frame`, which a newer frame waits behind, is too old to map at `now_ns` (`BACKLOG_AGE_NS`):
-        then it is skipped, and counted as superseded (the next frame's sequence gap)."""
-        return now_ns - frame.header.stamp_ns > BACKLOG_AGE_NS
+        """Whether `frame`, which a newer frame waits behind, is too old to map at `now_ns` (older than
+        `BACKLOG_PERIODS` frame periods, at least `BACKLOG_AGE_NS`): then it is skipped, and counted as superseded
+        (the next frame's sequence gap)."""
+        return now_ns - frame.header.stamp_ns > max(BACKLOG_AGE_NS, BACKLOG_PERIODS * self.frame_period_ns)
+
+    def _measure_period(self, frame: HandJoints) -> None:
+        """The frames' period from consecutive checked frames' stamps (per sequence step, so that a superseded
+        frame does not count as a long period)."""
+        h = self._previous_header
+        seq, stamp = frame.header.seq, frame.header.stamp_ns
+        if h is not None and seq > h[0] and stamp > h[1]:
+            step = (stamp - h[1]) / (seq - h[0])
+            self.frame_period_ns = (
+                step
+                if not self.frame_period_ns
+                else (self.frame_period_ns + PERIOD_SMOOTHING * (step - self.frame_period_ns))
+            )
+        self._previous_header = (seq, stamp)
 
     def on_frame(self, frame: HandJoints, now_ns: int) -> JointCommand | None:
         if self._pending is not None:
@@ -124,6 +144,7 @@ class MapperNode:
         except MessageError as exc:
             self.rejections.reject(exc, "ph frame")
             return None
+        self._measure_period(frame)
         if self.check.another_publisher:
             self.other_publishers += 1
             self.log.error(
