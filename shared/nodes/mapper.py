@@ -128,11 +128,10 @@ class MapperNode:
         seq, stamp = frame.header.seq, frame.header.stamp_ns
         if h is not None and seq > h[0] and stamp > h[1]:
             step = (stamp - h[1]) / (seq - h[0])
-            self.frame_period_ns = (
-                step
-                if not self.frame_period_ns
-                else (self.frame_period_ns + PERIOD_SMOOTHING * (step - self.frame_period_ns))
-            )
+            if not self.frame_period_ns:
+                self.frame_period_ns = step
+            else:
+                self.frame_period_ns += PERIOD_SMOOTHING * (step - self.frame_period_ns)
         self._previous_header = (seq, stamp)
 
     def on_frame(self, frame: HandJoints, now_ns: int) -> JointCommand | None:
