@@ -1,11 +1,12 @@
-"""Publishers with the QoS of their stream, and a receiver that keeps only the newest sample.
+"""Publishers with the QoS of their stream, and a receiver that keeps only the newest samples.
 
 Two kinds of stream, one rule each:
 - *latest value* (joint commands, the simulator's link transforms): express, dropped rather than queued when the
-  link is congested, and a receiver that keeps only the newest sample (`Newest`, or a callback that stores the
-  latest), so a command never waits behind an older one and no viewer can hold the physics loop in a put;
+  link is congested, and a receiver that keeps only the newest sample (a callback that stores the latest), so a
+  command never waits behind an older one and no viewer can hold the physics loop in a put;
 - *reliable* (PH frames, mapping info, state, control): blocking congestion control, so the recorder and the
-  metrics see every message; still express, because these sit on the latency path too and are small.
+  metrics see every message; still express, because these sit on the latency path too and are small. The mapper
+  takes PH frames through `Newest`, a ring of the newest few, so that it never works through a stale queue.
 
 The command-rate streams (`keys.BATCHED_STREAMS`) also go to the observers as a copy in batches
 (`ObserverCopy`, reliable): the recorder and the metrics logger receive a batch every `BATCH_PERIOD_NS` instead of
