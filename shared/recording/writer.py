@@ -8,13 +8,15 @@ a writer killed at any moment leaves every closed chunk on disk for `recover`, l
 
 from __future__ import annotations
 
+import struct
 import time
 from pathlib import Path
 from typing import BinaryIO
 
 from google.protobuf.message import Message
 from mcap.data_stream import RecordBuilder
-from mcap.records import ChunkIndex
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from shared.errors import HandmapError
@@ -57,6 +59,68 @@ class PackedChunkIndexes:
         builder.write(bytes(self._records))
 
 
+# A Message record's start: opcode, record length, then its fields channel id, sequence, log time, publish time.
+_MESSAGE_START = struct.Struct("<BQHIQQ")
+_MESSAGE_FIELDS = _MESSAGE_START.size - 9  # the fields' bytes, before the data
+
+
+class PackedMessageIndex(MessageIndex):
+    """A chunk's MessageIndex, written with one pack of all its entries (mcap packs two numbers at a time)."""
+
+    def write(self, builder: RecordBuilder) -> None:
+        flat = [number for entry in self.records for number in entry]
+        builder.start_record(Opcode.MESSAGE_INDEX)
+        builder.write(struct.pack(f"<HI{len(flat)}Q", self.channel_id, 8 * len(flat), *flat))
+        builder.finish_record()
+
+
+class MessageAppender:
+    """mcap's `Writer.add_message`, the same bytes, at a fraction of its cost: no record object per message, one
+    pack of the record's start (mcap 1.x packs each field on its own). It works on the Writer's private statistics
+    and chunk builder, so it stands in only where they look as expected (`available`); else `add_message` is used.
+    The recorder writes every message of a 1 kHz session (~3200 a second): add_message was ~8 of the recorder's
+    ~14 µs a message. Byte-identical output is tested (tests/test_recording.py)."""
+
+    def __init__(self, writer: Writer, chunk_size: int):
+        self._writer, self._chunk_size = writer, chunk_size
+        self._stats = getattr(writer, "_Writer__statistics", None)
+        self._chunk = getattr(writer, "_Writer__chunk_builder", None)
+        self._finish_chunk = getattr(writer, "_Writer__maybe_finalize_chunk", None)
+        builder = getattr(self._chunk, "record_writer", None)
+        self.available = (
+            self._finish_chunk is not None
+            and hasattr(self._stats, "channel_message_counts")
+            and hasattr(self._chunk, "message_indices")
+            and hasattr(builder, "_buffer")
+        )
+
+    def append(self, channel: int, log_ns: int, data: bytes, publish_ns: int, seq: int) -> None:
+        if not self.available:
+            self._writer.add_message(channel, log_ns, data, publish_ns, seq)
+            return
+        stats, chunk = self._stats, self._chunk
+        if stats.message_count == 0 or log_ns < stats.message_start_time:
+            stats.message_start_time = log_ns
+        if log_ns > stats.message_end_time:
+            stats.message_end_time = log_ns
+        stats.channel_message_counts[channel] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0 or log_ns < chunk.message_start_time:
+            chunk.message_start_time = log_ns
+        if log_ns > chunk.message_end_time:
+            chunk.message_end_time = log_ns
+        index = chunk.message_indices.get(channel)
+        if index is None:
+            index = chunk.message_indices[channel] = PackedMessageIndex(channel_id=channel, records=[])
+        buffer = chunk.record_writer._buffer  # (a new one after every chunk)
+        index.records.append((log_ns, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_START.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel, seq, log_ns, publish_ns))
+        buffer.write(data)
+        if buffer.tell() > self._chunk_size:
+            self._finish_chunk()
+
+
 class SessionWriter:
     def __init__(self, path: Path, flush_interval_s: float = FLUSH_INTERVAL_S, chunk_size: int = CHUNK_SIZE):
         self.path = Path(path)
@@ -69,6 +133,7 @@ class SessionWriter:
         if isinstance(getattr(self._writer, "_Writer__chunk_indices", None), list):  # mcap 1.x's private list
             self._writer._Writer__chunk_indices = PackedChunkIndexes()
         self._writer.start(profile=PROFILE, library="handmap")
+        self._append = MessageAppender(self._writer, chunk_size).append
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.flush_interval_s = flush_interval_s
@@ -92,7 +157,7 @@ class SessionWriter:
     def write(self, key: str, kind: type[Message], payload: bytes, log_ns: int, publish_ns: int, seq: int) -> None:
         """One message: its bytes as received, when it was received (log) and published, its sequence number."""
         try:
-            self._writer.add_message(self.channel(key, kind), log_ns, payload, publish_ns, seq & 0xFFFFFFFF)
+            self._append(self.channel(key, kind), log_ns, payload, publish_ns, seq & 0xFFFFFFFF)
             self.messages += 1
             self.bytes += len(payload)
             now = time.monotonic()
