@@ -6,6 +6,7 @@ schema), so decoding here, in a viewer and in a replay all see the same message.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Iterable
@@ -64,6 +65,7 @@ __all__ = [
     "decode",
     "file_descriptor_set",
     "finite_or_raise",
+    "has_header",
 ]
 
 
@@ -86,25 +88,36 @@ class Stamper:
         return header.stamp_ns
 
 
+@functools.cache
+def has_header(kind: type[Message]) -> bool:
+    """Whether messages of `kind` carry a handmap header (the foxglove ones a session also sends do not)."""
+    return "header" in kind.DESCRIPTOR.fields_by_name
+
+
+_TYPE_NAMES: dict[type, tuple[str, str]] = {}  # message class -> (name, full name)
+
+
 def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
     """Parse and check one message of type `kind`; raise `MessageError` naming what is wrong."""
-    name = kind.DESCRIPTOR.name
+    names = _TYPE_NAMES.get(kind)
+    if names is None:  # (descriptor look-ups cost as much as the parse of a small message: once per type)
+        names = _TYPE_NAMES[kind] = (kind.DESCRIPTOR.name, kind.DESCRIPTOR.full_name)
+    name, full_name = names
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError("oversized", f"{name} payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
-    message = kind()
     try:
-        message.ParseFromString(bytes(payload))
+        message = kind.FromString(payload if type(payload) is bytes else bytes(payload))
     except DecodeError as exc:
         raise MessageError("undecodable", f"{name} payload of {len(payload)} bytes does not parse ({exc})") from None
     if not message.HasField("header"):
         raise MessageError("wrong_type", f"{name} without a header")
-    if message.header.message_type != kind.DESCRIPTOR.full_name:
-        got = message.header.message_type or "(none)"
-        raise MessageError("wrong_type", f"expected {kind.DESCRIPTOR.full_name}, got a message of type {got}")
-    version = message.header.schema_version
-    if version != SCHEMA_VERSION:
+    header = message.header
+    if header.message_type != full_name:
+        got = header.message_type or "(none)"
+        raise MessageError("wrong_type", f"expected {full_name}, got a message of type {got}")
+    if header.schema_version != SCHEMA_VERSION:
         raise MessageError(
-            "schema_version", f"{name} has schema version {version}, this handmap reads {SCHEMA_VERSION}"
+            "schema_version", f"{name} has schema version {header.schema_version}, this handmap reads {SCHEMA_VERSION}"
         )
     return message
 

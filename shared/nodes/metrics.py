@@ -9,7 +9,7 @@ import numpy as np
 
 from shared.errors import HandmapError, MessageError
 from shared.human.fit import FITTED_POINTS
-from shared.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode
+from shared.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
 from shared.metrics.session import SessionMetrics
 from shared.nodes.base import Rejections
 from shared.transport.keys import Keys
@@ -84,7 +84,7 @@ class MetricsNode:
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         kind = self.keys.message_type(key)
-        if kind is None or not hasattr(kind(), "header"):
+        if kind is None or not has_header(kind):
             return
         try:
             message = decode(payload, kind)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from shared.errors import MessageError
 from shared.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode
+from shared.messages import has_header as message_has_header
 from shared.nodes.base import Rejections
 from shared.recording.writer import SessionWriter
 from shared.transport.keys import Keys, th_stream
@@ -53,7 +54,6 @@ class RecorderNode:
         self.named: set[str] = set()  # hands whose joint names were written (or could not be)
         self._ph_named = False  # whether a PH frame has named the primary hand (its frames decode in full until)
         self._keys_seen: set[str] = set()
-        self._has_header: dict[type, bool] = {}
         # Only the header is parsed (and checked) of a handmap message once its hand is named: the bytes are
         # written as sent; HANDMAP_RECORDER_DECODE=full parses every message in full, as before.
         self.header_only = os.environ.get("HANDMAP_RECORDER_DECODE", "header") != "full"
@@ -73,9 +73,7 @@ class RecorderNode:
                 return
             self.started = True
         try:
-            has_header = self._has_header.get(kind)
-            if has_header is None:
-                has_header = self._has_header[kind] = hasattr(kind(), "header")
+            has_header = message_has_header(kind)
             cheap = has_header and self.header_only and (kind is not HandJoints or self._ph_named)
             header = header_only(payload, kind) if cheap else None
             if header is not None:
