@@ -25,10 +25,11 @@ LIVE_VIEW_FLUSH_S = 1.0
 FILE_VIEW_FLUSH_S = 10.0
 VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
-# mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 100 Hz, so
+# mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
+# (Scoring at 100 Hz cost ~10 % more per message in process: 21.5 against 19.5-20 µs, fed a recorded 1 kHz session.)
 VIEW_RATE_HZ = 60.0
-SCORE_RATE_HZ = 100.0
+SCORE_RATE_HZ = 50.0
 if os.environ.get("HANDMAP_METRICS_EVERY_MESSAGE"):  # the previous behaviour, for side-by-side measurements
     VIEW_RATE_HZ = SCORE_RATE_HZ = None
 

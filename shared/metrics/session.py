@@ -87,12 +87,12 @@ class SessionMetrics:
     ):
         """`hands`: where to load each hand the messages name (name -> a name or a folder: a hand given by path
         has a name the registry may not know); a hand not in it is looked up by its name. `score_period_ns` > 0
-        samples the mapping's quality and tip-gap figures (forward kinematics per frame): per hand, a mapped frame
-        is scored when its PH stamp is at least that far from the last scored one. Latencies, rates, jitter and
-        gaps always cover every message."""
+        samples the mapping's quality and tip-gap figures (forward kinematics per frame): per hand, the first mapped
+        frame (its mapping info and command both in) of each period of PH stamps is scored, and the others are not
+        even paired. Latencies, rates, jitter and gaps always cover every message."""
         self.keys = keys
         self.score_period_ns = score_period_ns
-        self._last_scored: dict[str, int] = {}
+        self._scored_period: dict[str, int] = {}  # per hand: the PH-stamp period last scored
         self.requested = requested_hz or {}
         self.primary = primary
         self.hands = dict(hands or {})
@@ -126,9 +126,11 @@ class SessionMetrics:
         if isinstance(message, HandState):
             self._receipts(message)
         elif isinstance(message, MappingInfo):
-            self._join(message.hand, info=message)
+            if self._unscored(message):
+                self._join(message.hand, info=message)
         elif isinstance(message, JointCommand):
-            self._join(message.hand, command=message)
+            if self._unscored(message):
+                self._join(message.hand, command=message)
         elif isinstance(message, ServiceStatus):
             self.status[message.service] = message
         if isinstance(message, HandKeypoints | KeypointFit | JointCommand | HandState):
@@ -143,6 +145,12 @@ class SessionMetrics:
                 self.stages[stage].add(v)
             if self.on_receipt is not None:
                 self.on_receipt(state.hand, r.lineage.source_stamp_ns, values)
+
+    def _unscored(self, message: MappingInfo | JointCommand) -> bool:
+        """Whether the frame `message` was mapped from is in a period of PH stamps not yet scored for its hand."""
+        if not self.score_period_ns:
+            return True
+        return message.lineage.source_stamp_ns // self.score_period_ns != self._scored_period.get(message.hand)
 
     def _join(self, hand: str, info: MappingInfo | None = None, command: JointCommand | None = None) -> None:
         msg = info or command
@@ -167,10 +175,7 @@ class SessionMetrics:
 
     def _score(self, hand: str, info: MappingInfo, command: JointCommand) -> None:
         if self.score_period_ns:
-            t, last = info.lineage.source_stamp_ns, self._last_scored.get(hand)
-            if last is not None and abs(t - last) < self.score_period_ns:
-                return
-            self._last_scored[hand] = t
+            self._scored_period[hand] = info.lineage.source_stamp_ns // self.score_period_ns
         if hand not in self.quality:
             quality = Quality(self.load_hand(info.primary_hand or self.primary), self.load_hand(hand))
             self.quality[hand] = (quality, QualityMeans(quality.fingers))
