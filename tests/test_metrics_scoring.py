@@ -45,10 +45,12 @@ def test_one_frame_is_scored_per_period_of_ph_stamps(period_ns: int) -> None:
     metrics = SessionMetrics(keys, score_period_ns=period_ns)
     scored: list[int] = []
     score = metrics._score
-    metrics._score = lambda hand, info, command: (
-        scored.append(info.lineage.source_stamp_ns),
-        score(hand, info, command),
-    )
+
+    def counted(hand: str, info: MappingInfo, command: JointCommand) -> None:
+        scored.append(info.lineage.source_stamp_ns)
+        score(hand, info, command)
+
+    metrics._score = counted
     for key, m in in_batches(messages, size=8):
         metrics.add(key, m, m.header.stamp_ns)
     if period_ns:
