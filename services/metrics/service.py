@@ -80,7 +80,12 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         node.attach_viewer(viewer)
 
     observer = QueuedObserver(
-        ctx.session, ctx.keys.observed_without_transforms, node.on_message, ctx.rejections, on_failure=ctx.stop.set
+        ctx.session,
+        ctx.keys.observed_without_transforms,
+        node.on_message,
+        ctx.rejections,
+        on_failure=ctx.stop.set,
+        handle_batch=node.on_batch,
     )
     ctx.counters["messages_processed"] = lambda: observer.handled
     ctx.counters["backlog_max"] = lambda: observer.backlog_max

@@ -2,8 +2,9 @@
 stamps, achieved rate and period jitter per stream from the publishers' stamps, drops from sequence gaps,
 rejected inputs from the services' status, and the mapping's quality per finger.
 
-`SessionMetrics.add(key, message, log_ns)` takes every decoded message of a session in any order; `summary()`
-gives the summary.json figures. The metrics logger service feeds it; tests feed it recorded messages.
+`SessionMetrics.add(key, message, log_ns)` (or `add_batch`, a stream's run of messages) takes every decoded
+message of a session in any order; `summary()` gives the summary.json figures. The metrics logger service feeds
+it; tests feed it recorded messages.
 """
 
 from __future__ import annotations
@@ -16,7 +17,15 @@ import numpy as np
 from google.protobuf.message import Message
 
 from shared.hands import HandKinematics, load_hand
-from shared.messages import HandKeypoints, HandState, JointCommand, KeypointFit, MappingInfo, ServiceStatus
+from shared.messages import (
+    HandKeypoints,
+    HandState,
+    JointCommand,
+    KeypointFit,
+    MappingInfo,
+    ServiceStatus,
+    has_header,
+)
 from shared.metrics.keypoint_input import KeypointInputMetrics
 from shared.metrics.pinch import TouchGaps
 from shared.metrics.quality import Quality, QualityMeans
@@ -104,6 +113,15 @@ class SessionMetrics:
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
+        # What each message type adds beyond its stream's figures (`add_batch`).
+        self._takers: dict[type, Callable[[Message], None]] = {
+            HandState: self._take_state,
+            MappingInfo: self._take_info,
+            JointCommand: self._take_command,
+            ServiceStatus: self._take_status,
+            HandKeypoints: self.input.add,
+            KeypointFit: self.input.add,
+        }
         # Observers of what the metrics see (the viewer): called with (hand, stage values) etc.
         self.on_receipt: Callable[[str, int, dict[str, float]], None] | None = None
 
@@ -114,27 +132,53 @@ class SessionMetrics:
         return key.removeprefix(self.keys.prefix + "/")
 
     def add(self, key: str, message: Message, log_ns: int) -> None:
-        name = self.stream_name(key)
-        if hasattr(message, "header"):
-            h = message.header
+        """One message; raises what its figures failed with (`add_batch` for a stream's run of messages)."""
+        failures = self.add_batch(key, [message], log_ns)
+        if failures:
+            raise failures[0]
+
+    def add_batch(self, key: str, messages: list[Message], log_ns: int) -> list[Exception]:
+        """Messages of one stream (one type: a publisher's batch, or a single message), in order. Returns what the
+        figures of any of them failed with (a vector of the wrong length, say): those are left out, the others
+        taken. One stream's run at once keeps the per-message work to its figures (a 1 kHz stream's batch of ten
+        costs one look-up of its stream and type, not ten)."""
+        stats = self.streams[self.stream_name(key)]
+        kind = type(messages[0])
+        if has_header(kind):
             # A mapper republishes its last command, marked stale, while its input is missing (10 Hz): those
             # repeats would stretch the command stream's span and lower its achieved rate.
-            held = isinstance(message, JointCommand) and message.stale
-            self.streams[name].add(h.publisher, h.seq, h.stamp_ns, held)
+            repeats = kind is JointCommand
+            for m in messages:
+                h = m.header
+                stats.add(h.publisher, h.seq, h.stamp_ns, repeats and m.stale)
         else:
-            self.streams[name].add("", 0, log_ns)
-        if isinstance(message, HandState):
-            self._receipts(message)
-        elif isinstance(message, MappingInfo):
-            if self._unscored(message):
-                self._join(message.hand, info=message)
-        elif isinstance(message, JointCommand):
-            if self._unscored(message):
-                self._join(message.hand, command=message)
-        elif isinstance(message, ServiceStatus):
-            self.status[message.service] = message
-        if isinstance(message, HandKeypoints | KeypointFit | JointCommand | HandState):
-            self.input.add(message)
+            for _ in messages:
+                stats.add("", 0, log_ns)
+        take = self._takers.get(kind)
+        failures: list[Exception] = []
+        if take is not None:
+            for m in messages:
+                try:
+                    take(m)
+                except Exception as exc:
+                    failures.append(exc)
+        return failures
+
+    def _take_state(self, state: HandState) -> None:
+        self._receipts(state)
+        self.input.add(state)
+
+    def _take_info(self, info: MappingInfo) -> None:
+        if self._unscored(info):
+            self._join(info.hand, info=info)
+
+    def _take_command(self, command: JointCommand) -> None:
+        if self._unscored(command):
+            self._join(command.hand, command=command)
+        self.input.add(command)
+
+    def _take_status(self, status: ServiceStatus) -> None:
+        self.status[status.service] = status
 
     def _receipts(self, state: HandState) -> None:
         if state.hand in self.touch:

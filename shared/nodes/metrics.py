@@ -33,7 +33,8 @@ def hand_locations(hands: list[str]) -> dict[str, str]:
 
 
 class MetricsNode:
-    """`on_message(key, payload, received_ns)` for each message in arrival order; `summary(files)` at the end.
+    """`on_message(key, payload, received_ns)` for each message in arrival order (or `on_batch` for a stream's run
+    of them); `summary(files)` at the end.
 
     `viewer` (a `shared.viewer.HandViewer`, or None for figures only) may be attached once it is open."""
 
@@ -83,20 +84,31 @@ class MetricsNode:
         self.metrics.on_receipt = on_receipt
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
+        self.on_batch(key, [payload], received_ns)
+
+    def on_batch(self, key: str, payloads: list[bytes], received_ns: int) -> None:
+        """A stream's messages in order (a publisher's batch, as the observer receives the command-rate streams, or
+        one message): each decoded and into the figures (what does not decode, or fails its figures, is rejected,
+        the others taken); the newest to the viewer (a batch spans at most 10 ms, a view shows 60 Hz)."""
         kind = self.keys.message_type(key)
         if kind is None or not has_header(kind):
             return
-        try:
-            message = decode(payload, kind)
-        except MessageError as exc:
-            self.rejections.reject(exc, f"message on {key}")
+        messages = []
+        for payload in payloads:
+            try:
+                messages.append(decode(payload, kind))
+            except MessageError as exc:
+                self.rejections.reject(exc, f"message on {key}")
+        if not messages:
+            return
+        for exc in self.metrics.add_batch(key, messages, received_ns):
+            self.rejections.reject(MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}")
+        if self.viewer is None:
             return
         try:
-            self.metrics.add(key, message, received_ns)
-            if self.viewer is not None:
-                self._show(message)
-                self._log_rates_if_due(received_ns)
-        except Exception as exc:  # a figure or a view failing must not end the logger: count it, go on
+            self._show(messages[-1])
+            self._log_rates_if_due(received_ns)
+        except Exception as exc:  # a view failing must not end the logger: count it, go on
             self.rejections.reject(MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}")
 
     def _view_due(self, what: tuple, t_ns: int) -> bool:

@@ -57,10 +57,13 @@ class QueuedObserver:
         rejections: Rejections,
         on_failure: Callable[[], object] | None = None,
         stop_drain_s: float = STOP_DRAIN_S,
+        handle_batch: Callable[[str, list[bytes], int], object] | None = None,
     ):
         """`on_failure` runs on the worker thread when `handle` raises (e.g. to stop the service); `stop_drain_s`
-        [s]: how long the stop goes on handling what is queued."""
+        [s]: how long the stop goes on handling what is queued; `handle_batch(key, payloads, received_ns)`, if
+        given, takes a batch's messages at once (on their stream's key, in order) instead of `handle` each."""
         self._session, self._key_exprs, self._handle, self._on_failure = session, key_exprs, handle, on_failure
+        self._handle_batch = handle_batch
         self._rejections = rejections
         self._stop_drain_s = stop_drain_s
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -101,8 +104,11 @@ class QueuedObserver:
         except Exception as exc:  # a malformed batch: none of it is handed on
             self._rejections.reject(MessageError("undecodable", f"a malformed batch: {exc}"), f"batch on {key}")
             return
-        for message in messages:
-            self._handle(stream, message, received_ns)
+        if self._handle_batch is not None and messages:
+            self._handle_batch(stream, messages, received_ns)
+        else:
+            for message in messages:
+                self._handle(stream, message, received_ns)
         self.handled += len(messages)
 
     def _drain(self) -> int:
