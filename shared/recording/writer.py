@@ -9,6 +9,7 @@ a writer killed at any moment leaves every closed chunk on disk for `recover`, l
 from __future__ import annotations
 
 import struct
+import tempfile
 import time
 from pathlib import Path
 from typing import BinaryIO
@@ -31,22 +32,23 @@ class RecordingError(HandmapError):
     """A recording that cannot be written (directory not writable, disk full) or read."""
 
 
-class PackedChunkIndexes:
+class SpilledChunkIndexes:
     """Stands in for the mcap Writer's list of chunk indexes, which it keeps until the summary is written.
 
     A chunk closes every 50 ms, and each ChunkIndex object with its per-channel offsets costs ~900 B of Python
-    objects: +11 MB over a 10-minute session. Kept here as the serialized records they become in the summary
-    (~150 B each), appended to one buffer; the summary writes them back byte for byte.
+    objects: +11 MB over a 10-minute session. Serialized (the records they become in the summary, ~150 B each) they
+    still grew a 1 kHz session's recorder by 4 MB (2.8 %) in 30 minutes; so they go to an unnamed temporary file
+    beside the recording, and the summary writes them back byte for byte.
     """
 
-    def __init__(self) -> None:
-        self._records = bytearray()
+    def __init__(self, folder: Path) -> None:
+        self._file = tempfile.TemporaryFile(dir=folder)  # noqa: SIM115 (closed in close())
         self._count = 0
 
     def append(self, index: ChunkIndex) -> None:
         builder = RecordBuilder()
         index.write(builder)
-        self._records += builder.end()
+        self._file.write(builder.end())
         self._count += 1
 
     def __len__(self) -> int:
@@ -56,7 +58,11 @@ class PackedChunkIndexes:
         yield self  # the summary calls write() on each item: one item writes them all
 
     def write(self, builder: RecordBuilder) -> None:
-        builder.write(bytes(self._records))
+        self._file.seek(0)
+        builder.write(self._file.read())
+
+    def close(self) -> None:
+        self._file.close()
 
 
 # A Message record's start: opcode, record length, then its fields channel id, sequence, log time, publish time.
@@ -130,8 +136,9 @@ class SessionWriter:
         except OSError as exc:
             raise RecordingError(f"cannot write the recording {self.path}: {exc.strerror}") from None
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._chunk_indexes: SpilledChunkIndexes | None = None
         if isinstance(getattr(self._writer, "_Writer__chunk_indices", None), list):  # mcap 1.x's private list
-            self._writer._Writer__chunk_indices = PackedChunkIndexes()
+            self._chunk_indexes = self._writer._Writer__chunk_indices = SpilledChunkIndexes(self.path.parent)
         self._writer.start(profile=PROFILE, library="handmap")
         self._append = MessageAppender(self._writer, chunk_size).append
         self._schemas: dict[str, int] = {}
@@ -180,3 +187,6 @@ class SessionWriter:
             self._file.close()
         except OSError as exc:
             raise RecordingError(f"finishing {self.path} failed: {exc.strerror}") from None
+        finally:
+            if self._chunk_indexes is not None:
+                self._chunk_indexes.close()
