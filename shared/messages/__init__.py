@@ -94,15 +94,15 @@ def has_header(kind: type[Message]) -> bool:
     return "header" in kind.DESCRIPTOR.fields_by_name
 
 
-_TYPE_NAMES: dict[type, tuple[str, str]] = {}  # message class -> (name, full name)
+@functools.cache
+def _names(kind: type[Message]) -> tuple[str, str]:
+    """A message type's name and full name (descriptor look-ups cost as much as the parse of a small message)."""
+    return kind.DESCRIPTOR.name, kind.DESCRIPTOR.full_name
 
 
 def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
     """Parse and check one message of type `kind`; raise `MessageError` naming what is wrong."""
-    names = _TYPE_NAMES.get(kind)
-    if names is None:  # (descriptor look-ups cost as much as the parse of a small message: once per type)
-        names = _TYPE_NAMES[kind] = (kind.DESCRIPTOR.name, kind.DESCRIPTOR.full_name)
-    name, full_name = names
+    name, full_name = _names(kind)
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError("oversized", f"{name} payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
     try:

@@ -15,8 +15,7 @@ import os
 from pathlib import Path
 
 from shared.errors import MessageError
-from shared.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode
-from shared.messages import has_header as message_has_header
+from shared.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
 from shared.nodes.base import Rejections
 from shared.recording.writer import SessionWriter
 from shared.transport.keys import Keys, th_stream
@@ -73,15 +72,15 @@ class RecorderNode:
                 return
             self.started = True
         try:
-            has_header = message_has_header(kind)
-            cheap = has_header and self.header_only and (kind is not HandJoints or self._ph_named)
+            headed = has_header(kind)
+            cheap = headed and self.header_only and (kind is not HandJoints or self._ph_named)
             header = header_only(payload, kind) if cheap else None
             if header is not None:
                 publish_ns, seq = header.stamp_ns, header.seq
                 if key not in self._keys_seen:  # a TH hand's joint names, from its first message's key
                     self._keys_seen.add(key)
                     self._name_joints(key, None)
-            elif has_header:
+            elif headed:
                 message = decode(payload, kind)
                 publish_ns, seq = message.header.stamp_ns, message.header.seq
                 self._name_joints(key, message)
