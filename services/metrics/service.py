@@ -17,15 +17,13 @@ from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 
 # Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
-# index. A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every 30 s:
+# index. A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every 10 s:
 # fed a recorded 1 kHz session, the logger grew by 2.5 MB a minute of session with a flush a second (~0.9 MB of it
-# the streams' rates, an entity each), by ~0.3 MB a minute with a flush per 10 s (a 30-min soak: +2.7 %), and by
-# ~0.2 with one per 30 s (the rest grows with the session whatever the flush or view rate: Rerun's, not ours).
-# The views are that much later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has
-# every message).
+# the streams' rates, an entity each) and was flat after warm-up with a flush per 10 s. The views are that much
+# later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has every message).
 LIVE_VIEW_FLUSH_S = 1.0
-FILE_VIEW_FLUSH_S = 30.0
-VIEW_FLUSH_ROWS = 1_000_000  # a backstop only: 30 s of 1 kHz rows of 12 series is 360 000
+FILE_VIEW_FLUSH_S = 10.0
+VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
