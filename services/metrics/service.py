@@ -19,8 +19,9 @@ from shared.runtime.service import ServiceContext
 # Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
 # index. A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every 10 s:
 # fed a recorded 1 kHz session, the logger grew by 2.5 MB a minute of session with a flush a second (~0.9 MB of it
-# the streams' rates, an entity each) and was flat after warm-up with a flush per 10 s. The views are that much
-# later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has every message).
+# the streams' rates, an entity each) and was flat after warm-up with a flush per 10 s. In a 30-min soak at 1 kHz it
+# still grew 2.7 % over the first 18 minutes, then stayed flat; a flush per 30 s grew 5.4 % there. The views are
+# that much later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has every message).
 LIVE_VIEW_FLUSH_S = 1.0
 FILE_VIEW_FLUSH_S = 10.0
 VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
