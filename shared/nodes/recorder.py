@@ -2,10 +2,12 @@
 the publisher's stamp and sequence number; and, for tools that read the file without handmap (Foxglove, ROS
 bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`).
 
-The recording starts with the session's first control message or primary-hand message (the START of `handmap
-run`, or the first frame of a source that runs at once): what the graph publishes while it waits for them (a
-simulator's idle states, the services' start-up status) is counted as `lead_in_skipped`, not written, so that a
-10 s run is a 10 s recording."""
+The recording starts with the session's first control message, primary-hand message or mapper output (the START
+of `handmap run`, or the first frame of a source that runs at once, or what a mapper made of it: the observers
+receive the command-rate streams in their publishers' batches, and a mapper's first batch can arrive before the
+source's, and both before the START, which comes message by message): what the graph publishes while it waits
+for them (a simulator's idle states, the services' start-up status) is counted as `lead_in_skipped`, not
+written, so that a 10 s run is a 10 s recording."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from shared.recording.writer import SessionWriter
 from shared.transport.keys import Keys, th_stream
 
 JOINT_NAMES_RECORD = "joint_names/{hand}"  # MCAP metadata record name
+MAPPER_OUTPUTS = ("command", "mapping")  # a target hand's streams that only a mapped frame makes
 
 
 class RecorderNode:
@@ -67,7 +70,7 @@ class RecorderNode:
         if kind is None:
             return
         if not self.started:
-            if not key.startswith(self._starts):
+            if not self._starts_recording(key):
                 self.lead_in_skipped += 1
                 return
             self.started = True
@@ -93,6 +96,12 @@ class RecorderNode:
             self.rejections.reject(error, f"message on {key}")
             return
         self.writer.write(key, kind, payload, received_ns, publish_ns, seq)
+
+    def _starts_recording(self, key: str) -> bool:
+        if key.startswith(self._starts):
+            return True
+        th = th_stream(key)
+        return th is not None and th[1] in MAPPER_OUTPUTS
 
     def _name_joints(self, key: str, message) -> None:
         """The first message of a hand writes its `joint_names/<hand>` record: the PH's from its frames (their
