@@ -83,7 +83,8 @@ class PackedMessageIndex(MessageIndex):
 class MessageAppender:
     """mcap's `Writer.add_message`, the same bytes, at a fraction of its cost: no record object per message, one
     pack of the record's start (mcap 1.x packs each field on its own). It works on the Writer's private statistics
-    and chunk builder, so it stands in only where they look as expected (`available`); else `add_message` is used.
+    and chunk builder, so it stands in only where they look as expected (`available`, checked once by the
+    SessionWriter, which else uses `add_message`).
     The recorder writes every message of a 1 kHz session (~3200 a second): add_message was ~8 of the recorder's
     ~14 µs a message. Byte-identical output is tested (tests/test_recording.py)."""
 
@@ -101,9 +102,6 @@ class MessageAppender:
         )
 
     def append(self, channel: int, log_ns: int, data: bytes, publish_ns: int, seq: int) -> None:
-        if not self.available:
-            self._writer.add_message(channel, log_ns, data, publish_ns, seq)
-            return
         stats, chunk = self._stats, self._chunk
         if stats.message_count == 0 or log_ns < stats.message_start_time:
             stats.message_start_time = log_ns
@@ -140,7 +138,8 @@ class SessionWriter:
         if isinstance(getattr(self._writer, "_Writer__chunk_indices", None), list):  # mcap 1.x's private list
             self._chunk_indexes = self._writer._Writer__chunk_indices = SpilledChunkIndexes(self.path.parent)
         self._writer.start(profile=PROFILE, library="handmap")
-        self._append = MessageAppender(self._writer, chunk_size).append
+        appender = MessageAppender(self._writer, chunk_size)
+        self._append = appender.append if appender.available else self._writer.add_message
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.flush_interval_s = flush_interval_s
