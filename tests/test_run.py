@@ -83,12 +83,14 @@ def test_every_recorded_channel_decodes_with_its_schema(run: dict) -> None:
 
 
 def test_the_recording_starts_with_the_runs_start(run: dict) -> None:
-    """Not with the paused lead-in: the first message written is the START or a primary-hand message just after it
-    (the observer takes its channels one after another, so the first frame's link transforms may come before the
-    START), and nothing of the simulator's idle states before it; the START is in the recording."""
+    """Not with the paused lead-in: the first message written is the START, a primary-hand message or a mapper's
+    output just after it (the observer takes the publishers' batches before the messages sent one by one, and its
+    channels one after another: the first frames and what the mapper made of them may come before the START), and
+    nothing of the simulator's idle states before it; the START is in the recording."""
     records = iter_recorded(run["out"] / "session.mcap")
     first = next(records)
-    assert first.topic == "handmap/run/control" or first.topic.startswith("handmap/run/ph/"), first.topic
+    starts = tuple(f"handmap/run/{k}" for k in ("control", "ph/", "th/allegro/command", "th/allegro/mapping"))
+    assert first.topic.startswith(starts), first.topic
     if first.topic.endswith("/control"):
         assert decode_recorded(first).action == Control.START
     else:
