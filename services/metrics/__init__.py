@@ -58,6 +58,9 @@ def add_rerun_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from shared.runtime import heap
+
+    heap.release_native_frees()  # before the service's imports load rerun and pyarrow
     from services.metrics.service import serve
     from shared.runtime.service import OBSERVER_NICENESS, run_service
 
