@@ -77,3 +77,14 @@ def test_without_link_poses_the_node_computes_none() -> None:
     node, output = _state("three_finger", link_poses=False)
     assert output.link_positions is None and output.link_quaternions is None
     node.close()
+
+
+def test_link_poses_come_at_their_own_rate_on_the_ticks_clock() -> None:
+    """States at 100 Hz, link poses (the TF tree) at most 50 Hz: every other state carries them, the first one too;
+    at the state rate, every state does."""
+    for tf_rate, expected in ((50.0, [True, False] * 5), (100.0, [True] * 10)):
+        node = SimNode(SimConfig("three_finger", state_rate_hz=100.0, link_poses=True, link_poses_rate_hz=tf_rate))
+        outputs = [o for o in (node.tick(i * 1_000_000) for i in range(1, 101)) if o is not None]
+        assert [o.link_positions is not None for o in outputs] == expected
+        assert all((o.link_positions is None) == (o.link_quaternions is None) for o in outputs)
+        node.close()

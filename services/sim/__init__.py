@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from shared.messages.transforms import TF_RATE_HZ
 from shared.runtime.service import (
     add_common_arguments,
     add_cpu_latency_argument,
@@ -26,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
     parser.add_argument("--physics-rate", type=float, default=1000.0, help="physics steps per second [%(default)s]")
     parser.add_argument("--state-rate", type=float, default=100.0, help="state messages per second [%(default)s]")
+    parser.add_argument(
+        "--tf-rate", type=float, default=TF_RATE_HZ, help="TF trees per second, at most the state rate [%(default)s]"
+    )
     parser.add_argument(
         "--scenario",
         default=env("HANDMAP_SCENARIO", "tip_to_tip"),

@@ -25,6 +25,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         phase_lead_ns=None if args.phase_lead_us < 0 else round(args.phase_lead_us * 1e3),
         stale_after_ns=round(args.stale_after * 1e6),
         link_poses=True,  # for the TF tree on the tf key
+        link_poses_rate_hz=args.tf_rate,
         mode=args.mode,
     )
 
@@ -49,8 +50,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             output = node.tick(time.time_ns())
             if output is not None:
                 state_out.put(output.state)
-                poses = (output.tip_positions, output.tip_quaternions, output.link_positions, output.link_quaternions)
-                tf_out.put_raw(transforms.build(*poses, output.state.header.stamp_ns))
+                if output.link_positions is not None:
+                    poses = (output.tip_positions, output.tip_quaternions, output.link_positions, output.link_quaternions)
+                    tf_out.put_raw(transforms.build(*poses, output.state.header.stamp_ns))
     finally:
         node.close()  # the subscribers go with the session's close, which run_service bounds in time
     ctx.log.info(

@@ -13,6 +13,11 @@ from shared.mapping.rotations import quat_mul
 if TYPE_CHECKING:
     from shared.hands import HandKinematics
 
+# [Hz] a hand's TF tree at most this often: a viewer's rate, not the command path's. A tree costs its publisher a
+# few hundred µs: the PH's at 100 Hz was 7-8 % of a core on the 1 kHz source (alternating 1 kHz runs, 29-30 against
+# 21-23 % for the source).
+TF_RATE_HZ = 50.0
+
 
 class LinkTree(Protocol):
     """A hand's links as a tree: what `HandTransforms.of` reads (`SimulatedHand`, `hands.LinkPoses`)."""

@@ -15,8 +15,9 @@ from shared.errors import MessageError
 from shared.hands import HandKinematics, load_hand
 from shared.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
 from shared.messages.checks import SequenceCheck
+from shared.messages.transforms import TF_RATE_HZ
 from shared.nodes.base import Rejections
-from shared.runtime.pacing import PhaseLock, Schedule
+from shared.runtime.pacing import PhaseLock, Schedule, StampRate
 from shared.simulation import SimulatedHand, SimulationSettings
 from shared.simulation.scenarios import GraspObject, grasp_object
 
@@ -42,7 +43,8 @@ class SimConfig:
     phase_lead_ns: int | None = 150_000
     stale_after_ns: int = 50_000_000
     start_at_first_command: bool = False
-    link_poses: bool = False  # every link's pose in each output, for the service's TF tree (the evaluation reads none)
+    link_poses: bool = False  # every link's pose in outputs, for the service's TF tree (the evaluation reads none)
+    link_poses_rate_hz: float = TF_RATE_HZ  # [Hz] at most this often (by the ticks' clock): a viewer's rate
     mode: str | None = None
 
 
@@ -50,7 +52,7 @@ class SimOutput(NamedTuple):
     state: HandState
     tip_positions: np.ndarray  # (F, 3) [m] in the hand frame, as in `state` (for the viewers' transforms)
     tip_quaternions: np.ndarray  # (F, 4) x, y, z, w
-    link_positions: np.ndarray | None = None  # (L, 3) [m] every link frame, hand frame (SimConfig.link_poses)
+    link_positions: np.ndarray | None = None  # (L, 3) [m] every link frame, hand frame (SimConfig.link_poses), if due
     link_quaternions: np.ndarray | None = None  # (L, 4) x, y, z, w
 
 
@@ -158,6 +160,7 @@ class SimNode:
         self.sim = SimulatedHand(self.hand, self.settings)
         self.inbox = CommandInbox(self.hand, self.rejections, self.log)
         self.every = max(1, round(config.physics_rate_hz / config.state_rate_hz))
+        self.link_poses_due = StampRate(config.link_poses_rate_hz).due if config.link_poses else None
         lead = config.phase_lead_ns
         self.lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
         self.steps = 0
@@ -222,7 +225,7 @@ class SimNode:
         state.receipts.extend(self._receipts)
         self._receipts.clear()
         positions, quats = self._fill(state)
-        if self.config.link_poses:
+        if self.link_poses_due is not None and self.link_poses_due(now_ns):
             return SimOutput(state, positions, quats, *self.sim.link_poses())
         return SimOutput(state, positions, quats)
 

@@ -14,17 +14,13 @@ from shared.hands import HandConfig, HandKinematics, load_hand
 from shared.hands.kinematics import LinkPoses
 from shared.human.motions import MOTIONS, Motion, make_motion
 from shared.messages import Control, HandJoints, HandState
-from shared.messages.transforms import HandTransforms
+from shared.messages.transforms import TF_RATE_HZ, HandTransforms
 from shared.nodes.base import Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 from shared.runtime.pacing import StampRate
 
 MAX_RATE_HZ = 2000.0
 PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>
-# [Hz] the PH's TF tree at most this often: a viewer's rate. A tree costs the source a few hundred µs (36 link
-# poses): at 100 Hz, 7-8 % of a core on the 1 kHz command path's process (alternating 1 kHz runs, 29-30 against
-# 21-23 % for the source).
-TF_RATE_HZ = 50.0
 
 
 @dataclass(frozen=True)
