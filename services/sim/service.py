@@ -50,9 +50,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             output = node.tick(time.time_ns())
             if output is not None:
                 state_out.put(output.state)
-                if output.link_positions is not None:
-                    poses = (output.tip_positions, output.tip_quaternions, output.link_positions, output.link_quaternions)
-                    tf_out.put_raw(transforms.build(*poses, output.state.header.stamp_ns))
+                if output.link_positions is not None:  # a tree is due
+                    o = output
+                    poses = (o.tip_positions, o.tip_quaternions, o.link_positions, o.link_quaternions)
+                    tf_out.put_raw(transforms.build(*poses, o.state.header.stamp_ns))
     finally:
         node.close()  # the subscribers go with the session's close, which run_service bounds in time
     ctx.log.info(
