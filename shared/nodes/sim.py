@@ -71,6 +71,7 @@ class CommandInbox:
         self.last_received_ns = 0
         self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
         self.other_publishers = 0  # publishers of commands that appeared beside the first
+        self._limits = list(zip((hand.lower - LIMIT_TOLERANCE).tolist(), (hand.upper + LIMIT_TOLERANCE).tolist()))
 
     def receive(self, command: JointCommand, now_ns: int) -> bool:
         """Check and keep `command`, received at `now_ns`; False if rejected."""
@@ -97,14 +98,17 @@ class CommandInbox:
         hand = self.hand
         if command.hand != hand.name:
             raise MessageError("unknown_hand", f"command for {command.hand!r}, this simulator runs {hand.name!r}")
-        if len(command.positions) != hand.nq:
-            raise MessageError("joint_count", f"{len(command.positions)} joint values, {hand.name} has {hand.nq}")
-        finite_or_raise(command.positions, "positions")
-        q = np.array(command.positions)
-        outside = (q < hand.lower - LIMIT_TOLERANCE) | (q > hand.upper + LIMIT_TOLERANCE)
-        if outside.any():
-            i = int(np.flatnonzero(outside)[0])
+        values = list(command.positions)  # np.array of the protobuf field costs ~7 µs, of a list ~3
+        if len(values) != hand.nq:
+            raise MessageError("joint_count", f"{len(values)} joint values, {hand.name} has {hand.nq}")
+        # The common case, every value within its limits, is one pass of plain comparisons (NaN fails them), as in
+        # the mapper's frame check: 28 → 12 µs a command with its decode (in process, 20 000 commands).
+        if not all(low <= v <= high for v, (low, high) in zip(values, self._limits)):
+            finite_or_raise(values, "positions")
+            q = np.array(values)
+            i = int(np.flatnonzero((q < hand.lower - LIMIT_TOLERANCE) | (q > hand.upper + LIMIT_TOLERANCE))[0])
             raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {q[i]:.4f} rad is outside its limits")
+        q = np.array(values)
         other = self.sequence.check(command.header.publisher, command.header.seq)
         if other:
             self.other_publishers += 1

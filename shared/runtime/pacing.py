@@ -65,6 +65,9 @@ class StampRate:
         return True
 
 
+SLEEP_WAIT_NS = 5_000_000  # a tick due within this sleeps instead of waiting on the stop event
+
+
 class Ticker(Schedule):
     """A `Schedule` on a real clock (monotonic by default) that sleeps until each tick is due."""
 
@@ -81,8 +84,11 @@ class Ticker(Schedule):
         self.tick += 1
         remaining = self.due_ns - self.clock()
         if remaining > 0:
-            # Event.wait returns early on stop; its timeout granularity (~50–100 µs) is the pacing jitter.
-            if stop.wait(remaining / 1e9):
+            # Both wake within ~50–100 µs of the deadline (the pacing jitter); a sleep costs ~14 µs of CPU a wake,
+            # Event.wait ~25 (2000 wakes each, alternated): short waits sleep, and see a stop at the next tick.
+            if remaining <= SLEEP_WAIT_NS:
+                time.sleep(remaining / 1e9)
+            elif stop.wait(remaining / 1e9):
                 return False
         elif -remaining > self.period_ns:
             self.late += 1
