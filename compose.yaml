@@ -60,6 +60,8 @@ x-sim: &sim
     <<: *peer-env
     HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
     HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
+    HANDMAP_RATE: ${HANDMAP_RATE:-500}
+    HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from services.mapper.service import config_from
+from services.sim import add_arguments as add_sim_arguments
+from services.sim.service import config_from as sim_config_from
 from shared.cli.up_cmd import hand_rate_settings
 from shared.errors import HandmapError, ParameterError
 from shared.hands import load_hand
@@ -141,6 +143,25 @@ def test_the_mapper_service_takes_its_hands_rate_from_the_graph_unless_given() -
     assert config_from(_mapper_args(hand="ubhand4"), env).max_rate_hz is None
     with pytest.raises(ParameterError, match="--max-rate"):
         config_from(_mapper_args(max_rate=-1.0), env)
+
+
+def test_the_simulator_ticks_at_its_hands_command_rate_from_the_graph_unless_given() -> None:
+    """Its hand's entry in HANDMAP_HAND_RATES, else the source's HANDMAP_RATE, else every physics step."""
+    parser = argparse.ArgumentParser()
+    add_sim_arguments(parser)
+
+    def steps(env: dict, *argv: str) -> int:
+        return sim_config_from(parser.parse_args(["--hand", "allegro", *argv]), env).steps_per_tick
+
+    assert steps({}) == 1
+    assert steps({"HANDMAP_RATE": "500"}) == 2
+    assert steps({"HANDMAP_RATE": "1000", HAND_RATES_ENV: "allegro=250,dlr_hit2=100"}) == 4
+    assert steps({"HANDMAP_RATE": "1000", HAND_RATES_ENV: "dlr_hit2=100"}) == 1
+    assert steps({"HANDMAP_RATE": "1000"}, "--command-rate", "200") == 5
+    with pytest.raises(ParameterError, match="HANDMAP_RATE 'fast'"):
+        steps({"HANDMAP_RATE": "fast"})
+    with pytest.raises(ParameterError, match="--command-rate"):
+        steps({}, "--command-rate", "0")
 
 
 def test_without_the_option_the_graphs_setting_is_checked_too(monkeypatch) -> None:

@@ -197,6 +197,37 @@ def test_commands_that_stop_or_are_held_upstream_report_stale(sim) -> None:
     assert last.command_stale and not last.receipts  # a held command is no new frame: no receipt
 
 
+def test_a_hand_commanded_at_250_hz_steps_four_physics_steps_a_tick_to_the_same_motion() -> None:
+    """With its commands' rate known, the simulator wakes once per command period: 4 steps a tick at 250 Hz, the
+    states still every 10 ms of physics on average, and the hand where ticking every step leaves it."""
+    config = SimConfig(HAND, physics_rate_hz=1000.0, state_rate_hz=100.0, command_rate_hz=250.0)
+    assert (config.steps_per_tick, config.tick_rate_hz) == (4, 250.0)
+    assert SimConfig(HAND, command_rate_hz=30.0).steps_per_tick == 10  # at most a state period a tick
+    assert SimConfig(HAND, command_rate_hz=300.0).steps_per_tick == 3  # a command at the first tick after it
+    per_step, per_command = SimNode(SimConfig(HAND)), SimNode(config)
+    assert per_command.schedule.period_ns == 4 * MS
+    q0 = per_step.hand.neutral()
+    q1 = q0 + 0.6 * (per_step.hand.upper - q0)
+    states = {id(per_step): [], id(per_command): []}
+    for node, step_ms in ((per_step, 1), (per_command, 4)):
+        for t_ms in range(0, 200, step_ms):
+            now = T0 + t_ms * MS
+            if t_ms % 4 == 0:  # a command every 4 ms, arrived by the tick at its time
+                q = q0 + (q1 - q0) * min(1.0, t_ms / 100)
+                assert node.on_command(command_for(node, q, t_ms // 4 + 1, now), now)
+            output = node.tick(now)
+            if output is not None:
+                states[id(node)].append(output.state)
+    slow, fast = states[id(per_step)], states[id(per_command)]
+    assert [s.physics_steps for s in slow] == list(range(10, 201, 10))
+    assert [s.physics_steps for s in fast] == [40 * k + b for k in range(5) for b in (12, 20, 32, 40)]
+    assert sum(len(s.receipts) for s in fast) == sum(len(s.receipts) for s in slow) == 50
+    np.testing.assert_array_equal(per_command.sim.joint_positions(), per_step.sim.joint_positions())
+    assert np.abs(per_step.sim.joint_positions() - q0).max() > 0.3  # the hand moved
+    per_step.close()
+    per_command.close()
+
+
 def test_the_ticks_lock_on_to_just_after_the_commands(sim) -> None:
     """Commands arriving 400 µs after each tick: the schedule moves until they arrive 150 µs before one."""
     schedule = sim.schedule

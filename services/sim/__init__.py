@@ -1,7 +1,7 @@
 """The target-hand simulator: PyBullet at a fixed physics rate, position control towards the newest command.
 
 Physics runs on its own clock (default 1 kHz) whatever the command rate; each tick applies the newest command
-if one arrived. State (joints, fingertip poses, per-finger contacts, and a receipt for every command received)
+if one arrived, then steps the physics (a command period's steps when the command rate is known). State (joints, fingertip poses, per-finger contacts, and a receipt for every command received)
 is published at its own rate; the receipts let any subscriber measure the command path without a probe.
 """
 
@@ -27,6 +27,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
     parser.add_argument("--physics-rate", type=float, default=1000.0, help="physics steps per second [%(default)s]")
     parser.add_argument("--state-rate", type=float, default=100.0, help="state messages per second [%(default)s]")
+    parser.add_argument(
+        "--command-rate",
+        type=float,
+        metavar="HZ",
+        help="how often this hand's commands come: the loop then wakes once per command period and runs its "
+        "physics steps back to back (the same steps, fewer wake-ups) [env HANDMAP_HAND_RATES' entry for this hand, "
+        "else HANDMAP_RATE; unknown: it wakes at every physics step]",
+    )
     parser.add_argument(
         "--tf-rate", type=float, default=TF_RATE_HZ, help="TF trees per second, at most the state rate [%(default)s]"
     )

@@ -3,17 +3,38 @@
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from collections.abc import Mapping
 
+from shared.errors import ParameterError
+from shared.hands.registry import load_config
 from shared.messages import Control, JointCommand
 from shared.messages.transforms import HandTransforms
 from shared.nodes.sim import SimConfig, SimNode
+from shared.runtime.hand_rates import checked_rate, hand_rates_from
 from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
 from shared.transport.channels import Outlet
 
 
-def config_from(args: argparse.Namespace) -> SimConfig:
+def command_rate(args: argparse.Namespace, environ: Mapping[str, str]) -> float | None:
+    """--command-rate, else the graph's rate for this hand: its HANDMAP_HAND_RATES entry (by its config's name, as
+    the mapper reads it), else the source's HANDMAP_RATE; None when neither says."""
+    if args.command_rate is not None:
+        return checked_rate(args.command_rate, f"--command-rate {args.command_rate:g}")
+    rate = hand_rates_from(environ).get(load_config(args.hand).name)
+    source_rate = environ.get("HANDMAP_RATE")
+    if rate is None and source_rate:
+        try:
+            rate = float(source_rate)
+        except ValueError:
+            raise ParameterError(f"HANDMAP_RATE {source_rate!r} is not a number of Hz") from None
+        checked_rate(rate, f"HANDMAP_RATE {source_rate!r}")
+    return rate
+
+
+def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.environ) -> SimConfig:
     return SimConfig(
         hand=args.hand,
         physics_rate_hz=args.physics_rate,
@@ -27,13 +48,14 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         link_poses=True,  # for the TF tree on the tf key
         link_poses_rate_hz=args.tf_rate,
         mode=args.mode,
+        command_rate_hz=command_rate(args, environ),
     )
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     config = config_from(args)
     # The ticks run on the clock of the commands' receive times, so that the phase lock compares like with like.
-    ticker = Ticker(config.physics_rate_hz, clock=time.time_ns)
+    ticker = Ticker(config.tick_rate_hz, clock=time.time_ns)
     node = SimNode(config, ctx.rejections, ctx.log, schedule=ticker)
     state_out = Outlet(ctx.session, ctx.keys.state(node.hand.name), ctx.name, latest_value=False)
     # The link transforms are for viewers: dropped rather than queued, so a congested viewer's link can never hold

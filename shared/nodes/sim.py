@@ -31,7 +31,8 @@ class SimConfig:
     [ns]: no command for this long reports the commands stale; start_at_first_command: the hand starts at rest in
     the first command's pose rather than moving there (the evaluation's runs start without a transient); mode: the
     mapping that drives the hand (None: the hand's own), which decides where the cylinder scenario's rod goes
-    (`scenarios.rod_for`)."""
+    (`scenarios.rod_for`); command_rate_hz [Hz]: how often the hand's commands come, when known (None: every
+    physics step may bring one), which sets `steps_per_tick`."""
 
     hand: str
     physics_rate_hz: float = 1000.0
@@ -46,6 +47,21 @@ class SimConfig:
     link_poses: bool = False  # every link's pose in outputs, for the service's TF tree (the evaluation reads none)
     link_poses_rate_hz: float = TF_RATE_HZ  # [Hz] at most this often (by the ticks' clock): a viewer's rate
     mode: str | None = None
+    command_rate_hz: float | None = None
+
+    @property
+    def steps_per_tick(self) -> int:
+        """Physics steps run back to back at each tick: a command period's worth (at most a state period's), as a
+        command applies at the first tick after it arrives anyway. The same steps with the same commands, fewer
+        wake-ups: each costs ~15-25 µs of CPU and the GIL's hand-over, besides the step (~60-120 µs)."""
+        if not self.command_rate_hz:
+            return 1
+        per_command = int(self.physics_rate_hz / self.command_rate_hz + 1e-9)
+        return max(1, min(per_command, round(self.physics_rate_hz / self.state_rate_hz)))
+
+    @property
+    def tick_rate_hz(self) -> float:
+        return self.physics_rate_hz / self.steps_per_tick
 
 
 class SimOutput(NamedTuple):
@@ -134,8 +150,9 @@ class CommandInbox:
 
 
 class SimNode:
-    """`on_command(command, now_ns)` from any thread; `tick(now_ns)` once per physics period, at `schedule`'s due
-    times, returns the state to publish every `physics_rate / state_rate` ticks (else None).
+    """`on_command(command, now_ns)` from any thread; `tick(now_ns)` at `schedule`'s due times (`tick_rate_hz`,
+    `steps_per_tick` physics steps each) returns the state to publish once a state period's steps are done (else
+    None).
 
     `now_ns` is the node's clock [ns], the one the commands' stamps are on (wall-clock time in a service); the
     schedule runs on it too, so that the phase lock compares like with like. Not thread-safe beyond the inbox:
@@ -160,10 +177,11 @@ class SimNode:
             velocity_gain=config.velocity_gain,
             gui=config.gui,
         )
-        self.schedule = schedule or Schedule(config.physics_rate_hz)
+        self.schedule = schedule or Schedule(config.tick_rate_hz)
         self.sim = SimulatedHand(self.hand, self.settings)
         self.inbox = CommandInbox(self.hand, self.rejections, self.log)
-        self.every = max(1, round(config.physics_rate_hz / config.state_rate_hz))
+        self.every = max(1, round(config.physics_rate_hz / config.state_rate_hz))  # physics steps a state
+        self.steps_per_tick = config.steps_per_tick
         self.link_poses_due = StampRate(config.link_poses_rate_hz).due if config.link_poses else None
         lead = config.phase_lead_ns
         self.lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
@@ -206,9 +224,9 @@ class SimNode:
                 self._started = True
         self._receipts.extend(receipts)
         self._arrivals.extend(arrivals)
-        self.sim.step()
-        self.steps += 1
-        if self.steps % self.every:
+        self.sim.step(self.steps_per_tick)
+        before, self.steps = self.steps, self.steps + self.steps_per_tick
+        if self.steps // self.every == before // self.every:  # no state due in this tick's steps
             return None
         if self.lock is not None:
             self.schedule.shift(self.lock.correction_ns(self.schedule, self._arrivals))
