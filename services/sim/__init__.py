@@ -1,8 +1,9 @@
 """The target-hand simulator: PyBullet at a fixed physics rate, position control towards the newest command.
 
 Physics runs on its own clock (default 1 kHz) whatever the command rate; each tick applies the newest command
-if one arrived, then steps the physics (a command period's steps when the command rate is known). State (joints, fingertip poses, per-finger contacts, and a receipt for every command received)
-is published at its own rate; the receipts let any subscriber measure the command path without a probe.
+if one arrived, then steps the physics (a command period's steps when the command rate is known). State (joints,
+fingertip poses, per-finger contacts, and a receipt for every command received) is published at its own rate; the
+receipts let any subscriber measure the command path without a probe.
 """
 
 from __future__ import annotations
