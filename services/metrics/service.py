@@ -17,13 +17,15 @@ from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 
 # Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
-# index. A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every 10 s:
-# fed a recorded 1 kHz session, the logger grew by 2.5 MB a minute of session with a flush a second (~0.9 MB of it
-# the streams' rates, an entity each) and was flat after warm-up with a flush per 10 s. In a 30-min soak at 1 kHz it
-# still grew 2.7 % over the first 18 minutes, then stayed flat; a flush per 30 s grew 5.4 % there. The views are
-# that much later in the file only, and a SIGKILLed logger loses that much of them (the MCAP has every message).
+# index (its footer's manifest: a row per chunk in a column per component type the recording has, the hands' meshes
+# included). A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every
+# 30 s. Fed a recorded 1 kHz session in process (native allocators as `heap.release_native_frees` sets them), the
+# logger grew 0.55 / 0.22 / 0.08 MB per 21 s of session with a flush per 0.3 / 3.4 / 21 s. (Before those allocator
+# settings the larger batches of a rarer flush grew the heaps instead: a 30-min soak grew 5.4 % at 30 s, 2.7 % at
+# 10 s.) The views are that much later in the file only, and a SIGKILLed logger loses that much of them (the MCAP
+# has every message).
 LIVE_VIEW_FLUSH_S = 1.0
-FILE_VIEW_FLUSH_S = 10.0
+FILE_VIEW_FLUSH_S = 30.0
 VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
