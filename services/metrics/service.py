@@ -22,11 +22,11 @@ from shared.runtime.service import ServiceContext
 # 30 s. Fed a recorded 1 kHz session in process (native allocators as `heap.release_native_frees` sets them), the
 # logger grew 0.55 / 0.22 / 0.08 MB per 21 s of session with a flush per 0.3 / 3.4 / 21 s. (Before those allocator
 # settings the larger batches of a rarer flush grew the heaps instead: a 30-min soak grew 5.4 % at 30 s, 2.7 % at
-# 10 s; with them, 2.4 % at 10 s and 1.6 % at 30 s.) The views are that much later in the file only, and a SIGKILLed logger loses that much of them (the MCAP
-# has every message).
+# 10 s; with them, 2.4 % at 10 s and 1.6 % at 30 s.) The views are that much later in the file only, and a
+# SIGKILLed logger loses that much of them (the MCAP has every message).
 LIVE_VIEW_FLUSH_S = 1.0
 FILE_VIEW_FLUSH_S = 30.0
-VIEW_FLUSH_ROWS = 500_000  # a backstop only: 10 s of 1 kHz rows of 12 series is 120 000
+VIEW_FLUSH_ROWS = 500_000  # a backstop only: 30 s of 60 Hz rows of 12 series is 21 600
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.

@@ -65,6 +65,14 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["other_publishers"] = lambda: node.inbox.other_publishers
     ctx.subscribe(ctx.keys.command(node.hand.name), JointCommand, node.on_command, "command")
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
+    rate = config.command_rate_hz
+    ctx.log.info(
+        "physics at %g Hz, %d step(s) a tick at %g Hz (commands %s)",
+        config.physics_rate_hz,
+        config.steps_per_tick,
+        config.tick_rate_hz,
+        "at an unknown rate" if rate is None else f"at {rate:g} Hz",
+    )
     ctx.ready()
     try:
         ticker.restart()
