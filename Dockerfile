@@ -8,7 +8,7 @@ COPY hands ./hands
 COPY compose.yaml ./
 RUN pip install --no-cache-dir -e .
 # The per-frame kernels compiled into the image (Numba's cache beside the sources), not in every container's start.
-RUN python -c "from shared.mapping import compiled; compiled.prepare()"
+RUN python -c "from shared.algorithms.mapping import compiled; compiled.prepare()"
 ENV HANDMAP_CACHE_DIR=/cache
 ENTRYPOINT ["handmap"]
 CMD ["--help"]

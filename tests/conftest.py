@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from shared.hands import builtin_hands_dir
+from shared.models.hands import builtin_hands_dir
 
 HAND_FOLDERS = sorted(p for p in builtin_hands_dir().iterdir() if (p / "hand.toml").is_file())
 
@@ -28,7 +28,7 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
 def _compiled_kernels() -> None:
     """The per-frame kernels compiled before the first test (once after a checkout: 30-60 s), so that the
     services a test starts load them instead of compiling them side by side."""
-    from shared.mapping import compiled
+    from shared.algorithms.mapping import compiled
 
     compiled.prepare()
 
@@ -42,10 +42,10 @@ def glove_graph(tmp_path_factory: pytest.TempPathFactory):
     """A graph without a source, in joint mode: the test process plays the glove, so each frame it publishes is
     the only input. One per test module that asks for it, stopped when the module is done (every service must
     then exit with code 0)."""
-    from shared.hands import load_hand
-    from shared.launch.graph import Graph
-    from shared.messages import HandState, JointCommand, ServiceStatus
-    from shared.transport.channels import Outlet
+    from shared.apps.launch.graph import Graph
+    from shared.models.hands import load_hand
+    from shared.wire.messages import HandState, JointCommand, ServiceStatus
+    from shared.wire.transport.channels import Outlet
     from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
 
     lines = Lines()

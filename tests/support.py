@@ -16,8 +16,8 @@ from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
-from shared.launch.supervisor import free_port
-from shared.messages import decode
+from shared.apps.launch.supervisor import free_port
+from shared.wire.messages import decode
 
 __all__ = ["GIVE_UP_S", "Inbox", "Lines", "Proc", "free_port", "graph_settings", "handmap"]
 
@@ -34,7 +34,7 @@ def graph_settings(name: str, **settings: str) -> dict[str, str]:
 def handmap(*args: str, timeout: float = 300, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """The `handmap` CLI in a subprocess (this interpreter), output captured as text."""
     return subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=timeout, env=env
+        [sys.executable, "-m", "shared.apps.cli.main", *args], capture_output=True, text=True, timeout=timeout, env=env
     )
 
 
@@ -183,8 +183,8 @@ def until(predicate: Callable[[], bool], step: Callable[[], None], timeout: floa
 
 def glove_frame(g, q=None):
     """A PH frame for the glove graph (conftest's `glove_graph`): the open hand, or `q`."""
-    from shared.human.motions import open_pose
-    from shared.messages import HandJoints
+    from shared.models.human.motions import open_pose
+    from shared.wire.messages import HandJoints
 
     return HandJoints(hand="paradigmatic", positions=(open_pose(g.primary) if q is None else q).tolist())
 

@@ -16,7 +16,7 @@ def test_bench_mapper_json_has_every_field(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "shared.cli.main",
+            "shared.apps.cli.main",
             "bench",
             "mapper",
             "--hand",

@@ -14,7 +14,7 @@ pytestmark = pytest.mark.graph
 
 
 def test_bench_pipeline_json_has_every_field() -> None:
-    command = [sys.executable, "-m", "shared.cli.main", "bench", "pipeline", "--hand", "allegro"]
+    command = [sys.executable, "-m", "shared.apps.cli.main", "bench", "pipeline", "--hand", "allegro"]
     command += ["--rate", "200", "--seconds", "2", "--floor-seconds", "1", "--json"]
     run = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]

@@ -12,7 +12,9 @@ pytestmark = pytest.mark.graph  # the CLI as a subprocess
 
 
 def handmap(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "shared.apps.cli.main", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_list_shows_the_five_hands() -> None:

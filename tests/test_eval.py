@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.cli.main import main
-from shared.evaluation.metrics import METRICS
-from shared.evaluation.runner import EXPERIMENTS
+from shared.apps.cli.main import main
+from shared.apps.evaluation.metrics import METRICS
+from shared.apps.evaluation.runner import EXPERIMENTS
 
 HAND = "three_finger"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -126,9 +126,9 @@ def test_report_and_valid_pngs(evaluation: Path) -> None:
 def test_hand_figure_without_an_object_has_no_object_in_its_caption(tmp_path: Path) -> None:
     from matplotlib.image import imread
 
-    from shared.evaluation.plots import DPI, drawn_objects, hands_figure
-    from shared.evaluation.report import hands_caption
-    from shared.hands import load_hand
+    from shared.apps.evaluation.plots import DPI, drawn_objects, hands_figure
+    from shared.apps.evaluation.report import hands_caption
+    from shared.models.hands import load_hand
 
     hand = load_hand(HAND)
     q = hand.neutral()
@@ -144,10 +144,10 @@ def test_hand_figure_without_an_object_has_no_object_in_its_caption(tmp_path: Pa
 def test_sweep_in_worker_processes(tmp_path: Path) -> None:
     """A tiny sweep on spawned workers: its default point is the main run's, the other its own run, and a run in
     a worker gives what the same run gives in this process."""
-    from shared.evaluation.report import write_figures
-    from shared.evaluation.results import build_results
-    from shared.evaluation.runner import RunSettings
-    from shared.evaluation.suite import EvalConfig, Progress, evaluate, run_job, sweep_jobs
+    from shared.apps.evaluation.report import write_figures
+    from shared.apps.evaluation.results import build_results
+    from shared.apps.evaluation.runner import RunSettings
+    from shared.apps.evaluation.suite import EvalConfig, Progress, evaluate, run_job, sweep_jobs
 
     config = EvalConfig(
         hands=(HAND,),
@@ -177,8 +177,8 @@ def test_sweep_in_worker_processes(tmp_path: Path) -> None:
 def test_allegro_cartesian_baseline_closes_the_pinch() -> None:
     """Every finger follows the thumb at once (k ≡ 1); the thumb still meets the finger it is pinching (the
     IK weighs each finger's task by its PH proximity to the thumb)."""
-    from shared.evaluation.runner import RunSettings, run_named
-    from shared.hands import load_hand
+    from shared.apps.evaluation.runner import RunSettings, run_named
+    from shared.models.hands import load_hand
 
     trace = run_named("allegro", "cartesian", "cylinder", RunSettings(simulate=False))  # no object: the full pinch
     th = load_hand("allegro")
@@ -208,8 +208,8 @@ def test_bad_arguments_exit_non_zero_with_a_message(tmp_path: Path, capsys, argv
 def test_a_borrowing_jobs_figure_is_drawn_in_a_worker(tmp_path: Path) -> None:
     """The distance job borrows the joint job's sphere run: once both are in, a worker draws its hand figure
     (with the lent sphere snapshot), so nothing is left to draw after the runs."""
-    from shared.evaluation.runner import RunSettings
-    from shared.evaluation.suite import EvalConfig, Progress, evaluate
+    from shared.apps.evaluation.runner import RunSettings
+    from shared.apps.evaluation.suite import EvalConfig, Progress, evaluate
 
     config = EvalConfig(
         hands=(HAND,),

@@ -11,11 +11,11 @@ from functools import cache
 import numpy as np
 import pytest
 
-from shared.evaluation.metrics import grasp_metric
-from shared.evaluation.runner import HYBRIDS, Trace, run_named
-from shared.evaluation.suite import HANDS
-from shared.hands import load_hand
-from shared.metrics.quality import Quality
+from shared.algorithms.figures.quality import Quality
+from shared.apps.evaluation.metrics import grasp_metric
+from shared.apps.evaluation.runner import HYBRIDS, Trace, run_named
+from shared.apps.evaluation.suite import HANDS
+from shared.models.hands import load_hand
 
 pytestmark = pytest.mark.slow
 

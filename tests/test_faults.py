@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import zenoh
 
-from shared.hands import load_hand
-from shared.launch.graph import Graph
-from shared.messages import SCHEMA_VERSION, HandJoints, JointCommand, ServiceStatus
-from shared.transport.channels import Outlet
+from shared.apps.launch.graph import Graph
+from shared.models.hands import load_hand
+from shared.wire.messages import SCHEMA_VERSION, HandJoints, JointCommand, ServiceStatus
+from shared.wire.transport.channels import Outlet
 from tests.support import Inbox, Lines, glove_frame, glove_publish, glove_send_good, graph_settings
 
 pytestmark = pytest.mark.graph

@@ -14,9 +14,9 @@ import time
 import numpy as np
 import pytest
 
-from shared.launch.graph import Graph
-from shared.messages import Control, HandJoints, HandState, JointCommand
-from shared.transport.channels import Outlet
+from shared.apps.launch.graph import Graph
+from shared.wire.messages import Control, HandJoints, HandState, JointCommand
+from shared.wire.transport.channels import Outlet
 from tests.support import Inbox, Lines, graph_settings
 
 pytestmark = pytest.mark.graph
@@ -78,7 +78,7 @@ def test_tip_to_tip_makes_the_simulated_thumb_and_index_touch(graph) -> None:
 
 
 def test_commands_are_finite_and_within_limits(graph) -> None:
-    from shared.hands import load_hand
+    from shared.models.hands import load_hand
 
     hand = load_hand(HAND)
     recent = graph.commands.wait_count(50)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from shared.errors import HandmapError
-from shared.launch.graph import Graph
+from shared.apps.launch.graph import Graph
+from shared.core.errors import HandmapError
 from tests.support import Lines, graph_settings, handmap
 
 pytestmark = pytest.mark.graph
@@ -63,7 +63,7 @@ def test_up_writes_one_session_into_one_folder(tmp_path) -> None:
     env = {**os.environ, **graph_settings("onefolder")}
     env.pop("HANDMAP_OUT_DIR", None)
     run = subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", "up", "--seconds", "3"],
+        [sys.executable, "-m", "shared.apps.cli.main", "up", "--seconds", "3"],
         cwd=tmp_path,
         env=env,
         capture_output=True,

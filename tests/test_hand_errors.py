@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.errors import HandConfigError, HandFileError, JointVectorError, UnknownHandError, UrdfError
-from shared.hands import builtin_hands_dir, load_hand
+from shared.core.errors import HandConfigError, HandFileError, JointVectorError, UnknownHandError, UrdfError
+from shared.models.hands import builtin_hands_dir, load_hand
 
 
 @pytest.fixture

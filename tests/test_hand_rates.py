@@ -12,14 +12,14 @@ import pytest
 from services.mapper.service import config_from
 from services.sim import add_arguments as add_sim_arguments
 from services.sim.service import config_from as sim_config_from
-from shared.cli.up_cmd import hand_rate_settings
-from shared.errors import HandmapError, ParameterError
-from shared.hands import load_hand
-from shared.human.motions import tip_to_tip
-from shared.messages import HandJoints, Stamper
+from shared.apps.cli.up_cmd import hand_rate_settings
+from shared.core.errors import HandmapError, ParameterError
+from shared.core.hand_rates import HAND_RATES_ENV, format_hand_rates, hand_rates_from, parse_hand_rates
+from shared.core.pacing import StampRate
+from shared.models.hands import load_hand
+from shared.models.human.motions import tip_to_tip
 from shared.nodes.mapper import MapperConfig, MapperNode
-from shared.runtime.hand_rates import HAND_RATES_ENV, format_hand_rates, hand_rates_from, parse_hand_rates
-from shared.runtime.pacing import StampRate
+from shared.wire.messages import HandJoints, Stamper
 
 MS = 1_000_000  # [ns]
 T0 = 1_800_000_000_000_000_000  # [ns] a wall-clock-like start, so stamps pass the age check

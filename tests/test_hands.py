@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.hands import HandKinematics, load_hand, load_hand_config
-from shared.hands.contract import PASS, check_folder
-from shared.simulation import SimulatedHand
+from shared.algorithms.simulation import SimulatedHand
+from shared.apps.hand_contract import PASS, check_folder
+from shared.models.hands import HandKinematics, load_hand, load_hand_config
 from tests.dh_reference import reference, reference_map, rigid_fit, tip_mm
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from shared.hands import builtin_hands_dir
-from shared.hands.contract import FAIL, PASS, WARN, check_folder
+from shared.apps.hand_contract import FAIL, PASS, WARN, check_folder
+from shared.models.hands import builtin_hands_dir
 
 
 @pytest.fixture

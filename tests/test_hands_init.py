@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.errors import HandFileError, HandmapError, UrdfError
-from shared.hands import load_hand, load_hand_config
-from shared.hands.contract import FAIL, check_folder
-from shared.hands.kinematics import HandKinematics
-from shared.hands.propose import propose, write_folder
+from shared.apps.hand_contract import FAIL, check_folder
+from shared.core.errors import HandFileError, HandmapError, UrdfError
+from shared.models.hands import load_hand, load_hand_config
+from shared.models.hands.kinematics import HandKinematics
+from shared.models.hands.propose import propose, write_folder
 
 DATA = Path(__file__).parent / "data" / "hands"
 SHADOW = DATA / "shadow_hand" / "shadow_hand_right.urdf"

@@ -1,4 +1,4 @@
-"""The keypoint fit (shared.human): kinematics, recovery of known PH poses, mirroring, pinches, real keypoints."""
+"""The keypoint fit (shared.algorithms.fitting): kinematics, recovering known PH poses, mirroring, pinches."""
 
 from __future__ import annotations
 
@@ -8,16 +8,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.human.chains import chain_points, chain_points_and_jacobian, ph_geometry
-from shared.human.filters import OneEuroFilter
-from shared.human.fit import FITTED_POINTS, KeypointFitter
-from shared.human.fit_kernel import _limited_flexions, _projected_step
-from shared.human.geometry import LengthCalibration
-from shared.human.keypoint_files import load_keypoints
-from shared.human.layouts import DIGIT_POINTS, TIPS
-from shared.human.motions import contact_pose
-from shared.human.pinch import FINGERS, PinchCalibration, _gram, _solve_pair, calibrate_contact, pinch_weight
+from shared.algorithms.fitting.filters import OneEuroFilter
+from shared.algorithms.fitting.fit import FITTED_POINTS, KeypointFitter
+from shared.algorithms.fitting.fit_kernel import _limited_flexions, _projected_step
+from shared.algorithms.fitting.pinch import (
+    FINGERS,
+    PinchCalibration,
+    _gram,
+    _solve_pair,
+    calibrate_contact,
+    pinch_weight,
+)
+from shared.models.hands import load_hand
+from shared.models.human.chains import chain_points, chain_points_and_jacobian, ph_geometry
+from shared.models.human.geometry import LengthCalibration
+from shared.models.human.keypoint_files import load_keypoints
+from shared.models.human.layouts import DIGIT_POINTS, TIPS
+from shared.models.human.motions import contact_pose
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"
@@ -327,7 +334,7 @@ def test_one_euro_reduces_jitter_and_keeps_lag_under_a_frame():
 
 
 def test_one_euro_parameters_are_checked():
-    from shared.errors import ParameterError
+    from shared.core.errors import ParameterError
 
     with pytest.raises(ParameterError, match="min_cutoff"):
         OneEuroFilter(min_cutoff=0.0)

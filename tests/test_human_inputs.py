@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.errors import MessageError, ParameterError
-from shared.human.fit import KeypointFitter
-from shared.human.keypoint_files import KeypointFileError, load_keypoints
-from shared.human.layouts import OPENXR26, OPENXR26_TO_MEDIAPIPE21, to_mediapipe21
+from shared.algorithms.fitting.fit import KeypointFitter
+from shared.core.errors import MessageError, ParameterError
+from shared.models.human.keypoint_files import KeypointFileError, load_keypoints
+from shared.models.human.layouts import OPENXR26, OPENXR26_TO_MEDIAPIPE21, to_mediapipe21
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"
@@ -23,7 +23,7 @@ def frames() -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def fitter_factory():
-    from shared.hands import load_hand
+    from shared.models.hands import load_hand
 
     ph = load_hand("paradigmatic")
     return lambda **kw: KeypointFitter(ph, **kw)
@@ -143,7 +143,7 @@ def test_unreadable_keypoint_files(tmp_path):
 
 
 def test_missing_hand_model_says_where_to_get_it(tmp_path, monkeypatch):
-    from shared.human.video import VideoInputError, resolve_model_path
+    from shared.models.human.video import VideoInputError, resolve_model_path
 
     with pytest.raises(VideoInputError, match=r"hand_landmarker\.task.*--hand-model"):
         resolve_model_path(tmp_path / "nope.task")
@@ -162,7 +162,7 @@ def test_missing_hand_model_says_where_to_get_it(tmp_path, monkeypatch):
 
 def test_real_video_frames_fit():
     pytest.importorskip("mediapipe")
-    from shared.human.video import video_keypoints
+    from shared.models.human.video import video_keypoints
 
     frames = list(video_keypoints(str(DATA / "human_hand_video.mp4"), DATA / "hand_landmarker.task", max_frames=5))
     assert len(frames) == 5 and all(f.hand is not None for f in frames)

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.messages import HandJoints, HandKeypoints, JointCommand, KeypointFit
-from shared.recording.reader import iter_recorded
+from shared.wire.messages import HandJoints, HandKeypoints, JointCommand, KeypointFit
+from shared.wire.recording.reader import iter_recorded
 from tests.support import handmap
 
 pytestmark = pytest.mark.graph
@@ -97,9 +97,9 @@ def test_run_on_the_real_video_makes_a_complete_session(tmp_path: Path) -> None:
 
 
 def test_an_external_clients_keypoints_drive_a_running_graph(tmp_path: Path) -> None:
-    from shared.launch.graph import Graph
+    from shared.apps.launch.graph import Graph
     from shared.nodes.keypoints import keypoints_message
-    from shared.transport.channels import Outlet
+    from shared.wire.transport.channels import Outlet
     from tests.support import Inbox, Lines, graph_settings
 
     with np.load(HUMAN / "keypoints_mediapipe.npz") as z:

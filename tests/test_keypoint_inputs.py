@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from shared.human.input_sources import InputError, check_input, input_duration, input_rate, parse_input
+from shared.models.human.input_sources import InputError, check_input, input_duration, input_rate, parse_input
 
 HUMAN = Path(__file__).resolve().parent / "data" / "human"
 

@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.human.layouts import OPENXR26_TO_MEDIAPIPE21
-from shared.human.palm import mirror
-from shared.messages import Control, HandState, JointCommand, Stamper
-from shared.metrics.session import SessionMetrics
+from shared.models.hands import load_hand
+from shared.models.human.layouts import OPENXR26_TO_MEDIAPIPE21
+from shared.models.human.palm import mirror
+from shared.nodes.figures.session import SessionMetrics
 from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
 from shared.nodes.mapper import MapperConfig, MapperNode
-from shared.transport.keys import Keys
+from shared.wire.messages import Control, HandState, JointCommand, Stamper
+from shared.wire.transport.keys import Keys
 
 DATA = Path(__file__).resolve().parent / "data" / "human" / "keypoints_mediapipe.npz"
 MS = 1_000_000  # [ns]
@@ -222,7 +222,7 @@ def test_a_pinch_calibration_sets_each_fingers_contact_distance() -> None:
     import argparse
 
     from services.source.keypoint_input import contact_distance
-    from shared.errors import ParameterError
+    from shared.core.errors import ParameterError
 
     clip = str(Path(__file__).parent / "data" / "human" / "keypoints_mediapipe.npz")
     args = argparse.Namespace(pinch_calibration=clip, input_side="right", contact_mm=10.0)

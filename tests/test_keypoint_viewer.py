@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 from rerun.chunk import RrdReader
 
-from shared.hands import load_hand
-from shared.messages import Stamper
+from shared.apps.viewer import HandViewer, add_sink_arguments, paths, start_recording
+from shared.models.hands import load_hand
 from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
 from shared.nodes.metrics import MetricsNode
-from shared.transport.keys import Keys
-from shared.viewer import HandViewer, add_sink_arguments, paths, start_recording
+from shared.wire.messages import Stamper
+from shared.wire.transport.keys import Keys
 
 DATA = Path(__file__).resolve().parent / "data" / "human" / "keypoints_mediapipe.npz"
 T0 = 1_800_000_000_000_000_000  # [ns]

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from shared.errors import HandmapError, ParameterError
-from shared.launch.compose import ComposeError, interpolate, load_compose, localize, select
-from shared.transport import config as zconfig
-from shared.transport.keys import Keys, check_name
+from shared.apps.launch.compose import ComposeError, interpolate, load_compose, localize, select
+from shared.core.errors import HandmapError, ParameterError
+from shared.wire.transport import config as zconfig
+from shared.wire.transport.keys import Keys, check_name
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE = ROOT / "compose.yaml"
@@ -140,7 +140,7 @@ def _copy_hand(src: str, dest: Path, name: str) -> Path:
 
 
 def test_a_hand_by_path_gets_the_template_instantiated(tmp_path: Path) -> None:
-    from shared.launch.compose import hand_location
+    from shared.apps.launch.compose import hand_location
 
     folder = _copy_hand("allegro", tmp_path / "my hand+v2", "my_allegro")
     location = hand_location(str(folder))
@@ -160,7 +160,7 @@ def test_a_hand_by_path_gets_the_template_instantiated(tmp_path: Path) -> None:
 
 
 def test_template_instances_get_unique_names_and_names_of_folders_stay_names(tmp_path: Path) -> None:
-    from shared.launch.compose import hand_location
+    from shared.apps.launch.compose import hand_location
 
     assert hand_location("allegro") == "allegro"
     assert hand_location(str(ROOT / "hands" / "allegro")) == "allegro"  # the built-in folder: its services
@@ -182,7 +182,7 @@ def test_built_in_hands_services_are_the_template_written_out() -> None:
     """docker compose runs the concrete services; the launcher instantiates the template: the two must agree."""
     import yaml
 
-    from shared.launch.compose import TEMPLATE_KEY, instantiate
+    from shared.apps.launch.compose import TEMPLATE_KEY, instantiate
 
     doc = yaml.safe_load(COMPOSE.read_text())
     hands = {body["labels"]["org.handmap.hand"] for body in doc["services"].values() if "labels" in body}

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.errors import JointVectorError, ParameterError
-from shared.hands import load_hand
-from shared.human.motions import tip_to_tip
-from shared.mapping import Mapper, MappingParameters, MappingSession, resolve_parameters
-from shared.mapping.gains import distance_gain, workspace_gain
+from shared.algorithms.mapping import Mapper, MappingParameters, MappingSession, resolve_parameters
+from shared.algorithms.mapping.gains import distance_gain, workspace_gain
+from shared.core.errors import JointVectorError, ParameterError
+from shared.models.hands import load_hand
+from shared.models.human.motions import tip_to_tip
 
 TARGETS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
 
@@ -53,7 +53,7 @@ def test_workspace_transition_is_one_inside_zero_outside_and_continuous(primary)
 def test_workspace_transition_is_zero_far_outside_its_grid_and_refuses_a_grid_without_zero_border(primary) -> None:
     import dataclasses
 
-    from shared.mapping.workspace import WorkspaceCartesian
+    from shared.algorithms.mapping.workspace import WorkspaceCartesian
 
     target = load_hand("allegro")
     mapper = Mapper(primary, target, MappingParameters(mode="workspace"))
@@ -95,7 +95,7 @@ def test_commands_are_finite_within_limits_and_deterministic(primary, mode: str)
 def test_k_zero_fingers_get_the_joint_map_exactly(primary) -> None:
     th = load_hand("dlr_hit2")
     mapper = Mapper(primary, th, MappingParameters(mode="distance"))
-    from shared.human.motions import open_pose
+    from shared.models.human.motions import open_pose
 
     q = open_pose(primary)
     result = mapper.solve(q)

@@ -1,7 +1,8 @@
 """Contact accuracy and smoothness of the mapped command, per target hand.
 
 - Round trip per TH pair: the PH pinch (the PH tips really meet) → mapped → the commanded TH tips come within
-  2 mm of the closest the pair can reach over its whole joint space (`shared.mapping.reach`: ~0 where the tips
+  2 mm of the closest the pair can reach over its whole joint space (`shared.algorithms.mapping.reach`: ~0 where the
+  tips
   can meet, 11.9 mm for dlr_hit2 little). That is the project's contract (issues 18 and 19: "TH commanded tips
   ≤ 2 mm beyond the closest that TH can reach"). It was 1 mm on reachable pairs until ubhand4 little, in workspace
   mode, settled at 1.108 mm: its PH contact point lies just outside the PH thumb–little hull H, in the transition
@@ -18,17 +19,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.human.motions import APPROACH, HOLD, tip_to_tip
-from shared.mapping import Mapper, MappingSession, resolve_parameters
-from shared.mapping.reach import closest_approach
+from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+from shared.algorithms.mapping.reach import closest_approach
+from shared.models.hands import load_hand
+from shared.models.human.motions import APPROACH, HOLD, PH_TOUCH, tip_to_tip
 
 pytestmark = pytest.mark.slow
 
 REACH_MARGIN_MM = 2.0  # [mm] the commanded TH tips' gap beyond the pair's closest approach (issues 18/19)
 FRAME_RATE_HZ = 300  # [Hz] the lowest frame rate the bound is promised for
 C_STEP = 8.0  # [-] TH joints move at most this many times the PH's largest joint step, plus one trust region
-TOUCH = 1e-4  # [m] PH tips this close count as touching
 PAIRS = [
     (hand, finger)
     for hand, fingers in {
@@ -72,7 +72,7 @@ def test_pinch_round_trip_tips_meet(primary, mappers, hand: str, finger: str) ->
         q_ph = motion(float(t))
         result = session.step(q_ph)
         ph_tips = primary.tip_positions(q_ph)
-        if np.linalg.norm(ph_tips[src] - ph_tips[0]) < TOUCH:
+        if np.linalg.norm(ph_tips[src] - ph_tips[0]) < PH_TOUCH:
             tips = th.tip_positions(result.q)
             gaps.append(float(np.linalg.norm(tips[row] - tips[0])) * 1e3)
     assert gaps, "the PH tips never touched"
@@ -148,7 +148,7 @@ def test_per_frame_kinematics_match_the_hand_kinematics(hand: str) -> None:
 
 
 def test_bad_frame_step_is_rejected() -> None:
-    from shared.errors import ParameterError
+    from shared.core.errors import ParameterError
 
     with pytest.raises(ParameterError, match="ik_frame_step must be > 0"):
         resolve_parameters({}, {"ik_frame_step": 0.0})

@@ -10,9 +10,9 @@ import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf import descriptor_pb2
 
-from shared.errors import MessageError
-from shared.hands import load_hand
-from shared.messages import (
+from shared.core.errors import MessageError
+from shared.models.hands import load_hand
+from shared.wire.messages import (
     MAX_PAYLOAD_BYTES,
     SCHEMA_VERSION,
     Control,
@@ -26,8 +26,8 @@ from shared.messages import (
     decode,
     file_descriptor_set,
 )
-from shared.messages.checks import PHYSICAL_MARGIN, FrameCheck
-from shared.transport.keys import STREAM_TYPES, Keys
+from shared.wire.messages.checks import PHYSICAL_MARGIN, FrameCheck
+from shared.wire.transport.keys import STREAM_TYPES, Keys
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -155,8 +155,8 @@ def test_generated_code_is_current(tmp_path: Path) -> None:
     module.generate(tmp_path)
     for name in ("handmap_pb2.py", "handmap_pb2.pyi"):
         fresh = (tmp_path / name).read_text()
-        committed = (ROOT / "shared" / "messages" / name).read_text()
-        assert fresh == committed, f"shared/messages/{name} is stale: run python tools/generate_messages.py"
+        committed = (ROOT / "shared" / "wire" / "messages" / name).read_text()
+        assert fresh == committed, f"shared/wire/messages/{name} is stale: run python tools/generate_messages.py"
 
 
 def test_frame_check_passes_clamps_and_refuses_joint_values() -> None:

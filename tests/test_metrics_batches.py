@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from shared.messages import JointCommand, MappingInfo
 from shared.nodes.metrics import MetricsNode
-from shared.recording.reader import iter_recorded
-from shared.transport.keys import Keys
+from shared.wire.messages import JointCommand, MappingInfo
+from shared.wire.recording.reader import iter_recorded
+from shared.wire.transport.keys import Keys
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
 BATCHED = ("/ph/joints", "/command", "/mapping")

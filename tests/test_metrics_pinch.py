@@ -1,14 +1,13 @@
-"""The tip-to-tip gaps while the PH tips touch (shared/metrics/pinch.py), in process, from synthetic messages."""
+"""The tip-to-tip gaps while the PH tips touch (shared/nodes/figures/pinch.py), in process, from synthetic messages."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from shared.evaluation.metrics import PH_TOUCH as EVALUATION_PH_TOUCH
-from shared.hands import load_hand
-from shared.mapping.reach import closest_approach
-from shared.messages import CommandReceipt, HandState
-from shared.metrics.pinch import PH_TOUCH, TouchGaps
+from shared.algorithms.mapping.reach import closest_approach
+from shared.models.hands import load_hand
+from shared.nodes.figures.pinch import TouchGaps
+from shared.wire.messages import CommandReceipt, HandState
 
 
 def _state(hand, q: np.ndarray, receipts: list[tuple[int, int]]) -> HandState:
@@ -24,7 +23,6 @@ def _state(hand, q: np.ndarray, receipts: list[tuple[int, int]]) -> HandState:
 
 
 def test_gaps_count_only_while_the_ph_tips_touch() -> None:
-    assert PH_TOUCH == EVALUATION_PH_TOUCH
     ph, th = load_hand("paradigmatic"), load_hand("allegro")
     gaps = TouchGaps(ph, th)
     ph_touch = closest_approach(ph, "index").q  # PH thumb and index tips meet

@@ -6,10 +6,10 @@ metrics 44 % of a core, thousands of messages unhandled at the stop, no latency 
 
 from __future__ import annotations
 
-from shared.messages import HandJoints, Stamper
 from shared.nodes import metrics as metrics_node
 from shared.nodes.metrics import MetricsNode
-from shared.transport.keys import Keys
+from shared.wire.messages import HandJoints, Stamper
+from shared.wire.transport.keys import Keys
 
 MS = 1_000_000  # [ns]
 T0 = 1_800_000_000_000_000_000  # [ns]

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from shared.messages import JointCommand, MappingInfo, decode
-from shared.metrics.session import SessionMetrics
-from shared.recording.reader import TYPES, iter_recorded
-from shared.transport.keys import Keys
+from shared.nodes.figures.session import SessionMetrics
+from shared.wire.messages import JointCommand, MappingInfo, decode
+from shared.wire.recording.reader import TYPES, iter_recorded
+from shared.wire.transport.keys import Keys
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
 PERIOD_NS = 20_000_000  # 50 Hz, as the metrics logger

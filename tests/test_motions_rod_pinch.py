@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.human import motions
-from shared.human.motions import APPROACH, HOLD, make_motion, open_pose, rod_pinch, rod_pinch_pose
+from shared.models.hands import load_hand
+from shared.models.human import motions
+from shared.models.human.motions import APPROACH, HOLD, make_motion, open_pose, rod_pinch, rod_pinch_pose
 
 
 @pytest.fixture(scope="module")

@@ -9,12 +9,12 @@ import threading
 import pytest
 import zenoh
 
-from shared.launch.compose import ServiceSpec
-from shared.launch.graph import AliveWatch
-from shared.launch.supervisor import Supervisor
-from shared.messages import HandState, decode
-from shared.transport.config import settings_for
-from shared.transport.keys import Keys
+from shared.apps.launch.compose import ServiceSpec
+from shared.apps.launch.graph import AliveWatch
+from shared.apps.launch.supervisor import Supervisor
+from shared.wire.messages import HandState, decode
+from shared.wire.transport.config import settings_for
+from shared.wire.transport.keys import Keys
 from tests.support import free_port
 
 pytestmark = pytest.mark.graph

@@ -7,15 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.errors import ParameterError
-from shared.hands import load_hand
-from shared.human.motions import open_pose
-from shared.messages import Control, HandJoints, HandState, JointCommand, Stamper
+from shared.core.errors import ParameterError
+from shared.models.hands import load_hand
+from shared.models.human.motions import open_pose
 from shared.nodes.grasp import GRASP_RULES, GraspHold, GraspRule, object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import BACKLOG_AGE_NS, STALE_REPEAT_NS, MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
 from shared.nodes.source import SourceConfig, SourceNode
+from shared.wire.messages import Control, HandJoints, HandState, JointCommand, Stamper
 
 HAND = "allegro"
 MS = 1_000_000  # [ns]

@@ -9,12 +9,12 @@ import threading
 import pytest
 import zenoh
 
-from shared.messages import HandJoints, HandState, MessageBatch, decode
 from shared.nodes.base import Rejections
 from shared.runtime.observer import QueuedObserver
-from shared.transport.channels import BATCH_MAX_BYTES, Outlet, unbatch
-from shared.transport.config import ZenohSettings
-from shared.transport.keys import BATCHED_STREAMS, Keys, batch_key, unbatched_key
+from shared.wire.messages import HandJoints, HandState, MessageBatch, decode
+from shared.wire.transport.channels import BATCH_MAX_BYTES, Outlet, unbatch
+from shared.wire.transport.config import ZenohSettings
+from shared.wire.transport.keys import BATCHED_STREAMS, Keys, batch_key, unbatched_key
 
 KEYS = Keys("batches")
 WAIT_S = 30.0  # liveness only: how long a message may take on a machine loaded to the hilt

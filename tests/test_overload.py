@@ -13,10 +13,10 @@ import sys
 
 import pytest
 
-from shared.cli.run_cmd import print_summary
-from shared.metrics.overload import OVERLOAD_SHARE, overload_report, warning_line
+from shared.algorithms.figures.overload import OVERLOAD_SHARE, overload_report, warning_line
+from shared.apps.cli.run_cmd import print_summary
 
-CLI = [sys.executable, "-m", "shared.cli.main"]
+CLI = [sys.executable, "-m", "shared.apps.cli.main"]
 ABSURD_RATE = 2000  # Hz, the CLI's ceiling: one Python mapper per hand cannot map every frame at it with observers
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.runtime.pacing import PhaseLock, Ticker
+from shared.core.pacing import PhaseLock, Ticker
 
 PERIOD_NS = 1_000_000  # 1 kHz
 

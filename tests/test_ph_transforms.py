@@ -9,13 +9,13 @@ import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from scipy.spatial.transform import Rotation
 
-from shared.hands import load_hand
-from shared.hands.kinematics import LinkPoses
-from shared.mapping.rotations import quat_from_matrix
-from shared.messages import HandJoints, Stamper
-from shared.messages.transforms import relative_poses
+from shared.core.rotations import quat_from_matrix
+from shared.models.hands import load_hand
+from shared.models.hands.kinematics import LinkPoses
 from shared.nodes.source import PH_FRAME, PHTransforms, SourceConfig, SourceNode
-from shared.transport.keys import Keys
+from shared.wire.messages import HandJoints, Stamper
+from shared.wire.messages.transforms import relative_poses
+from shared.wire.transport.keys import Keys
 
 STAMP = 1_800_000_000_000_000_000  # [ns]
 
@@ -88,7 +88,7 @@ def test_the_ph_tree_holds_every_link_and_composes_to_the_kinematics() -> None:
 def test_kinematic_link_poses_are_the_simulators(name: str) -> None:
     """The PH's tree comes from Pinocchio, a target hand's from PyBullet: the same hand in the same pose has the
     same link frames both ways, so the two trees mean the same."""
-    from shared.simulation import SimulatedHand, SimulationSettings
+    from shared.algorithms.simulation import SimulatedHand, SimulationSettings
 
     hand = load_hand(name)
     q = _bent(hand)

@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from shared.messages import HandJoints
-from shared.recording.reader import session_info
-from shared.transport.channels import Outlet
-from shared.transport.config import ZenohSettings
-from shared.transport.keys import Keys
+from shared.wire.messages import HandJoints
+from shared.wire.recording.reader import session_info
+from shared.wire.transport.channels import Outlet
+from shared.wire.transport.config import ZenohSettings
+from shared.wire.transport.keys import Keys
 from tests.support import GIVE_UP_S, Proc, free_port, handmap
 
 FILE_LIMIT = 256 * 1024  # [bytes] the recorder's file-size limit in the disk-full case

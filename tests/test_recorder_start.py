@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from shared.messages import Control, HandState, MappingInfo, Stamper
 from shared.nodes.recorder import RecorderNode
-from shared.recording.reader import iter_recorded
-from shared.transport.keys import Keys
+from shared.wire.messages import Control, HandState, MappingInfo, Stamper
+from shared.wire.recording.reader import iter_recorded
+from shared.wire.transport.keys import Keys
 
 T0 = 1_800_000_000_000_000_000  # [ns]
 

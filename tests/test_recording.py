@@ -13,10 +13,10 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from shared.launch.graph import Graph
-from shared.messages import Control, JointCommand, ServiceStatus
-from shared.recording.reader import decode_recorded, iter_recorded, session_info
-from shared.transport.channels import Outlet
+from shared.apps.launch.graph import Graph
+from shared.wire.messages import Control, JointCommand, ServiceStatus
+from shared.wire.recording.reader import decode_recorded, iter_recorded, session_info
+from shared.wire.transport.channels import Outlet
 from tests.support import Inbox, Lines, graph_settings, handmap
 
 pytestmark = pytest.mark.graph

@@ -8,10 +8,10 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from shared.hands import load_hand
-from shared.messages import Control, HandJoints, HandState, JointCommand, Stamper
+from shared.models.hands import load_hand
 from shared.nodes.recorder import RecorderNode
-from shared.transport.keys import Keys
+from shared.wire.messages import Control, HandJoints, HandState, JointCommand, Stamper
+from shared.wire.transport.keys import Keys
 
 T0 = 1_800_000_000_000_000_000  # [ns]
 

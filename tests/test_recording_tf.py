@@ -9,11 +9,11 @@ import threading
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from shared.hands import load_hand
-from shared.launch.graph import Graph
-from shared.messages import Control, ServiceStatus
-from shared.recording.reader import iter_recorded
-from shared.transport.channels import Outlet
+from shared.apps.launch.graph import Graph
+from shared.models.hands import load_hand
+from shared.wire.messages import Control, ServiceStatus
+from shared.wire.recording.reader import iter_recorded
+from shared.wire.transport.channels import Outlet
 from tests.support import GIVE_UP_S, Inbox, Lines, graph_settings
 
 pytestmark = pytest.mark.graph

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from shared.recording.reader import TYPES, iter_recorded
-from shared.recording.writer import MessageAppender, SessionWriter
+from shared.wire.recording.reader import TYPES, iter_recorded
+from shared.wire.recording.writer import MessageAppender, SessionWriter
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
 

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from shared.launch.graph import Graph
-from shared.messages import JointCommand
+from shared.apps.launch.graph import Graph
+from shared.wire.messages import JointCommand
 from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
 
 pytestmark = pytest.mark.graph

@@ -14,8 +14,8 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from rerun.chunk import RrdReader
 
-from shared.messages import Control, HandState
-from shared.recording.reader import decode_recorded, iter_recorded
+from shared.wire.messages import Control, HandState
+from shared.wire.recording.reader import decode_recorded, iter_recorded
 
 pytestmark = pytest.mark.graph
 
@@ -30,7 +30,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> dict:
         [
             sys.executable,
             "-m",
-            "shared.cli.main",
+            "shared.apps.cli.main",
             "run",
             "--seconds",
             str(SECONDS),

@@ -37,7 +37,7 @@ def test_a_hand_by_relative_path_runs_through_handmap_run(tmp_path: Path) -> Non
     args = ["run", "--hand", "hands here/my allegro", "--seconds", "3", "--mode", "joint", "--rate", "300"]
     args += ["--hand-rate", "hands here/my allegro=100"]
     proc = subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *args, "--out", str(out), "--json"],
+        [sys.executable, "-m", "shared.apps.cli.main", *args, "--out", str(out), "--json"],
         capture_output=True,
         text=True,
         cwd=tmp_path,  # not the compose file's folder, where the services run

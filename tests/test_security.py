@@ -29,10 +29,10 @@ import psutil
 import pytest
 import zenoh
 
-from shared.launch.graph import AliveWatch
-from shared.messages import HandState, decode
-from shared.transport.config import DEFAULT_PEER_LISTEN, DEFAULT_ROUTER_ENDPOINT, ZenohSettings, settings_for
-from shared.transport.keys import Keys
+from shared.apps.launch.graph import AliveWatch
+from shared.wire.messages import HandState, decode
+from shared.wire.transport.config import DEFAULT_PEER_LISTEN, DEFAULT_ROUTER_ENDPOINT, ZenohSettings, settings_for
+from shared.wire.transport.keys import Keys
 from tests.support import Proc, free_port
 
 ROOT = Path(__file__).resolve().parents[1]

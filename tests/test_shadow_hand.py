@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from shared.evaluation.metrics import tip_contacts
-from shared.evaluation.runner import run_named
-from shared.hands import load_hand
-from shared.mapping.reach import closest_approach
-from shared.metrics.quality import Quality
+from shared.algorithms.figures.quality import Quality
+from shared.algorithms.mapping.reach import closest_approach
+from shared.apps.evaluation.metrics import tip_contacts
+from shared.apps.evaluation.runner import run_named
+from shared.models.hands import load_hand
 from tests.support import handmap
 
 pytestmark = pytest.mark.graph
@@ -36,7 +36,7 @@ def test_shadow_from_its_urdf_to_a_simulated_pinch(tmp_path: Path) -> None:
     out = tmp_path / "session"
     argv = ["run", "--hand", str(folder), "--seconds", "8", "--rate", "200", "--out", str(out), "--json"]
     run = subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *argv],
+        [sys.executable, "-m", "shared.apps.cli.main", *argv],
         capture_output=True,
         text=True,
     )

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from shared.messages.transforms import HandTransforms, relative_poses
 from shared.nodes.sim import SimConfig, SimNode
+from shared.wire.messages.transforms import HandTransforms, relative_poses
 
 STAMP = 1_800_000_000_123_456_789  # [ns]
 

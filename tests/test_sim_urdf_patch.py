@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.simulation import SimulatedHand
-from shared.simulation.urdf_patch import TIP_SPHERE_RADIUS
+from shared.algorithms.simulation import SimulatedHand
+from shared.algorithms.simulation.urdf_patch import TIP_SPHERE_RADIUS
+from shared.models.hands import load_hand
 
 ROOT = Path(__file__).resolve().parents[1]
 STRIPPED = ("palm", "index_link4", "thumb_tip", "index_tip", "middle_tip", "ring_tip")  # no <inertial>
@@ -68,7 +68,7 @@ def test_tip_spheres_touch_where_the_tips_meet(bare_hand: Path) -> None:
     with SimulatedHand(hand) as sim:
         assert sim.touching_fingers() == []
         # Find, by the kinematics, a pose where the thumb and index tips come within the spheres' reach.
-        from shared.mapping.reach import closest_approach
+        from shared.algorithms.mapping.reach import closest_approach
 
         best = closest_approach(hand, "index")
         sim.reset(best.q)

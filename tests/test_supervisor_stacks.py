@@ -6,8 +6,8 @@ from __future__ import annotations
 import sys
 import threading
 
-from shared.launch.compose import ServiceSpec
-from shared.launch.supervisor import Supervisor
+from shared.apps.launch.compose import ServiceSpec
+from shared.apps.launch.supervisor import Supervisor
 
 # A service (service_main's options, logging and signal set-up) whose main thread ignores SIGTERM and is held in a
 # call that no Python signal handler interrupts for good: sleep resumes after each signal.

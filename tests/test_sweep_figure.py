@@ -1,11 +1,11 @@
-"""`handmap eval`'s sweep.png (shared/evaluation/plots.py), in process: a figure of the size of the others, from
+"""`handmap eval`'s sweep.png (shared/apps/evaluation/plots.py), in process: a figure of the size of the others, from
 sweep points as results.json holds them, a missing value included."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from shared.evaluation.plots import DPI, sweep_figure
+from shared.apps.evaluation.plots import DPI, sweep_figure
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 VALUES = {"r_in": ("distance", (0.005, 0.01, 0.015, 0.025)), "r_out": ("distance", (0.03, 0.045, 0.06, 0.08))}

@@ -10,13 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from shared.hands import HandKinematics, load_hand, load_hand_config
-from shared.hands.propose import propose, write_folder
-from shared.hands.tree import TipKinematics
-from shared.hands.tree_kernel import tip_jacobian
-from shared.human.motions import tip_to_tip
-from shared.mapping import Mapper, MappingSession, resolve_parameters
-from shared.mapping.hybrid_kernel import blend
+from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+from shared.algorithms.mapping.hybrid_kernel import blend
+from shared.models.hands import HandKinematics, load_hand, load_hand_config
+from shared.models.hands.propose import propose, write_folder
+from shared.models.hands.tree import TipKinematics
+from shared.models.hands.tree_kernel import tip_jacobian
+from shared.models.human.motions import tip_to_tip
 
 SHADOW = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
 BUILTIN = ["paradigmatic", "three_finger", "allegro", "dlr_hit2", "ubhand4"]

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from shared.errors import JointVectorError, ParameterError
-from shared.hands import HandKinematics, load_hand
-from shared.viewer import HandViewer, add_sink_arguments, paths, start_recording
+from shared.apps.viewer import HandViewer, add_sink_arguments, paths, start_recording
+from shared.core.errors import JointVectorError, ParameterError
+from shared.models.hands import HandKinematics, load_hand
 
 T0_NS = 1_760_000_000_000_000_000  # a wall-clock time [ns]
 SECONDS = 3

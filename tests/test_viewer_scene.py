@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from shared.hands import load_hand
-from shared.messages import CommandReceipt, HandJoints, HandState, MappingInfo, ServiceStatus, Stamper
+from shared.algorithms.simulation.scenarios import grasp_object
+from shared.apps.viewer import HandViewer, add_sink_arguments, paths, start_recording
+from shared.apps.viewer.blueprint import VIEW_FOV_Y
+from shared.models.hands import load_hand
 from shared.nodes.metrics import MetricsNode
-from shared.simulation.scenarios import grasp_object
-from shared.transport.keys import Keys
-from shared.viewer import HandViewer, add_sink_arguments, paths, start_recording
-from shared.viewer.blueprint import VIEW_FOV_Y
+from shared.wire.messages import CommandReceipt, HandJoints, HandState, MappingInfo, ServiceStatus, Stamper
+from shared.wire.transport.keys import Keys
 
 T0 = 1_800_000_000_000_000_000  # [ns]
 PERIOD = 2_000_000  # [ns] 500 Hz

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.hands import load_hand
-from shared.mapping import resolve_parameters
-from shared.mapping import workspace_build as wb
+from shared.algorithms.mapping import resolve_parameters
+from shared.algorithms.mapping import workspace_build as wb
+from shared.models.hands import load_hand
 
 
 def _params(hand, **over):

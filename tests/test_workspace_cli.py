@@ -15,7 +15,7 @@ pytestmark = pytest.mark.graph  # the CLI as a subprocess
 def handmap(cache, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "HANDMAP_CACHE_DIR": str(cache)}
     return subprocess.run(
-        [sys.executable, "-m", "shared.cli.main", *args], capture_output=True, text=True, timeout=300, env=env
+        [sys.executable, "-m", "shared.apps.cli.main", *args], capture_output=True, text=True, timeout=300, env=env
     )
 
 

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from shared.messages import Stamper
 from shared.nodes.source import PHTransforms, SourceConfig, SourceNode
+from shared.wire.messages import Stamper
 
 
 def run(rate_hz: float, frames: int, with_tf: bool) -> tuple[np.ndarray, list[int]]:

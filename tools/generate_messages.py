@@ -1,4 +1,4 @@
-"""Regenerate shared/messages/handmap_pb2.py(.pyi) from handmap.proto with the protoc bundled in grpcio-tools.
+"""Regenerate shared/wire/messages/handmap_pb2.py(.pyi) from handmap.proto with the protoc bundled in grpcio-tools.
 
 The generated files are committed so that users need no compiler; tests/test_messages.py fails when they are
 stale. `generate(out_dir)` is what that test calls, into a temporary folder.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-MESSAGES = Path(__file__).resolve().parents[1] / "shared" / "messages"
+MESSAGES = Path(__file__).resolve().parents[1] / "shared" / "wire" / "messages"
 PROTO = "handmap.proto"
 
 

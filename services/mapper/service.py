@@ -10,13 +10,13 @@ from collections.abc import Mapping
 
 import zenoh
 
-from shared.errors import MessageError
-from shared.hands.registry import load_config
-from shared.messages import Control, HandJoints, decode
+from shared.core.errors import MessageError
+from shared.core.hand_rates import checked_rate, hand_rates_from
+from shared.models.hands.registry import load_config
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
-from shared.runtime.hand_rates import checked_rate, hand_rates_from
 from shared.runtime.service import ServiceContext
-from shared.transport.channels import Newest, Outlet
+from shared.wire.messages import Control, HandJoints, decode
+from shared.wire.transport.channels import Newest, Outlet
 
 # PH frames waiting to be mapped, at most, mapped oldest first unless outdated (`MapperNode.outdated`); a frame
 # pushed out of them is superseded (skipped, counted). Keeping only the newest left 3-5 % of a 1 kHz session's

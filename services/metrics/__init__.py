@@ -2,7 +2,7 @@
 
 Computes per-stage latency (from the stamps the messages carry), achieved rate and period jitter per stream,
 drops from sequence gaps, rejected inputs (from the services' status) and the mapping's quality per finger
-(`shared/metrics/session.py`). It is the only process that talks to Rerun: the PH and TH hands animated by the
+(`shared/nodes/figures/session.py`). It is the only process that talks to Rerun: the PH and TH hands animated by the
 streamed joints, fingertip targets, gains k, latencies and rates, on the messages' own timestamps. At the end it
 writes summary.json beside the recording.
 """

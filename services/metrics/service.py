@@ -9,12 +9,12 @@ import os
 import time
 from pathlib import Path
 
-from shared.errors import HandmapError
+from shared.core.errors import HandmapError
+from shared.core.hand_rates import hand_rates_from
 from shared.nodes.metrics import MetricsNode
-from shared.recording.folders import session_folder
-from shared.runtime.hand_rates import hand_rates_from
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
+from shared.wire.recording.folders import session_folder
 
 # Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
 # index (its footer's manifest: a row per chunk in a column per component type the recording has, the hands' meshes
@@ -63,7 +63,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         nonlocal rrd
         if args.no_viewer:
             return
-        from shared.viewer.sinks import open_session_viewer
+        from shared.apps.viewer.sinks import open_session_viewer
 
         sink = argparse.Namespace(
             connect=args.rerun_connect, serve=args.serve, url=args.url, save=args.save, stdout=args.stdout

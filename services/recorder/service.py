@@ -11,10 +11,10 @@ from pathlib import Path
 
 from shared import __version__
 from shared.nodes.recorder import RecorderNode
-from shared.recording.folders import RUN_FILE, session_folder
-from shared.recording.stack import versions
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
+from shared.wire.recording.folders import RUN_FILE, session_folder
+from shared.wire.recording.stack import versions
 
 
 def metadata(args: argparse.Namespace, session: str, out: Path) -> dict[str, dict[str, str]]:

@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.messages.transforms import TF_RATE_HZ
 from shared.runtime.service import (
     add_common_arguments,
     add_cpu_latency_argument,
     add_mode_argument,
     add_stale_argument,
 )
+from shared.wire.messages.transforms import TF_RATE_HZ
 
 NAME = "sim"
 
@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--phase-lead-us",
         type=float,
         default=float(env("HANDMAP_PHASE_LEAD_US", "150")),
-        help="tick this long after the commands' usual arrival (PhaseLock in shared/runtime/pacing.py); "
+        help="tick this long after the commands' usual arrival (PhaseLock in shared/core/pacing.py); "
         "negative: the ticks keep the phase they start with [%(default)s, env HANDMAP_PHASE_LEAD_US]",
     )
     add_cpu_latency_argument(parser)

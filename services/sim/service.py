@@ -7,15 +7,15 @@ import os
 import time
 from collections.abc import Mapping
 
-from shared.errors import ParameterError
-from shared.hands.registry import load_config
-from shared.messages import Control, JointCommand
-from shared.messages.transforms import HandTransforms
+from shared.core.errors import ParameterError
+from shared.core.hand_rates import checked_rate, hand_rates_from
+from shared.core.pacing import Ticker
+from shared.models.hands.registry import load_config
 from shared.nodes.sim import SimConfig, SimNode
-from shared.runtime.hand_rates import checked_rate, hand_rates_from
-from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
-from shared.transport.channels import Outlet
+from shared.wire.messages import Control, JointCommand
+from shared.wire.messages.transforms import HandTransforms
+from shared.wire.transport.channels import Outlet
 
 
 def command_rate(args: argparse.Namespace, environ: Mapping[str, str]) -> float | None:

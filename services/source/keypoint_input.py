@@ -16,14 +16,14 @@ import time
 import numpy as np
 
 from services.source.ph_out import PHOut
-from shared.hands import load_hand
-from shared.human.input_sources import FrameSource, InputSpec, check_input, open_input, parse_input
-from shared.human.keypoint_files import load_keypoints
-from shared.human.pinch import calibrate_contact
-from shared.messages import Control, HandKeypoints
+from shared.algorithms.fitting.pinch import calibrate_contact
+from shared.models.hands import load_hand
+from shared.models.human.input_sources import FrameSource, InputSpec, check_input, open_input, parse_input
+from shared.models.human.keypoint_files import load_keypoints
 from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
 from shared.runtime.service import ServiceContext
-from shared.transport.channels import Outlet
+from shared.wire.messages import Control, HandKeypoints
+from shared.wire.transport.channels import Outlet
 
 PLAYBACK_POLL_S = 0.1  # [s] how often an input that has played (or is paused) looks for a new play request
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from shared.hands import HandKinematics
-from shared.messages import HandJoints
+from shared.models.hands import HandKinematics
 from shared.nodes.source import PHTransforms
 from shared.runtime.service import ServiceContext
-from shared.transport.channels import Outlet
+from shared.wire.messages import HandJoints
+from shared.wire.transport.channels import Outlet
 
 
 class PHOut:

@@ -9,13 +9,13 @@ import time
 from pathlib import Path
 
 from services.source.ph_out import PHOut
-from shared.errors import ParameterError
-from shared.hands import load_hand
-from shared.messages import Control, HandJoints, HandState
+from shared.core.errors import ParameterError
+from shared.core.pacing import Ticker
+from shared.models.hands import load_hand
 from shared.nodes.source import SourceConfig, SourceNode
-from shared.recording.reader import iter_recorded
-from shared.runtime.pacing import Ticker
 from shared.runtime.service import ServiceContext
+from shared.wire.messages import Control, HandJoints, HandState
+from shared.wire.recording.reader import iter_recorded
 
 
 def config_from(args: argparse.Namespace) -> SourceConfig:

@@ -6,7 +6,7 @@ import logging
 import threading
 from collections import Counter
 
-from shared.errors import MessageError
+from shared.core.errors import MessageError
 
 
 class Rejections:

@@ -19,8 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.hands import HandConfig, HandKinematics
-from shared.messages import HandState
+from shared.models.hands import HandConfig, HandKinematics
+from shared.wire.messages import HandState
 
 
 def object_touches(state: HandState, target: HandConfig) -> set[str]:

@@ -21,16 +21,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.errors import MessageError, ParameterError
-from shared.human.filters import OneEuroFilter
-from shared.human.fit import KeypointFitter
-from shared.human.keypoint_checks import check_points, check_side, check_time
-from shared.human.layouts import LAYOUTS, MEDIAPIPE21, point_count
-from shared.human.palm import mirror, to_palm
-from shared.human.pinch import DEFAULT_CONTACT
-from shared.messages import Control, HandJoints, HandKeypoints, KeypointFit
-from shared.metrics.keypoint_input import FitFigures
+from shared.algorithms.fitting.filters import OneEuroFilter
+from shared.algorithms.fitting.fit import KeypointFitter
+from shared.algorithms.fitting.pinch import DEFAULT_CONTACT
+from shared.core.errors import MessageError, ParameterError
+from shared.models.human.keypoint_checks import check_points, check_side, check_time
+from shared.models.human.layouts import LAYOUTS, MEDIAPIPE21, point_count
+from shared.models.human.palm import mirror, to_palm
 from shared.nodes.base import Rejections
+from shared.nodes.figures.keypoint_input import FitFigures
+from shared.wire.messages import Control, HandJoints, HandKeypoints, KeypointFit
 
 PRIMARY = "paradigmatic"
 
@@ -40,9 +40,9 @@ class KeypointConfig:
     """side: the person's hand when a frame does not say ("left" is mirrored onto the right PH); input: what
     feeds the source ("file", "video", "camera", "zenoh"), for the records; filter: One-Euro filter the points
     before the fit, with min_cutoff [Hz], beta [s/m], d_cutoff [Hz]; contact_distance [m]: a person's
-    thumb–finger tip distance at or below this is a touch (`shared.human.pinch`), one for every finger or four
-    (index, middle, ring, little: a person's calibration, `pinch.calibrate_contact`); paused: fit nothing until a
-    START control message."""
+    thumb–finger tip distance at or below this is a touch (`shared.algorithms.fitting.pinch`), one for every finger
+    or four (index, middle, ring, little: a person's calibration, `pinch.calibrate_contact`); paused: fit nothing
+    until a START control message."""
 
     side: str = "right"
     input: str = "zenoh"

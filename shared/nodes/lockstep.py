@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from shared.messages import HandJoints, HandState, JointCommand, MappingInfo, Stamper
 from shared.nodes.mapper import MapperNode
 from shared.nodes.sim import SimNode
 from shared.nodes.source import SourceNode
+from shared.wire.messages import HandJoints, HandState, JointCommand, MappingInfo, Stamper
 
 
 class Step(NamedTuple):

@@ -10,13 +10,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-from shared.errors import HandmapError, MessageError
-from shared.mapping import build_mapper
-from shared.mapping.mapper import Mapper, MappingResult, MappingSession
-from shared.messages import Control, HandJoints, JointCommand, MappingInfo
-from shared.messages.checks import FrameCheck
+from shared.algorithms.mapping import build_mapper
+from shared.algorithms.mapping.mapper import Mapper, MappingResult, MappingSession
+from shared.core.errors import HandmapError, MessageError
+from shared.core.pacing import StampRate
 from shared.nodes.base import Rejections
-from shared.runtime.pacing import StampRate
+from shared.wire.messages import Control, HandJoints, JointCommand, MappingInfo
+from shared.wire.messages.checks import FrameCheck
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
 # A frame with a newer one waiting behind it is mapped only if it was published at most BACKLOG_PERIODS frame

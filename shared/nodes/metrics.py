@@ -7,12 +7,12 @@ import logging
 
 import numpy as np
 
-from shared.errors import HandmapError, MessageError
-from shared.human.fit import FITTED_POINTS
-from shared.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
-from shared.metrics.session import SessionMetrics
+from shared.algorithms.fitting.fit import FITTED_POINTS
+from shared.core.errors import HandmapError, MessageError
 from shared.nodes.base import Rejections
-from shared.transport.keys import Keys
+from shared.nodes.figures.session import SessionMetrics
+from shared.wire.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
+from shared.wire.transport.keys import Keys
 
 RATE_LOG_PERIOD_NS = 1_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): 1 Hz
 RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
@@ -21,7 +21,7 @@ RATE_RETRY_NS = 100_000_000  # no stream with two samples yet: the rates are tri
 
 def hand_locations(hands: list[str]) -> dict[str, str]:
     """name (as hand.toml gives it, as the messages carry it) -> where the hand is, for hands given by location."""
-    from shared.hands.registry import load_config
+    from shared.models.hands.registry import load_config
 
     out = {}
     for location in hands:
@@ -36,7 +36,7 @@ class MetricsNode:
     """`on_message(key, payload, received_ns)` for each message in arrival order (or `on_batch` for a stream's run
     of them); `summary(files)` at the end.
 
-    `viewer` (a `shared.viewer.HandViewer`, or None for figures only) may be attached once it is open."""
+    `viewer` (a `shared.apps.viewer.HandViewer`, or None for figures only) may be attached once it is open."""
 
     def __init__(
         self,
@@ -155,7 +155,7 @@ class MetricsNode:
         """The scenario's object where each target hand's simulator places it (`SimNode.place`, the same
         `grasp_object`), from the first primary frame of the scenario on. The first placement of a scenario costs
         up to a second (then cached); a hand the placement fails for shows none."""
-        from shared.simulation.scenarios import grasp_object
+        from shared.algorithms.simulation.scenarios import grasp_object
 
         self._scenario = scenario
         for hand in self.viewer.hand_names:

@@ -16,11 +16,11 @@ import logging
 import os
 from pathlib import Path
 
-from shared.errors import MessageError
-from shared.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
+from shared.core.errors import MessageError
 from shared.nodes.base import Rejections
-from shared.recording.writer import SessionWriter
-from shared.transport.keys import Keys, th_stream
+from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
+from shared.wire.recording.writer import SessionWriter
+from shared.wire.transport.keys import Keys, th_stream
 
 JOINT_NAMES_RECORD = "joint_names/{hand}"  # MCAP metadata record name
 MAPPER_OUTPUTS = ("command", "mapping")  # a target hand's streams that only a mapped frame makes
@@ -118,7 +118,7 @@ class RecorderNode:
         self.named.add(hand)
         if not names:
             try:
-                from shared.hands import load_hand
+                from shared.models.hands import load_hand
 
                 names = list(load_hand(hand).joint_names)
             except Exception as exc:  # a hand given by path this process cannot find: the file goes on without

@@ -11,15 +11,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.errors import MessageError
-from shared.hands import HandKinematics, load_hand
-from shared.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
-from shared.messages.checks import SequenceCheck
-from shared.messages.transforms import TF_RATE_HZ
+from shared.algorithms.simulation import SimulatedHand, SimulationSettings
+from shared.algorithms.simulation.scenarios import GraspObject, grasp_object
+from shared.core.errors import MessageError
+from shared.core.pacing import PhaseLock, Schedule, StampRate
+from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.base import Rejections
-from shared.runtime.pacing import PhaseLock, Schedule, StampRate
-from shared.simulation import SimulatedHand, SimulationSettings
-from shared.simulation.scenarios import GraspObject, grasp_object
+from shared.wire.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
+from shared.wire.messages.checks import SequenceCheck
+from shared.wire.messages.transforms import TF_RATE_HZ
 
 LIMIT_TOLERANCE = 1e-9  # [rad] a command this far outside a limit is rounding, not an error
 

@@ -9,15 +9,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared.errors import HandmapError, MessageError, ParameterError
-from shared.hands import HandConfig, HandKinematics, load_hand
-from shared.hands.kinematics import LinkPoses
-from shared.human.motions import MOTIONS, Motion, make_motion
-from shared.messages import Control, HandJoints, HandState
-from shared.messages.transforms import TF_RATE_HZ, HandTransforms
+from shared.core.errors import HandmapError, MessageError, ParameterError
+from shared.core.pacing import StampRate
+from shared.models.hands import HandConfig, HandKinematics, load_hand
+from shared.models.hands.kinematics import LinkPoses
+from shared.models.human.motions import MOTIONS, Motion, make_motion
 from shared.nodes.base import Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
-from shared.runtime.pacing import StampRate
+from shared.wire.messages import Control, HandJoints, HandState
+from shared.wire.messages.transforms import TF_RATE_HZ, HandTransforms
 
 MAX_RATE_HZ = 2000.0
 PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>

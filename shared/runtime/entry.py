@@ -20,7 +20,7 @@ from types import ModuleType
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from shared.errors import HandmapError  # noqa: E402
+from shared.core.errors import HandmapError  # noqa: E402
 
 STACKS_SIGNAL = signal.SIGUSR1
 LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"

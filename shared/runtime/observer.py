@@ -21,10 +21,10 @@ from collections.abc import Callable
 
 import zenoh
 
-from shared.errors import MessageError
+from shared.core.errors import MessageError
 from shared.nodes.base import Rejections
-from shared.transport.channels import BATCH_PERIOD_NS, unbatch
-from shared.transport.keys import unbatched_key
+from shared.wire.transport.channels import BATCH_PERIOD_NS, unbatch
+from shared.wire.transport.keys import unbatched_key
 
 _STOP = object()
 # [s] The worker wakes this often to take what has arrived: 50 Hz, what a viewer shows (30-60 Hz). Waking every

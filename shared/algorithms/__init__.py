@@ -1,0 +1,1 @@
+"""What handmap computes from the models: the mapping, the keypoint fit, the simulation, the figures."""

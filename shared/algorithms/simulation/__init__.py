@@ -1,0 +1,5 @@
+"""The target hand in PyBullet (`SimulatedHand`) and the objects each scenario places in front of it."""
+
+from shared.algorithms.simulation.hand import Contact, SimulatedHand, SimulationSettings
+
+__all__ = ["Contact", "SimulatedHand", "SimulationSettings"]

@@ -1,0 +1,199 @@
+"""`handmap bench ...`: benchmarks that print numbers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from shared.algorithms.mapping import MODES
+from shared.runtime import cpu_latency
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit")
+    bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
+    p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
+    p.add_argument("--hand", required=True, help="target hand name or folder")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--frames", type=int, default=5000, help="frames over the motion (default 5000)")
+    p.add_argument(
+        "--rate", type=float, help="stamp frames this many per second and apply the velocity limit (sets --frames)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_mapper)
+
+    p = bsub.add_parser(
+        "pipeline",
+        help="run the real graph at a fixed rate: per-stage latency, rates, drops, and the bare Zenoh floor",
+    )
+    p.add_argument("--hand", action="append", required=True, help="target hand (repeat for several hands)")
+    p.add_argument("--rate", type=float, default=1000.0, help="source rate [Hz] (default 1000)")
+    p.add_argument("--seconds", type=float, default=10.0, help="measured duration [s] (default 10)")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--scenario", default="tip_to_tip", help="source scenario (default tip_to_tip)")
+    p.add_argument("--floor-seconds", type=float, help="duration of the floor measurement [s] (default ≤ 10)")
+    p.add_argument(
+        "--observers", action="store_true", help="run the recorder and the metrics logger too; report their load"
+    )
+    p.add_argument(
+        "--cpu-latency-us",
+        type=int,
+        default=cpu_latency.DEFAULT_US,
+        metavar="US",
+        help="CPU wakeup latency the command path holds (see the services' option); negative: none "
+        f"(default {cpu_latency.DEFAULT_US})",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_pipeline)
+
+    p = bsub.add_parser(
+        "soak",
+        help="the whole graph (recorder, metrics) for minutes: drops, latency over time, rejections, memory",
+    )
+    p.add_argument("--minutes", type=float, default=10.0, help="measured duration [min] (default 10)")
+    p.add_argument("--hand", action="append", help="target hand (repeatable; default allegro)")
+    p.add_argument("--rate", type=float, default=1000.0, help="source rate [Hz] (default 1000)")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--window", type=float, default=30.0, help="latency window [s] (default 30)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_soak)
+
+    p = bsub.add_parser(
+        "fit", help="fit the paradigmatic hand to recorded keypoints or a video: time, residual, jitter, pinches"
+    )
+    p.add_argument("--input", required=True, help="keypoints (.npy, .npz) or a video file")
+    p.add_argument("--input-rate", type=float, help="frame rate [Hz] of a keypoint file without fps or timestamps")
+    p.add_argument("--input-side", choices=("left", "right"), default="right", help="the person's hand (default right)")
+    p.add_argument(
+        "--hand-model", help="MediaPipe hand_landmarker.task for video input (see shared/models/human/video.py)"
+    )
+    p.add_argument("--no-filter", action="store_true", help="fit the raw keypoints (default: One-Euro filtered)")
+    p.add_argument("--repeats", type=int, default=3, help="passes over the clip for the timing (default 3)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_fit)
+
+
+def cmd_soak(args: argparse.Namespace) -> int:
+    from shared.apps.bench.soak import run
+
+    if not args.minutes > 0 or not 0 < args.rate <= 2000 or not args.window > 0:
+        raise SystemExit("handmap bench soak: expected --minutes > 0, 0 < --rate ≤ 2000 and --window > 0")
+    out = run(args.hand or ["allegro"], args.minutes, args.rate, args.mode, args.window, progress=not args.json)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    from shared.algorithms.figures.overload import warning_line
+
+    if line := warning_line(out["overload"]):
+        print(line)
+    print(f"soak {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['minutes']:g} min")
+    print(f"  drops on reliable streams: {out['drops_reliable']}  (by stream: {out['drops_by_stream']})")
+    print(f"  rejected inputs: {out['rejected']}   restarts: {out['restarts'] or 'none'}")
+    o = out["overload"]
+    for name, r in o["streams"].items():
+        print(f"  {name:<24} requested {r['requested']:g} Hz, achieved {r['achieved']:.1f} Hz")
+    print(f"  superseded PH frames: {o['superseded_frames']}; stale holds: {o['stale_holds']}", end="")
+    print(f"; late source ticks: {o['late_source_ticks']}")
+    print(f"  CPU [% of a core]: {', '.join(f'{n} {c:.0f} %' for n, c in out['cpu_percent'].items())}")
+    e = out["latency_us"].get("end_to_end", {})
+    print(f"  end to end over the run [µs]: p50 {e.get('p50', 0):.0f}  p99 {e.get('p99', 0):.0f}", end="")
+    print(f"  max {e.get('max', 0):.0f}")
+    print("  memory [MiB]        start      end   growth")
+    for name, m in out["memory_mb"].items():
+        print(f"    {name:<16} {m['start']:8.1f} {m['end']:8.1f} {m['growth_percent']:7.2f} %")
+    return 0
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    from shared.apps.bench.fit import run
+
+    if args.repeats < 1:
+        raise SystemExit("handmap bench fit: --repeats must be at least 1")
+    out = run(args.input, args.input_rate, args.input_side, args.hand_model, not args.no_filter, args.repeats)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    f, r, j = out["fit_us"], out["residual_mm"], out["jitter"]
+    print(f"{out['input']}: {out['frames']} frames at {out['rate_hz']:g} Hz, rejected {out['rejected'] or 'none'}")
+    c = out["fit_cpu_us"]
+    print(f"  fit per frame [µs]: median {f['median']:.0f}  p99 {f['p99']:.0f}", end="")
+    print(f"  (load average {out['load_avg'][0]:.1f})")
+    print(f"  fit CPU time per frame [µs]: median {c['median']:.0f}  p99 {c['p99']:.0f}")
+    print(f"  residual [mm]: median {r['median']:.1f}  p99 {r['p99']:.1f}  max {r['max']:.1f}")
+    print(f"  jitter on still stretches [mm]: raw {j['raw_mm']:.2f}  filtered {j['filtered_mm']:.2f}", end="")
+    print(f"   filter lag {out['lag_ms']:.1f} ms")
+    for finger, p in out["pinch"].items():
+        print(f"  {finger:<7} thumb distance min [mm]: person {p['human_min_mm']:.1f}  PH {p['ph_min_mm']:.1f}")
+    if "video" in out:
+        v = out["video"]
+        print(f"  MediaPipe: {v['detected']}/{v['frames']} frames with a hand, ", end="")
+        print(f"{v['detect_ms']['median']:.1f} ms a frame")
+    return 0
+
+
+def cmd_mapper(args: argparse.Namespace) -> int:
+    from shared.apps.bench.mapper import run
+
+    if args.frames < 2:
+        raise SystemExit("handmap bench mapper: --frames must be at least 2")
+    if args.rate is not None and not 0 < args.rate <= 10000:
+        raise SystemExit("handmap bench mapper: expected 0 < --rate ≤ 10000")
+    out = run(args.hand, args.mode, args.frames, rate=args.rate)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    c = out["compute_us"]
+    print(f"{out['hand']} / {out['mode']}: {out['frames']} frames")
+    print(f"  compute per frame [µs]: median {c['median']:.1f}  p99 {c['p99']:.1f}  max {c['max']:.1f}")
+    print(f"  contact gap while PH tips touch [mm]: {out['contact_gap_mm']}")
+    print(f"  joint phase error max [rad]: {out['joint_phase_error_max_rad']:.3g}")
+    print(f"  largest joint step between frames [rad]: {out['max_joint_step_rad']:.4f}")
+    return 0
+
+
+def cmd_pipeline(args: argparse.Namespace) -> int:
+    from shared.apps.bench.pipeline import run
+
+    if not 0 < args.rate <= 2000 or not args.seconds > 0:
+        raise SystemExit("handmap bench pipeline: expected 0 < --rate ≤ 2000 and --seconds > 0")
+    out = run(
+        args.hand,
+        args.rate,
+        args.seconds,
+        args.mode,
+        args.scenario,
+        args.floor_seconds,
+        args.observers,
+        args.cpu_latency_us,
+    )
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    from shared.algorithms.figures.overload import warning_line
+
+    if line := warning_line(out["overload"]):
+        print(line)
+    f = out["floor_two_hop_us"]
+    print(f"pipeline {', '.join(out['hands'])} at {out['rate_hz']:g} Hz for {out['seconds']:g} s")
+    print("  latency [µs]            p50      p99")
+    for stage, v in out["stages_us"].items():
+        print(f"    {stage:<18} {v['p50']:8.0f} {v['p99']:8.0f}")
+    print(f"    {'floor (2-hop relay)':<18} {f['p50']:8.0f} {f['p99']:8.0f}")
+    e = out["end_to_end_us"]
+    print(f"  end to end max {e['max']:.0f} µs; ratio_p50 (end to end / (floor + compute)): {out['ratio_p50']:.2f}")
+    q = out["queueing"]
+    print(
+        f"  PH frames that waited for the mapper: {100 * q['share']:.1f} %; source_to_mapper of the others: "
+        f"p50 {q['source_to_mapper_unqueued_us']['p50']:.0f} µs (superseded: {out['superseded_frames']})"
+    )
+    for stream, hz in out["achieved_hz"].items():
+        print(f"  {stream:<24} {hz:8.1f} Hz")
+    dropped = {s: n for s, n in out["drops_by_stream"].items() if n}
+    print(f"  drops: {out['drops']}" + (f" ({', '.join(f'{s} {n}' for s, n in dropped.items())})" if dropped else ""))
+    o = out["overload"]
+    print(f"  stale holds: {o['stale_holds'] or 0}; late source ticks: {o['late_source_ticks']}")
+    cpu = ", ".join(f"{name} {share:.0f} %" for name, share in out["cpu_percent"].items())
+    print(f"  CPU [% of a core]: {cpu}; CPU wakeup latency: {out['cpu_latency']}")
+    for name, counters in out.get("observers", {}).items():
+        print(f"  {name}: {counters}")
+    return 0

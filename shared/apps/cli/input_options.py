@@ -1,0 +1,72 @@
+"""The keypoint-input options of `handmap run` and `handmap up`: the source's `--input` family, checked here up
+front (a missing file, no mediapipe, no hand model fail before any process starts) and handed to the source as
+compose variables (HANDMAP_INPUT, HANDMAP_INPUT_SIDE, HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER,
+HANDMAP_HAND_MODEL, HANDMAP_PINCH_CALIBRATION)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from shared.core.errors import HandmapError
+
+
+def add_input_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("keypoint input", "a person's hand instead of the glove emulator")
+    group.add_argument(
+        "--input",
+        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh",
+        help="fit a person's hand keypoints from a file, a video or a camera (MediaPipe: pip install -e "
+        '".[video]"), or from HandKeypoints other processes publish on ph/keypoints (zenoh)',
+    )
+    group.add_argument("--input-side", choices=("left", "right"), help="the person's hand [right]")
+    group.add_argument("--input-rate", type=float, metavar="HZ", help="rate of a keypoint file without fps [Hz]")
+    group.add_argument("--hand-model", metavar="PATH", help="MediaPipe hand_landmarker.task [env HANDMAP_HAND_MODEL]")
+    group.add_argument(
+        "--filter",
+        action=argparse.BooleanOptionalAction,
+        help="One-Euro filter the keypoints [on for video and camera, off for files and zenoh]",
+    )
+    group.add_argument(
+        "--pinch-calibration",
+        metavar="FILE.npy|FILE.npz",
+        help="keypoints of the person touching the thumb to each finger once: per-finger contact distances",
+    )
+
+
+def check_input_options(args: argparse.Namespace):
+    """The parsed `--input` (an `InputSpec`, None without one), checked; paths made absolute, since the services
+    run in the compose file's folder."""
+    from shared.models.human.input_sources import check_input, parse_input
+
+    if not args.input:
+        for option in ("input_side", "input_rate", "hand_model", "filter", "pinch_calibration"):
+            if getattr(args, option) is not None:
+                raise HandmapError(f"--{option.replace('_', '-')} needs --input")
+        return None
+    spec = parse_input(args.input)
+    if spec.kind in ("file", "video"):
+        args.input = str(Path(spec.path).resolve())
+        spec = parse_input(args.input)
+    if args.hand_model:
+        args.hand_model = str(Path(args.hand_model).resolve())
+    check_input(spec, args.input_rate, args.hand_model)
+    if args.pinch_calibration:
+        from shared.models.human.keypoint_files import load_keypoints
+
+        args.pinch_calibration = str(Path(args.pinch_calibration).resolve())
+        load_keypoints(args.pinch_calibration)  # a file that does not load fails here, naming what is wrong
+    return spec
+
+
+def input_settings(args: argparse.Namespace) -> dict[str, str]:
+    """The compose variables of the given input options."""
+    values = {
+        "HANDMAP_INPUT": args.input,
+        "HANDMAP_INPUT_SIDE": args.input_side,
+        "HANDMAP_INPUT_RATE": args.input_rate,
+        "HANDMAP_HAND_MODEL": args.hand_model,
+        "HANDMAP_INPUT_FILTER": None if args.filter is None else ("on" if args.filter else "off"),
+        "HANDMAP_PINCH_CALIBRATION": args.pinch_calibration,
+    }
+    return {k: str(v) for k, v in values.items() if v is not None}

@@ -1,0 +1,145 @@
+"""`handmap up`: the service graph of compose.yaml as local processes, until Ctrl-C (or --seconds)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+from pathlib import Path
+
+from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+
+
+def add_graph_arguments(
+    parser: argparse.ArgumentParser, session_default: str = "default", port_default: str = "7447"
+) -> None:
+    """Options shared by the commands that bring the graph up (up, run); the defaults as the command applies them
+    when neither the option nor its environment variable is set."""
+    parser.add_argument("--file", type=Path, help="compose file [./compose.yaml, else the package's]")
+    parser.add_argument("--session", help=f"session name [env HANDMAP_SESSION, else {session_default}]")
+    parser.add_argument(
+        "--router-port", type=int, help=f"router port on 127.0.0.1 [env HANDMAP_ROUTER_PORT, else {port_default}]"
+    )
+
+
+def add_hand_rate_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--hand-rate",
+        action="append",
+        default=[],
+        metavar="HAND=HZ",
+        help="map HAND at most HZ frames a second, chosen by their stamps (repeatable) [every frame]",
+    )
+
+
+def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, str]:
+    """`--hand-rate` items (none given: HANDMAP_HAND_RATES's, which the services would see anyway) as the
+    graph's HANDMAP_HAND_RATES, keyed by the hands' config names; each hand must be a target hand and, when
+    `hands` are given, one of them."""
+    from shared.core.errors import HandmapError
+    from shared.core.hand_rates import HAND_RATES_ENV, format_hand_rates, parse_hand_rates
+    from shared.models.hands.registry import load_config
+
+    where = "--hand-rate" if items else HAND_RATES_ENV
+    rates = parse_hand_rates(items or os.environ.get(HAND_RATES_ENV, "").split(","), where)
+    if not rates:
+        return {}
+    running = None if hands is None else {load_config(h).name for h in hands}
+    named = {}
+    for hand, rate in rates.items():
+        name = load_config(hand).name
+        if running is not None and name not in running:
+            raise HandmapError(f"{where} {hand}={rate:g}: {hand} is not one of the --hand options")
+        named[name] = rate
+    return {HAND_RATES_ENV: format_hand_rates(named)}
+
+
+def check_graph_options(
+    hands: list[str] | None, mode: str | None, scenario: str | None, rate: float | None, seconds: float | None
+) -> None:
+    """The graph's options, checked before anything starts (a bad one would only show as a service that exits
+    while the others start); None: not given, the default applies."""
+    from shared.algorithms.mapping.parameters import MODES
+    from shared.core.errors import HandmapError
+    from shared.models.hands import load_hand
+    from shared.models.human.motions import MOTIONS
+
+    if mode is not None and mode not in MODES:
+        raise HandmapError(f"--mode {mode!r}: expected one of {', '.join(MODES)}")
+    if scenario is not None and scenario not in MOTIONS:
+        raise HandmapError(f"--scenario {scenario!r}: expected one of {', '.join(MOTIONS)}")
+    if rate is not None and not 0 < rate <= 2000:
+        raise HandmapError(f"--rate {rate}: expected 0 < rate ≤ 2000 Hz")
+    if seconds is not None and not seconds > 0:
+        raise HandmapError(f"--seconds {seconds}: expected a positive duration")
+    named: dict[str, str] = {}
+    for hand in hands or []:
+        kin = load_hand(hand)  # by name (built-in or on HANDMAP_HANDS_PATH) or by path
+        if kin.config.role != "target":
+            raise HandmapError(f"--hand {hand}: not a target hand")
+        if named.setdefault(kin.name, hand) != hand:
+            raise HandmapError(
+                f"--hand {named[kin.name]} and --hand {hand} are both named {kin.name!r} (hand.toml `name`): their "
+                "services would share one command stream; give one of them another name"
+            )
+
+
+def graph_settings(args: argparse.Namespace, **more: object) -> dict[str, str]:
+    """Compose interpolation variables from the options that were given."""
+    values = {
+        "HANDMAP_SESSION": getattr(args, "session", None),
+        "HANDMAP_ROUTER_PORT": getattr(args, "router_port", None),
+        **{f"HANDMAP_{k.upper()}": v for k, v in more.items()},
+    }
+    return {k: str(v) for k, v in values.items() if v is not None}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "up",
+        help="run the service graph locally (from compose.yaml)",
+        description="Start compose.yaml's services as local processes on loopback; Ctrl-C stops them.",
+    )
+    add_graph_arguments(parser)
+    parser.add_argument("services", nargs="*", metavar="SERVICE", help="only these services (and their dependencies)")
+    parser.add_argument("--hand", action="append", help="target hands to run (repeatable) [compose default: allegro]")
+    parser.add_argument("--profile", action="append", help="compose profiles to enable, e.g. all-hands")
+    parser.add_argument("--scenario", help="source scenario [env HANDMAP_SCENARIO, tip_to_tip]")
+    parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
+    parser.add_argument("--mode", help="mapping mode [env HANDMAP_MODE, workspace]")
+    parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    add_hand_rate_argument(parser)
+    add_input_options(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shared.apps.launch.graph import Graph
+    from shared.runtime.signals import stop_on_signals
+    from shared.wire.recording.folders import session_folder
+
+    check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
+    check_input_options(args)
+    settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
+    settings.update(input_settings(args))
+    settings.update(hand_rate_settings(args.hand_rate, args.hand))
+    if not os.environ.get("HANDMAP_OUT_DIR"):
+        # One folder for the session, chosen once: the recorder and the metrics logger, each picking its own
+        # from the time it starts, could pick two.
+        session = settings.get("HANDMAP_SESSION") or os.environ.get("HANDMAP_SESSION") or "default"
+        settings["HANDMAP_OUT_DIR"] = str(session_folder(session).resolve())
+    stop = threading.Event()
+    stop_on_signals(stop)
+    graph = Graph(
+        compose_file=args.file, hands=args.hand, profiles=args.profile, services=args.services, settings=settings
+    )
+    with graph:
+        names = ", ".join(s.name for s in graph.specs)
+        out = settings.get("HANDMAP_OUT_DIR") or os.environ["HANDMAP_OUT_DIR"]
+        print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
+        print(f"handmap up: recording to {out}", flush=True)
+        stop.wait(args.seconds)
+    codes = graph.exit_codes
+    bad = {n: c for n, c in codes.items() if c not in (0, None)}
+    print(f"handmap up: stopped ({'all exited 0' if not bad else f'non-zero exits: {bad}'})", flush=True)
+    return 0 if not bad else 1

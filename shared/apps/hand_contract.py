@@ -1,0 +1,305 @@
+"""`handmap hands check`: the whole hand-folder contract of hands/README.md on any folder, item by item.
+
+Each item is PASS, WARN or FAIL. FAIL is what cannot work (the folder does not load in Pinocchio or the simulator,
+a motor without force, a joint map naming no primary joint); WARN is what works but less well (a joint-map entry
+that moves its tip against or across its primary joint's motion), what the simulator patches itself (missing or
+implausible inertials, fingertips without collision geometry), or a convention the mapper's figures rely on.
+The reach and tip-to-tip items report, per finger, the closest thumb–finger tip distance the kinematics allow
+and the one a short tip-to-tip mapping reaches.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from shared.core.errors import HandmapError
+from shared.models.hands.config import load_hand_config
+from shared.models.hands.kinematics import HandKinematics
+from shared.models.hands.urdf_tree import UrdfTree, read_tree
+
+PASS, WARN, FAIL = "PASS", "WARN", "FAIL"
+MASS_RANGE = (1e-4, 5.0)  # [kg] a plausible link of a hand
+CONTACT_MARGIN = 2e-3  # [m] tip-to-tip: the mapped gap may exceed the reachable minimum by this
+FRAMES = 2000  # tip-to-tip frames mapped, as `bench mapper --frames 2000` (about 1 s)
+
+
+class CheckItem(NamedTuple):
+    name: str
+    status: str  # PASS, WARN or FAIL
+    detail: str
+    data: dict[str, Any] | None = None  # figures behind the detail, JSON-ready
+
+
+class CheckReport(NamedTuple):
+    folder: Path
+    items: tuple[CheckItem, ...]
+
+    @property
+    def status(self) -> str:
+        statuses = {i.status for i in self.items}
+        return FAIL if FAIL in statuses else WARN if WARN in statuses else PASS
+
+    def item(self, name: str) -> CheckItem:
+        for i in self.items:
+            if i.name == name:
+                return i
+        raise KeyError(name)
+
+    def summary(self) -> dict:
+        return {"folder": str(self.folder), "status": self.status, "items": [i._asdict() for i in self.items]}
+
+
+def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = True) -> CheckReport:
+    """Every item of the contract on `folder`; stops after the first item that leaves nothing to check.
+    `mapping=False` skips the reach and tip-to-tip items (the slow ones, about a second per hand)."""
+    folder = Path(folder)
+    items: list[CheckItem] = []
+
+    def done() -> CheckReport:
+        return CheckReport(folder, tuple(items))
+
+    try:
+        config = load_hand_config(folder)
+        items.append(CheckItem("config", PASS, f"{folder / 'hand.toml'} reads: {len(config.fingers)} fingers"))
+    except HandmapError as exc:
+        items.append(CheckItem("config", FAIL, str(exc)))
+        return done()
+    try:
+        tree = read_tree(config.urdf)
+    except HandmapError as exc:
+        items.append(CheckItem("urdf", FAIL, str(exc)))
+        return done()
+    missing = tree.missing_meshes()
+    items.append(
+        CheckItem("meshes", FAIL, f"mesh file(s) not found: {missing}", {"missing": missing})
+        if missing
+        else CheckItem("meshes", PASS, f"{len({g.mesh for g in tree.meshes()})} mesh files found")
+    )
+    try:
+        hand = HandKinematics(config)
+        items.append(CheckItem("pinocchio", PASS, f"loads: nq {hand.nq}, {len(hand.full_joint_names)} joints"))
+    except HandmapError as exc:
+        items.append(CheckItem("pinocchio", FAIL, str(exc)))
+        return done()
+    items.append(_simulator(hand) if not missing else CheckItem("simulator", FAIL, "not tried: meshes missing"))
+    items.append(_limits(hand))
+    items.append(_inertials(tree))
+    items.append(_tip_collision(tree, hand))
+    items.append(_tip_axes(hand))
+    items.append(_hand_frame(hand))
+    if config.role == "target":
+        items.append(_joint_map(hand, primary))
+        if mapping and items[-1].status != FAIL:
+            items += _mapping(hand, primary)
+    return done()
+
+
+def _simulator(hand: HandKinematics) -> CheckItem:
+    from shared.core.c_output import silenced
+
+    with silenced(1):  # PyBullet prints its build time on import
+        from shared.algorithms.simulation import SimulatedHand
+    try:
+        with SimulatedHand(hand) as sim:
+            sim.reset(hand.neutral())
+            pos, _ = sim.tip_poses()
+            err = float(np.abs(pos - hand.tip_positions(hand.neutral())).max())
+    except HandmapError as exc:
+        return CheckItem("simulator", FAIL, str(exc))
+    status = PASS if err < 1e-5 else WARN
+    return CheckItem(
+        "simulator",
+        status,
+        f"PyBullet loads it; fingertips agree with Pinocchio to {err * 1e3:.4f} mm at the neutral pose"
+        + ("" if status == PASS else " (a tip given by tip_offset: the simulator reports the tip link's origin)"),
+        {"tip_difference_mm": round(err * 1e3, 6)},
+    )
+
+
+def _limits(hand: HandKinematics) -> CheckItem:
+    bad = [j.name for j in hand.urdf.movable if not (j.lower < j.upper and j.effort > 0 and j.velocity > 0)]
+    if bad:
+        return CheckItem(
+            "limits", FAIL, f"joint(s) {bad} need lower < upper, effort > 0 and velocity > 0", {"bad": bad}
+        )
+    return CheckItem("limits", PASS, f"{len(hand.urdf.movable)} revolute joints with limits, effort and velocity")
+
+
+def _inertials(tree: UrdfTree) -> CheckItem:
+    bad = {}
+    for name in tree.moving_links():
+        inertial = tree.links[name].inertial
+        if inertial is None:
+            bad[name] = "no <inertial>"
+            continue
+        m = inertial.moments
+        if not MASS_RANGE[0] < inertial.mass < MASS_RANGE[1]:
+            bad[name] = f"mass {inertial.mass:g} kg"
+        elif m.min() <= 0 or m.max() > m.sum() - m.max() + 1e-15:
+            bad[name] = f"principal moments {np.round(m, 12).tolist()} (positive, triangle inequality)"
+    if bad:
+        return CheckItem(
+            "inertials",
+            WARN,
+            f"implausible inertials (the simulator gives small ones to links it finds implausible): {bad}",
+            {"bad": bad},
+        )
+    return CheckItem("inertials", PASS, f"{len(tree.moving_links())} moving links with plausible inertials")
+
+
+def _tip_collision(tree: UrdfTree, hand: HandKinematics) -> CheckItem:
+    bare = [f.name for f in hand.config.fingers if not tree.links[f.tip].collisions]
+    if bare:
+        return CheckItem(
+            "tip_collision",
+            WARN,
+            f"fingertip link(s) of {bare} have no collision geometry: the simulator adds a sphere at the tip point",
+            {"bare": bare},
+        )
+    return CheckItem("tip_collision", PASS, "every fingertip link has collision geometry")
+
+
+def _last_joint_motion(hand: HandKinematics, q: np.ndarray) -> np.ndarray:
+    """(F, 3) [m/rad] hand frame: each fingertip's motion when its finger's last actuated joint turns."""
+    jac = hand.tip_jacobians(q)
+    return np.array([jac[i, :3, hand.finger_joint_index[f][-1]] for i, f in enumerate(hand.fingers)])
+
+
+def _tip_axes(hand: HandKinematics) -> CheckItem:
+    """x outward along the distal link, z towards the pad (the way the tip moves when the last joint flexes)."""
+    q = hand.neutral()
+    poses = hand.forward(q)
+    motion = _last_joint_motion(hand, q)
+    bad = {}
+    for i, f in enumerate(hand.fingers):
+        chain = hand.chain_points(q, f)
+        outward = chain[-1] - chain[-2]
+        x = hand.config.frame.rotation @ poses.tip_rotation[i][:, 0]  # root frame, as the chain points
+        z = poses.tip_rotation[i][:, 2]
+        m = motion[i]
+        flexes = m if (f == "thumb" or m[2] >= 0) else -m
+        if np.linalg.norm(outward) > 1e-6 and x @ outward <= 0:
+            bad[f] = "tip x points back along the distal link"
+        elif np.linalg.norm(m) > 1e-9 and abs(z @ flexes) < 0.7 * np.linalg.norm(m):
+            bad[f] = "tip z is not the way the last joint moves the tip"
+        elif f != "thumb" and z @ flexes < 0:
+            bad[f] = "tip z points away from the pad"
+    if bad:
+        return CheckItem("tip_axes", WARN, f"fingertip axes off the convention: {bad}", {"bad": bad})
+    return CheckItem("tip_axes", PASS, "fingertip axes: x outward along the distal link, z towards the pad")
+
+
+def _hand_frame(hand: HandKinematics) -> CheckItem:
+    """Raising a finger's last joint moves its tip to +z; the index lies at larger x than the middle."""
+    q0 = hand.neutral()
+    before = hand.tip_positions(q0)
+    q1 = q0.copy()
+    for f in hand.fingers:
+        last = hand.finger_joint_index[f][-1]
+        q1[last] = min(hand.upper[last], q0[last] + 0.3)
+    moved = hand.tip_positions(q1) - before
+    problems = [f"{f} flexes towards -z" for f, dz in zip(hand.fingers, moved[:, 2]) if f != "thumb" and dz <= 0]
+    names = list(hand.fingers)
+    if "index" in names and "middle" in names and before[names.index("index"), 0] <= before[names.index("middle"), 0]:
+        problems.append("the index lies at smaller x than the middle finger")
+    if problems:
+        return CheckItem("hand_frame", WARN, "hand frame off the convention: " + "; ".join(problems))
+    return CheckItem("hand_frame", PASS, "fingers flex towards +z, the index at larger x than the middle")
+
+
+def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
+    """Each entry's tip motion (times its scale) against its primary joint's, at the neutral poses (mid-range for
+    a joint that barely moves its tip at neutral)."""
+    from shared.models.hands.registry import load_hand
+
+    ph = load_hand(primary)
+    cfg = hand.config
+    unknown = {j: e.source for j, e in cfg.joint_map.items() if e.source not in ph.joint_names}
+    if unknown:
+        return CheckItem(
+            "joint_map", FAIL, f"entries name joints the primary hand lacks: {unknown}", {"unknown": unknown}
+        )
+    cos = {}
+    for q_th, q_ph in ((hand.neutral(), ph.neutral()), (hand.mid_range(), ph.mid_range())):
+        jt, jp = hand.tip_jacobians(q_th), ph.tip_jacobians(q_ph)
+        for f in cfg.fingers:
+            row, prow = hand.fingers.index(f.name), ph.fingers.index(f.source)
+            norms = np.linalg.norm(jt[row, :3, hand.finger_joint_index[f.name]], axis=0)
+            for col, n in zip(hand.finger_joint_index[f.name], norms):
+                name = hand.joint_names[col]
+                if name in cos or n < 0.1 * norms.max():
+                    continue
+                entry = cfg.joint_map[name]
+                a = jt[row, :3, col] * entry.scale
+                b = jp[prow, :3, ph.joint_names.index(entry.source)]
+                denom = np.linalg.norm(a) * np.linalg.norm(b)
+                if denom > 1e-12:
+                    cos[name] = float(a @ b / denom)
+    reversed_ = {j: round(c, 3) for j, c in cos.items() if c < -0.5}
+    weak = {j: round(c, 3) for j, c in cos.items() if -0.5 <= c < 0.3}
+    data = {"cosine": {j: round(c, 4) for j, c in cos.items()}}
+    if reversed_ or weak:
+        text = f"against their primary joint: {reversed_}" if reversed_ else ""
+        text += ("; " if reversed_ and weak else "") + (f"unlike it: {weak}" if weak else "")
+        return CheckItem("joint_map", WARN, f"entries moving the tip {text} (cosines of the tip motions)", data)
+    return CheckItem("joint_map", PASS, f"{len(cfg.joint_map)} entries, each moving the tip as its primary joint", data)
+
+
+def _mapping(hand: HandKinematics, primary: str) -> list[CheckItem]:
+    """Closest reachable thumb–finger distance per finger, and the gap a short tip-to-tip mapping leaves while
+    the primary hand's tips touch (PH_TOUCH, as in `bench mapper`)."""
+    from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+    from shared.algorithms.mapping.reach import closest_approach
+    from shared.models.hands.registry import load_hand
+    from shared.models.human.motions import PH_TOUCH, tip_to_tip
+
+    ph = load_hand(primary)
+    others = [f for f in hand.fingers if f != "thumb"]
+    reach = {f: closest_approach(hand, f).distance for f in others}
+    items = [
+        CheckItem(
+            "reach",
+            PASS,
+            "closest thumb-finger tip distance the kinematics allow: "
+            + ", ".join(f"{f} {d * 1e3:.2f} mm" for f, d in reach.items()),
+            {"closest_mm": {f: round(d * 1e3, 4) for f, d in reach.items()}},
+        )
+    ]
+    mapper = Mapper(ph, hand, resolve_parameters(hand.config.mapping, None))
+    session = MappingSession(mapper)
+    sources = {f: ph.fingers.index(hand.config.finger(f).source) for f in others}
+    motion = tip_to_tip(ph, tuple(dict.fromkeys(hand.config.finger(f).source for f in others)))
+    gap = dict.fromkeys(others, np.inf)
+    thumb = hand.fingers.index("thumb")
+    for t in np.linspace(0.0, motion.duration, FRAMES):
+        q_ph = motion(float(t))
+        th_tips = hand.tip_positions(session.step(q_ph, None).q)
+        ph_tips = ph.tip_positions(q_ph)
+        for f, src in sources.items():
+            if np.linalg.norm(ph_tips[src] - ph_tips[0]) < PH_TOUCH:
+                gap[f] = min(gap[f], float(np.linalg.norm(th_tips[hand.fingers.index(f)] - th_tips[thumb])))
+    short = {f: g for f, g in gap.items() if not g <= reach[f] + CONTACT_MARGIN}
+    data = {
+        "mode": mapper.params.mode,
+        "gap_mm": {f: (round(g * 1e3, 4) if np.isfinite(g) else None) for f, g in gap.items()},
+        "beyond_closest_mm": {f: (round((g - reach[f]) * 1e3, 4) if np.isfinite(g) else None) for f, g in gap.items()},
+    }
+    text = ", ".join(
+        f"{f} {g * 1e3:.2f} mm ({(g - reach[f]) * 1e3:+.2f})" if np.isfinite(g) else f"{f} never touched"
+        for f, g in gap.items()
+    )
+    status = WARN if short else PASS
+    items.append(
+        CheckItem(
+            "tip_to_tip",
+            status,
+            f"mapped thumb-finger gap while the primary tips touch ({mapper.params.mode} mode), beyond the closest "
+            f"reachable: {text}"
+            + (f"; more than {CONTACT_MARGIN * 1e3:g} mm beyond it: {list(short)}" if short else ""),
+            data,
+        )
+    )
+    return items

@@ -1,0 +1,117 @@
+"""The default layout of a session's recording, planned so that one look answers: do the tips meet, how fast is
+it, is anything late.
+
+Left, the 3-D view framing every hand side by side from the start (its eye placed from the hands' extents): hands,
+fingertip targets (k > 0 only), the scenario's object and the contacts. Right, over the last 10 s: each target
+hand's gains and contact forces (named "<hand> <finger>", a colour per finger), end-to-end latency percentiles
+per 0.5 s (p50 / p90 beside p99 / max, so rare spikes do not flatten typical values; every command's stage
+latencies are in a second tab), and the data streams' rates (the 1 Hz status streams left out of the legend).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import rerun.blueprint as rrb
+
+from shared.apps.viewer import paths
+
+SCALAR_WINDOW_S = 10.0  # [s] how much history the time series show, behind the time cursor
+VIEW_FOV_Y = math.radians(55.0)  # Rerun's default vertical field of view of a 3-D eye
+VIEW_ASPECT = 1.0  # [width / height] the 3-D view's, with the default layout in a 16:9 window
+EYE_DIRECTION = (0.0, -0.5, 1.0)  # from the scene's centre: above the palms (z), tilted towards the wrists (-y)
+
+
+class Bounds(NamedTuple):
+    """An axis-aligned box in the world [m]: (3,) lower and upper corners."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def union(self, other: Bounds) -> Bounds:
+        return Bounds(np.minimum(self.lower, other.lower), np.maximum(self.upper, other.upper))
+
+    @staticmethod
+    def of(points: np.ndarray, margin: float = 0.0) -> Bounds:
+        """The box around (n, 3) points, grown by `margin` [m] on every side."""
+        return Bounds(np.asarray(points).min(axis=0) - margin, np.asarray(points).max(axis=0) + margin)
+
+
+class SceneLayout(NamedTuple):
+    """What the blueprint frames and lists: the hands' names (primary first) and where they are in the world."""
+
+    primary: str
+    targets: tuple[str, ...]
+    bounds: Bounds
+    keypoints: bool = False
+
+
+def eye_for(bounds: Bounds) -> rrb.EyeControls3D:
+    """An orbital eye that sees all of `bounds`: looking at its centre from `EYE_DIRECTION`, far enough that the
+    box's bounding sphere fits the narrower field of view."""
+    lower, upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
+    centre = 0.5 * (lower + upper)
+    radius = 0.5 * float(np.linalg.norm(upper - lower))
+    half_fov = 0.5 * min(VIEW_FOV_Y, 2 * math.atan(VIEW_ASPECT * math.tan(VIEW_FOV_Y / 2)))
+    distance = radius / math.tan(half_fov)  # the sphere's silhouette just inside: the box's corners are not all on it
+    direction = np.asarray(EYE_DIRECTION, float) / np.linalg.norm(EYE_DIRECTION)
+    return rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital,
+        position=centre + distance * direction,
+        look_target=centre,
+        eye_up=(0.0, 0.0, 1.0),
+    )
+
+
+def _recent() -> rrb.VisibleTimeRange:
+    return rrb.VisibleTimeRange(
+        paths.TIMELINE,
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-SCALAR_WINDOW_S),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
+
+
+def _series(name: str, origin: str, contents: list[str] | None = None, **kwargs) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(
+        name=name,
+        origin=origin,
+        contents=contents or "$origin/**",
+        time_ranges=[_recent()],
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True),
+        **kwargs,
+    )
+
+
+def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
+    """The 3-D view on the left, the time series on the right; without a layout, no planned eye and one gain view
+    for all hands."""
+    scene = [f"{paths.HANDS}/**"]
+    if layout is None or layout.keypoints:
+        scene.append(f"{paths.KEYPOINTS}/**")
+    spatial = rrb.Spatial3DView(
+        name="hands",
+        origin="/",
+        contents=scene,
+        eye_controls=None if layout is None else eye_for(layout.bounds),
+    )
+    gains = [
+        _series(f"gain k — {hand}", paths.gains(hand), axis_y=rrb.ScalarAxis(range=(-0.05, 1.05)))
+        for hand in (layout.targets if layout is not None else ())
+    ] or [_series("transition gain k", paths.GAINS, axis_y=rrb.ScalarAxis(range=(-0.05, 1.05)))]
+    latency = rrb.Horizontal(
+        rrb.Tabs(
+            _series("latency p50 / p90 [µs]", paths.LATENCY_TYPICAL),
+            _series("latency per command [µs]", paths.LATENCY_STAGES),
+            active_tab=0,
+        ),
+        _series("latency p99 / max [µs]", paths.LATENCY_WORST),
+    )
+    rates = _series("rate [Hz]", paths.RATES, [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"])
+    contact = [_series("contact force [N]", paths.CONTACT_FORCE), rates]
+    if layout is None or layout.keypoints:
+        contact.append(_series("fit residual [mm]", paths.FIT))
+    # Three rows of at most three plots: each tall enough for a legend of five fingers in a 16:9 window.
+    right = rrb.Vertical(rrb.Horizontal(*gains), rrb.Horizontal(*contact), latency)
+    return rrb.Blueprint(rrb.Horizontal(spatial, right, column_shares=[1, 1]), collapse_panels=False)

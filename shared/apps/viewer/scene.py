@@ -1,0 +1,116 @@
+"""What is drawn in a hand's frame besides the hand: its fingertip targets, the scenario's object and the
+contacts, as rows that `HandViewer` batches into one Rerun call per entity per flush.
+
+Rows have a varying number of points (only the fingers with k > 0 have a target, only touching fingers a contact),
+so positions, radii and labels go as columns cut at per-row offsets; a row of no points clears the entity.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import rerun as rr
+
+from shared.apps.viewer import columns, paths
+from shared.core.errors import ParameterError
+
+TIP_TARGET_COLOR = (255, 60, 40)
+TIP_TARGET_RADIUS = 0.005  # [m]
+OBJECT_COLOR = (150, 110, 70, 170)  # brown, translucent: the fingers inside it stay visible
+CONTACT_COLOR = (60, 230, 90)
+CONTACT_RADIUS = 0.006  # [m] at no force
+CONTACT_RADIUS_PER_N = 0.002  # [m/N]
+CONTACT_RADIUS_MAX = 0.014  # [m]
+# Quaternion (xyzw) turning Rerun's cylinder axis (z) onto the hand frame's x, as the simulator places its rods.
+CYLINDER_ALONG_X = (0.0, 0.7071067811865476, 0.0, 0.7071067811865476)
+
+
+class PointRow(NamedTuple):
+    """One update of a points entity: (m, 3) positions [m] in the hand frame, (m,) radii [m] or None, m labels."""
+
+    t_ns: int
+    positions: np.ndarray
+    radii: np.ndarray | None
+    labels: list[str]
+
+
+def log_hand_statics(rec: rr.RecordingStream, hand_name: str) -> None:
+    """The styles and the frame of a hand's targets, contacts and object, once."""
+    frame = rr.CoordinateFrame(paths.hand_frame(hand_name))
+    rec.log(
+        paths.tip_targets(hand_name),
+        rr.Points3D.from_fields(colors=[TIP_TARGET_COLOR], radii=[TIP_TARGET_RADIUS], show_labels=False),
+        frame,
+        static=True,
+    )
+    rec.log(
+        paths.hand_contacts(hand_name),
+        rr.Points3D.from_fields(colors=[CONTACT_COLOR], show_labels=False),
+        frame,
+        static=True,
+    )
+    rec.log(paths.hand_object(hand_name), frame, static=True)
+
+
+def point_columns(rows: list[PointRow]) -> tuple[columns.Times, list]:
+    """Several updates as one chunk: positions, labels and (where the rows have them) radii."""
+    offsets = columns.offsets_of([len(r.positions) for r in rows])
+    positions = np.concatenate([r.positions for r in rows]).reshape(-1, 3)
+    labels = [label for r in rows for label in r.labels]
+    cols = [columns.POSITIONS.vectors(positions, offsets), columns.LABELS.texts(labels, offsets)]
+    if rows[0].radii is not None:
+        cols.append(columns.RADII.floats(np.concatenate([r.radii for r in rows]).astype(np.float32), offsets))
+    return columns.times([r.t_ns for r in rows]), cols
+
+
+def target_row(t_ns: int, fingers: tuple[str, ...], targets: np.ndarray, k: np.ndarray | None) -> PointRow:
+    """The targets that mean something: those of fingers with k > 0 (a k = 0 finger is joint-mapped and the mapper
+    sends (0, 0, 0), which would put a dot in the palm)."""
+    shown = np.ones(len(fingers), dtype=bool) if k is None else np.asarray(k, dtype=float) > 0
+    return PointRow(int(t_ns), targets[shown], None, [f for f, s in zip(fingers, shown) if s])
+
+
+def contact_row(
+    t_ns: int, fingers: tuple[str, ...], tips: np.ndarray, touching: list[list[str]], force_n: np.ndarray
+) -> PointRow:
+    """A dot on each fingertip that touches something, larger with the normal force; labelled with what it touches
+    (shown on hover)."""
+    on = np.array([bool(t) for t in touching], dtype=bool)
+    radii = np.minimum(CONTACT_RADIUS + CONTACT_RADIUS_PER_N * np.asarray(force_n, dtype=float), CONTACT_RADIUS_MAX)
+    labels = [f"{finger} – {', '.join(t)} ({f:.2f} N)" for finger, t, f, o in zip(fingers, touching, force_n, on) if o]
+    return PointRow(int(t_ns), tips[on], radii[on], labels)
+
+
+def log_object(
+    rec: rr.RecordingStream,
+    hand_name: str,
+    t_ns: int,
+    shape: str | None,
+    position: np.ndarray | None = None,
+    radius: float = 0.0,
+    length: float = 0.0,
+) -> None:
+    """The scenario's object in the hand frame from `t_ns` on: a sphere, a cylinder along the hand frame's x, or
+    nothing (`shape` None). Whatever was there before is cleared just before."""
+    path = paths.hand_object(hand_name)
+    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns) - 1, "ns"))
+    rec.log(path, rr.Clear(recursive=False))
+    if shape is None:
+        rec.reset_time()
+        return
+    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+    centre = [np.asarray(position, dtype=float)]
+    if shape == "sphere":
+        rec.log(path, rr.Ellipsoids3D(centers=centre, half_sizes=[[radius] * 3], colors=[OBJECT_COLOR]))
+    elif shape == "cylinder":
+        rec.log(
+            path,
+            rr.Cylinders3D(
+                centers=centre, lengths=[length], radii=[radius], quaternions=[CYLINDER_ALONG_X], colors=[OBJECT_COLOR]
+            ),
+        )
+    else:
+        rec.reset_time()
+        raise ParameterError(f"object shape {shape!r}: expected sphere or cylinder")
+    rec.reset_time()

@@ -1,0 +1,187 @@
+"""Hand keypoints from a video file or a camera, by MediaPipe's `HandLandmarker` (Tasks API), in VIDEO mode.
+
+Optional: `pip install "handmap[video]"` brings `mediapipe` (which depends on `opencv-contrib-python`, used here
+to decode video and read cameras). Both are imported only when a tracker or a frame source is made, so the rest of
+`shared.models.human` works without them.
+
+The model bundle (`hand_landmarker.task`) is never downloaded at run time. It is looked for at the path given,
+else `$HANDMAP_HAND_MODEL`, else `<user cache>/models/hand_landmarker.task` (`shared.core.cache.cache_dir`).
+
+Handedness: the Tasks API documents its labels as the subject's hands for non-mirrored images, and mediapipe
+1.4.0 labels the right hand of the project's test video (non-mirrored) "Right". (The legacy `mp.solutions.hands`
+0.10.21 labelled the same hand "Left", as for a mirrored selfie: tests/data/human/README.md.) So labels are taken
+as they come for video files and raw camera frames, and swapped with `mirrored_input=True` for images that are
+already mirrored. A source that knows the side (`--input-side`) should prefer it. The world landmarks are the
+real hand's geometry either way ([m], camera-aligned axes, origin near the hand's centre).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from shared.core.cache import cache_dir
+from shared.core.errors import HandmapError
+
+MODEL_ENV = "HANDMAP_HAND_MODEL"
+MODEL_NAME = "hand_landmarker.task"
+MODEL_URL = "https://storage.googleapis.com/mediapipe-models/hand_landmarker/hand_landmarker/float16/latest/hand_landmarker.task"
+
+
+class VideoInputError(HandmapError):
+    """A video source or hand model that cannot be used: missing file, camera that does not open, no mediapipe."""
+
+
+class TrackedHand(NamedTuple):
+    points: np.ndarray  # (21, 3) [m] mediapipe21 world landmarks
+    image_points: np.ndarray  # (21, 3) normalized image x, y and relative depth
+    side: str  # "left" | "right", the person's hand (see the module docstring)
+    score: float  # handedness confidence [0, 1]
+
+
+class VideoFrame(NamedTuple):
+    t: float  # [s] frame time: video position, or monotonic time since the camera opened
+    hand: TrackedHand | None  # None: no hand detected
+    detect_ms: float  # [ms] time MediaPipe took on this frame
+
+
+def default_model_path() -> Path:
+    """`<user cache>/models/hand_landmarker.task`."""
+    return cache_dir() / "models" / MODEL_NAME
+
+
+def resolve_model_path(path: str | Path | None = None) -> Path:
+    """The hand model to load: `path`, else `$HANDMAP_HAND_MODEL`, else the user cache; `VideoInputError` if absent."""
+    if path is not None:
+        where, origin = Path(path), "--hand-model"
+    elif os.environ.get(MODEL_ENV):
+        where, origin = Path(os.environ[MODEL_ENV]), f"${MODEL_ENV}"
+    else:
+        where, origin = default_model_path(), "the user cache"
+    if not where.is_file():
+        raise VideoInputError(
+            f"no MediaPipe hand model at {where} (from {origin}). Download MediaPipe's {MODEL_NAME} once, e.g. "
+            f"from {MODEL_URL}, and give its path with --hand-model, set {MODEL_ENV}, or save it as "
+            f"{default_model_path()}; handmap never downloads it itself"
+        )
+    return where
+
+
+def _mediapipe():
+    try:
+        import mediapipe as mp
+        from mediapipe.tasks.python import BaseOptions, vision
+    except ImportError as exc:
+        raise VideoInputError(
+            f"video input needs mediapipe ({exc}): pip install 'handmap[video]' (or pip install mediapipe)"
+        ) from None
+    return mp, BaseOptions, vision
+
+
+class HandTracker:
+    """MediaPipe `HandLandmarker` in VIDEO mode on RGB frames; one hand (the most confident)."""
+
+    def __init__(
+        self,
+        model: str | Path | None = None,
+        *,
+        mirrored_input: bool = False,
+        min_detection_confidence: float = 0.5,
+        min_presence_confidence: float = 0.5,
+        min_tracking_confidence: float = 0.5,
+    ):
+        self.model_path = resolve_model_path(model)
+        self._mp, base_options, vision = _mediapipe()
+        options = vision.HandLandmarkerOptions(
+            base_options=base_options(model_asset_path=str(self.model_path)),
+            running_mode=vision.RunningMode.VIDEO,
+            num_hands=1,
+            min_hand_detection_confidence=min_detection_confidence,
+            min_hand_presence_confidence=min_presence_confidence,
+            min_tracking_confidence=min_tracking_confidence,
+        )
+        try:
+            self._landmarker = vision.HandLandmarker.create_from_options(options)
+        except (RuntimeError, ValueError) as exc:
+            raise VideoInputError(f"{self.model_path}: MediaPipe cannot load this hand model ({exc})") from None
+        self.mirrored_input = mirrored_input
+        self._last_ms = -1
+
+    def detect(self, rgb: np.ndarray, t: float) -> TrackedHand | None:
+        """The hand in one (H, W, 3) uint8 RGB frame at time `t` [s] (increasing), or None."""
+        ms = max(round(t * 1000), self._last_ms + 1)  # VIDEO mode needs strictly increasing integer ms
+        self._last_ms = ms
+        image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
+        result = self._landmarker.detect_for_video(image, ms)
+        if not result.hand_world_landmarks:
+            return None
+        world = np.array([[p.x, p.y, p.z] for p in result.hand_world_landmarks[0]], dtype=float)
+        img = np.array([[p.x, p.y, p.z] for p in result.hand_landmarks[0]], dtype=float)
+        category = result.handedness[0][0]
+        label = category.category_name.lower()
+        if self.mirrored_input:
+            label = "right" if label == "left" else "left"
+        return TrackedHand(world, img, label, float(category.score))
+
+    def close(self) -> None:
+        self._landmarker.close()
+
+    def __enter__(self) -> HandTracker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_frames(source: str, max_frames: int | None = None) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames (H, W, 3) uint8 and their times [s] from a video file or `camera:N`."""
+    try:
+        import cv2
+    except ImportError as exc:
+        raise VideoInputError(f"video input needs OpenCV ({exc}): pip install 'handmap[video]'") from None
+    camera = source.startswith("camera:")
+    if camera:
+        try:
+            device = int(source.split(":", 1)[1])
+        except ValueError:
+            raise VideoInputError(f"{source!r}: expected camera:N with N a device number") from None
+        capture = cv2.VideoCapture(device)
+    else:
+        if not Path(source).is_file():
+            raise VideoInputError(f"{source}: no such video file")
+        capture = cv2.VideoCapture(source)
+    if not capture.isOpened():
+        raise VideoInputError(f"{source}: OpenCV cannot open it")
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    fps = fps if math.isfinite(fps) and fps > 0 else 30.0
+    start = time.monotonic()
+    try:
+        n = 0
+        while max_frames is None or n < max_frames:
+            ok, bgr = capture.read()
+            if not ok:
+                if camera:
+                    raise VideoInputError(f"{source}: the camera stopped delivering frames")
+                return
+            t = time.monotonic() - start if camera else n / fps
+            yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), t
+            n += 1
+    finally:
+        capture.release()
+
+
+def video_keypoints(
+    source: str, model: str | Path | None = None, *, mirrored_input: bool = False, max_frames: int | None = None
+) -> Iterator[VideoFrame]:
+    """Every frame of `source` (a video file or `camera:N`) through a `HandTracker`."""
+    with HandTracker(model, mirrored_input=mirrored_input) as tracker:
+        for rgb, t in open_frames(source, max_frames):
+            start = time.perf_counter()
+            hand = tracker.detect(rgb, t)
+            yield VideoFrame(t, hand, (time.perf_counter() - start) * 1e3)

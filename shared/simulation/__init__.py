@@ -1,5 +1,0 @@
-"""The target hand in PyBullet (`SimulatedHand`) and the objects each scenario places in front of it."""
-
-from shared.simulation.hand import Contact, SimulatedHand, SimulationSettings
-
-__all__ = ["Contact", "SimulatedHand", "SimulationSettings"]

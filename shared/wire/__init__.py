@@ -1,0 +1,1 @@
+"""What crosses a process boundary: messages, Zenoh keys and configuration, recordings (MCAP)."""
