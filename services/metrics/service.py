@@ -17,24 +17,17 @@ from shared.runtime.service import ServiceContext
 from shared.wire.recording.folders import session_folder
 
 # Rerun's file sink keeps a few KB per chunk (a chunk per entity and flush) until the .rrd closes, for the file's
-# index (its footer's manifest: a row per chunk in a column per component type the recording has, the hands' meshes
-# included). A live viewer (spawned, connected, served) gets the views flushed every second; a file alone every
-# 30 s. Fed a recorded 1 kHz session in process (native allocators as `heap.release_native_frees` sets them), the
-# logger grew 0.55 / 0.22 / 0.08 MB per 21 s of session with a flush per 0.3 / 3.4 / 21 s. (Before those allocator
-# settings the larger batches of a rarer flush grew the heaps instead: a 30-min soak grew 5.4 % at 30 s, 2.7 % at
-# 10 s; with them, 2.4 % at 10 s and 1.6 % at 30 s.) The views are that much later in the file only, and a
-# SIGKILLed logger loses that much of them (the MCAP has every message).
+# index; a rarer flush makes fewer chunks, so a file alone is flushed every 30 s and a live viewer, which a person
+# watches, every second. The views are that much later in the file only: the MCAP has every message.
+# (docs/performance.md: the logger's memory per flush period.)
 LIVE_VIEW_FLUSH_S = 1.0
 FILE_VIEW_FLUSH_S = 30.0
 VIEW_FLUSH_ROWS = 500_000  # a backstop only: 30 s of 60 Hz rows of 12 series is 21 600
 # What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
-# (Scoring at 100 Hz cost ~10 % more per message in process: 21.5 against 19.5-20 µs, fed a recorded 1 kHz session.)
 VIEW_RATE_HZ = 60.0
 SCORE_RATE_HZ = 50.0
-if os.environ.get("HANDMAP_METRICS_EVERY_MESSAGE"):  # the previous behaviour, for side-by-side measurements
-    VIEW_RATE_HZ = SCORE_RATE_HZ = None
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:

@@ -49,7 +49,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.wait_for_stop()
     # No Zenoh call between the stop and the file's close: the subscriber goes with the session, whose close is
     # time-guarded (shared/runtime/service.py), so a network that hangs at shutdown cannot cost the file its
-    # summary (a restarted recorder was once SIGKILLed at a graph's stop, 10 s after its SIGTERM).
+    # summary through the launcher's SIGKILL after its grace period.
     try:
         observer.stop()
     except BaseException:

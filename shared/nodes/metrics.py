@@ -27,7 +27,7 @@ def hand_locations(hands: list[str]) -> dict[str, str]:
     for location in hands:
         try:
             out[load_config(location).name] = location
-        except HandmapError:  # a hand this process cannot load: its figures are skipped, as before
+        except HandmapError:  # a hand this process cannot load: its figures are skipped
             continue
     return out
 

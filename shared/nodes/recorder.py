@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from pathlib import Path
 
 from shared.core.errors import MessageError
@@ -56,9 +55,6 @@ class RecorderNode:
         self.named: set[str] = set()  # hands whose joint names were written (or could not be)
         self._ph_named = False  # whether a PH frame has named the primary hand (its frames decode in full until)
         self._keys_seen: set[str] = set()
-        # Only the header is parsed (and checked) of a handmap message once its hand is named: the bytes are
-        # written as sent; HANDMAP_RECORDER_DECODE=full parses every message in full, as before.
-        self.header_only = os.environ.get("HANDMAP_RECORDER_DECODE", "header") != "full"
         self.started = False
         self.lead_in_skipped = 0
         self._starts = (keys.control, f"{keys.prefix}/ph/")
@@ -76,7 +72,8 @@ class RecorderNode:
             self.started = True
         try:
             headed = has_header(kind)
-            cheap = headed and self.header_only and (kind is not HandJoints or self._ph_named)
+            # Once its hand is named, only a message's header is parsed (and checked): the bytes are written as sent.
+            cheap = headed and (kind is not HandJoints or self._ph_named)
             header = header_only(payload, kind) if cheap else None
             if header is not None:
                 publish_ns, seq = header.stamp_ns, header.seq

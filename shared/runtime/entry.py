@@ -53,8 +53,8 @@ def service_main(module: ModuleType, argv: list[str] | None = None) -> int:
     faulthandler.register(STACKS_SIGNAL, all_threads=True)
     code = guarded(lambda: module.run(args), args.verbose)
     # What the service had to finish is finished (its files and its session closed). The interpreter's teardown
-    # would only run the libraries' exit handlers (Rerun's, Zenoh's) once more: seconds on a loaded machine, seen
-    # to outlast the launcher's grace period after SIGTERM (a metrics logger SIGKILLed 3 s after its "stopped").
+    # would only run the libraries' exit handlers (Rerun's, Zenoh's) once more: seconds on a loaded machine, which
+    # can outlast the launcher's grace period after SIGTERM.
     logging.shutdown()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -7,14 +7,12 @@ each message on its own key, as sent.
 Nothing waits for the node, so however slow the disk, the figures or Rerun get, no publisher waits and the command
 path never slows; the channel absorbs a backlog. The largest batch is reported as `backlog_max`. The receive
 time handed on is when the worker took the sample, up to `BATCH_S` after its arrival (the stamps the figures use are
-the publishers'). `HANDMAP_OBSERVER_RECEIVE=callback` restores a Python callback that queues each sample.
+the publishers').
 """
 
 from __future__ import annotations
 
 import math
-import os
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -26,7 +24,6 @@ from shared.nodes.base import Rejections
 from shared.wire.transport.channels import BATCH_PERIOD_NS, unbatch
 from shared.wire.transport.keys import unbatched_key
 
-_STOP = object()
 # [s] The worker wakes this often to take what has arrived: 50 Hz, what a viewer shows (30-60 Hz). Waking every
 # 5 ms cost more than it showed (side by side at 1 kHz, 20 ms against 5 ms: recorder 13.1/12.0 against 15.3/15.2 %
 # of a core, metrics logger 18.1/16.1 against 21.2/20.6 %).
@@ -66,30 +63,22 @@ class QueuedObserver:
         self._handle_batch = handle_batch
         self._rejections = rejections
         self._stop_drain_s = stop_drain_s
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._work, name="observer")
         self.handled = 0  # messages, a batch's each counted
         self.backlog_max = 0  # the most samples (batches or messages) taken at once
         self.unhandled = 0  # samples left unhandled at the stop (`STOP_DRAIN_S`)
         self._cutoff = math.inf  # [s] time.monotonic() after which nothing more is handled (set by `stop`)
         self.failure: BaseException | None = None  # what ended the worker early, if anything
-        self.channel = os.environ.get("HANDMAP_OBSERVER_RECEIVE", "channel") != "callback"
         self._subs: list = []
         self._stopping = threading.Event()
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        self._queue.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
     def start(self, before: Callable[[], object] | None = None) -> None:
         """Subscribe, then start the worker, which first runs `before` (e.g. opening a viewer: what arrives
         meanwhile is queued, so the service can announce itself ready at once)."""
         self._before = before
         for key_expr in self._key_exprs:
-            if self.channel:
-                handler = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
-                self._subs.append(self._session.declare_subscriber(key_expr, handler))
-            else:
-                self._session.declare_subscriber(key_expr, self._on_sample)
+            handler = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+            self._subs.append(self._session.declare_subscriber(key_expr, handler))
         self._thread.start()
 
     def _take(self, key: str, payload: bytes, received_ns: int) -> None:
@@ -132,21 +121,13 @@ class QueuedObserver:
         try:
             if self._before is not None:
                 self._before()
-            if self.channel:
-                while not self._stopping.wait(BATCH_S):
-                    self._drain()
+            while not self._stopping.wait(BATCH_S):
                 self._drain()
-                last = time.monotonic() + LAST_BATCHES_S
-                while time.monotonic() < last:
-                    time.sleep(BATCH_S)
-                    self._drain()
-                return
-            while (item := self._queue.get()) is not _STOP:
-                if time.monotonic() > self._cutoff:
-                    self.unhandled += 1
-                    continue
-                self._take(*item)
-                self.backlog_max = max(self.backlog_max, self._queue.qsize())
+            self._drain()
+            last = time.monotonic() + LAST_BATCHES_S
+            while time.monotonic() < last:
+                time.sleep(BATCH_S)
+                self._drain()
         except BaseException as exc:  # reported by `stop()` to the service, which fails with it
             self.failure = exc
             if self._on_failure is not None:
@@ -156,9 +137,6 @@ class QueuedObserver:
         """Finish what is queued (for at most `stop_drain_s`), end the worker; raise what ended it early."""
         self._cutoff = time.monotonic() + self._stop_drain_s
         self._stopping.set()
-        if not self.channel:
-            time.sleep(LAST_BATCHES_S)  # (the channel worker takes them itself)
-        self._queue.put(_STOP)
         self._thread.join()
         if self.failure is not None:
             raise self.failure

@@ -180,22 +180,6 @@ def _exit_hung(logger: logging.Logger) -> None:
 OBSERVER_NICENESS = 10  # [-] nice increment of the processes that only watch the command path
 
 
-def lower_priority() -> str:
-    """`HANDMAP_OBSERVER_SCHED=idle` puts the observers in the SCHED_IDLE class (Linux; threads started later inherit
-    it), so that they run only on a CPU the command path leaves idle. Not the default: on a saturated machine an
-    idle-class observer gets no CPU at all, its Zenoh threads stop draining the sockets, and the reliable streams'
-    blocking publishers upstream wait for them (seen: a simulator stuck in a put after SIGTERM). By default the
-    observers run niced only."""
-    if os.environ.get("HANDMAP_OBSERVER_SCHED", "nice") != "idle" or not hasattr(os, "SCHED_IDLE"):
-        return "nice"
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except OSError as exc:
-        log.warning("SCHED_IDLE refused (%s): nice only", exc)
-        return "nice"
-    return "idle"
-
-
 def run_service(
     name: str,
     args: argparse.Namespace,
@@ -211,8 +195,9 @@ def run_service(
     `trim_heap` returns freed heap to the OS every few seconds (shared/runtime/heap.py), for those same observers.
     """
     if niceness:
+        # Niced, not the SCHED_IDLE class: on a saturated machine an idle-class observer gets no CPU at all, its
+        # Zenoh threads stop draining the sockets, and the reliable streams' blocking publishers wait for it.
         os.nice(niceness)
-        lower_priority()
     name = check_name(args.name or name, "service name")
     logger = logging.getLogger(f"handmap.{name}")
     keys = Keys(args.session)
@@ -230,7 +215,7 @@ def run_service(
     # Zenoh delivers samples on its own threads; a short GIL switch interval bounds how long they wait for a busy
     # main thread (Python's default is 5 ms, a whole command period several times over).
     # An observer gets no samples on Zenoh's threads (shared/runtime/observer.py): it keeps Python's default.
-    if not niceness or os.environ.get("HANDMAP_OBSERVER_RECEIVE") == "callback":
+    if not niceness:
         sys.setswitchinterval(SWITCH_INTERVAL_S)
     started = time.monotonic()
     try:

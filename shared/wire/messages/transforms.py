@@ -14,8 +14,7 @@ if TYPE_CHECKING:
     from shared.models.hands import HandKinematics
 
 # [Hz] a hand's TF tree at most this often: a viewer's rate, not the command path's. A tree costs its publisher a
-# few hundred µs: the PH's at 100 Hz was 7-8 % of a core on the 1 kHz source (alternating 1 kHz runs, 29-30 against
-# 21-23 % for the source).
+# few hundred µs, a tenth of a core at the command rate (docs/performance.md).
 TF_RATE_HZ = 50.0
 
 

@@ -17,7 +17,6 @@ handmap/<session>/alive/<service>        liveliness tokens
 from __future__ import annotations
 
 import functools
-import os
 import re
 from dataclasses import dataclass
 
@@ -113,16 +112,12 @@ class Keys:
     def observed(self) -> tuple[str, ...]:
         """What the observers (recorder, metrics logger) subscribe to: the batches of the command-rate streams and
         every other stream itself."""
-        if not BATCHES:
-            return (self.everything,)
         return (f"{self.prefix}/batch/**", *(f"{self.prefix}/{stream}" for stream in OBSERVED_DIRECTLY))
 
     @property
     def observed_without_transforms(self) -> tuple[str, ...]:
         """`observed` but the link transforms (`ph/tf`, `th/*/tf`: a few KB each, 100 Hz a hand), which the metrics
         logger's figures and views do not use."""
-        if not BATCHES:
-            return self.observed
         return tuple(key for key in self.observed if not key.endswith("/tf"))
 
     def all_th(self, stream: str) -> str:
@@ -176,15 +171,12 @@ BATCHED_STREAMS = ("ph/joints", "th/*/command", "th/*/mapping")
 _STREAMS = (*(f"ph/{s}" for s in PH_STREAM_TYPES), *(f"th/*/{s}" for s in STREAM_TYPES), "control", "status/*")
 OBSERVED_DIRECTLY = tuple(stream for stream in _STREAMS if stream not in BATCHED_STREAMS)
 BATCH = "batch"
-# HANDMAP_OBSERVER_BATCHES=0: every stream message by message, as before (for side-by-side measurements; every
-# process of the graph must agree).
-BATCHES = os.environ.get("HANDMAP_OBSERVER_BATCHES", "1") != "0"
 
 
 def batch_key(key: str) -> str | None:
     """`handmap/<session>/batch/<stream>` for a key of a batched stream, else None."""
     parts = key.split("/")
-    if not BATCHES or len(parts) < 4 or parts[0] != ROOT:
+    if len(parts) < 4 or parts[0] != ROOT:
         return None
     stream = parts[2:]
     for pattern in BATCHED_STREAMS:
