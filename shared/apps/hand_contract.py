@@ -15,10 +15,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+from shared.algorithms.mapping.reach import closest_approach
+from shared.core.c_output import silenced
 from shared.core.errors import HandmapError
 from shared.models.hands.config import load_hand_config
 from shared.models.hands.kinematics import HandKinematics
+from shared.models.hands.registry import load_hand
 from shared.models.hands.urdf_tree import UrdfTree, read_tree
+from shared.models.human.motions import PH_TOUCH, tip_to_tip
 
 PASS, WARN, FAIL = "PASS", "WARN", "FAIL"
 MASS_RANGE = (1e-4, 5.0)  # [kg] a plausible link of a hand
@@ -98,7 +103,6 @@ def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = Tr
 
 
 def _simulator(hand: HandKinematics) -> CheckItem:
-    from shared.core.c_output import silenced
 
     with silenced(1):  # PyBullet prints its build time on import
         from shared.algorithms.simulation import SimulatedHand
@@ -213,7 +217,6 @@ def _hand_frame(hand: HandKinematics) -> CheckItem:
 def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
     """Each entry's tip motion (times its scale) against its primary joint's, at the neutral poses (mid-range for
     a joint that barely moves its tip at neutral)."""
-    from shared.models.hands.registry import load_hand
 
     ph = load_hand(primary)
     cfg = hand.config
@@ -251,10 +254,6 @@ def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
 def _mapping(hand: HandKinematics, primary: str) -> list[CheckItem]:
     """Closest reachable thumb–finger distance per finger, and the gap a short tip-to-tip mapping leaves while
     the primary hand's tips touch (PH_TOUCH, as in `bench mapper`)."""
-    from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
-    from shared.algorithms.mapping.reach import closest_approach
-    from shared.models.hands.registry import load_hand
-    from shared.models.human.motions import PH_TOUCH, tip_to_tip
 
     ph = load_hand(primary)
     others = [f for f in hand.fingers if f != "thumb"]

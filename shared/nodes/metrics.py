@@ -8,7 +8,9 @@ import logging
 import numpy as np
 
 from shared.algorithms.fitting.fit import FITTED_POINTS
+from shared.algorithms.simulation.scenarios import grasp_object
 from shared.core.errors import HandmapError, MessageError
+from shared.models.hands.registry import load_config
 from shared.nodes.base import Rejections
 from shared.nodes.figures.session import SessionMetrics
 from shared.wire.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
@@ -21,7 +23,6 @@ RATE_RETRY_NS = 100_000_000  # no stream with two samples yet: the rates are tri
 
 def hand_locations(hands: list[str]) -> dict[str, str]:
     """name (as hand.toml gives it, as the messages carry it) -> where the hand is, for hands given by location."""
-    from shared.models.hands.registry import load_config
 
     out = {}
     for location in hands:
@@ -155,7 +156,6 @@ class MetricsNode:
         """The scenario's object where each target hand's simulator places it (`SimNode.place`, the same
         `grasp_object`), from the first primary frame of the scenario on. The first placement of a scenario costs
         up to a second (then cached); a hand the placement fails for shows none."""
-        from shared.algorithms.simulation.scenarios import grasp_object
 
         self._scenario = scenario
         for hand in self.viewer.hand_names:

@@ -16,6 +16,7 @@ import logging
 from pathlib import Path
 
 from shared.core.errors import MessageError
+from shared.models.hands import load_hand
 from shared.nodes.base import Rejections
 from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
 from shared.wire.recording.writer import SessionWriter
@@ -115,8 +116,6 @@ class RecorderNode:
         self.named.add(hand)
         if not names:
             try:
-                from shared.models.hands import load_hand
-
                 names = list(load_hand(hand).joint_names)
             except Exception as exc:  # a hand given by path this process cannot find: the file goes on without
                 self.log.warning("no joint names recorded for %s: %s", hand, exc)

@@ -22,13 +22,14 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from shared.algorithms.mapping.parameters import MODES
 from shared.core.errors import HandmapError, MessageError
 from shared.nodes.base import Rejections
 from shared.runtime import cpu_latency, heap
 from shared.runtime.signals import stop_on_signals
-from shared.wire.messages import M, decode
+from shared.wire.messages import M, ServiceStatus, decode
 from shared.wire.transport import config as zconfig
-from shared.wire.transport.channels import flush_observer_copies
+from shared.wire.transport.channels import Outlet, flush_observer_copies
 from shared.wire.transport.keys import DEFAULT_SESSION, Keys, check_name
 
 log = logging.getLogger("handmap.service")
@@ -87,8 +88,6 @@ class StatusPublisher:
     PERIOD_S = 1.0
 
     def __init__(self, ctx: ServiceContext, started: float):
-        from shared.wire.messages import ServiceStatus
-        from shared.wire.transport.channels import Outlet
 
         self.ctx, self.started, self.kind = ctx, started, ServiceStatus
         self.outlet = Outlet(ctx.session, ctx.keys.status(ctx.name), ctx.name, latest_value=False)
@@ -147,7 +146,6 @@ def add_cpu_latency_argument(parser: argparse.ArgumentParser) -> None:
 def add_mode_argument(parser: argparse.ArgumentParser, what: str) -> None:
     """`--mode`: the graph's mapping mode, for the mapper (which maps with it) and for the simulator and the
     metrics logger (which place and show the cylinder's rod where it brings the tips); unset: the hand's own."""
-    from shared.algorithms.mapping.parameters import MODES
 
     parser.add_argument(
         "--mode",

@@ -43,6 +43,8 @@ from shared.algorithms.figures.stats import (
 from shared.apps.launch.graph import Graph
 from shared.apps.launch.supervisor import free_port
 from shared.core.pacing import Ticker
+from shared.models.hands import load_hand
+from shared.models.hands.registry import load_config
 from shared.runtime import cpu_latency
 from shared.wire.messages import HandJoints, HandState, JointCommand, ServiceStatus, decode
 from shared.wire.transport.keys import Keys
@@ -64,7 +66,6 @@ class Capture:
 
 
 def payload_sizes(hand: str) -> tuple[int, int]:
-    from shared.models.hands import load_hand
 
     ph, th = load_hand("paradigmatic"), load_hand(hand)
     frame = HandJoints(hand=ph.name, positions=[0.123456789] * ph.nq, scenario="tip_to_tip", scenario_time_s=1.5)
@@ -152,7 +153,6 @@ def measure_pipeline(
 ) -> dict:
     """The command path alone (router, source, a mapper and a simulator per hand) or, with `observers`, with the
     recorder and the metrics logger too (writing to a temporary folder), whose CPU share and backlog it reports."""
-    from shared.models.hands.registry import load_config
 
     session_name = f"bench{os.getpid()}"
     names = ["router", "source"]

@@ -19,6 +19,7 @@ import yaml
 from shared.apps.launch.services import SERVICES
 from shared.core.errors import HandmapError
 from shared.core.paths import PROJECT_ROOT
+from shared.models.hands.registry import _hand_folders, find_hand
 
 HAND_LABEL = "org.handmap.hand"
 # The per-hand services (a mapper and a simulator), once, with placeholders: compose.yaml's comments say more.
@@ -99,7 +100,6 @@ def hand_location(hand: str) -> str:
     way: they inherit HANDMAP_HANDS_PATH); a hand given by path becomes the absolute path of its folder, since the
     services run in the compose file's folder, not the caller's. A path to a folder that its name finds too (e.g.
     `hands/allegro`) is that name, so the hand's concrete services serve it."""
-    from shared.models.hands.registry import _hand_folders, find_hand
 
     folder = find_hand(hand).resolve()
     named = _hand_folders().get(folder.name)

@@ -32,6 +32,7 @@ from scipy.optimize import linear_sum_assignment
 from shared.core.c_output import silenced
 from shared.core.errors import HandFileError, UrdfError
 from shared.models.hands.config import FINGER_NAMES
+from shared.models.hands.registry import load_hand
 from shared.models.hands.urdf_tree import UrdfTree, geometry_points, read_tree
 
 CAP = 2e-3  # [m] geometry within this of the distal link's far end makes its tip
@@ -376,7 +377,6 @@ def _finger(
 
 def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") -> Proposal:
     """A hand folder's content proposed for `urdf`; `UrdfError`/`HandFileError` naming the file when it cannot be."""
-    from shared.models.hands.registry import load_hand
 
     started = time.perf_counter()
     urdf = Path(urdf)
