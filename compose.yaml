@@ -111,6 +111,7 @@ services:
       <<: *peer-env
       HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
       HANDMAP_RUN_META: ${HANDMAP_RUN_META:-}
+      HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
     volumes: ["./recordings:/app/recordings"]
     depends_on: [router]
     restart: always

@@ -63,3 +63,14 @@ def test_a_hand_by_relative_path_runs_through_handmap_run(tmp_path: Path) -> Non
     decimated = summary["overload"]["decimated_frames"]["my_allegro"]
     assert 0 < mapped <= frames / 3 + 1 and decimated >= frames / 2, (frames, mapped, decimated)
     assert "at most 100 frames/s" in log
+    # The recording carries the hand's folder: it verifies where the folder is not.
+    shutil.rmtree(folder)
+    check = subprocess.run(
+        [sys.executable, "-m", "shared.apps.cli.main", "replay", str(out / "session.mcap"), "--verify", "--json"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert check.returncode == 0, check.stdout[-2000:] + check.stderr[-2000:]
+    verified = json.loads(check.stdout)
+    assert verified["frames"] > 0 and verified["mismatches"] == 0, verified

@@ -24,6 +24,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="session folder; the file is <out>/session.mcap [env HANDMAP_OUT_DIR; recordings/<UTC time>_<session>]",
     )
     parser.add_argument("--flush-ms", type=float, default=50.0, help="close and flush a chunk this often [ms]")
+    parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand")
+    parser.add_argument(
+        "--hand",
+        dest="hands",
+        action="append",
+        default=[h for h in (env("HANDMAP_HANDS") or "").split(",") if h],
+        help="target hand whose folder the recording carries (repeatable; hands by name are found by name too) "
+        "[env HANDMAP_HANDS, comma-separated]",
+    )
     parser.add_argument(
         "--meta", action="append", default=[], metavar="KEY=VALUE", help="extra session metadata (repeatable)"
     )

@@ -10,6 +10,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
+from shared.models.hands.registry import hand_locations
 from shared.nodes.recorder import RecorderNode
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
@@ -34,9 +35,9 @@ def metadata(args: argparse.Namespace, session: str, out: Path) -> dict[str, dic
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else session_folder(ctx.keys.session)
-    node = RecorderNode(
-        ctx.keys, out, args.flush_ms / 1e3, metadata(args, ctx.keys.session, out), ctx.rejections, ctx.log
-    )
+    meta = metadata(args, ctx.keys.session, out)
+    hands = hand_locations([args.primary, *args.hands])
+    node = RecorderNode(ctx.keys, out, args.flush_ms / 1e3, meta, ctx.rejections, ctx.log, hands=hands)
     ctx.log.info("recording %s to %s", ", ".join(ctx.keys.observed), node.writer.path)
     observer = QueuedObserver(ctx.session, ctx.keys.observed, node.on_message, ctx.rejections, on_failure=ctx.stop.set)
     ctx.counters["messages_written"] = lambda: node.writer.messages

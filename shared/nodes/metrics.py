@@ -9,8 +9,8 @@ import numpy as np
 
 from shared.algorithms.fitting.fit import FITTED_POINTS
 from shared.algorithms.simulation.scenarios import grasp_object
-from shared.core.errors import HandmapError, MessageError
-from shared.models.hands.registry import load_config
+from shared.core.errors import MessageError
+from shared.models.hands.registry import hand_locations
 from shared.nodes.base import Rejections
 from shared.nodes.figures.session import SessionMetrics
 from shared.wire.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
@@ -19,18 +19,6 @@ from shared.wire.transport.keys import Keys
 RATE_LOG_PERIOD_NS = 1_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): 1 Hz
 RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
 RATE_RETRY_NS = 100_000_000  # no stream with two samples yet: the rates are tried again this much later
-
-
-def hand_locations(hands: list[str]) -> dict[str, str]:
-    """name (as hand.toml gives it, as the messages carry it) -> where the hand is, for hands given by location."""
-
-    out = {}
-    for location in hands:
-        try:
-            out[load_config(location).name] = location
-        except HandmapError:  # a hand this process cannot load: its figures are skipped
-            continue
-    return out
 
 
 class MetricsNode:

@@ -1,6 +1,8 @@
 """The recorder's logic: every message of a session into one MCAP file, the bytes as sent, with their schemas and
 the publisher's stamp and sequence number; and, for tools that read the file without handmap (Foxglove, ROS
-bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`).
+bridges), one metadata record per hand naming the joints of its `positions` (`joint_names/<hand>`), and each
+hand's folder (hand.toml, URDF, meshes) as attachments `hands/<hand>/<file>`, so that the recording replays,
+verifies and shows where the folder is not (`shared/models/hands/bundle.py`).
 
 The recording starts with the session's first control message, primary-hand message or mapper output (the START
 of `handmap run`, or the first frame of a source that runs at once, or what a mapper made of it: the observers
@@ -16,13 +18,16 @@ import logging
 from pathlib import Path
 
 from shared.core.errors import MessageError
-from shared.models.hands import load_hand
+from shared.models.hands import HandKinematics
+from shared.models.hands.bundle import hand_files
+from shared.models.hands.registry import load_config
 from shared.nodes.base import Rejections
 from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
 from shared.wire.recording.writer import SessionWriter
 from shared.wire.transport.keys import Keys, th_stream
 
 JOINT_NAMES_RECORD = "joint_names/{hand}"  # MCAP metadata record name
+HAND_FILE_ATTACHMENT = "hands/{hand}/{file}"  # MCAP attachment name
 MAPPER_OUTPUTS = ("command", "mapping")  # a target hand's streams that only a mapped frame makes
 
 
@@ -37,8 +42,11 @@ class RecorderNode:
         metadata: dict[str, dict[str, str]],
         rejections: Rejections | None = None,
         log: logging.Logger | None = None,
+        hands: dict[str, str] | None = None,
     ):
-        """`out`: the session folder (the file is `out/session.mcap`); `metadata`: MCAP metadata records."""
+        """`out`: the session folder (the file is `out/session.mcap`); `metadata`: MCAP metadata records;
+        `hands`: where the hands given by location are (name -> folder), the others found by name."""
+        self.hands = hands or {}
         self.keys = keys
         self.log = log or logging.getLogger("handmap.recorder")
         self.rejections = rejections or Rejections(self.log)
@@ -53,6 +61,7 @@ class RecorderNode:
         self.writer = SessionWriter(target, flush_interval_s=flush_interval_s)
         for name, values in metadata.items():
             self.writer.metadata(name, values)
+        self._hand_files: list[tuple[str, bytes]] = []  # (attachment name, content) to write
         self.named: set[str] = set()  # hands whose joint names were written (or could not be)
         self._ph_named = False  # whether a PH frame has named the primary hand (its frames decode in full until)
         self._keys_seen: set[str] = set()
@@ -94,6 +103,10 @@ class RecorderNode:
             self.rejections.reject(error, f"message on {key}")
             return
         self.writer.write(key, kind, payload, received_ns, publish_ns, seq)
+        while self._hand_files:  # after the try: a failed write is the file's failure, not the message's
+            name, data = self._hand_files.pop()
+            media_type = "application/xml" if name.endswith(".urdf") else "application/octet-stream"
+            self.writer.attachment(name, data, media_type, received_ns)
 
     def _starts_recording(self, key: str) -> bool:
         if key.startswith(self._starts):
@@ -102,8 +115,9 @@ class RecorderNode:
         return th is not None and th[1] in MAPPER_OUTPUTS
 
     def _name_joints(self, key: str, message) -> None:
-        """The first message of a hand writes its `joint_names/<hand>` record: the PH's from its frames (their
-        `joint_names`, else its hand.toml), a TH's (commands and states carry none) from its hand.toml."""
+        """The first message of a hand writes its folder's files and its `joint_names/<hand>` record: the PH's
+        joint names from its frames (their `joint_names`, else its hand.toml), a TH's (commands and states carry
+        none) from its hand.toml."""
         if message is not None and isinstance(message, HandJoints):
             hand, names = message.hand, list(message.joint_names)
         else:
@@ -114,12 +128,15 @@ class RecorderNode:
         if not hand or hand in self.named:
             return
         self.named.add(hand)
+        try:
+            config = load_config(self.hands.get(hand, hand))
+            files = hand_files(config)
+        except Exception as exc:  # a hand this process cannot find: the file goes on without its records
+            self.log.warning("no joint names or hand files recorded for %s: %s", hand, exc)
+            return
+        self._hand_files += [(HAND_FILE_ATTACHMENT.format(hand=hand, file=name), data) for name, data in files.items()]
         if not names:
-            try:
-                names = list(load_hand(hand).joint_names)
-            except Exception as exc:  # a hand given by path this process cannot find: the file goes on without
-                self.log.warning("no joint names recorded for %s: %s", hand, exc)
-                return
+            names = list(HandKinematics(config).joint_names)
         self.writer.metadata(
             JOINT_NAMES_RECORD.format(hand=hand),
             {

@@ -31,6 +31,7 @@ from scipy.optimize import linear_sum_assignment
 
 from shared.core.c_output import silenced
 from shared.core.errors import HandFileError, UrdfError
+from shared.models.hands.bundle import portable_urdf
 from shared.models.hands.config import FINGER_NAMES
 from shared.models.hands.registry import load_hand
 from shared.models.hands.urdf_tree import UrdfTree, geometry_points, read_tree
@@ -549,17 +550,10 @@ def write_folder(p: Proposal, out: Path) -> Path:
     if (out / "hand.toml").exists():
         raise HandFileError(f"{out}: already holds a hand.toml; give another --out or remove it")
     out.mkdir(parents=True, exist_ok=True)
-    text = p.urdf.read_text()
-    tree = read_tree(p.urdf)
-    for g in tree.meshes():
-        assert g.mesh_path is not None
-        rel = Path(g.mesh.removeprefix("file://"))
-        if rel.is_absolute() or ".." in rel.parts:
-            target = Path("meshes") / g.mesh_path.name
-            text = text.replace(f'"{g.mesh}"', f'"{target.as_posix()}"')
-            rel = target
+    text, meshes = portable_urdf(p.urdf)
+    for rel, source in meshes.items():
         (out / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(g.mesh_path, out / rel)
+        shutil.copyfile(source, out / rel)
     (out / "hand.urdf").write_text(text)
     (out / "hand.toml").write_text(toml_text(p))
     (out / "README.md").write_text(readme_text(p))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from shared.core.errors import UnknownHandError
+from shared.core.errors import HandmapError, UnknownHandError
 from shared.core.paths import PROJECT_ROOT
 from shared.models.hands.config import HandConfig, load_hand_config
 from shared.models.hands.kinematics import HandKinematics
@@ -62,3 +62,15 @@ def load_config(name_or_path: str | Path) -> HandConfig:
 def load_hand(name_or_path: str | Path) -> HandKinematics:
     """Load a hand by name or folder path into its kinematics (config checked against the URDF)."""
     return HandKinematics(load_config(name_or_path))
+
+
+def hand_locations(hands: list[str]) -> dict[str, str]:
+    """name (as hand.toml gives it, as the messages carry it) -> where the hand is, for hands given by location;
+    a hand this process cannot load is left out (its figures, its recorded files are skipped)."""
+    out = {}
+    for location in hands:
+        try:
+            out[load_config(location).name] = location
+        except HandmapError:
+            continue
+    return out

@@ -1,7 +1,7 @@
 """`handmap recover BROKEN.mcap FIXED.mcap`: rebuild a complete, indexed file from one whose writer died.
 
 A killed writer leaves no summary or footer, so indexed readers refuse the file; every complete record before the
-break is still there. They are streamed, in order, into a new writer: schemas, channels, metadata and the
+break is still there. They are streamed, in order, into a new writer: schemas, channels, metadata, attachments and the
 messages of every complete chunk. The partial record at the end (the chunk open at the kill) is dropped.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
@@ -66,6 +66,10 @@ def recover(broken: Path, fixed: Path) -> Recovered:
                     last = max(last, record.log_time)
                 elif isinstance(record, Metadata):
                     writer.add_metadata(record.name, dict(record.metadata))
+                elif isinstance(record, Attachment):  # the hands' folders
+                    writer.add_attachment(
+                        record.create_time, record.log_time, record.name, record.media_type, record.data
+                    )
                 elif type(record).__name__ == "Footer":
                     complete = True
         except Exception:  # a torn record at the break: everything before it is kept

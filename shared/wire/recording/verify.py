@@ -8,7 +8,8 @@ parameters — exactly what the live mapper used; the velocity limit's time step
 frames' stamps, as live. So every frame is checked on its own, bit for bit (on the numeric stack the session
 was recorded on: see shared/wire/recording/stack.py), and a
 recording that starts mid-session (a recorder restarted after a crash) verifies too: only frames whose
-predecessor is missing cannot be checked, and are counted as such.
+predecessor is missing cannot be checked, and are counted as such. The hands are the recording's own
+(`shared/wire/recording/hands.py`), so a session with a hand given by path verifies where that folder is not.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from shared.algorithms.mapping import Mapper, resolve_parameters
-from shared.models.hands import load_hand
 from shared.wire.messages import JointCommand, MappingInfo
+from shared.wire.recording.hands import RecordedHands
 from shared.wire.recording.reader import iter_recorded, session_info
 from shared.wire.recording.stack import versions
 from shared.wire.transport.keys import th_stream
@@ -51,6 +52,7 @@ def verify(path: Path) -> dict:
     same_stack = recorded_stack == current_stack
     tolerance = 0.0 if same_stack else OTHER_STACK_TOLERANCE
     rounding = 0
+    hands = RecordedHands(path)
     mappers: dict[tuple[str, str, str], Mapper] = {}
     frames = mismatches = unmatched = unverifiable = 0
     max_diff = 0.0
@@ -74,7 +76,7 @@ def verify(path: Path) -> dict:
             key = (info.primary_hand, hand, info.parameters_json)
             if key not in mappers:
                 params = resolve_parameters(None, json.loads(info.parameters_json))
-                mappers[key] = Mapper(load_hand(info.primary_hand), load_hand(hand), params)
+                mappers[key] = Mapper(hands.load(info.primary_hand), hands.load(hand), params)
             recorded = command_of(hand, info)
             if recorded is None:
                 unmatched += 1

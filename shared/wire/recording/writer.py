@@ -176,6 +176,15 @@ class SessionWriter:
     def metadata(self, name: str, values: dict[str, str]) -> None:
         self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
 
+    def attachment(self, name: str, data: bytes, media_type: str, log_ns: int) -> None:
+        """A file the recording carries (an MCAP attachment), e.g. a hand's URDF."""
+        try:
+            self._writer.add_attachment(
+                create_time=log_ns, log_time=log_ns, name=name, media_type=media_type, data=data
+            )
+        except OSError as exc:
+            raise RecordingError(f"writing {self.path} failed: {exc.strerror}") from None
+
     def close(self) -> None:
         """Finish the file: last chunk, indexes, summary, footer. The result is a complete indexed MCAP."""
         if self.closed:
