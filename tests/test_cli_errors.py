@@ -25,7 +25,10 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     broken_hand = tmp / "broken_hand"
     shutil.copytree(Path(__file__).resolve().parents[1] / "hands" / "allegro", broken_hand)
     (broken_hand / "hand.urdf").write_text("<robot name='x'><link name='a'>")  # cut off
+    random_npz = tmp / "random.npz"
+    random_npz.write_bytes(bytes(range(256)) * 8)
     return {
+        "random_npz": str(random_npz),
         "truncated": str(truncated),
         "garbage": str(garbage),
         "empty": str(empty),
@@ -37,7 +40,10 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 CASES = {
     "replay a missing file": (["replay", "{tmp}/none.mcap"], "none.mcap"),
     "verify a truncated recording": (["replay", "{truncated}", "--verify"], "truncated.mcap"),
-    "verify what is not an MCAP": (["replay", "{garbage}", "--verify"], "not a valid MCAP"),
+    "verify what is not an MCAP": (["replay", "{garbage}", "--verify"], "not an MCAP file"),
+    "run on random bytes named .npz": (["run", "--input", "{random_npz}"], "not a .npz archive"),
+    "run a hand folder that does not exist": (["run", "--hand", "./no/such/hand"], "'./no/such/hand' does not exist"),
+    "run a folder without hand.toml": (["run", "--hand", "{empty}"], "holds no hand.toml"),
     "show a folder without a session": (["sessions", "show", "{empty}"], "no session.mcap"),
     "recover a missing file": (["recover", "{tmp}/none.mcap", "{out}"], "none.mcap"),
     "run an unknown hand": (["run", "--hand", "nosuch", "--seconds", "1"], "unknown hand 'nosuch'"),
@@ -67,3 +73,5 @@ def test_bad_arguments_exit_non_zero_with_a_message(case: str, files: dict[str, 
     assert run.returncode != 0, run.stdout
     assert "Traceback" not in run.stderr, run.stderr
     assert expected in run.stderr, run.stderr
+    assert "recover" not in run.stderr or "recover" in case or "truncated" in case, run.stderr
+    assert "allow_pickle" not in run.stderr, run.stderr

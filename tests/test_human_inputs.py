@@ -135,8 +135,12 @@ def test_unreadable_keypoint_files(tmp_path):
         load_keypoints(txt)
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a zip")
-    with pytest.raises(KeypointFileError, match="not a readable numpy file"):
+    with pytest.raises(KeypointFileError, match=r"not a \.npz archive"):
         load_keypoints(broken)
+    torn = tmp_path / "torn.npz"
+    torn.write_bytes(b"PK\x03\x04 and then nothing")
+    with pytest.raises(KeypointFileError, match="not a readable numpy file"):
+        load_keypoints(torn)
 
 
 # --- video -----------------------------------------------------------------------------------------------------

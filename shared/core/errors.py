@@ -22,6 +22,16 @@ class UnknownHandError(HandmapError, LookupError):
         )
 
 
+class HandFolderError(UnknownHandError):
+    """A hand given by a path that is not a hand's folder: it does not exist, or holds no hand.toml."""
+
+    def __init__(self, path: str, why: str, known: list[str]):
+        super().__init__(path, known)
+        HandmapError.__init__(
+            self, f"hand folder {path!r} {why}; known hands by name are {', '.join(known) or '(none)'}"
+        )
+
+
 class HandFileError(HandmapError):
     """A hand's file is missing or unreadable."""
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from shared.core.errors import HandmapError, UnknownHandError
+from shared.core.errors import HandFolderError, HandmapError, UnknownHandError
 from shared.core.paths import PROJECT_ROOT
 from shared.models.hands.config import HandConfig, load_hand_config
 from shared.models.hands.kinematics import HandKinematics
@@ -52,6 +52,9 @@ def find_hand(name_or_path: str | Path) -> Path:
     folders = _hand_folders()
     if str(name_or_path) in folders:
         return folders[str(name_or_path)]
+    if os.sep in str(name_or_path) or str(name_or_path).startswith("."):  # meant as a path
+        why = "holds no hand.toml" if path.is_dir() else "does not exist"
+        raise HandFolderError(str(name_or_path), why, list(folders))
     raise UnknownHandError(str(name_or_path), list(folders))
 
 

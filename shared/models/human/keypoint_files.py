@@ -38,6 +38,11 @@ def load_keypoints(path: str | Path, rate_hz: float | None = None) -> KeypointRe
     if not path.is_file():
         raise KeypointFileError(f"{path}: no such keypoint file")
     suffix = path.suffix.lower()
+    magic = {".npy": (b"\x93NUMPY", "a .npy array"), ".npz": (b"PK", "a .npz archive (a zip file)")}.get(suffix)
+    if magic is not None:
+        with path.open("rb") as f:
+            if f.read(len(magic[0])) != magic[0]:
+                raise KeypointFileError(f"{path}: not {magic[1]}: its first bytes are not numpy's")
     try:
         if suffix == ".npy":
             arrays = {"keypoints": np.load(path, allow_pickle=False)}
@@ -76,5 +81,5 @@ def load_keypoints(path: str | Path, rate_hz: float | None = None) -> KeypointRe
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise KeypointFileError(f"{path}: fps {rate_hz}: expected > 0")
     if rate_hz is None:
-        raise KeypointFileError(f"{path}: the file has no fps or timestamps; give the input rate")
+        raise KeypointFileError(f"{path}: the file has no fps or timestamps; give the input rate (--input-rate HZ)")
     return KeypointRecording(points.astype(float), np.arange(n) / rate_hz, float(rate_hz), detected, str(path))

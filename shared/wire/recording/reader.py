@@ -65,11 +65,20 @@ class SessionInfo:
         }
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
 def _open(path: Path):
+    """The file, open, once its first bytes say it is an MCAP file: `handmap recover` is only for those."""
     try:
-        return Path(path).open("rb")
+        f = Path(path).open("rb")  # noqa: SIM115 (returned open: the caller closes it)
     except OSError as exc:
         raise RecordingError(f"{path}: cannot read it ({exc.strerror})") from None
+    if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        f.close()
+        raise RecordingError(f"{path}: not an MCAP file (a handmap recording is a session.mcap)")
+    f.seek(0)
+    return f
 
 
 def session_info(path: Path) -> SessionInfo:
