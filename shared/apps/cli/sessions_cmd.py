@@ -1,4 +1,4 @@
-"""`handmap replay`, `handmap recover` and `handmap sessions list|show`: recorded sessions."""
+"""`handmap replay`, `handmap recover` and `handmap sessions list|show|export`: recorded sessions."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("fixed", type=Path, metavar="FIXED.mcap")
     p.set_defaults(func=cmd_recover)
 
-    p = sub.add_parser("sessions", help="recorded sessions: list, show")
+    p = sub.add_parser("sessions", help="recorded sessions: list, show, export")
     ssub = p.add_subparsers(dest="sessions_command", metavar="COMMAND", required=True)
     q = ssub.add_parser("list", help="sessions under a folder (default recordings/)")
     q.add_argument("folder", nargs="?", type=Path, default=Path("recordings"))
@@ -41,6 +41,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("folder", type=Path, metavar="DIR", help="a session folder (or its session.mcap)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_show)
+    q = ssub.add_parser(
+        "export",
+        help="one session as a ROS 2 bag (rosbag2, MCAP storage, CDR)",
+        description="Write SESSION's PH joints, each hand's commands and states (sensor_msgs/JointState) and its "
+        "transforms (tf2_msgs/TFMessage on /tf) as a ROS 2 bag folder, with the recording's stamps and log times. "
+        'Needs the ros2 extra (pip install -e ".[ros2]"), no ROS installation.',
+    )
+    q.add_argument("folder", type=Path, metavar="SESSION", help="a session folder (or its session.mcap)")
+    q.add_argument("--ros2", type=Path, required=True, metavar="OUT", help="the bag folder to write (must not exist)")
+    q.add_argument("--json", action="store_true", help="print what was written as one JSON object")
+    q.set_defaults(func=cmd_export)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -148,4 +159,26 @@ def cmd_show(args: argparse.Namespace) -> int:
         e2e = d["summary"].get("latency_us", {}).get("end_to_end", {})
         if e2e:
             print(f"  end to end latency [µs]: p50 {e2e['p50']:.0f}  p99 {e2e['p99']:.0f}  max {e2e['max']:.0f}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    path = _session_file(args.folder)
+    try:
+        from shared.wire.recording.ros2_bag import export_ros2_bag
+    except ModuleNotFoundError as exc:
+        if not (exc.name or "").startswith("rosbags"):
+            raise
+        raise HandmapError(
+            'exporting a ROS 2 bag needs the rosbags package: pip install -e ".[ros2]" (or pip install rosbags)'
+        ) from None
+    out = export_ros2_bag(path, args.ros2)
+    if args.json:
+        print(json.dumps(out.as_dict()))
+        return 0
+    print(f"{path}: {out.messages} messages written to the ROS 2 bag {out.path}")
+    for topic, n in sorted(out.topics.items()):
+        print(f"  {topic:<40} {n:>8}")
+    for topic, n in sorted(out.unnamed.items()):
+        print(f"  warning: {n} messages on {topic} without joint names (the hand's names were not found)")
     return 0

@@ -204,3 +204,9 @@ def th_stream(key: str) -> tuple[str, str] | None:
     """(hand, stream) of a target-hand key `handmap/<session>/th/<hand>/<stream>` of any session, else None."""
     parts = key.split("/")
     return (parts[3], parts[4]) if len(parts) == 5 and parts[0] == ROOT and parts[2] == "th" else None
+
+
+def ph_stream(key: str) -> str | None:
+    """The stream of a primary-hand key `handmap/<session>/ph/<stream>` of any session (joints, tf, ...), else None."""
+    parts = key.split("/")
+    return parts[3] if len(parts) == 4 and parts[0] == ROOT and parts[2] == "ph" else None
