@@ -91,6 +91,9 @@ class StatusPublisher:
         from shared.wire.transport.channels import Outlet
 
         self.ctx, self.started, self.kind = ctx, started, ServiceStatus
+        # This process's start on the wall clock [ns], in every status: it tells a restarted service's statuses
+        # from its predecessor's, so that the session's figures add up both (shared/wire/messages/status.py).
+        self.started_ns = time.time_ns() - int((time.monotonic() - started) * 1e9)
         self.outlet = Outlet(ctx.session, ctx.keys.status(ctx.name), ctx.name, latest_value=False)
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, name="status", daemon=True)
@@ -98,7 +101,9 @@ class StatusPublisher:
 
     def publish(self, final: bool = False) -> None:
         ctx = self.ctx
-        msg = self.kind(service=ctx.name, uptime_s=time.monotonic() - self.started, final=final)
+        msg = self.kind(
+            service=ctx.name, uptime_s=time.monotonic() - self.started, final=final, started_ns=self.started_ns
+        )
         msg.rejected.update(dict(ctx.rejections.counts))
         for name, read in list(ctx.counters.items()):
             msg.counters[name] = int(read())

@@ -87,8 +87,9 @@ class Progress:
 
     def __init__(self, graph, seconds: float, quiet: bool):
         from shared.wire.messages import ServiceStatus, decode
+        from shared.wire.messages.status import ServiceStatuses
 
-        self.status: dict[str, ServiceStatus] = {}
+        self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.received: dict[str, float] = {}  # service -> when its last status arrived (monotonic)
         self.seconds, self.quiet = seconds, quiet
         self.tty = sys.stderr.isatty()
@@ -99,7 +100,7 @@ class Progress:
                 msg = decode(sample.payload.to_bytes(), ServiceStatus)
             except HandmapError:
                 return
-            self.status[msg.service] = msg
+            self.status.add(msg)
             self.received[msg.service] = time.monotonic()
 
         self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)

@@ -30,6 +30,7 @@ from shared.wire.messages import (
     ServiceStatus,
     has_header,
 )
+from shared.wire.messages.status import ServiceStatuses
 from shared.wire.transport.keys import Keys
 
 JOIN_WINDOW = 512  # mapping infos kept waiting for their command (and back), per hand
@@ -107,7 +108,7 @@ class SessionMetrics:
         self.hands = dict(hands or {})
         self.streams: dict[str, StreamStats] = defaultdict(StreamStats)
         self.stages: dict[str, Histogram] = {s: Histogram() for s in STAGES}
-        self.status: dict[str, ServiceStatus] = {}
+        self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
@@ -178,7 +179,7 @@ class SessionMetrics:
         self.input.add(command)
 
     def _take_status(self, status: ServiceStatus) -> None:
-        self.status[status.service] = status
+        self.status.add(status)
 
     def _receipts(self, state: HandState) -> None:
         if state.hand in self.touch:
@@ -260,6 +261,12 @@ class SessionMetrics:
             "rejected": int(sum(rejected.values())),
             "rejected_by_reason": dict(rejected),
             "rejected_by_service": rejected_by_service,
+            # Services the launcher restarted, and how often: their counts above are summed over their processes.
+            "restarts_by_service": {
+                service: self.status.incarnations(service) - 1
+                for service in sorted(self.status)
+                if self.status.incarnations(service) > 1
+            },
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
             "files": files or {},
         }

@@ -242,7 +242,7 @@ class Control(_message.Message):
     def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., action: _Optional[_Union[Control.Action, str]] = ..., scenario: _Optional[str] = ..., parameters_json: _Optional[str] = ..., mode: _Optional[str] = ..., hand: _Optional[str] = ...) -> None: ...
 
 class ServiceStatus(_message.Message):
-    __slots__ = ("header", "service", "rejected", "counters", "uptime_s", "final")
+    __slots__ = ("header", "service", "rejected", "counters", "uptime_s", "final", "started_ns")
     class RejectedEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -263,13 +263,15 @@ class ServiceStatus(_message.Message):
     COUNTERS_FIELD_NUMBER: _ClassVar[int]
     UPTIME_S_FIELD_NUMBER: _ClassVar[int]
     FINAL_FIELD_NUMBER: _ClassVar[int]
+    STARTED_NS_FIELD_NUMBER: _ClassVar[int]
     header: Header
     service: str
     rejected: _containers.ScalarMap[str, int]
     counters: _containers.ScalarMap[str, int]
     uptime_s: float
     final: bool
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., service: _Optional[str] = ..., rejected: _Optional[_Mapping[str, int]] = ..., counters: _Optional[_Mapping[str, int]] = ..., uptime_s: _Optional[float] = ..., final: _Optional[bool] = ...) -> None: ...
+    started_ns: int
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., service: _Optional[str] = ..., rejected: _Optional[_Mapping[str, int]] = ..., counters: _Optional[_Mapping[str, int]] = ..., uptime_s: _Optional[float] = ..., final: _Optional[bool] = ..., started_ns: _Optional[int] = ...) -> None: ...
 
 class MessageBatch(_message.Message):
     __slots__ = ("payloads",)
