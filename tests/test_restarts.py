@@ -54,3 +54,59 @@ def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) 
         fresh = commands.wait_for(lambda c: c.lineage.source_stamp_ns > killed_ns and not c.stale)
         assert fresh is not None, lines.tail(15)
         print(f"source's frames mapped again after {time.monotonic() - killed:.2f} s")
+
+
+def test_a_restarted_mappers_rejections_are_added_to_its_predecessors_in_the_summary(tmp_path) -> None:
+    """Its own graph (the metrics logger writes summary.json when it stops): a bad frame rejected by the first
+    mapper process, two by the one the launcher starts after its SIGKILL; the summary counts all three."""
+    import json
+
+    import zenoh
+
+    from shared.models.hands import load_hand
+    from shared.wire.messages import HandJoints, ServiceStatus
+    from shared.wire.transport.channels import Outlet
+
+    mapper = "mapper-allegro"
+    settings = graph_settings("restart-counts", HANDMAP_MODE="joint", HANDMAP_OUT_DIR=str(tmp_path))
+    lines = Lines()
+    with Graph(services=["router", mapper, "metrics"], settings=settings, output=lines) as g:
+        status, g.commands, g.lines = Inbox(ServiceStatus), Inbox(JointCommand), lines
+        subs = [
+            g.session.declare_subscriber(g.keys.status(mapper), status),
+            g.session.declare_subscriber(g.keys.command("allegro"), g.commands),
+        ]
+        g.glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
+        g.primary = load_hand("paradigmatic")
+
+        def reject_bad_frame() -> None:
+            bad = HandJoints(hand="paradigmatic", positions=[0.0, 0.0, 0.0])  # 3 of the PH's 20 joints
+            g.glove.stamper.stamp(bad)
+            since = len(lines)
+            g.session.put(g.keys.ph_joints, bad.SerializeToString(), congestion_control=zenoh.CongestionControl.BLOCK)
+            assert lines.wait_for("rejected ph frame (joint_count", since), lines.tail(15)
+
+        def maps() -> bool:
+            stamp = glove_publish(g, glove_frame(g))
+            return g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp, timeout=0.2) is not None
+
+        assert until(maps, lambda: None), lines.tail(15)
+        reject_bad_frame()
+        # Two statuses that count it (one a second): the metrics logger has had the first of them.
+        first = status.wait_count(2, lambda s: sum(s.rejected.values()) == 1)
+        assert len(first) == 2 and first[0].started_ns > 0, [dict(s.rejected) for s in status.snapshot()]
+        os.kill(g.supervisor.pid(mapper), signal.SIGKILL)
+        assert g.alive.wait(mapper, 60, present=False), f"{mapper}'s liveliness token stayed"
+        assert g.alive.wait(mapper, 120), lines.tail(15)
+        assert until(maps, lambda: None), f"the graph does not map after {mapper} was restarted"
+        reject_bad_frame()
+        reject_bad_frame()
+        again = status.wait_count(2, lambda s: s.started_ns != first[0].started_ns and sum(s.rejected.values()) == 2)
+        assert len(again) == 2, [(s.started_ns, dict(s.rejected)) for s in status.snapshot()]
+        for sub in subs:
+            sub.undeclare()
+        codes = g.close()
+    assert codes == dict.fromkeys(codes, 0), (codes, lines.tail(30))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["rejected_by_service"][mapper] == {"joint_count": 3}, summary["rejected_by_service"]
+    assert summary["restarts_by_service"] == {mapper: 1}
