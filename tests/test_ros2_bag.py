@@ -114,13 +114,13 @@ def test_every_joint_state_decodes_with_rclpy_as_with_rosbags(example_bag: Path)
     assert checked == sum(len(m) for t, m in bag.items() if t != "/tf") > 0
 
 
-def _record(tmp_path: Path, hand: str, with_names: bool) -> Path:
+def _record(tmp_path: Path, hand: str, with_names: bool, metadata: dict | None = None) -> Path:
     """A small recording made by the recorder node in process: PH frames, commands and states of `hand` (allegro's
     vectors), and the PH's link transforms."""
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
     keys = Keys("t")
-    node = RecorderNode(keys, tmp_path, 0.05, {})
+    node = RecorderNode(keys, tmp_path, 0.05, metadata or {})
     ph, allegro = load_hand("paradigmatic"), load_hand("allegro")
     stamper = Stamper("test")
     for i in range(3):
@@ -165,13 +165,17 @@ def test_ph_transforms_go_to_tf_and_a_hand_name_becomes_a_ros_token(tmp_path: Pa
 
 
 def test_a_recordings_joint_names_record_names_the_hand(tmp_path: Path) -> None:
-    recording = _record(tmp_path / "rec", "allegro", with_names=False)
-    bag_path = tmp_path / "bag"
-    out = export_ros2_bag(recording, bag_path)
+    """PH frames without names take the PH's record (the recorder writes it from the model); a hand this machine
+    cannot load takes the record the recording carries for it."""
+    names = [f"j{i}" for i in range(len(load_hand("allegro").joint_names))]
+    record = {"hand": "my-hand.v2", "joint_names": json.dumps(names)}
+    recording = _record(tmp_path / "rec", "my-hand.v2", with_names=False, metadata={"joint_names/my-hand.v2": record})
+    out = export_ros2_bag(recording, tmp_path / "bag")
     assert out.unnamed == {}
-    bag = _read_bag(bag_path)
-    for topic, hand in (("/handmap/ph/joint_states", "paradigmatic"), ("/handmap/allegro/joint_states", "allegro")):
-        assert [list(ros.name) for _, _, ros in bag[topic]] == [list(load_hand(hand).joint_names)] * 3
+    bag = _read_bag(tmp_path / "bag")
+    assert [list(ros.name) for _, _, ros in bag["/handmap/my_hand_v2/joint_states"]] == [names] * 3
+    ph_names = list(load_hand("paradigmatic").joint_names)
+    assert [list(ros.name) for _, _, ros in bag["/handmap/ph/joint_states"]] == [ph_names] * 3
 
 
 def test_the_cli_writes_the_bag_and_refuses_bad_arguments(tmp_path: Path, capsys, monkeypatch) -> None:

@@ -19,10 +19,9 @@ from pathlib import Path
 from shared.core.errors import MessageError
 from shared.nodes.base import Rejections
 from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
-from shared.wire.recording.writer import SessionWriter
+from shared.wire.recording.writer import JOINT_NAMES_RECORD, SessionWriter
 from shared.wire.transport.keys import Keys, th_stream
 
-JOINT_NAMES_RECORD = "joint_names/{hand}"  # MCAP metadata record name
 MAPPER_OUTPUTS = ("command", "mapping")  # a target hand's streams that only a mapped frame makes
 
 

@@ -31,9 +31,11 @@ import shutil
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -41,18 +43,18 @@ from shared.core.errors import HandmapError
 from shared.models.hands import load_hand
 from shared.wire.messages import HandJoints, HandState, JointCommand
 from shared.wire.recording.reader import decode_recorded, iter_recorded, session_info
-from shared.wire.recording.writer import RecordingError
+from shared.wire.recording.writer import JOINT_NAMES_RECORD, RecordingError
 from shared.wire.transport.keys import ph_stream, th_stream
 
 # Kilted's message definitions; JointState, TFMessage and their parts are the same since Foxy (the type hashes in
 # the bag are Kilted's, which Jazzy and later check).
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
-BAG_VERSION = 9  # the rosbag2 metadata version of Jazzy and later
+BAG_VERSION: Literal[9] = 9  # the rosbag2 metadata version of Jazzy and later
 JOINT_STATE = "sensor_msgs/msg/JointState"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 PH_JOINT_STATES = "/handmap/ph/joint_states"
 TF_TOPIC = "/tf"
-JOINT_NAMES_RECORD = "joint_names/"  # the recorder's metadata records, one per hand: "joint_names/<hand>"
+_JOINT_NAMES_PREFIX = JOINT_NAMES_RECORD.format(hand="")
 
 _Time = TYPESTORE.types["builtin_interfaces/msg/Time"]
 _Header = TYPESTORE.types["std_msgs/msg/Header"]
@@ -110,7 +112,7 @@ def bag_topic(key: str) -> str | None:
     return f"/handmap/{ros_name_token(hand)}/{suffix}" if suffix else None
 
 
-def _time(stamp_ns: int):
+def _time(stamp_ns: int) -> object:
     seconds, nanoseconds = divmod(int(stamp_ns), 1_000_000_000)
     return _Time(sec=seconds, nanosec=nanoseconds)
 
@@ -149,8 +151,8 @@ class _JointNames:
     def __init__(self, metadata: dict[str, dict[str, str]]):
         self._names: dict[str, list[str] | None] = {}
         for name, record in metadata.items():
-            if name.startswith(JOINT_NAMES_RECORD) and "joint_names" in record:
-                hand = record.get("hand") or name.removeprefix(JOINT_NAMES_RECORD)
+            if name.startswith(_JOINT_NAMES_PREFIX) and "joint_names" in record:
+                hand = record.get("hand") or name.removeprefix(_JOINT_NAMES_PREFIX)
                 self._names[hand] = list(json.loads(record["joint_names"]))
 
     def of(self, hand: str) -> list[str] | None:
@@ -170,25 +172,25 @@ def export_ros2_bag(session_mcap: Path, out: Path) -> BagExport:
     if out.exists():
         raise RecordingError(f"{out}: exists already; a bag is a new folder (choose another path or remove it)")
     info = session_info(session_mcap)
-    topics = [key for key in info.channels if bag_topic(key) is not None]
+    topics = {key: topic for key in info.channels if (topic := bag_topic(key)) is not None}  # recorded -> bag
     if not topics:
         raise RecordingError(
             f"{session_mcap}: no PH joints, target-hand commands, states or transforms to export "
             f"(its streams: {', '.join(sorted(info.channels)) or 'none'})"
         )
-    _check_topics_distinct(topics)
+    _check_topics_distinct(list(topics))
     names = _JointNames(info.metadata)
     result = BagExport(out)
     writer = Writer(out, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     try:
         writer.open()
         writer.set_custom_data("handmap.recording", str(session_mcap))
-        connections: dict[str, object] = {}
+        connections: dict[str, Connection] = {}
         bag_topics: Counter[str] = Counter()
         streams: Counter[str] = Counter()
         unnamed: Counter[str] = Counter()
-        for record in iter_recorded(session_mcap, topics=topics):
-            topic = bag_topic(record.topic)
+        for record in iter_recorded(session_mcap, topics=list(topics)):
+            topic = topics[record.topic]
             try:
                 message = decode_recorded(record)
             except Exception as exc:  # the recorder writes only what decodes: this file was changed or damaged

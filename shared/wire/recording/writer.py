@@ -24,6 +24,8 @@ from shared.core.errors import HandmapError
 from shared.wire.messages import file_descriptor_set
 
 PROFILE = "handmap"
+# The MCAP metadata record naming a hand's joints in the order of its vectors (the recorder writes one per hand).
+JOINT_NAMES_RECORD = "joint_names/{hand}"
 CHUNK_SIZE = 256 * 1024  # [bytes] upper bound; chunks are normally closed by time first
 FLUSH_INTERVAL_S = 0.05
 
