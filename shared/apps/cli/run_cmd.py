@@ -50,7 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_graph_arguments(p, session_default="run", port_default="a free port")
     p.add_argument("--hand", action="append", help=f"target hand, by name or folder (repeatable) [{DEFAULT_HAND}]")
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
-    p.add_argument("--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random [%(default)s]")
+    p.add_argument(
+        "--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random [%(default)s]"
+    )
     p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
     p.add_argument(
         "--seconds", type=float, help=f"scenario duration [s] [{DEFAULT_SECONDS:g}; a file or video input: to its end]"

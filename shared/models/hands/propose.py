@@ -480,7 +480,8 @@ def _joint_map(tree, pose, fingers, rotation, mimics, ph, notes) -> list[Propose
             why = f"tip motions' cosine {c:+.2f}"
             if overlap < 0.5 * narrow:
                 off = round((u.lower + u.upper) / 2 - scale * (lo + hi) / 2, 4)
-                why += f"; ranges overlap {overlap if overlap > 0 else 0.0:.2f} of {narrow:.2f} rad, so mid-range onto mid-range"
+                shared = overlap if overlap > 0 else 0.0  # (max() would keep a -0.0)
+                why += f"; ranges overlap {shared:.2f} of {narrow:.2f} rad, so mid-range onto mid-range"
             if abs(c) < 0.5:
                 notes.append(f"{j} <- {p_names[jp]}: weak match (cosine {c:+.2f}); check it")
             out.append(ProposedMapEntry(j, p_names[jp], scale, off, round(c, 4), why))
