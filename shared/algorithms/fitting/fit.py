@@ -184,6 +184,7 @@ class KeypointFitter:
         origin, rotation, rows = self._frame(points)
         calibration = self.calibration
         lengths = calibration.floats if calibration.done else calibration.update_floats(link_lengths_floats(rows))
+        assert lengths is not None  # a done calibration has its estimate
         iterations, damping = self.iterations, self.damping
         q: list[float] = []
         fitted = [0.0, 0.0, 0.0]  # (21, 3) flat, palm frame; the wrist stays at the origin
@@ -231,9 +232,12 @@ class KeypointFitter:
         human = [math.dist(tips[0], tip) for tip in tips[1:]]
         q_fit = np.array(q)
         stage = self.pinch_stage
+        q_out: np.ndarray
+        ph_distance: np.ndarray
+        active: np.ndarray
         if self.pinch and min(human) < stage.far:
-            q_out, ph_distance, active = stage.apply_floats(q, human, ph_tips)
-            q_out, ph_distance, active = np.array(q_out), np.array(ph_distance), np.array(active)
+            q_pinched, ph_distance_floats, active_floats = stage.apply_floats(q, human, ph_tips)
+            q_out, ph_distance, active = np.array(q_pinched), np.array(ph_distance_floats), np.array(active_floats)
         else:
             q_out, active = q_fit, np.zeros(4, dtype=bool)
             ph_distance = np.array([math.dist(ph_tips[0], tip) for tip in ph_tips[1:]])

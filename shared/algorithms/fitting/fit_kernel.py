@@ -10,14 +10,17 @@ points, cost and distances of their last evaluation, so that the fitter evaluate
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 AXIS_WEIGHT = 1 / 0.03  # [1/m] weight of the flexion axis against the first bone in a digit's azimuth
 UNDEFINED2 = 0.005**2  # [m²] below this the azimuth is undefined: the previous frame's is kept
 
-Vec = tuple[float, float, float]
+Vec = tuple[float, float, float]  # a point or vector (3,) [m] that a kernel returns
+# A point or vector (3,) [m] that a kernel takes: a tuple, or a row of the fitter's nested lists (only indexed).
+Point = Sequence[float]
 
 
-def start_angles(base: Vec, p1: Vec, p2: Vec, p3: Vec, thumb: bool, previous_azimuth: float) -> list[float]:
+def start_angles(base: Point, p1: Point, p2: Point, p3: Point, thumb: bool, previous_azimuth: float) -> list[float]:
     """[a, t1, t2, t3] [rad] of one digit from its bone directions (palm frame points [m]); limits not applied.
 
     Azimuth from the first bone seen from above plus the flexion axis turned into the digit's direction (for a
@@ -57,7 +60,7 @@ def clamp_start(q: list[float], lo: list[float], hi: list[float], thumb: bool) -
     return [a, t1, t2, t3]
 
 
-def digit_points(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> list[Vec]:
+def digit_points(q: list[float], base: Point, lengths: Point, thumb: bool) -> list[Vec]:
     """The digit's three points after its base [m] at joints `q` [rad] (see `chains`)."""
     a, t1, t2, t3 = q
     sa, ca = math.sin(a), math.cos(a)
@@ -211,7 +214,7 @@ def _solve4(m: list[list[float]], g: list[float]) -> list[float]:
     return [x0, x1, x2, x3]
 
 
-def _score(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> tuple[float, list[float]]:
+def _score(points: list[Vec], p1: Point, p2: Point, p3: Point) -> tuple[float, list[float]]:
     """Sum of squared distances [m²] of a digit's three model `points` to its keypoints, and the three distances
     [m]."""
     (a, b, c), (d, e, f), (g, h, i) = points
@@ -222,7 +225,9 @@ def _score(points: list[Vec], p1: Vec, p2: Vec, p3: Vec) -> tuple[float, list[fl
     return e0 + e1 + e2, [math.sqrt(e0), math.sqrt(e1), math.sqrt(e2)]
 
 
-def score(q: list[float], base: Vec, p1: Vec, p2: Vec, p3: Vec, lengths: Vec, thumb: bool, ph: tuple[Vec, Vec]):
+def score(
+    q: list[float], base: Point, p1: Point, p2: Point, p3: Point, lengths: Point, thumb: bool, ph: tuple[Point, Point]
+):
     """The digit at joints `q` [rad] against its keypoints p1…p3 (palm frame [m]): (q, points, cost, distances,
     PH tip) as `fit_finger` returns them, with no step."""
     points = digit_points(q, base, lengths, thumb)
@@ -231,16 +236,16 @@ def score(q: list[float], base: Vec, p1: Vec, p2: Vec, p3: Vec, lengths: Vec, th
 
 def fit_finger(
     q: list[float],
-    base: Vec,
-    p1: Vec,
-    p2: Vec,
-    p3: Vec,
-    lengths: Vec,
+    base: Point,
+    p1: Point,
+    p2: Point,
+    p3: Point,
+    lengths: Point,
     lo: list[float],
     hi: list[float],
     iterations: int,
     damping: float,
-    ph: tuple[Vec, Vec],
+    ph: tuple[Point, Point],
 ) -> tuple[list[float], list[Vec], float, list[float], Vec]:
     """A finger's [a, t1, t2, t3] [rad] fitted from `q` to its PIP, DIP, tip keypoints p1…p3 (MCP `base`, palm
     frame [m]), with the fitted points [m], their cost (sum of squared distances [m²]) and distances [m], and the
@@ -385,16 +390,16 @@ def _limited_flexions(t1, t2, t3, n1, n2, n3, m11, m12, m13, m22, m23, m33, g1, 
 
 def fit_thumb(
     q: list[float],
-    base: Vec,
-    p1: Vec,
-    p2: Vec,
-    p3: Vec,
-    lengths: Vec,
+    base: Point,
+    p1: Point,
+    p2: Point,
+    p3: Point,
+    lengths: Point,
     lo: list[float],
     hi: list[float],
     iterations: int,
     damping: float,
-    ph: tuple[Vec, Vec],
+    ph: tuple[Point, Point],
 ) -> tuple[list[float], list[Vec], float, list[float], Vec]:
     """The thumb's [a, t1, t2, t3] [rad] fitted from `q` to its MCP, IP, tip keypoints p1…p3 (CMC `base`, palm
     frame [m]), with the fitted points, cost, distances and PH tip as `fit_finger`: Gauss–Newton steps over all
@@ -470,7 +475,7 @@ def fit_thumb(
     return ([a, t1, t2, t3], points, *_score(points, p1, p2, p3), tip)
 
 
-def digit_tip(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> Vec:
+def digit_tip(q: list[float], base: Point, lengths: Point, thumb: bool) -> Vec:
     """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`; the tip of `tip_and_jacobian`)."""
     a, t1, t2, t3 = q
     l1, l2, l3 = lengths
@@ -489,7 +494,7 @@ def digit_tip(q: list[float], base: Vec, lengths: Vec, thumb: bool) -> Vec:
 
 
 def tip_and_jacobian(
-    q: list[float], base: Vec, lengths: Vec, thumb: bool, jacobian: bool = True
+    q: list[float], base: Point, lengths: Point, thumb: bool, jacobian: bool = True
 ) -> tuple[Vec, list[list[float]]]:
     """The digit's tip [m] and, if `jacobian`, its 3×4 Jacobian [m/rad] (rows x, y, z; columns the joints)."""
     a, t1, t2, t3 = q

@@ -201,9 +201,8 @@ class PinchStage:
                 y = solve_spd(m, [-err[0], -err[1], -err[2]], [0, 1, 2])
                 y0, y1, y2 = y
             else:
-                y = _solve_pair(tt, _gram(finger[0][1]), _gram(finger[1][1]), damping, err) if n == 2 else None
-                if y is None:
-                    y = self._solve_dual(tt, finger, err)
+                pair = _solve_pair(tt, _gram(finger[0][1]), _gram(finger[1][1]), damping, err) if n == 2 else None
+                y = self._solve_dual(tt, finger, err) if pair is None else pair
                 y0, y1, y2 = (sum(y[3 * i + r] for i in range(n)) for r in range(3))
             (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jt
             step = [-(a0 * y0 + b0 * y1 + c0 * y2), -(a1 * y0 + b1 * y1 + c1 * y2)]

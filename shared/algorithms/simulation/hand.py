@@ -66,10 +66,7 @@ class SimulatedHand:
         base_orn = _quaternion(r_t)
         self._root_from_world = (frame.rotation, frame.origin)
         # Each fingertip point in its tip link: the link origin, or hand.toml's tip_offset / tip_rpy.
-        self._tip_local = [
-            (tuple(getattr(f, "tip_offset", None) or (0.0, 0.0, 0.0)), _rpy_quaternion(getattr(f, "tip_rpy", None)))
-            for f in hand.config.fingers
-        ]
+        self._tip_local = [(f.tip_offset or (0.0, 0.0, 0.0), _rpy_quaternion(f.tip_rpy)) for f in hand.config.fingers]
         self.patch = self._load(base_pos, base_orn)
         pybullet.setTimeStep(self.settings.timestep, physicsClientId=c)
         pybullet.setGravity(*self.settings.gravity, physicsClientId=c)

@@ -125,7 +125,8 @@ def sphere_for(target: str, primary: str = "paradigmatic") -> SpherePlacement:
         margin, radius, far, near = fit(best.x)
     finally:
         probe.close()
-    sphere = GraspObject("sphere", "sphere", tuple(float(v) for v in best.x), float(radius))
+    x, y, z = best.x
+    sphere = GraspObject("sphere", "sphere", (float(x), float(y), float(z)), float(radius))
     return SpherePlacement(sphere, float(margin), float(cap), far, near)
 
 
@@ -146,7 +147,8 @@ def rod_for(mapper: Mapper, frame_rate: float = PLACEMENT_RATE_HZ) -> GraspObjec
         result = session.step(pinch(t), round(t * 1e9))
     tips = target.tip_positions(result.q)
     centre = 0.5 * (tips[target.fingers.index("thumb")] + tips[target.fingers.index("index")])
-    return GraspObject("cylinder", "cylinder", tuple(float(v) for v in centre), CYLINDER_RADIUS, CYLINDER_LENGTH)
+    x, y, z = centre
+    return GraspObject("cylinder", "cylinder", (float(x), float(y), float(z)), CYLINDER_RADIUS, CYLINDER_LENGTH)
 
 
 @cache

@@ -69,6 +69,14 @@ def _floats(text: str | None, n: int = 3, default: float = 0.0) -> list[float]:
     return values if len(values) == n else [default] * n
 
 
+def _attribute(element: ET.Element | None, key: str) -> str:
+    """The attribute `key` of `element`; TypeError when the element or the attribute is missing."""
+    value = None if element is None else element.get(key)
+    if value is None:
+        raise TypeError(f"no attribute {key!r}")
+    return value
+
+
 def inertial_problem(link: ET.Element, moving: bool = True) -> str | None:
     """Why the link's inertial is not one a hand link can have (None: it is plausible). A point mass (zero
     inertia) is plausible on a link that a fixed joint holds (`moving` False), e.g. a fingertip frame."""
@@ -76,10 +84,10 @@ def inertial_problem(link: ET.Element, moving: bool = True) -> str | None:
     if inertial is None:
         return "none"
     try:
-        mass = float(inertial.find("mass").get("value"))
+        mass = float(_attribute(inertial.find("mass"), "value"))
         el = inertial.find("inertia")
-        ixx, ixy, ixz, iyy, iyz, izz = (float(el.get(k)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
-    except (AttributeError, TypeError, ValueError):
+        ixx, ixy, ixz, iyy, iyz, izz = (float(_attribute(el, k)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+    except (TypeError, ValueError):
         return "incomplete"
     if not math.isfinite(mass) or mass <= 0:
         return f"mass {mass:g} kg"
@@ -117,19 +125,21 @@ def _geometry_extent(link: ET.Element) -> float:
 def plan_patch(urdf: Path, tips: dict[str, tuple[float, float, float]], root: ET.Element | None = None) -> UrdfPatch:
     """What the URDF at `urdf` needs; `tips`: the fingertip links -> the tip point in the link [m]."""
     root = root if root is not None else ET.parse(urdf).getroot()
-    links = {link.get("name"): link for link in root.findall("link")}
+    # Every link is named (`read_urdf`, which a hand's model passed, checks it; "" as it reads a missing name).
+    links = {link.get("name", ""): link for link in root.findall("link")}
     reach: dict[str, float] = dict.fromkeys(links, 0.0)
     moving = {
-        j.find("child").get("link")
+        child.get("link")
         for j in root.findall("joint")
-        if j.get("type") not in ("fixed", None) and j.find("child") is not None
+        if j.get("type") not in ("fixed", None) and (child := j.find("child")) is not None
     }
     for joint in root.findall("joint"):
         parent = joint.find("parent")
         origin = joint.find("origin")
-        if parent is not None and parent.get("link") in reach:
+        parent_link = parent.get("link") if parent is not None else None
+        if parent_link is not None and parent_link in reach:
             length = float(np.linalg.norm(_floats(origin.get("xyz") if origin is not None else None)))
-            reach[parent.get("link")] = max(reach[parent.get("link")], length)
+            reach[parent_link] = max(reach[parent_link], length)
     patch = UrdfPatch()
     for name, link in links.items():
         problem = inertial_problem(link, name in moving)
@@ -168,9 +178,9 @@ def write_patched(urdf: Path, patch: UrdfPatch, out: Path, root: ET.Element | No
     tree_root = root if root is not None else ET.parse(urdf).getroot()
     base = urdf.resolve().parent
     for mesh in tree_root.iter("mesh"):
-        if mesh.get("filename"):
-            mesh.set("filename", _absolute_mesh(mesh.get("filename"), base))
-    links = {link.get("name"): link for link in tree_root.findall("link")}
+        if filename := mesh.get("filename"):
+            mesh.set("filename", _absolute_mesh(filename, base))
+    links = {link.get("name", ""): link for link in tree_root.findall("link")}
     for name, (mass, extent) in patch.supplied.items():
         link = links[name]
         for old in link.findall("inertial"):

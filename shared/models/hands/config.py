@@ -195,10 +195,11 @@ def _fingers(fingers_raw: dict, where: str) -> tuple[Finger, ...]:
         source = ftable.get("source", fname)
         if source not in FINGER_NAMES:
             raise HandConfigError(f"{fwhere}: source must be one of {FINGER_NAMES}, got {source!r}")
-        placement = {}
+        placement: dict[str, tuple[float, float, float]] = {}
         for key in ("tip_offset", "tip_rpy"):
             if key in ftable:
-                placement[key] = tuple(float(v) for v in _vector(ftable, key, fwhere))
+                x, y, z = _vector(ftable, key, fwhere)  # three numbers: _vector checks it
+                placement[key] = (float(x), float(y), float(z))
         fingers.append(
             Finger(
                 fname,

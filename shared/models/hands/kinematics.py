@@ -12,6 +12,7 @@ read as mimic joints) as in the simulator (`full_positions`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
@@ -316,7 +317,7 @@ class LinkPoses:
         return p[:n], r[:n], p[n:], r[n:]
 
 
-def _hold(model: pin.Model, held: dict[str, float]) -> pin.Model:
+def _hold(model: pin.Model, held: Mapping[str, float]) -> pin.Model:
     """`model` with the joints `held` locked at their angles [rad]: they become fixed joints, their links stay."""
     q = pin.neutral(model)
     for name, value in held.items():

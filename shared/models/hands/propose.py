@@ -221,7 +221,8 @@ def _tip_point(tree: UrdfTree, pose: _Pose, chain: list[str]) -> tuple[str, np.n
 
 
 def _rpy(r: np.ndarray) -> tuple[float, float, float]:
-    return tuple(float(v) for v in pin.rpy.matrixToRpy(r))
+    roll, pitch, yaw = pin.rpy.matrixToRpy(r)
+    return float(roll), float(pitch), float(yaw)
 
 
 class _Geometry(NamedTuple):
@@ -367,7 +368,7 @@ def _finger(
         name,
         tuple(chain),
         tip,
-        None if off is None else tuple(float(v) for v in off),
+        None if off is None else (float(off[0]), float(off[1]), float(off[2])),
         rpy,
         tree.info.joint(chain[base_joint]).child,
         why + ("" if rpy is None else "; axes turned to x outward, z towards the pad (tip_rpy)"),

@@ -9,11 +9,21 @@ nothing.
 from __future__ import annotations
 
 import math
+from typing import Literal, TypedDict
 
 import numpy as np
 from numba import njit
 
-JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+class JitOptions(TypedDict):
+    """`njit`'s keyword arguments that every kernel shares (typed, so that `njit(**JIT)` is checked)."""
+
+    cache: bool
+    error_model: Literal["python", "numpy"]
+    nogil: bool
+
+
+JIT: JitOptions = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
 @njit(**JIT)

@@ -74,6 +74,7 @@ class LengthCalibration:
         """Add one frame's measured (5, 3) lengths [m] while calibrating; return the estimate to use now."""
         if not self.done:
             self.update_floats(np.asarray(measured, dtype=float).tolist())
+        assert self._lengths is not None  # frames ≥ 1: the first update sets it
         return self._lengths
 
     def update_floats(self, measured: list[list[float]]) -> list[list[float]]:
@@ -89,6 +90,7 @@ class LengthCalibration:
                     row.append(ordered[half] if odd else (ordered[half - 1] + ordered[half]) / 2)
                 out.append(row)
             self.floats, self._lengths = out, np.array(out)
+        assert self.floats is not None  # frames ≥ 1: the first update sets it
         return self.floats
 
     def set(self, lengths: np.ndarray) -> None:

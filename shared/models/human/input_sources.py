@@ -53,7 +53,11 @@ class Detection(NamedTuple):
 class FrameSource(Protocol):
     kind: str
     rate_hz: float  # [Hz] nominal frame rate
-    duration_s: float | None  # [s] how long the input plays, None for a camera
+
+    @property
+    def duration_s(self) -> float | None:
+        """[s] how long the input plays, None for a camera (read-only: a file's is a float, a camera's None)."""
+        ...
 
     def frames(self) -> Iterator[Frame]: ...
 

@@ -99,7 +99,7 @@ def _multistart(gap: Callable[..., np.ndarray], natural: np.ndarray, lo: np.ndar
     start a regularized solve, then an unregularized one from there. Deterministic."""
     from scipy.optimize import least_squares  # (its import alone takes 0.3 s: only when solving)
 
-    best = None
+    best: tuple[float, np.ndarray] | None = None  # (tip gap [m], joint angles [rad]) of the closest solve
     for seed in range(6):
         start = natural if seed == 0 else np.random.default_rng(seed).uniform(lo, hi)
         rough = least_squares(gap, start, bounds=(lo, hi), args=(0.01,))
@@ -109,6 +109,7 @@ def _multistart(gap: Callable[..., np.ndarray], natural: np.ndarray, lo: np.ndar
             best = (d, fine.x)
         if d < 1e-6:
             break
+    assert best is not None  # the first seed always sets it
     return best[1]
 
 
