@@ -76,7 +76,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                         command = node.on_frame(frame, received_ns)
                         if command is not None:
                             commands.put(command)
-                            infos.put(node.mapping_info())
+                            info = node.mapping_info()
+                            assert info is not None  # (the command just made has its info)
+                            infos.put(info)
         except zenoh.ZError:  # publishing while the session closes at shutdown
             pass
         ctx.log.info(

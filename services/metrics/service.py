@@ -31,8 +31,8 @@ VIEW_FLUSH_ROWS = 500_000  # a backstop only: 30 s of 60 Hz rows of 12 series is
 # mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
 # that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
 # (Scoring at 100 Hz cost ~10 % more per message in process: 21.5 against 19.5-20 µs, fed a recorded 1 kHz session.)
-VIEW_RATE_HZ = 60.0
-SCORE_RATE_HZ = 50.0
+VIEW_RATE_HZ: float | None = 60.0
+SCORE_RATE_HZ: float | None = 50.0
 if os.environ.get("HANDMAP_METRICS_EVERY_MESSAGE"):  # the previous behaviour, for side-by-side measurements
     VIEW_RATE_HZ = SCORE_RATE_HZ = None
 

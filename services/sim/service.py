@@ -80,8 +80,8 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             output = node.tick(time.time_ns())
             if output is not None:
                 state_out.put(output.state)
-                if output.link_positions is not None:  # a tree is due
-                    o = output
+                o = output
+                if o.link_positions is not None and o.link_quaternions is not None:  # a tree is due (both or none)
                     poses = (o.tip_positions, o.tip_quaternions, o.link_positions, o.link_quaternions)
                     tf_out.put_raw(transforms.build(*poses, o.state.header.stamp_ns))
     finally:

@@ -40,13 +40,14 @@ def config_from(args: argparse.Namespace, spec: InputSpec) -> KeypointConfig:
     )
 
 
-def contact_distance(args: argparse.Namespace) -> float | tuple[float, ...]:
+def contact_distance(args: argparse.Namespace) -> float | tuple[float, float, float, float]:
     """[m] `--contact-mm`, or per finger from `--pinch-calibration` (fingers it never saw pinched: `--contact-mm`)."""
     if not args.pinch_calibration:
         return args.contact_mm / 1e3
     recording = load_keypoints(args.pinch_calibration)
     per_finger = calibrate_contact(recording.points, args.input_side, default=args.contact_mm / 1e3)
-    return tuple(float(c) for c in per_finger)
+    index, middle, ring, little = per_finger  # (4,): one a finger
+    return float(index), float(middle), float(ring), float(little)
 
 
 class Playback:

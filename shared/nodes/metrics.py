@@ -4,6 +4,7 @@ jitter, gaps, the mapping's quality) and, decimated, into the Rerun views."""
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,8 @@ class MetricsNode:
         )
         self._view_period_ns = round(1e9 / view_rate_hz) if view_rate_hz else 0
         self._last_view: dict[tuple, int] = {}
-        self.viewer = None
+        # A `shared.apps.viewer` SessionViewer (a layer above this one: duck-typed here), or None.
+        self.viewer: Any = None
         self._last_rates_ns: int | None = None
         self._scenario: str | None = None  # the scenario whose object the viewer shows
         self.mode = mode
@@ -76,7 +78,7 @@ class MetricsNode:
     def attach_viewer(self, viewer) -> None:
         self.viewer = viewer
 
-        def on_receipt(hand: str, t_ns: int, values: dict[str, float]) -> None:
+        def on_receipt(hand: str, t_ns: int, values: dict[str, int]) -> None:
             if not self._view_due(("latency", hand), t_ns):
                 return
             viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()}, hand=hand)
@@ -91,7 +93,7 @@ class MetricsNode:
         one message): each decoded and into the figures (what does not decode, or fails its figures, is rejected,
         the others taken); the newest to the viewer (a batch spans at most 10 ms, a view shows 60 Hz)."""
         kind = self.keys.message_type(key)
-        if kind is None or not has_header(kind):
+        if kind is None or not has_header(kind):  # type: ignore[arg-type]  # (see `decode`: a class is hashable)
             return
         messages = []
         for payload in payloads:
@@ -101,8 +103,10 @@ class MetricsNode:
                 self.rejections.reject(exc, f"message on {key}")
         if not messages:
             return
-        for exc in self.metrics.add_batch(key, messages, received_ns):
-            self.rejections.reject(MessageError("unprocessable", f"{type(exc).__name__}: {exc}"), f"message on {key}")
+        for failure in self.metrics.add_batch(key, messages, received_ns):
+            self.rejections.reject(
+                MessageError("unprocessable", f"{type(failure).__name__}: {failure}"), f"message on {key}"
+            )
         if self.viewer is None:
             return
         try:

@@ -15,10 +15,13 @@ import json
 import logging
 import os
 from pathlib import Path
+from typing import cast
+
+from google.protobuf.message import Message
 
 from shared.core.errors import MessageError
 from shared.nodes.base import Rejections
-from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
+from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Headed, Header, decode, has_header
 from shared.wire.recording.writer import SessionWriter
 from shared.wire.transport.keys import Keys, th_stream
 
@@ -75,7 +78,7 @@ class RecorderNode:
                 return
             self.started = True
         try:
-            headed = has_header(kind)
+            headed = has_header(kind)  # type: ignore[arg-type]  # (see `decode`: a class is hashable)
             cheap = headed and self.header_only and (kind is not HandJoints or self._ph_named)
             header = header_only(payload, kind) if cheap else None
             if header is not None:
@@ -85,7 +88,8 @@ class RecorderNode:
                     self._name_joints(key, None)
             elif headed:
                 message = decode(payload, kind)
-                publish_ns, seq = message.header.stamp_ns, message.header.seq
+                header = cast(Headed, message).header
+                publish_ns, seq = header.stamp_ns, header.seq
                 self._name_joints(key, message)
                 self._ph_named = self._ph_named or (isinstance(message, HandJoints) and bool(message.hand))
             else:  # foxglove messages carry no handmap header
@@ -150,7 +154,7 @@ class RecorderNode:
 _HEADER_TAG = 0x0A  # field 1, length-delimited: every handmap message's header, which protobuf writes first
 
 
-def header_only(payload: bytes, kind: type) -> Header | None:
+def header_only(payload: bytes, kind: type[Message]) -> Header | None:
     """The header of a handmap message of type `kind`, parsed and checked (type, schema version) without parsing
     the rest (the recorder writes the bytes as sent; the body's fields are the consumers' to check). None when
     the payload does not start with a header this way, or is not a handmap message: decode it in full, which

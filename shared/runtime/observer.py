@@ -86,7 +86,7 @@ class QueuedObserver:
         self._before = before
         for key_expr in self._key_exprs:
             if self.channel:
-                handler = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+                handler: zenoh.handlers.FifoChannel[zenoh.Sample] = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
                 self._subs.append(self._session.declare_subscriber(key_expr, handler))
             else:
                 self._session.declare_subscriber(key_expr, self._on_sample)

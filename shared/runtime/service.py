@@ -42,7 +42,7 @@ class ServiceContext:
     session: zenoh.Session
     log: logging.Logger
     stop: threading.Event = field(default_factory=threading.Event)
-    rejections: Rejections | None = None
+    rejections: Rejections = field(init=False)  # the service's, made from its log (`__post_init__`)
     # Called after the Zenoh session has closed (e.g. joining threads that were blocked receiving).
     on_close: list[Callable[[], object]] = field(default_factory=list)
     # The service's own counters, published in its status messages: name -> callable giving the current value.

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict, deque
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from google.protobuf.message import Message
@@ -114,7 +115,8 @@ class SessionMetrics:
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
         # What each message type adds beyond its stream's figures (`add_batch`).
-        self._takers: dict[type, Callable[[Message], None]] = {
+        # (Each taker takes its own type's messages: `Any` stands for "the key's type".)
+        self._takers: dict[type, Callable[[Any], None]] = {
             HandState: self._take_state,
             MappingInfo: self._take_info,
             JointCommand: self._take_command,
@@ -123,7 +125,7 @@ class SessionMetrics:
             KeypointFit: self.input.add,
         }
         # Observers of what the metrics see (the viewer): called with (hand, stage values) etc.
-        self.on_receipt: Callable[[str, int, dict[str, float]], None] | None = None
+        self.on_receipt: Callable[[str, int, dict[str, int]], None] | None = None  # stage latencies [ns]
 
     def load_hand(self, hand: str) -> HandKinematics:
         return load_hand(self.hands.get(hand, hand))
@@ -144,11 +146,12 @@ class SessionMetrics:
         costs one look-up of its stream and type, not ten)."""
         stats = self.streams[self.stream_name(key)]
         kind = type(messages[0])
-        if has_header(kind):
+        if has_header(kind):  # type: ignore[arg-type]  # (see `decode`: a class is hashable)
             # A mapper republishes its last command, marked stale, while its input is missing (10 Hz): those
             # repeats would stretch the command stream's span and lower its achieved rate.
             repeats = kind is JointCommand
-            for m in messages:
+            headed: list[Any] = messages  # handmap messages, each with a header (a JointCommand has `stale`)
+            for m in headed:
                 h = m.header
                 stats.add(h.publisher, h.seq, h.stamp_ns, repeats and m.stale)
         else:
@@ -198,6 +201,7 @@ class SessionMetrics:
 
     def _join(self, hand: str, info: MappingInfo | None = None, command: JointCommand | None = None) -> None:
         msg = info or command
+        assert msg is not None  # every caller gives one of the two
         key = (msg.header.publisher, msg.lineage.source_seq, msg.lineage.source_stamp_ns)
         if info is not None:
             command = self._pending_cmd[hand].pop(key, None)
@@ -205,6 +209,7 @@ class SessionMetrics:
                 self._remember(self._pending_info[hand], key, info)
                 return
         else:
+            assert command is not None  # (no info: the command is given)
             info = self._pending_info[hand].pop(key, None)
             if info is None:
                 self._remember(self._pending_cmd[hand], key, command)
@@ -232,7 +237,7 @@ class SessionMetrics:
         lineage = info.lineage
         self.touch[hand].add_mapped(lineage.source_seq, lineage.source_stamp_ns, q_primary, q_target, ph_tips)
 
-    def summary(self, files: dict[str, str] | None = None) -> dict:
+    def summary(self, files: dict[str, str | None] | None = None) -> dict:
         latency = {s: h.percentiles_us() for s, h in self.stages.items() if h.count}
         rates = {}
         for name, st in sorted(self.streams.items()):

@@ -10,7 +10,7 @@ import functools
 import math
 import time
 from collections.abc import Iterable
-from typing import TypeVar
+from typing import Protocol, TypeVar, cast
 
 from google.protobuf import descriptor_pb2
 from google.protobuf.message import DecodeError, Message
@@ -42,6 +42,14 @@ MAX_PAYLOAD_BYTES = 64 * 1024
 
 M = TypeVar("M", bound=Message)
 
+
+class Headed(Protocol):
+    """A handmap message: one with a `header` field (protobuf's `Message` type cannot say which have one)."""
+
+    @property
+    def header(self) -> Header: ...
+
+
 __all__ = [
     "MAX_PAYLOAD_BYTES",
     "SCHEMA_VERSION",
@@ -52,6 +60,7 @@ __all__ = [
     "HandJoints",
     "HandKeypoints",
     "HandState",
+    "Headed",
     "Header",
     "JointCommand",
     "KeypointFit",
@@ -79,7 +88,7 @@ class Stamper:
     def stamp(self, message: Message, now_ns: int | None = None) -> int:
         """Fill `message.header`; return its stamp [ns]."""
         self.seq += 1
-        header = message.header
+        header = cast(Headed, message).header
         header.message_type = message.DESCRIPTOR.full_name
         header.schema_version = SCHEMA_VERSION
         header.seq = self.seq
@@ -102,7 +111,8 @@ def _names(kind: type[Message]) -> tuple[str, str]:
 
 def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
     """Parse and check one message of type `kind`; raise `MessageError` naming what is wrong."""
-    name, full_name = _names(kind)
+    # A message class is hashable; mypy takes it for unhashable because `Message` defines `__eq__` (type[M] only).
+    name, full_name = _names(kind)  # type: ignore[arg-type]
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError("oversized", f"{name} payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
     try:
@@ -111,7 +121,7 @@ def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
         raise MessageError("undecodable", f"{name} payload of {len(payload)} bytes does not parse ({exc})") from None
     if not message.HasField("header"):
         raise MessageError("wrong_type", f"{name} without a header")
-    header = message.header
+    header = cast(Headed, message).header
     if header.message_type != full_name:
         got = header.message_type or "(none)"
         raise MessageError("wrong_type", f"expected {full_name}, got a message of type {got}")

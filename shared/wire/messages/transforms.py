@@ -144,7 +144,7 @@ class HandTransforms:
         stamp = b"\x0a" + _varint(len(stamp)) + stamp
         size = _NUMBERS.itemsize
         blob = self._numbers.tobytes()
-        parts = []
+        parts: list[bytes] = []
         for i, names in enumerate(self._names):
             parts += (b"\x0a", _varint(len(stamp) + len(names) + size), stamp, names, blob[i * size : (i + 1) * size])
         return b"".join(parts)

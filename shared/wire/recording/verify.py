@@ -60,10 +60,10 @@ def verify(path: Path) -> dict:
         lin = info.lineage
         return commands.get((hand, info.header.publisher, lin.source_seq, lin.source_stamp_ns))
 
-    for (hand, _publisher), stream in sorted(infos.items()):
-        for seq in sorted(stream):
-            info = stream[seq]
-            previous = stream.get(seq - 1)
+    for (hand, _publisher), by_seq in sorted(infos.items()):
+        for seq in sorted(by_seq):
+            info = by_seq[seq]
+            previous = by_seq.get(seq - 1)
             if seq == 1 or (previous is not None and previous.parameters_json != info.parameters_json):
                 warm = None
             elif previous is not None and (warm := command_of(hand, previous)) is not None:
@@ -71,16 +71,20 @@ def verify(path: Path) -> dict:
             else:
                 unverifiable += 1
                 continue
-            key = (info.primary_hand, hand, info.parameters_json)
-            if key not in mappers:
+            mapper_key = (info.primary_hand, hand, info.parameters_json)
+            if mapper_key not in mappers:
                 params = resolve_parameters(None, json.loads(info.parameters_json))
-                mappers[key] = Mapper(load_hand(info.primary_hand), load_hand(hand), params)
+                mappers[mapper_key] = Mapper(load_hand(info.primary_hand), load_hand(hand), params)
             recorded = command_of(hand, info)
             if recorded is None:
                 unmatched += 1
                 continue
-            dt = None if warm is None else (info.lineage.source_stamp_ns - previous.lineage.source_stamp_ns) / 1e9
-            q = mappers[key].solve(np.array(info.primary_positions), warm, dt).q
+            dt = (
+                None
+                if warm is None or previous is None
+                else (info.lineage.source_stamp_ns - previous.lineage.source_stamp_ns) / 1e9
+            )
+            q = mappers[mapper_key].solve(np.array(info.primary_positions), warm, dt).q
             frames += 1
             per_hand[hand]["frames"] += 1
             diff = float(np.abs(q - recorded).max())

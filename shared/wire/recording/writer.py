@@ -12,7 +12,7 @@ import struct
 import tempfile
 import time
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 from google.protobuf.message import Message
 from mcap.data_stream import RecordBuilder
@@ -90,9 +90,10 @@ class MessageAppender:
 
     def __init__(self, writer: Writer, chunk_size: int):
         self._writer, self._chunk_size = writer, chunk_size
-        self._stats = getattr(writer, "_Writer__statistics", None)
-        self._chunk = getattr(writer, "_Writer__chunk_builder", None)
-        self._finish_chunk = getattr(writer, "_Writer__maybe_finalize_chunk", None)
+        # mcap's private objects, outside its types: `available` checks what they must have.
+        self._stats: Any = getattr(writer, "_Writer__statistics", None)
+        self._chunk: Any = getattr(writer, "_Writer__chunk_builder", None)
+        self._finish_chunk: Any = getattr(writer, "_Writer__maybe_finalize_chunk", None)
         builder = getattr(self._chunk, "record_writer", None)
         self.available = (
             self._finish_chunk is not None
@@ -136,7 +137,8 @@ class SessionWriter:
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._chunk_indexes: SpilledChunkIndexes | None = None
         if isinstance(getattr(self._writer, "_Writer__chunk_indices", None), list):  # mcap 1.x's private list
-            self._chunk_indexes = self._writer._Writer__chunk_indices = SpilledChunkIndexes(self.path.parent)
+            private: Any = self._writer  # (outside mcap's types)
+            self._chunk_indexes = private._Writer__chunk_indices = SpilledChunkIndexes(self.path.parent)
         self._writer.start(profile=PROFILE, library="handmap")
         appender = MessageAppender(self._writer, chunk_size)
         self._append = appender.append if appender.available else self._writer.add_message
