@@ -47,7 +47,7 @@ def _video(path: str, model: str | None) -> tuple[np.ndarray, np.ndarray, float,
     hands = [f for f in frames if f.hand is not None]
     if not hands:
         raise MessageError("no_hand", f"{path}: MediaPipe found no hand in {len(frames)} frames")
-    points = np.array([f.hand.points for f in hands])
+    points = np.array([f.hand.points for f in hands if f.hand is not None])  # (all of them)
     times = np.array([f.t for f in hands])
     detect = np.array([f.detect_ms for f in frames])
     span = frames[-1].t - frames[0].t if len(frames) > 1 else 0.0

@@ -99,6 +99,7 @@ def measure_floor(rate: float, seconds: float, sizes: tuple[int, int], port: int
             stdout=subprocess.DEVNULL,
         )
         session = graph.session
+        assert session is not None  # (open while the graph is up)
         try:
             latencies: list[int] = []
 
@@ -178,6 +179,7 @@ def measure_pipeline(
         status[message.service] = message
 
     with scratch, Graph(services=names, hands=hands, settings=settings, output=lambda *_: None) as graph:
+        assert graph.session is not None  # (open while the graph is up)
         status_sub = graph.session.declare_subscriber(keys.status_all, on_status)
         names = [spec.name for spec in graph.specs]  # with each hand's mapper and simulator
         watched = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}

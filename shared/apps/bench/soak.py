@@ -90,6 +90,7 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         logs[name].append(line)
 
     with scratch, Graph(services=names, settings=settings, output=keep) as graph:
+        assert graph.session is not None  # (open while the graph is up)
         processes = {n: psutil.Process(graph.supervisor.pid(n)) for n in names}
         subs = [graph.session.declare_subscriber(graph.keys.state(h), windows) for h in hands]
         status: dict[str, ServiceStatus] = {}

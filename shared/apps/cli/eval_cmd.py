@@ -94,20 +94,19 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     hands, mappings, experiments = _names(args.hands), _names(args.mappings), _names(args.experiments)
     full = hands is None and mappings is None and experiments is None
-    hands = hands or HANDS
-    hands = [_by_name(h) for h in hands]
+    target_hands = [_by_name(h) for h in hands or HANDS]
     sweep = full if args.sweep is None else args.sweep
     try:
         settings = RunSettings(frame_rate=args.rate, physics_rate=args.physics_rate)
     except HandmapError as exc:
         raise HandmapError(f"--rate {args.rate:g} --physics-rate {args.physics_rate:g}: {exc}") from None
     config = EvalConfig(
-        hands=hands,
+        hands=target_hands,
         mappings=mappings or MAPPINGS,
         experiments=experiments or EXPERIMENTS,
         settings=settings,
         sweep=sweep,
-        sweep_hand=SWEEP_HAND if SWEEP_HAND in hands else hands[0],
+        sweep_hand=SWEEP_HAND if SWEEP_HAND in target_hands else target_hands[0],
         jobs=args.jobs,
     )
     check_config(config)  # bad names fail here, before any folder is made

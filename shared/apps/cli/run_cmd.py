@@ -206,6 +206,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with graph:
             progress = Progress(graph, args.seconds, quiet=args.json)
+            assert graph.session is not None  # (open while the graph is up)
             control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
             processes = {spec.name: psutil.Process(graph.supervisor.pid(spec.name)) for spec in graph.specs}
             cpu_start = cpu_seconds(processes)

@@ -110,7 +110,7 @@ def grasp_metric(trace: Trace, quality: Quality) -> dict:
     cols = [quality.fingers.index(f) for f in fingers]
     which = 1 if trace.experiment == "sphere" else 0
 
-    def at_grasp(q_target: np.ndarray) -> dict[str, float]:
+    def at_grasp(q_target: np.ndarray) -> dict[str, float | None]:  # (None below: no grasp)
         errs = (quality.joint_errors, quality.cartesian_errors)[which](trace.q_primary[-1], q_target[-1])
         return {f: float(errs[c]) for f, c in zip(fingers, cols)}
 

@@ -10,17 +10,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from shared.apps.evaluation.chains import finger_chains, palm_outline
 from shared.apps.evaluation.metrics import METRICS, UNITS
 from shared.models.hands import HandKinematics
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 FINGER_COLORS = {"thumb": "#9467bd", "index": "#1f77b4", "middle": "#ff7f0e", "ring": "#2ca02c", "little": "#d62728"}
 MAPPING_COLORS = {"distance": "#1f77b4", "workspace": "#2ca02c", "joint": "#9467bd", "cartesian": "#ff7f0e"}
@@ -34,13 +38,15 @@ METRIC_TITLES = {
     "cylinder_joint_error": "joint error at the cylinder grasp",
 }
 METRIC_UNITS = {"rad": "rad", "-": "normalised, -"}
-BASE_FONT = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8}
+BASE_FONT: dict[RcKeyType, Any] = {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8}
 
 
 def _figure(width: float, height: float) -> Figure:
     """A figure of `width` × `height` [in] with constrained layout (nothing clipped, titles included)."""
     fig = Figure(figsize=(width, height), layout="constrained")
-    fig.get_layout_engine().set(h_pad=0.06, w_pad=0.06)
+    engine = fig.get_layout_engine()
+    assert isinstance(engine, ConstrainedLayoutEngine)  # (layout="constrained")
+    engine.set(h_pad=0.06, w_pad=0.06)
     return fig
 
 

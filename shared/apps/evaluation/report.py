@@ -184,7 +184,7 @@ def write_figures(results: dict[str, Any], raw: dict[str, Any], out: Path) -> di
     sweep = results.get("sweep")
     if sweep and sweep["points"]:
         hand_params = results["parameters"]["mapping"].get(sweep["hand"], {})
-        defaults = next(iter(hand_params.values()), {}) if hand_params else {}
+        defaults: dict[str, float] = next(iter(hand_params.values()), {}) if hand_params else {}
         figures["sweep"] = plots.sweep_figure(sweep["points"], defaults, out / "sweep.png")
     return figures
 

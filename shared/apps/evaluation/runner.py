@@ -11,7 +11,7 @@ sets how many physics steps separate two commands.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +21,7 @@ from shared.algorithms.mapping import Mapper, resolve_parameters
 from shared.algorithms.simulation.scenarios import GraspObject, grasp_object, rod_for
 from shared.core.errors import HandmapError, ParameterError
 from shared.models.hands import HandKinematics, load_hand
-from shared.models.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, closing, rod_pinch, tip_to_tip
+from shared.models.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, Motion, closing, rod_pinch, tip_to_tip
 from shared.nodes.grasp import object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
@@ -76,7 +76,7 @@ class Plan:
     """What an experiment plays: the PH motion, for how long, which TH fingers stop on contact, which object."""
 
     experiment: str
-    motion: Callable[[float], np.ndarray]
+    motion: Motion
     duration: float  # [s]
     stopping: tuple[str, ...]  # TH fingers
     obj: GraspObject | None
@@ -208,6 +208,7 @@ def run(
             k_ref[i] = reference.gains(reference.ph_tips.poses(q_ph[i])[0])
             converged[i], compute[i] = step.info.converged, step.info.compute_ns / 1e3
             if step.state is not None:
+                assert q_sim is not None  # (states come from the simulator)
                 q_sim[i] = step.state.positions
                 if p.obj is not None:
                     touching = object_touches(step.state, target.config)

@@ -39,7 +39,7 @@ SWEEP: dict[str, tuple[str, tuple[float, ...]]] = {
 
 @dataclass(frozen=True)
 class EvalConfig:
-    hands: tuple[str, ...] = HANDS
+    hands: Sequence[str] = HANDS  # (the CLI gives a list)
     mappings: tuple[str, ...] = MAPPINGS
     experiments: tuple[str, ...] = EXPERIMENTS
     settings: RunSettings = field(default_factory=RunSettings)
@@ -194,6 +194,7 @@ def borrow(config: EvalConfig, result: dict[str, Any], by_pair: dict[tuple[str, 
     if any(lender is None for _, lender in lenders):
         return False
     for (experiment, lender_mapping), (_, lender) in zip(result["borrows"], lenders, strict=True):
+        assert lender is not None  # (checked above)
         for entry in lender["entries"]:
             if entry["experiment"] == experiment:
                 result["entries"].append({**entry, "mapping": result["mapping"], "enforced_mapping": "joint"})

@@ -13,6 +13,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import overload
 
 import yaml
 
@@ -65,7 +66,7 @@ def interpolate(value: str, env: Mapping[str, str], where: str) -> str:
         current = env.get(name)
         if op in (":-", "-"):
             use_default = current is None or (op == ":-" and current == "")
-            return arg if use_default else current
+            return arg if use_default or current is None else current
         if op in (":?", "?"):
             if current is None or (op == ":?" and current == ""):
                 raise ComposeError(f"{where}: variable {name} is required: {arg or 'not set'}")
@@ -118,6 +119,10 @@ def hand_id(location: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.\-]", "_", name).strip(".") or "hand"
 
 
+@overload
+def _fill(value: str, values: Mapping[str, str]) -> str: ...
+@overload
+def _fill(value: object, values: Mapping[str, str]) -> object: ...
 def _fill(value: object, values: Mapping[str, str]) -> object:
     """The template's placeholders `{hand}` and `{hand_id}` replaced, in keys and values, recursively."""
     if isinstance(value, str):
@@ -141,7 +146,7 @@ def instantiate(template: Mapping[str, object], location: str, taken: set[str]) 
         bodies = {_fill(name, {"hand_id": ident, "hand": location}): body for name, body in template.items()}
         if not set(bodies) & taken:
             break
-    out = {}
+    out: dict[str, dict] = {}
     for name, body in bodies.items():
         body = _fill(body, {"hand": location, "hand_id": ident})
         if not isinstance(body, dict):

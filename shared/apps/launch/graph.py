@@ -117,6 +117,7 @@ class Graph:
     def _alive(self, name: str, timeout: float) -> bool:
         if self.session is None:
             self._open_session()
+        assert self.alive is not None  # (made with the session)
         return self.alive.wait(name, timeout)
 
     def _refuse_a_taken_port(self) -> None:

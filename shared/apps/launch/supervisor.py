@@ -181,6 +181,7 @@ class Supervisor:
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
         child = self.children[name]
+        assert proc.stdout is not None  # (started with stdout=PIPE)
         for line in proc.stdout:
             line = line.rstrip("\n")
             if child.stopping and SHUTDOWN_NOISE in line:

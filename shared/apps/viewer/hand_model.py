@@ -24,7 +24,7 @@ TARGET_COLORS = ((120, 160, 220), (140, 200, 140), (220, 170, 100), (185, 145, 2
 LABEL_OFFSET_Y = -0.05  # [m] the hand's name this far below its wrist (hand frame's y points to the fingers)
 
 # Rerun's URDF loader names each geometry entity after its primitive; the archetype that carries its color.
-_GEOMETRY_ARCHETYPES = {
+_GEOMETRY_ARCHETYPES: dict[str, type[rr.Boxes3D | rr.Cylinders3D | rr.Ellipsoids3D | rr.Capsules3D]] = {
     "box": rr.Boxes3D,
     "cylinder": rr.Cylinders3D,
     "sphere": rr.Ellipsoids3D,

@@ -7,6 +7,7 @@ so positions, radii and labels go as columns cut at per-row offsets; a row of no
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -64,7 +65,9 @@ def point_columns(rows: list[PointRow]) -> tuple[columns.Times, list]:
     return columns.times([r.t_ns for r in rows]), cols
 
 
-def target_row(t_ns: int, fingers: tuple[str, ...], targets: np.ndarray, k: np.ndarray | None) -> PointRow:
+def target_row(
+    t_ns: int, fingers: tuple[str, ...], targets: np.ndarray, k: Sequence[float] | np.ndarray | None
+) -> PointRow:
     """The targets that mean something: those of fingers with k > 0 (a k = 0 finger is joint-mapped and the mapper
     sends (0, 0, 0), which would put a dot in the palm)."""
     shown = np.ones(len(fingers), dtype=bool) if k is None else np.asarray(k, dtype=float) > 0

@@ -62,7 +62,7 @@ class ScalarBuffer:
         self._styled: set[str] = set()
         self.pending = 0  # scalars buffered
 
-    def add(self, path: str, t_ns: int, values: Sequence[float]) -> None:
+    def add(self, path: str, t_ns: int, values: Sequence[float] | np.ndarray) -> None:
         buf = self._series.get(path)
         if buf is None:
             buf = self._series[path] = ([], [], len(values))

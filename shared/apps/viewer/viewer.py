@@ -297,7 +297,11 @@ class HandViewer:
         "cylinder" (axis along the hand frame's x), centre `position` (3,) [m] in the hand frame, `radius` [m],
         `length` [m]; None removes it. Logged only when it changes; returns whether it did."""
         hs = self._hand(hand)
-        placed = None if shape is None else (shape, tuple(float(v) for v in position), float(radius), float(length))
+        placed: tuple[str, tuple[float, ...], float, float] | None = None
+        if shape is not None:
+            if position is None:
+                raise ParameterError(f"{hand}: a {shape} object needs a position")
+            placed = (shape, tuple(float(v) for v in position), float(radius), float(length))
         with self._lock:
             if self._closed:
                 self._after_close += 1
@@ -310,7 +314,9 @@ class HandViewer:
 
     # --- scalars -------------------------------------------------------------------------------------------
 
-    def _add_scalars(self, t_ns: int, path: str, values: Sequence[float], style: series.Style | None = None) -> None:
+    def _add_scalars(
+        self, t_ns: int, path: str, values: Sequence[float] | np.ndarray, style: series.Style | None = None
+    ) -> None:
         """One row of `len(values)` series on one entity: several series per entity make one Rerun chunk per flush
         instead of one per series (Rerun keeps a few hundred bytes to kilobytes per chunk until the file closes)."""
         now = time.monotonic_ns()
@@ -322,7 +328,7 @@ class HandViewer:
             self._scalar_rows += len(values)
             due = self._scalars.pending >= self._flush_rows or now - self._last_flush >= self._flush_period_ns
             style_it = style is not None and self._scalars.needs_style(path)
-        if style_it:
+        if style_it and style is not None:  # (style_it implies a style)
             self.recording.log(path, style.archetype(), static=True)
         if due:
             self.flush()
@@ -375,6 +381,7 @@ class HandViewer:
             if self._send_blueprint and not self._keypoints_framed:
                 self.recording.send_blueprint(default_blueprint(self.layout(with_keypoints=True)))
                 self._keypoints_framed = True
+        assert self._keypoint_gate is not None  # (made by the first call)
         if not self._admit(self._keypoint_gate, t_ns):
             return False
         keypoints.log_frame(self.recording, t_ns, np.asarray(points, dtype=float), np.asarray(fitted, dtype=float))
