@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -123,7 +123,7 @@ class FileInput:
             yield Frame(t, points if detected else None)
 
     def detect(self, frame: Frame) -> Detection:
-        return Detection(frame.payload, 0.0)  # type: ignore[arg-type]
+        return Detection(cast("np.ndarray | None", frame.payload), 0.0)  # (this source's frames: points or None)
 
     def close(self) -> None:
         pass
@@ -149,7 +149,7 @@ class VideoInput:
         import time
 
         start = time.perf_counter()
-        hand = self.tracker.detect(frame.payload, frame.t)  # type: ignore[arg-type]
+        hand = self.tracker.detect(cast(np.ndarray, frame.payload), frame.t)  # (this source's frames: RGB images)
         return Detection(None if hand is None else hand.points, (time.perf_counter() - start) * 1e3)
 
     def close(self) -> None:
