@@ -126,6 +126,8 @@ class FingertipIK:
         if not active.any():
             return IKResult(q0.copy(), np.zeros((n_f, 3)), np.zeros(n_f), np.zeros(n_f), 0, True)
         has_posture = posture is not None and posture_weight is not None
+        if posture is None or posture_weight is None:  # (unused by the kernel: placeholders of its signature)
+            posture, posture_weight = q0, np.zeros(n_f)
         q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(
             *self._hand_args,
             kernel_array(q0),
@@ -138,8 +140,8 @@ class FingertipIK:
             int(max_iterations),
             float(orientation_weight),
             float(frame_step),
-            kernel_array(posture if has_posture else q0),
-            kernel_array(posture_weight if has_posture else np.zeros(n_f)),
+            kernel_array(posture),
+            kernel_array(posture_weight),
             has_posture,
             np.ones(n_f) if task_weight is None else kernel_array(task_weight),
         )

@@ -182,7 +182,7 @@ class Mapper:
             self._sources,
             self._thumb,
             self._ph_thumb,
-            kernel_array(warm_start) if has_warm else q_q,
+            kernel_array(warm_start) if warm_start is not None else q_q,  # (has_warm)
             has_warm,
             *self.ik.finger_groups,
             POSTURE_WEIGHT,

@@ -120,7 +120,9 @@ class WorkspaceCartesian:
         """f of each point (N, 3) in its pair's grid (pair_rows (N,)), trilinear; 0 outside the grid."""
         return trilinear(kernel_array(points), *self._layout(pair_rows), self.flat)
 
-    def _layout(self, pair_rows: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _layout(
+        self, pair_rows: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per point: its grid's origin, inverse step, last node index (float), flat start, strides and 8 corner
         offsets."""
         stride = self.strides[pair_rows]

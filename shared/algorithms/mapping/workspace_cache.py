@@ -10,6 +10,7 @@ import io
 import json
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,7 @@ def _hull_from(data: dict, prefix: str) -> Hull | None:
 
 def save(ws: Workspaces, path: Path) -> None:
     arrays: dict[str, np.ndarray] = {}
-    meta = {"key": ws.key, "build_seconds": ws.build_seconds, "pairs": []}
+    meta: dict[str, Any] = {"key": ws.key, "build_seconds": ws.build_seconds, "pairs": []}
     for i, p in enumerate(ws.pairs):
         meta["pairs"].append(
             {
@@ -60,7 +61,8 @@ def save(ws: Workspaces, path: Path) -> None:
         arrays[f"p{i}_grid"] = p.grid
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    # numpy's stubs take any `**arrays` for the keyword `allow_pickle` too (no array here has that name).
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
     write_atomically(path, buffer.getvalue())
 
 
@@ -70,11 +72,14 @@ def load(path: Path) -> Workspaces:
     meta = json.loads(bytes(data["meta"]).decode())
     pairs = []
     for i, p in enumerate(meta["pairs"]):
+        ph_hull = _hull_from(data, f"p{i}_ph")
+        if ph_hull is None:  # every pair has one: like any missing array, the file is unreadable
+            raise KeyError(f"p{i}_ph_eq")
         pairs.append(
             PairWorkspace(
                 p["finger"],
                 p["source"],
-                _hull_from(data, f"p{i}_ph"),
+                ph_hull,
                 _hull_from(data, f"p{i}_th"),
                 data[f"p{i}_thg"],
                 p["b"],
