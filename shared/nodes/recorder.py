@@ -16,13 +16,16 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
+from typing import cast
+
+from google.protobuf.message import Message
 
 from shared.core.errors import MessageError
 from shared.models.hands import HandKinematics
 from shared.models.hands.bundle import hand_files
 from shared.models.hands.registry import load_config
 from shared.nodes.base import Rejections
-from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Header, decode, has_header
+from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Headed, Header, decode, has_header
 from shared.wire.recording.writer import JOINT_NAMES_RECORD, SessionWriter
 from shared.wire.transport.keys import Keys, th_stream
 
@@ -80,7 +83,7 @@ class RecorderNode:
                 return
             self.started = True
         try:
-            headed = has_header(kind)
+            headed = has_header(kind)  # type: ignore[arg-type]  # (see `decode`: a class is hashable)
             # Once its hand is named, only a message's header is parsed (and checked): the bytes are written as sent.
             cheap = headed and (kind is not HandJoints or self._ph_named)
             header = header_only(payload, kind) if cheap else None
@@ -91,7 +94,8 @@ class RecorderNode:
                     self._name_joints(key, None)
             elif headed:
                 message = decode(payload, kind)
-                publish_ns, seq = message.header.stamp_ns, message.header.seq
+                header = cast(Headed, message).header
+                publish_ns, seq = header.stamp_ns, header.seq
                 self._name_joints(key, message)
                 self._ph_named = self._ph_named or (isinstance(message, HandJoints) and bool(message.hand))
             else:  # foxglove messages carry no handmap header
@@ -162,7 +166,7 @@ class RecorderNode:
 _HEADER_TAG = 0x0A  # field 1, length-delimited: every handmap message's header, which protobuf writes first
 
 
-def header_only(payload: bytes, kind: type) -> Header | None:
+def header_only(payload: bytes, kind: type[Message]) -> Header | None:
     """The header of a handmap message of type `kind`, parsed and checked (type, schema version) without parsing
     the rest (the recorder writes the bytes as sent; the body's fields are the consumers' to check). None when
     the payload does not start with a header this way, or is not a handmap message: decode it in full, which

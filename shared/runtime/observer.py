@@ -77,7 +77,7 @@ class QueuedObserver:
         meanwhile is queued, so the service can announce itself ready at once)."""
         self._before = before
         for key_expr in self._key_exprs:
-            handler = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+            handler: zenoh.handlers.FifoChannel[zenoh.Sample] = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
             self._subs.append(self._session.declare_subscriber(key_expr, handler))
         self._thread.start()
 

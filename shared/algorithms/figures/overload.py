@@ -9,6 +9,7 @@ the figures are its result, the warning is the first line of its summary.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 OVERLOAD_SHARE = 0.95  # [-] achieved / requested below this: overloaded
 SATURATED_CPU = 90.0  # [% of a core] a process at this or more is saturated (one Python thread does the work)
@@ -81,7 +82,7 @@ def warning_line(report: dict) -> str | None:
     return f"OVERLOADED: {', '.join(parts)}{where}"
 
 
-def counters_by_hand(status: dict, counter: str, prefix: str = "mapper-") -> dict[str, int]:
+def counters_by_hand(status: Mapping, counter: str, prefix: str = "mapper-") -> dict[str, int]:
     """A counter of each service named `<prefix><hand>`, from the services' last ServiceStatus (name -> message
     or name -> counters dict)."""
     out = {}

@@ -16,6 +16,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -209,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with graph:
             progress = Progress(graph, args.seconds, quiet=args.json)
+            assert graph.session is not None  # (open while the graph is up)
             control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
             processes = {spec.name: psutil.Process(graph.supervisor.pid(spec.name)) for spec in graph.specs}
             cpu_start = cpu_seconds(processes)
@@ -257,7 +259,9 @@ def run(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
-def add_overload(summary: dict, args, status: dict, cpu_start: dict, cpu_end: dict, seconds: float, mcap: Path) -> None:
+def add_overload(
+    summary: dict, args, status: Mapping, cpu_start: dict, cpu_end: dict, seconds: float, mcap: Path
+) -> None:
     """Into the summary: `overload` (shared/algorithms/figures/overload.py: streams below 95 % of their requested
     rate, the saturated process, CPU per process, superseded PH frames, stale holds, drops, late source ticks),
     `overloaded` (the streams), and `published` vs `recorded` message counts per stream."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -53,7 +53,11 @@ class Detection(NamedTuple):
 class FrameSource(Protocol):
     kind: str
     rate_hz: float  # [Hz] nominal frame rate
-    duration_s: float | None  # [s] how long the input plays, None for a camera
+
+    @property
+    def duration_s(self) -> float | None:
+        """[s] how long the input plays, None for a camera (read-only: a file's is a float, a camera's None)."""
+        ...
 
     def frames(self) -> Iterator[Frame]: ...
 
@@ -119,7 +123,7 @@ class FileInput:
             yield Frame(t, points if detected else None)
 
     def detect(self, frame: Frame) -> Detection:
-        return Detection(frame.payload, 0.0)  # type: ignore[arg-type]
+        return Detection(cast("np.ndarray | None", frame.payload), 0.0)  # (this source's frames: points or None)
 
     def close(self) -> None:
         pass
@@ -145,7 +149,7 @@ class VideoInput:
         import time
 
         start = time.perf_counter()
-        hand = self.tracker.detect(frame.payload, frame.t)  # type: ignore[arg-type]
+        hand = self.tracker.detect(cast(np.ndarray, frame.payload), frame.t)  # (this source's frames: RGB images)
         return Detection(None if hand is None else hand.points, (time.perf_counter() - start) * 1e3)
 
     def close(self) -> None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -132,7 +132,7 @@ class KeypointInputMetrics:
                 self.targets[hand] = None
         return self.targets[hand]
 
-    def summary(self, rate_hz: float, statuses: dict[str, ServiceStatus]) -> dict | None:
+    def summary(self, rate_hz: float, statuses: Mapping[str, ServiceStatus]) -> dict | None:
         """The `input` block: `rate_hz` [Hz] is the keypoint stream's achieved rate; the rejections are those of
         the keypoint sources (services with a `keypoint_frames` counter)."""
         if not self.active:

@@ -31,7 +31,7 @@ import shutil
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -112,7 +112,7 @@ def bag_topic(key: str) -> str | None:
     return f"/handmap/{ros_name_token(hand)}/{suffix}" if suffix else None
 
 
-def _time(stamp_ns: int) -> object:
+def _time(stamp_ns: int) -> Any:
     seconds, nanoseconds = divmod(int(stamp_ns), 1_000_000_000)
     return _Time(sec=seconds, nanosec=nanoseconds)
 
