@@ -65,6 +65,18 @@ class JointMapEntry:
 
 
 @dataclass(frozen=True)
+class Ros2Joints:
+    """How a ROS 2 driver names and orders a hand's actuated joints (hand.toml `[ros2]`): real drivers rename
+    them (LEAP's are "0".."15") and a ros2_control forward controller takes its array in its own order.
+
+    `names[i]` is the ROS name of the i-th joint of the ROS messages and `order[i]` its index in the hand's
+    actuated joint vector (canonical order); with no `[ros2]` table, the URDF names in canonical order."""
+
+    names: tuple[str, ...] = ()
+    order: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class HandConfig:
     name: str
     title: str
@@ -78,6 +90,13 @@ class HandConfig:
     joint_map: Mapping[str, JointMapEntry]  # target joint -> entry; empty for the primary hand
     mapping: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # default mapping parameters
     held: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # joint -> fixed angle [rad]
+    ros2: Ros2Joints = field(default_factory=Ros2Joints)  # the joints as a ROS 2 driver names and orders them
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """The actuated joints in canonical order (fingers in hand.toml order, base to tip, coupled ones left out):
+        the order of every joint vector a message carries."""
+        return tuple(j for f in self.fingers for j in f.joints if j not in self.coupled)
 
     def finger(self, name: str) -> Finger:
         for f in self.fingers:
@@ -162,6 +181,8 @@ def load_hand_config(folder: Path) -> HandConfig:
     mapping = raw.get("mapping", {})
     if not isinstance(mapping, dict):
         raise HandConfigError(f"{where}: [mapping] must be a table")
+    actuated = tuple(j for j in all_joints if j not in coupled)
+    ros2 = _ros2(raw.get("ros2", {}), actuated, coupled, all_joints, f"{where} [ros2]")
     return HandConfig(
         name=name,
         title=raw.get("title", name),
@@ -175,6 +196,7 @@ def load_hand_config(folder: Path) -> HandConfig:
         joint_map=MappingProxyType(joint_map),
         mapping=MappingProxyType(mapping),
         held=MappingProxyType(held),
+        ros2=ros2,
     )
 
 
@@ -263,3 +285,60 @@ def _held(held_raw: object, all_joints: list[str], where: str) -> dict[str, floa
             raise HandConfigError(f"{where} [held] {joint}: a joint of a finger cannot be held")
         held[joint] = float(value)
     return held
+
+
+ROS2_FIELDS = ("joint_names", "joint_order")
+
+
+def _ros2(
+    table: object, actuated: tuple[str, ...], coupled: Mapping[str, object], all_joints: list[str], where: str
+) -> Ros2Joints:
+    """[ros2]: `joint_names` (URDF joint -> ROS name, for the joints a driver renames) and `joint_order` (the ROS
+    names in the driver's order); each name a driver sees must be one actuated joint's, once."""
+    if not isinstance(table, dict):
+        raise HandConfigError(f"{where}: must be a table with {' and/or '.join(ROS2_FIELDS)}")
+    unknown = [k for k in table if k not in ROS2_FIELDS]
+    if unknown:
+        raise HandConfigError(f"{where}: unknown field(s) {unknown}; expected {', '.join(ROS2_FIELDS)}")
+    renames = table.get("joint_names", {})
+    if not isinstance(renames, dict):
+        raise HandConfigError(f'{where}: joint_names must be a table of URDF joint = "ROS name"')
+    for joint, ros_name in renames.items():
+        if joint in coupled:
+            raise HandConfigError(
+                f"{where}: joint_names.{joint}: a coupled joint follows its driver; commands carry only the actuated "
+                f"joints {list(actuated)}"
+            )
+        if joint not in actuated:
+            kind = "a joint of no finger" if joint not in all_joints else "not actuated"
+            raise HandConfigError(
+                f"{where}: joint_names.{joint}: unknown URDF joint ({kind}); actuated: {list(actuated)}"
+            )
+        if not isinstance(ros_name, str) or not ros_name:
+            raise HandConfigError(f"{where}: joint_names.{joint} must be a non-empty string, got {ros_name!r}")
+    names = [renames.get(j, j) for j in actuated]
+    seen: dict[str, str] = {}
+    for joint, ros_name in zip(actuated, names):
+        if ros_name in seen:
+            raise HandConfigError(
+                f"{where}: joint_names: duplicate ROS name {ros_name!r} (joints {seen[ros_name]!r} and {joint!r})"
+            )
+        seen[ros_name] = joint
+    order_raw = table.get("joint_order")
+    if order_raw is None:
+        return Ros2Joints(tuple(names), tuple(range(len(names))))
+    if not isinstance(order_raw, list) or not all(isinstance(n, str) for n in order_raw):
+        raise HandConfigError(f"{where}: joint_order must be a list of ROS joint names, got {order_raw!r}")
+    index = {n: i for i, n in enumerate(names)}
+    strangers = [n for n in order_raw if n not in index]
+    if strangers:
+        raise HandConfigError(
+            f"{where}: joint_order names {strangers}, which are not ROS names of actuated joints {names}"
+        )
+    twice = sorted({n for n in order_raw if order_raw.count(n) > 1})
+    if twice:
+        raise HandConfigError(f"{where}: joint_order lists {twice} more than once")
+    missing = [n for n in names if n not in order_raw]
+    if missing:
+        raise HandConfigError(f"{where}: joint_order leaves out {missing}")
+    return Ros2Joints(tuple(order_raw), tuple(index[n] for n in order_raw))
