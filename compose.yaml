@@ -129,6 +129,28 @@ services:
     depends_on: [router]
     restart: always
 
+  # The session on ROS 2 (services/ros2/README.md): `handmap run --ros2`, `handmap up --ros2`, or the profile
+  # (docker compose --profile ros2 up). ROS 2 discovery between containers needs them on one network that carries
+  # its multicast, e.g. `network_mode: host`.
+  ros2:
+    <<: *image
+    command: ["ros2"]
+    environment:
+      <<: *peer-env
+      HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
+      HANDMAP_RATE: ${HANDMAP_RATE:-500}
+      HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
+      HANDMAP_ROS2_COMMAND_TYPES: ${HANDMAP_ROS2_COMMAND_TYPES:-}
+      HANDMAP_ROS2_TOPICS: ${HANDMAP_ROS2_TOPICS:-}
+      HANDMAP_ROS2_PH_TOPIC: ${HANDMAP_ROS2_PH_TOPIC:-}
+      HANDMAP_ROS2_TF: ${HANDMAP_ROS2_TF:-on}
+      HANDMAP_ROS2_WAIT_SUBSCRIBERS: ${HANDMAP_ROS2_WAIT_SUBSCRIBERS:-0}
+      ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
+      ROS_AUTOMATIC_DISCOVERY_RANGE: ${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
+    depends_on: [router]
+    restart: always
+    profiles: ["ros2"]
+
   mapper-allegro:
     <<: *mapper
     command: ["mapper", "--hand", "allegro"]

@@ -28,7 +28,15 @@ RANKS: tuple[tuple[str, ...], ...] = (
     ("shared.apps.bench",),
     ("shared.apps.cli",),
     ("services",),
-    ("services.mapper", "services.sim", "services.source", "services.metrics", "services.recorder", "services.router"),
+    (
+        "services.mapper",
+        "services.sim",
+        "services.source",
+        "services.metrics",
+        "services.recorder",
+        "services.router",
+        "services.ros2",
+    ),
 )
 # The folders that group units and hold no code of their own beyond a docstring.
 GROUPS = ("shared.models", "shared.algorithms", "shared.wire", "shared.apps")

@@ -24,9 +24,11 @@ from shared.apps.cli.input_options import add_input_options, check_input_options
 from shared.apps.cli.up_cmd import (
     add_graph_arguments,
     add_hand_rate_argument,
+    add_ros2_arguments,
     check_graph_options,
     graph_settings,
     hand_rate_settings,
+    ros2_settings,
 )
 from shared.core.errors import HandmapError
 from shared.core.hand_rates import hand_rates_from
@@ -59,6 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
     add_hand_rate_argument(p)
     add_input_options(p)
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -164,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
+    ros2_profiles, ros2 = ros2_settings(args)
     args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
     until_done = spec is not None and spec.kind in ("file", "video") and args.seconds is None
     what = args.scenario
@@ -185,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
     args.router_port = args.router_port or int(env.get("HANDMAP_ROUTER_PORT") or 0) or free_port()
     args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
-    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates})
+    settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates, **ros2})
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
@@ -202,7 +206,7 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    graph = Graph(compose_file=args.file, hands=args.hand, settings=settings, output=output)
+    graph = Graph(compose_file=args.file, hands=args.hand, profiles=ros2_profiles, settings=settings, output=output)
     try:
         with graph:
             progress = Progress(graph, args.seconds, quiet=args.json)

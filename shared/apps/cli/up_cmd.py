@@ -32,6 +32,58 @@ def add_hand_rate_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--ros2` and its settings: the ros2 service (services/ros2/README.md) joins the graph."""
+    group = parser.add_argument_group("ROS 2", "the session on ROS 2 as well (the ros2 service; needs rclpy)")
+    group.add_argument("--ros2", action="store_true", help="add the ros2 service (compose profile ros2)")
+    group.add_argument(
+        "--ros2-command-type",
+        action="append",
+        default=[],
+        metavar="HAND=TYPE",
+        help="a hand's command message on ROS 2: joint_state, array or trajectory (repeatable) [joint_state]",
+    )
+    group.add_argument(
+        "--ros2-topic",
+        action="append",
+        default=[],
+        metavar="HAND=TOPIC",
+        help="a hand's command topic (repeatable) [/handmap/<hand>/joint_command]",
+    )
+    group.add_argument(
+        "--ros2-wait",
+        type=float,
+        metavar="S",
+        help="the ros2 service waits up to S seconds for a ROS subscriber on each command topic before the session "
+        "starts [0]",
+    )
+
+
+def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
+    """The compose profiles and variables of `--ros2` and its settings (which need `--ros2`)."""
+    from shared.core.errors import HandmapError
+    from shared.nodes.ros2_bridge import COMMAND_TYPES
+
+    given = args.ros2_command_type or args.ros2_topic or args.ros2_wait is not None
+    if not args.ros2:
+        if given:
+            raise HandmapError("--ros2-command-type, --ros2-topic and --ros2-wait need --ros2")
+        return [], {}
+    for item in args.ros2_command_type:
+        kind = item.rpartition("=")[2]
+        if "=" not in item or kind not in COMMAND_TYPES:
+            raise HandmapError(
+                f"--ros2-command-type {item!r}: expected HAND=TYPE, TYPE one of {', '.join(COMMAND_TYPES)}"
+            )
+    settings = {
+        "HANDMAP_ROS2_COMMAND_TYPES": ",".join(args.ros2_command_type),
+        "HANDMAP_ROS2_TOPICS": ",".join(args.ros2_topic),
+    }
+    if args.ros2_wait is not None:
+        settings["HANDMAP_ROS2_WAIT_SUBSCRIBERS"] = str(args.ros2_wait)
+    return ["ros2"], settings
+
+
 def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, str]:
     """`--hand-rate` items (none given: HANDMAP_HAND_RATES's, which the services would see anyway) as the
     graph's HANDMAP_HAND_RATES, keyed by the hands' config names; each hand must be a target hand and, when
@@ -110,6 +162,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     add_hand_rate_argument(parser)
     add_input_options(parser)
+    add_ros2_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -123,6 +176,8 @@ def run(args: argparse.Namespace) -> int:
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
     settings.update(hand_rate_settings(args.hand_rate, args.hand))
+    ros2_profiles, ros2 = ros2_settings(args)
+    settings.update(ros2)
     if not os.environ.get("HANDMAP_OUT_DIR"):
         # One folder for the session, chosen once: the recorder and the metrics logger, each picking its own
         # from the time it starts, could pick two.
@@ -131,7 +186,11 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     stop_on_signals(stop)
     graph = Graph(
-        compose_file=args.file, hands=args.hand, profiles=args.profile, services=args.services, settings=settings
+        compose_file=args.file,
+        hands=args.hand,
+        profiles=[*(args.profile or []), *ros2_profiles],
+        services=args.services,
+        settings=settings,
     )
     with graph:
         names = ", ".join(s.name for s in graph.specs)

@@ -8,4 +8,5 @@ SERVICES = {
     "sim": "simulate one target hand in PyBullet, driven by its joint commands",
     "recorder": "record every stream of a session to an MCAP file",
     "metrics": "the session's figures and its Rerun views (metrics logger)",
+    "ros2": "publish the session's joint commands, PH joints, TF and URDFs on ROS 2 (one rclpy node)",
 }

@@ -1,0 +1,146 @@
+"""The ROS 2 side of the ros2 service: one rclpy node, its publishers, and each bridge record as its ROS message.
+
+rclpy comes from wherever it is importable: the ROS 2 Kilted wheels of the `ros2` extra, or a sourced system
+ROS 2. Nothing here depends on which.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+
+from shared.core.errors import HandmapError
+from shared.nodes.ros2_bridge import (
+    ArrayOut,
+    DescriptionOut,
+    JointStateOut,
+    TrajectoryOut,
+    TransformsOut,
+)
+
+QOS_DEPTH = 10  # [messages] a reliable publisher's history: a subscriber that stalls this long starts losing them
+
+
+def split_ns(stamp_ns: int) -> tuple[int, int]:
+    """[ns] as ROS's (sec, nanosec) of builtin_interfaces/Time and Duration."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return sec, nanosec
+
+
+@functools.cache
+def _tf_types():
+    """rosbags' ROS 2 Kilted type store: it knows tf2_msgs without the package (no tf2_msgs wheel exists)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_KILTED)
+
+
+def tf_cdr(record: TransformsOut) -> bytes:
+    """A `tf2_msgs/msg/TFMessage` as CDR bytes (encapsulation header included, as rclpy's raw publish takes them)."""
+    store = _tf_types()
+    types = store.types
+    Time, Header = types["builtin_interfaces/msg/Time"], types["std_msgs/msg/Header"]
+    Vector3, Quaternion = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]
+    Transform, Stamped = types["geometry_msgs/msg/Transform"], types["geometry_msgs/msg/TransformStamped"]
+    transforms = [
+        Stamped(
+            header=Header(stamp=Time(*split_ns(t.stamp_ns)), frame_id=t.parent),
+            child_frame_id=t.child,
+            transform=Transform(translation=Vector3(*t.translation), rotation=Quaternion(*t.rotation)),
+        )
+        for t in record.transforms
+    ]
+    message = types["tf2_msgs/msg/TFMessage"](transforms=transforms)
+    return bytes(store.serialize_cdr(message, "tf2_msgs/msg/TFMessage"))
+
+
+class RosNode:
+    """One rclpy node in a context of its own, with ROS's signal handlers left out (the service's own stop the
+    process, `shared/runtime/signals.py`), and reliable publishers made ahead of the first message so that
+    subscribers can discover them before the service says it is ready."""
+
+    def __init__(self, name: str, log: logging.Logger):
+        try:
+            import rclpy
+            from rclpy.signals import SignalHandlerOptions
+        except ImportError as exc:
+            raise HandmapError(
+                f"the ros2 service needs rclpy ({exc}): pip install -e '.[ros2]', or source a ROS 2 installation"
+            ) from None
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray, String
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+        self.log = log
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.reliable = QoSProfile(
+            depth=QOS_DEPTH, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        )
+        self.latched = QoSProfile(
+            depth=1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._types = {
+            JointStateOut: JointState,
+            ArrayOut: Float64MultiArray,
+            TrajectoryOut: JointTrajectory,
+            DescriptionOut: String,
+        }
+        self._point = JointTrajectoryPoint
+        self._publishers: dict[str, object] = {}
+        self.tf_type = self._tf_message_type()
+
+    def _tf_message_type(self) -> type | None:
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            return None
+        return TFMessage
+
+    def advertise(self, record_kind: type, topic: str) -> None:
+        """A publisher for records of `record_kind` on `topic` (a robot_description is latched)."""
+        if record_kind is TransformsOut:
+            if self.tf_type is None:
+                raise HandmapError("no tf2_msgs")
+            msg_type = self.tf_type
+        else:
+            msg_type = self._types[record_kind]
+        qos = self.latched if record_kind is DescriptionOut else self.reliable
+        self._publishers[topic] = self.node.create_publisher(msg_type, topic, qos)
+
+    def publish(self, record: JointStateOut | ArrayOut | TrajectoryOut | DescriptionOut | TransformsOut) -> None:
+        publisher = self._publishers[record.topic]
+        if isinstance(record, TransformsOut):
+            publisher.publish(tf_cdr(record))  # raw CDR: rclpy takes serialized bytes for an importable type
+            return
+        msg = self._types[type(record)]()
+        if isinstance(record, JointStateOut):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(record.stamp_ns)
+            msg.name = list(record.names)
+            msg.position = list(record.positions)
+        elif isinstance(record, ArrayOut):
+            msg.data = list(record.positions)
+        elif isinstance(record, TrajectoryOut):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(record.stamp_ns)
+            msg.joint_names = list(record.names)
+            point = self._point(positions=list(record.positions))
+            point.time_from_start.sec, point.time_from_start.nanosec = split_ns(record.time_from_start_ns)
+            msg.points = [point]
+        else:
+            msg.data = record.urdf
+        publisher.publish(msg)
+
+    def subscription_count(self, topic: str) -> int:
+        """The subscribers the publisher on `topic` has matched."""
+        return self._publishers[topic].get_subscription_count()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
