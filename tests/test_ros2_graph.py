@@ -1,0 +1,132 @@
+"""The ros2 service in a real graph: a ROS 2 subscriber in another process receives every command of a session,
+equal to the recording's, for each of the three command types, named as each hand's [ros2] table says."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from shared.models.hands import builtin_hands_dir, load_hand
+from shared.wire.messages import JointCommand
+from shared.wire.recording.reader import iter_recorded
+from tests.support import GIVE_UP_S, ROOT, graph_settings, handmap
+from tests.test_ros2_bridge import LEAP_NAMES, LEAP_ORDER, ros2_table
+
+pytestmark = pytest.mark.graph
+
+
+def ros_environment(test_number: int) -> dict[str, str]:
+    """A ROS 2 domain of the test's own (1..100, from the pid and the test), discovery on this host only."""
+    return {
+        "ROS_DOMAIN_ID": str(1 + (os.getpid() * 7 + test_number) % 100),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    }
+
+
+class Listener:
+    """tests/ros2_listener.py in a subprocess: its JSON lines, and waits for them."""
+
+    def __init__(self, specs: list[str], env: dict[str, str]):
+        self.lines: list[dict] = []
+        self.cond = threading.Condition()
+        self.popen = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "ros2_listener.py"), *specs],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.popen.stdout:
+            with self.cond:
+                self.lines.append(json.loads(line))
+                self.cond.notify_all()
+
+    def messages(self, topic: str) -> list[dict]:
+        with self.cond:
+            return [m for m in self.lines if m.get("topic") == topic]
+
+    def wait_count(self, topic: str, n: int) -> list[dict]:
+        with self.cond:
+            self.cond.wait_for(lambda: sum(m.get("topic") == topic for m in self.lines) >= n, GIVE_UP_S)
+        return self.messages(topic)
+
+    def stop(self) -> int:
+        self.popen.terminate()
+        code = self.popen.wait(30)
+        self._reader.join(5)
+        return code
+
+
+def recorded_commands(mcap: Path, hand: str) -> list[JointCommand]:
+    """The hand's commands in the recording, in the order they were sent (their sequence numbers)."""
+    commands = [JointCommand.FromString(r.data) for r in iter_recorded(mcap) if r.topic.endswith(f"/th/{hand}/command")]
+    return sorted(commands, key=lambda c: c.header.seq)
+
+
+@pytest.fixture
+def leap_like(tmp_path: Path) -> Path:
+    """Allegro as a LEAP driver names it (joints "0".."15", index first), under a name of its own."""
+    dst = tmp_path / "leap_like"
+    shutil.copytree(builtin_hands_dir() / "allegro", dst)
+    toml = dst / "hand.toml"
+    toml.write_text(
+        toml.read_text().replace('name = "allegro"', 'name = "leap_like"') + ros2_table(LEAP_NAMES, LEAP_ORDER)
+    )
+    return dst
+
+
+def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, leap_like: Path) -> None:
+    hands = {"leap_like": "joint_state", "dlr_hit2": "array", "three_finger": "trajectory"}
+    topics = {h: f"/handmap/{h}/joint_command" for h in hands}
+    topics["dlr_hit2"] = "/dlr_hit2/forward_position_controller/commands"
+    rate = 100.0
+    env = {**os.environ, **ros_environment(0), **graph_settings("ros2"), "PYTHONPATH": str(ROOT)}
+    listener = Listener(
+        [f"{kind}:{topics[h]}" for h, kind in hands.items()] + ["string:/handmap/leap_like/robot_description"], env
+    )
+    out = tmp_path / "run"
+    try:
+        result = handmap(
+            "run",
+            "--hand", str(leap_like), "--hand", "dlr_hit2", "--hand", "three_finger",
+            "--mode", "joint", "--rate", str(rate), "--seconds", "2", "--out", str(out),
+            "--ros2", "--ros2-wait", str(GIVE_UP_S),
+            "--ros2-command-type", "dlr_hit2=array", "--ros2-command-type", "three_finger=trajectory",
+            "--ros2-topic", f"dlr_hit2={topics['dlr_hit2']}",
+            env=env,
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr[-3000:]
+        received = {}
+        for hand in hands:
+            recorded = recorded_commands(out / "session.mcap", hand)
+            assert len(recorded) > 100, hand
+            received[hand] = listener.wait_count(topics[hand], len(recorded))
+            assert len(received[hand]) == len(recorded), hand  # every command, none twice
+            kin = load_hand(leap_like if hand == "leap_like" else hand)
+            for got, sent in zip(received[hand], recorded, strict=True):
+                assert got["positions"] == [sent.positions[i] for i in kin.config.ros2.order], hand
+                if hands[hand] != "array":
+                    assert got["names"] == list(kin.config.ros2.names)
+                    assert got["stamp_ns"] == sent.lineage.source_stamp_ns
+                if hands[hand] == "trajectory":
+                    assert got["time_from_start_ns"] == round(1e9 / rate)
+        assert received["leap_like"][0]["names"] == LEAP_ORDER
+        (description,) = listener.messages("/handmap/leap_like/robot_description")
+        assert description["data"] == (leap_like / "hand.urdf").read_text()
+        log = (out / "services.log").read_text()
+        (summary,) = [line for line in log.splitlines() if "handmap.ros2: published" in line]
+        assert summary.endswith("rejected none"), summary
+    finally:
+        assert listener.stop() == 0, listener.popen.stderr.read()[-2000:]
