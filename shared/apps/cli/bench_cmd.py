@@ -10,7 +10,7 @@ from shared.runtime import cpu_latency
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit, ros2")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")
@@ -71,6 +71,37 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeats", type=int, default=3, help="passes over the clip for the timing (default 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_fit)
+
+    p = bsub.add_parser(
+        "ros2", help="the ROS 2 hop: commands on Zenoh → the ros2 service → a ROS 2 subscriber: latency, losses, CPU"
+    )
+    p.add_argument("--rate", type=float, action="append", help="command rate [Hz] (repeatable; default 500 and 1000)")
+    p.add_argument("--seconds", type=float, default=20.0, help="measured duration per rate [s] (default 20)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_ros2)
+
+
+def cmd_ros2(args: argparse.Namespace) -> int:
+    import sys
+
+    from shared.apps.bench.ros2 import run
+
+    rates = args.rate or [500.0, 1000.0]
+    if not all(0 < r <= 2000 for r in rates) or not args.seconds > 0:
+        raise SystemExit("handmap bench ros2: expected 0 < --rate ≤ 2000 and --seconds > 0")
+    out = run(rates, args.seconds, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"ros2 hop ({out['hand']} commands: Zenoh publish → ros2 service → ROS 2 subscriber callback)")
+    print("  rate [Hz]   p50 [µs]   p99 [µs]   max [µs]   published   lost   ros2 CPU [% of a core]")
+    for r in out["runs"]:
+        lat = r["latency_us"]
+        print(
+            f"  {r['rate_hz']:9g} {lat['p50']:10.0f} {lat['p99']:10.0f} {lat['max']:10.0f} {r['published']:11d} "
+            f"{r['lost']:6d}   {r['ros2_cpu_percent']:.1f}"
+        )
+    return 0
 
 
 def cmd_soak(args: argparse.Namespace) -> int:
