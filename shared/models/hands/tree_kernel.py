@@ -119,3 +119,18 @@ def hand_tip_poses(parent, rotation, position, axis, source, mult, offset, tip_j
             m0, m1, m2 = out_rot[f, 0, c], out_rot[f, 1, c], out_rot[f, 2, c]
             for r in range(3):
                 out_rot[f, r, c] = r_t[r, 0] * m0 + r_t[r, 1] * m1 + r_t[r, 2] * m2
+
+
+@njit(**JIT)
+def add_point_rate(parent, axis, source, mult, j, o_rot, o_pos, point, direction, scale, out):
+    """out[k] += scale · direction · ∂point/∂q_k (nq,) [m/rad] for a point [m] fixed to joint j's body, root link's
+    frame: the rate at which the point moves along `direction` per actuated joint (a coupled joint adds mult ×
+    its rate to its driver's). What a distance's Jacobian is made of: n · (J_b p_b − J_a p_a)."""
+    while j > 0:
+        w0 = o_rot[j, 0, 0] * axis[j, 0] + o_rot[j, 0, 1] * axis[j, 1] + o_rot[j, 0, 2] * axis[j, 2]
+        w1 = o_rot[j, 1, 0] * axis[j, 0] + o_rot[j, 1, 1] * axis[j, 1] + o_rot[j, 1, 2] * axis[j, 2]
+        w2 = o_rot[j, 2, 0] * axis[j, 0] + o_rot[j, 2, 1] * axis[j, 1] + o_rot[j, 2, 2] * axis[j, 2]
+        r0, r1, r2 = point[0] - o_pos[j, 0], point[1] - o_pos[j, 1], point[2] - o_pos[j, 2]
+        v = direction[0] * (w1 * r2 - w2 * r1) + direction[1] * (w2 * r0 - w0 * r2) + direction[2] * (w0 * r1 - w1 * r0)
+        out[source[j]] += scale * mult[j] * v
+        j = parent[j]

@@ -1,0 +1,327 @@
+"""A hand's collision model: its URDF collision shapes as capsules and boxes, and the pairs of links to keep apart.
+
+What a command must respect on a real hand is that no finger goes through another or through the palm. The model
+holds each collision shape as a primitive the compiled kernels measure exactly and fast (`collision_kernel`):
+
+- spheres and cylinders: capsules of the same radius (a cylinder's capsule is its axis swept by a sphere: it
+  contains the cylinder and rounds its ends, r beyond each);
+- boxes on the palm (the links no finger moves): boxes; boxes on a finger: the smallest capsule around their
+  corners (kernels measure box–capsule, never box–box, and only fingers meet the palm);
+- meshes: the smallest capsule around their vertices (on the palm, the oriented bounding box instead where its
+  volume is smaller: palms are flat).
+
+Every primitive contains its source geometry (`CollisionShape.outside` 0: no vertex outside) and is larger by
+`CollisionShape.volume_ratio`; so a command that keeps the primitives apart keeps the URDF's shapes apart too.
+
+Pairs checked: links of different fingers, and a finger's links against the palm's, except neighbours in the
+kinematic tree (a link and the nearest link above it that has collision geometry: they touch at their joint) and
+links that move as one body. The thumb's and a finger's distal links (those on the last joint) are a pinch's pair:
+the mapper drops it where the finger is meant to meet the thumb. A pair closer than `ZERO_POSE_CONTACT` at the
+zero pose is a model's overlap, not a command's: it is left out, with one warning for the hand.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from shared.models.hands import collision_kernel, tree_kernel
+from shared.models.hands.collision_kernel import BOX, CAPSULE
+from shared.models.hands.tree import kinematic_tree
+from shared.models.hands.urdf_tree import Geometry, geometry_points, read_tree
+
+if TYPE_CHECKING:
+    from shared.models.hands.kinematics import HandKinematics
+
+log = logging.getLogger(__name__)
+
+ZERO_POSE_CONTACT = 1e-3  # [m] a pair closer than this at the zero pose is left out (the default margin)
+_warned: set[tuple[str, tuple]] = set()  # (URDF, what was said): a process says each once, however many mappers
+CAPSULE_RADII = (1.0, 1.05, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0)  # × the largest distance off the axis: tried for a fit
+
+
+@dataclass(frozen=True)
+class CollisionShape:
+    """One primitive, in the frame of the Pinocchio joint its link moves with."""
+
+    link: str
+    finger: str | None  # the finger whose joints move the link; None: the palm
+    kind: int  # collision_kernel.CAPSULE or BOX
+    joint: int  # Pinocchio joint id
+    ends: np.ndarray  # (2, 3) [m] a capsule's axis ends; a box's centre (twice)
+    radius: float  # [m] a capsule's; 0 for a box
+    rotation: np.ndarray  # (3, 3) a box's axes (identity for a capsule)
+    half: np.ndarray  # (3,) [m] a box's half extents (0 for a capsule)
+    source: str  # the URDF geometry it stands for: "sphere", "cylinder", "box", "mesh <file>"
+    outside: float  # [m] the largest distance of a source point outside the primitive (0: it contains them)
+    volume_ratio: float  # [-] the primitive's volume over the source's (a mesh's: its vertices' convex hull)
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """(centre (3,) [m] joint frame, radius [m]) of a sphere around the primitive, for the broad phase."""
+        centre = self.ends.mean(axis=0)
+        if self.kind == BOX:
+            return centre, float(np.linalg.norm(self.half))
+        return centre, float(np.linalg.norm(self.ends[1] - self.ends[0]) / 2 + self.radius)
+
+
+class CollisionArrays(NamedTuple):
+    """The model as the kernels take it (`*arrays`), shapes S and pairs P."""
+
+    kind: np.ndarray  # (S,) int64
+    joint: np.ndarray  # (S,) int64
+    seg: np.ndarray  # (S, 2, 3) [m]
+    radius: np.ndarray  # (S,) [m]
+    rot: np.ndarray  # (S, 3, 3)
+    half: np.ndarray  # (S, 3) [m]
+    bound_c: np.ndarray  # (S, 3) [m]
+    bound_r: np.ndarray  # (S,) [m]
+    pairs: np.ndarray  # (P, 2) int64 shape indices, a box first
+    pair_pinch: np.ndarray  # (P,) int64 the finger (hand order) whose pinch drops the pair, −1: never dropped
+
+
+@dataclass(frozen=True)
+class CollisionModel:
+    hand: str
+    shapes: tuple[CollisionShape, ...]
+    link_pairs: tuple[tuple[str, str, int], ...]  # (link a, link b, pinch finger or −1) checked
+    excluded: tuple[tuple[str, str, float], ...]  # (link a, link b, distance [m] at the zero pose) left out
+    unread: tuple[str, ...]  # mesh files that could not be read: their links are not in the model
+    arrays: CollisionArrays
+
+    def describe(self) -> dict:
+        """What the model is made of, for `hands check` and the logs."""
+        meshes = [s for s in self.shapes if s.source.startswith("mesh")]
+        return {
+            "shapes": len(self.shapes),
+            "capsules": sum(s.kind == CAPSULE for s in self.shapes),
+            "boxes": sum(s.kind == BOX for s in self.shapes),
+            "pairs": len(self.link_pairs),
+            "pinch_pairs": sum(p[2] >= 0 for p in self.link_pairs),
+            "excluded_at_zero_pose": [f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in self.excluded],
+            "meshes_fitted": len(meshes),
+            "mesh_volume_ratio_max": max((s.volume_ratio for s in meshes), default=None),
+            "outside_mm_max": max((s.outside for s in self.shapes), default=0.0) * 1e3,
+            "unread_meshes": list(self.unread),
+        }
+
+
+def _capsule_fit(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The smallest-volume capsule containing `points` (N, 3) with its axis along their principal direction:
+    (ends (2, 3), radius) [m]. For each candidate radius the ends are the tightest that still cover every point."""
+    centre = points.mean(axis=0)
+    rel = points - centre
+    axis = np.linalg.svd(rel, full_matrices=False)[2][0] if len(points) > 1 else np.array([1.0, 0.0, 0.0])
+    t = rel @ axis
+    rho = np.linalg.norm(rel - np.outer(t, axis), axis=1)
+    rho_max = max(float(rho.max()), 1e-6)
+    best: tuple[float, np.ndarray, float] | None = None
+    for scale in CAPSULE_RADII:
+        r = rho_max * scale
+        reach = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+        t0, t1 = float((t + reach).min()), float((t - reach).max())
+        if t1 < t0:  # a sphere covers them: its centre on the axis, its radius what reaches the farthest
+            mid = (t0 + t1) / 2
+            t0 = t1 = mid
+            r = float(np.linalg.norm(rel - mid * axis, axis=1).max())
+        volume = np.pi * r * r * (t1 - t0) + 4 / 3 * np.pi * r**3
+        if best is None or volume < best[0]:
+            best = (volume, np.array([centre + t0 * axis, centre + t1 * axis]), r)
+    assert best is not None
+    return best[1], best[2]
+
+
+def _box_fit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The oriented bounding box of `points` (N, 3) on their principal axes: (centre, rotation, half extents)."""
+    centre = points.mean(axis=0)
+    axes = np.linalg.svd(points - centre, full_matrices=False)[2]
+    if np.linalg.det(axes) < 0:
+        axes[2] = -axes[2]
+    local = (points - centre) @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    return centre + ((lo + hi) / 2) @ axes, axes.T.copy(), (hi - lo) / 2
+
+
+def _hull_volume(points: np.ndarray) -> float:
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return float(ConvexHull(points).volume)
+    except (QhullError, ValueError):
+        return float("nan")
+
+
+def _outside_capsule(points: np.ndarray, ends: np.ndarray, radius: float) -> float:
+    d = ends[1] - ends[0]
+    length2 = float(d @ d)
+    t = np.clip((points - ends[0]) @ d / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(points))
+    off = np.linalg.norm(points - (ends[0] + np.outer(t, d)), axis=1) - radius
+    return max(float(off.max()), 0.0)
+
+
+def _primitive(geom: Geometry, on_palm: bool, placement: np.ndarray) -> tuple | None:
+    """(kind, ends, radius, rotation, half, source, outside, volume ratio) of one URDF geometry, in the joint
+    frame (`placement` the link's (4, 4) in it); None for a mesh that cannot be read."""
+    h = placement @ geom.origin
+    rot, pos = h[:3, :3], h[:3, 3]
+    eye, zero = np.eye(3), np.zeros(3)
+    if geom.kind == "sphere":
+        r = float(geom.size[0])
+        return CAPSULE, np.array([pos, pos]), r, eye, zero, "sphere", 0.0, 1.0
+    if geom.kind == "cylinder":
+        r, length = float(geom.size[0]), float(geom.size[1])
+        axis = rot[:, 2] * length / 2
+        ratio = (length + 4 / 3 * r) / length if length > 0 else float("inf")
+        return CAPSULE, np.array([pos - axis, pos + axis]), r, eye, zero, "cylinder", 0.0, ratio
+    if geom.kind == "box" and on_palm:
+        return BOX, np.array([pos, pos]), 0.0, rot.copy(), np.array(geom.size) / 2, "box", 0.0, 1.0
+    link_points = geometry_points(geom)  # in the link's frame
+    if len(link_points) == 0:
+        return None
+    points = link_points @ placement[:3, :3].T + placement[:3, 3]
+    source = "box" if geom.kind == "box" else f"mesh {geom.mesh}"
+    source_volume = float(np.prod(geom.size)) if geom.kind == "box" else _hull_volume(points)
+    ends, r = _capsule_fit(points)
+    capsule_volume = np.pi * r * r * float(np.linalg.norm(ends[1] - ends[0])) + 4 / 3 * np.pi * r**3
+    if on_palm:  # a mesh on the palm: its bounding box where that is tighter
+        centre, axes, half = _box_fit(points)
+        box_volume = float(np.prod(2 * half))
+        if box_volume < capsule_volume:
+            return BOX, np.array([centre, centre]), 0.0, axes, half, source, 0.0, box_volume / source_volume
+    outside = _outside_capsule(points, ends, r)
+    return CAPSULE, ends, r, eye, zero, source, outside, capsule_volume / source_volume
+
+
+def _finger_of_links(hand: HandKinematics, children: dict[str, list[str]]) -> dict[str, str]:
+    """link -> the finger whose first joint it hangs below."""
+    out: dict[str, str] = {}
+    for f in hand.config.fingers:
+        todo = [hand.urdf.joint(f.joints[0]).child]
+        while todo:
+            link = todo.pop()
+            out[link] = f.name
+            todo += children.get(link, [])
+    return out
+
+
+def build_collision_model(hand: HandKinematics) -> CollisionModel:
+    """The collision model of `hand` from its URDF's collision shapes (see the module's docstring)."""
+    tree = read_tree(hand.config.urdf)
+    children: dict[str, list[str]] = {}
+    for j in tree.info.joints:
+        children.setdefault(j.parent, []).append(j.child)
+    finger_of = _finger_of_links(hand, children)
+    model = hand.model
+    kin = kinematic_tree(hand)
+    tip_joint = {f: int(kin.tip_joint[i]) for i, f in enumerate(hand.fingers)}
+
+    shapes: list[CollisionShape] = []
+    unread: list[str] = []
+    link_joint: dict[str, int] = {}
+    for name, link in tree.links.items():
+        if not link.collisions:
+            continue
+        frame = model.frames[model.getFrameId(name, pin.FrameType.BODY)]
+        link_joint[name] = int(frame.parentJoint)
+        finger = finger_of.get(name)
+        for geom in link.collisions:
+            prim = _primitive(geom, finger is None, frame.placement.homogeneous)
+            if prim is None:
+                unread.append(geom.mesh)
+                continue
+            kind, ends, radius, rotation, half, source, outside, ratio = prim
+            shapes.append(CollisionShape(name, finger, kind, int(frame.parentJoint), ends, radius, rotation, half,
+                                         source, outside, ratio))  # fmt: skip
+    if unread and _first_time(tree.path, ("unread", *sorted(set(unread)))):
+        log.warning("%s: collision mesh(es) %s cannot be read (OBJ and binary STL are): not in its collision model",
+                    hand.name, sorted(set(unread)))  # fmt: skip
+    has_shapes = {s.link for s in shapes}
+
+    def geometric_parent(link: str) -> str | None:
+        joint = tree.parent_joint.get(link)
+        while joint is not None:
+            if joint.parent in has_shapes:
+                return joint.parent
+            joint = tree.parent_joint.get(joint.parent)
+        return None
+
+    parent_of = {link: geometric_parent(link) for link in has_shapes}
+    links = [name for name in tree.links if name in has_shapes]  # URDF order: pairs come out the same every load
+    candidate: list[tuple[str, str, int]] = []
+    thumb = "thumb" if "thumb" in hand.fingers else None
+    for i, a in enumerate(links):
+        for b in links[i + 1 :]:
+            fa, fb = finger_of.get(a), finger_of.get(b)
+            if fa == fb or link_joint[a] == link_joint[b] or parent_of[a] == b or parent_of[b] == a:
+                continue
+            pinch = -1
+            if thumb in (fa, fb) and fa is not None and fb is not None:
+                other = fb if fa == thumb else fa
+                if link_joint[a] == tip_joint[fa] and link_joint[b] == tip_joint[fb]:
+                    pinch = hand.fingers.index(other)
+            candidate.append((a, b, pinch))
+
+    index = {id(s): n for n, s in enumerate(shapes)}
+    by_link: dict[str, list[CollisionShape]] = {}
+    for s in shapes:
+        by_link.setdefault(s.link, []).append(s)
+    arrays = _arrays(shapes, [], [])
+    o_rot, o_pos = np.empty((len(kin.parent), 3, 3)), np.empty((len(kin.parent), 3))
+    tree_kernel.forward(*kin[:7], np.ascontiguousarray(hand.neutral(), dtype=float), o_rot, o_pos)
+    pairs: list[tuple[int, int]] = []
+    pinch_of: list[int] = []
+    kept: list[tuple[str, str, int]] = []
+    excluded: list[tuple[str, str, float]] = []
+    for a, b, pinch in candidate:
+        shape_pairs = []
+        for sa in by_link[a]:
+            for sb in by_link[b]:
+                ia, ib = index[id(sa)], index[id(sb)]
+                shape_pairs.append((ib, ia) if sb.kind == BOX else (ia, ib))
+        rows = np.array(shape_pairs, dtype=np.int64).reshape(-1, 2)
+        dist = np.empty(len(rows))
+        collision_kernel.pair_distances(*arrays[:6], rows, o_rot, o_pos, dist)
+        if dist.min() < ZERO_POSE_CONTACT:
+            excluded.append((a, b, float(dist.min())))
+            continue
+        kept.append((a, b, pinch))
+        pairs += shape_pairs
+        pinch_of += [pinch] * len(shape_pairs)
+    if excluded and _first_time(tree.path, tuple(excluded)):
+        log.warning(
+            "%s: link pair(s) %s touch at the zero pose in the collision model: left out of it (the model's overlap, "
+            "which no command can clear)",
+            hand.name,
+            ", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in excluded),
+        )
+    return CollisionModel(hand.name, tuple(shapes), tuple(kept), tuple(excluded), tuple(unread),
+                          _arrays(shapes, pairs, pinch_of))  # fmt: skip
+
+
+def _first_time(urdf: Path, what: tuple) -> bool:
+    key = (str(urdf), what)
+    if key in _warned:
+        return False
+    _warned.add(key)
+    return True
+
+
+def _arrays(shapes: list[CollisionShape], pairs: list[tuple[int, int]], pinch: list[int]) -> CollisionArrays:
+    n = len(shapes)
+    bounds = [s.bounding_sphere() for s in shapes]
+    return CollisionArrays(
+        np.array([s.kind for s in shapes], dtype=np.int64),
+        np.array([s.joint for s in shapes], dtype=np.int64),
+        np.array([s.ends for s in shapes], dtype=float).reshape(n, 2, 3),
+        np.array([s.radius for s in shapes], dtype=float),
+        np.array([s.rotation for s in shapes], dtype=float).reshape(n, 3, 3),
+        np.array([s.half for s in shapes], dtype=float).reshape(n, 3),
+        np.array([c for c, _ in bounds], dtype=float).reshape(n, 3),
+        np.array([r for _, r in bounds], dtype=float),
+        np.array(pairs, dtype=np.int64).reshape(-1, 2),
+        np.array(pinch, dtype=np.int64),
+    )
