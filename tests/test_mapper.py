@@ -70,7 +70,9 @@ def test_workspace_transition_is_zero_far_outside_its_grid_and_refuses_a_grid_wi
 
 @pytest.mark.parametrize("hand", TARGETS)
 def test_joint_mode_is_the_joint_map_exactly(primary, hand: str) -> None:
-    mapper = Mapper(primary, load_hand(hand), MappingParameters(mode="joint"))
+    # without the collision step, which changes a joint map that puts fingers through each other (dlr_hit2's at
+    # the PH's mid-range: tests/test_collisions.py)
+    mapper = Mapper(primary, load_hand(hand), MappingParameters(mode="joint", collision_avoidance=False))
     q = primary.mid_range()
     result = mapper.solve(q)
     assert np.array_equal(result.q, mapper.joint_map(q))

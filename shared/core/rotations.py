@@ -47,3 +47,9 @@ def quat_from_matrix(r: np.ndarray) -> np.ndarray:
     rows = (r.reshape(len(r), 9) @ _SHEPPERD + _SHEPPERD_OFFSET).reshape(len(r), 4, 4)
     best = rows[np.arange(len(r)), np.argmax(rows[:, [0, 1, 2, 3], [3, 0, 1, 2]], axis=1)]
     return best / np.linalg.norm(best, axis=1, keepdims=True)
+
+
+def geodesic_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The angle [rad] of the rotation between rotation matrices a and b (..., 3, 3): acos((tr(aᵀb) − 1) / 2)."""
+    cos = ((a * b).sum(axis=(-2, -1)) - 1.0) / 2.0
+    return np.arccos(np.clip(cos, -1.0, 1.0))

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.algorithms.mapping import hybrid_kernel
+from shared.algorithms.mapping.collisions import CollisionStep
 from shared.algorithms.mapping.distance import DistanceCartesian
 from shared.algorithms.mapping.ik import FingertipIK, IKResult
 from shared.algorithms.mapping.joint_map import JointMap
@@ -37,6 +38,7 @@ from shared.algorithms.mapping.workspace import WorkspaceCartesian
 from shared.algorithms.mapping.workspace_cache import load_or_build
 from shared.algorithms.mapping.workspace_data import Workspaces
 from shared.core.errors import ParameterError
+from shared.core.rotations import geodesic_angle
 from shared.models.hands import HandKinematics
 from shared.models.hands.tree import TipKinematics, kernel_array
 
@@ -84,11 +86,13 @@ class Mapper:
         self.ph_tips = TipKinematics(primary)  # the per-frame path's compiled forward kinematics, one per hand
         self.th_tips = TipKinematics(target)
         self.ik = FingertipIK(target, self.th_tips)
+        self.collisions = CollisionStep(target, params.collision_margin) if params.collision_avoidance else None
+        self._orientation_input = np.tile(np.eye(3), (len(self.fingers), 1, 1))  # the last IK frame's
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
         self._thumb = target.fingers.index("thumb")
         self._ph_thumb = ph_index["thumb"]
-        if params.mode != "joint":
+        if params.mode != "joint" or self.collisions is not None:
             self._warm_up()
 
     def gains(self, ph_tips: np.ndarray) -> np.ndarray:
@@ -111,14 +115,42 @@ class Mapper:
     ) -> MappingResult:
         """Map one PH joint vector; `warm_start` is the previous command (None: start from the joint map). With
         `dt` [s], the time since the previous command's PH frame, the command is velocity-limited against it.
-        `compute_ns` is the whole of this call: the velocity limit is part of what the command costs."""
+        Last, the collision step (`collisions.py`) within the joint limits, the velocity limit's box and, from
+        the warm start, the IK's trust region.
+        `compute_ns` is the whole of this call: the velocity limit and the collision step are part of what the
+        command costs."""
         started = time.perf_counter_ns()
         result = self._solve(q_primary, warm_start)
         q = result.q
+        lower, upper = self.target.lower, self.target.upper
         if warm_start is not None and dt is not None:
             step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
             q = self.target.clamp(np.minimum(np.maximum(q, warm_start - step), warm_start + step))
+            if self.collisions is not None:
+                lower, upper = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)
+        if self.collisions is not None:
+            if warm_start is not None:
+                # No joint moved further from the previous command than the IK's trust region, or than the input
+                # already is: the correction continues the last frame's instead of jumping, and the previous
+                # command (clear, inside this box) is its fall-back where a deep overlap cannot be cleared.
+                reach = self.params.ik_frame_step
+                lower = np.maximum(lower, np.minimum(q, warm_start - reach))
+                upper = np.minimum(upper, np.maximum(q, warm_start + reach))
+            cleared = self.collisions(q, result.k, lower, upper, warm_start)
+            if cleared is not q:
+                q = cleared
+                result = self._residuals_at(result, q)
         return result._replace(q=q, compute_ns=time.perf_counter_ns() - started)
+
+    def _residuals_at(self, result: MappingResult, q: np.ndarray) -> MappingResult:
+        """`result`'s residuals at the command q the collision step made of its IK's: what the command reaches."""
+        active = result.k > 0.0
+        if not active.any():
+            return result
+        pos, rot = self.th_tips.poses(q)
+        position = np.where(active, np.linalg.norm(pos - result.target_position, axis=1), 0.0)
+        orientation = np.where(active, geodesic_angle(rot, self._orientation_input), 0.0)
+        return result._replace(position_residual=position, orientation_residual=orientation)
 
     def _solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None) -> MappingResult:
         """The mapping before the velocity limit (`compute_ns` 0: `solve` times the whole)."""
@@ -189,6 +221,7 @@ class Mapper:
             TASK_WEIGHT_EPS,
             TASK_WEIGHT_MIN,
         )
+        self._orientation_input = rotation  # (F, 3, 3) hand frame: the residuals after the collision step
         p = self.params
         return self.ik.solve(
             q0,
@@ -209,6 +242,10 @@ class Mapper:
     def _warm_up(self) -> None:
         """Compile the per-frame kernels now (or load them from Numba's cache), with the argument types of every
         frame, so that a service's first Cartesian frame does not wait for the compiler."""
+        if self.collisions is not None:
+            self.collisions(self.target.neutral(), np.zeros(len(self.fingers)), self.target.lower, self.target.upper)
+        if self.params.mode == "joint":
+            return
         q_ph = self.primary.neutral()
         ph_pos, ph_rot = self.ph_tips.poses(q_ph)
         self.gains(ph_pos)

@@ -42,6 +42,10 @@ class MappingParameters:
         command over the time between the two PH frames (their stamps; at most 20 ms, `mapper.LIMIT_DT_MAX`, so
         that input returning after a pause resumes smoothly). Only where frames carry time (the services,
         replay): the stateless solve and the benchmark map frames without time.
+    collision_avoidance: keep every command clear of self-collision (`collisions.py`): fingers out of each other
+        and out of the palm, the pinch kept. Off only to measure what it changes.
+    collision_margin [m]: the least distance every checked pair of links keeps in a command (the hand's
+        collision model: `shared/models/hands/collision.py`).
     """
 
     mode: str = "workspace"
@@ -57,6 +61,8 @@ class MappingParameters:
     orientation_weight: float = 0.3
     ik_frame_step: float = 0.05
     max_joint_velocity: float = 10.0
+    collision_avoidance: bool = True
+    collision_margin: float = 0.001
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -73,6 +79,7 @@ class MappingParameters:
             "orientation_weight",
             "ik_frame_step",
             "max_joint_velocity",
+            "collision_margin",
         ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
@@ -95,6 +102,11 @@ class MappingParameters:
             raise ParameterError(f"ik_frame_step must be > 0 [rad], got {self.ik_frame_step}")
         if self.max_joint_velocity <= 0:
             raise ParameterError(f"max_joint_velocity must be > 0 [rad/s], got {self.max_joint_velocity}")
+
+        if not isinstance(self.collision_avoidance, bool):
+            raise ParameterError(f"collision_avoidance must be true or false, got {self.collision_avoidance!r}")
+        if not 0 <= self.collision_margin <= 0.01:
+            raise ParameterError(f"collision_margin must be within [0, 0.01] m, got {self.collision_margin}")
 
     def replace(self, **changes: Any) -> MappingParameters:
         return dataclasses.replace(self, **changes)

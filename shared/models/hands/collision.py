@@ -111,26 +111,28 @@ class CollisionModel:
 
 
 def _capsule_fit(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """The smallest-volume capsule containing `points` (N, 3) with its axis along their principal direction:
+    """The smallest-volume capsule containing `points` (N, 3) with its axis along one of their principal
+    directions (each tried: a mesh's vertices are dense where it is curved, which can tilt the first one):
     (ends (2, 3), radius) [m]. For each candidate radius the ends are the tightest that still cover every point."""
     centre = points.mean(axis=0)
     rel = points - centre
-    axis = np.linalg.svd(rel, full_matrices=False)[2][0] if len(points) > 1 else np.array([1.0, 0.0, 0.0])
-    t = rel @ axis
-    rho = np.linalg.norm(rel - np.outer(t, axis), axis=1)
-    rho_max = max(float(rho.max()), 1e-6)
+    axes = np.linalg.svd(rel, full_matrices=False)[2] if len(points) > 2 else np.eye(3)
     best: tuple[float, np.ndarray, float] | None = None
-    for scale in CAPSULE_RADII:
-        r = rho_max * scale
-        reach = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
-        t0, t1 = float((t + reach).min()), float((t - reach).max())
-        if t1 < t0:  # a sphere covers them: its centre on the axis, its radius what reaches the farthest
-            mid = (t0 + t1) / 2
-            t0 = t1 = mid
-            r = float(np.linalg.norm(rel - mid * axis, axis=1).max())
-        volume = np.pi * r * r * (t1 - t0) + 4 / 3 * np.pi * r**3
-        if best is None or volume < best[0]:
-            best = (volume, np.array([centre + t0 * axis, centre + t1 * axis]), r)
+    for axis in axes:
+        t = rel @ axis
+        rho = np.linalg.norm(rel - np.outer(t, axis), axis=1)
+        rho_max = max(float(rho.max()), 1e-6)
+        for scale in CAPSULE_RADII:
+            r = rho_max * scale
+            reach = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+            t0, t1 = float((t + reach).min()), float((t - reach).max())
+            if t1 < t0:  # a sphere covers them: its centre on the axis, its radius what reaches the farthest
+                mid = (t0 + t1) / 2
+                t0 = t1 = mid
+                r = float(np.linalg.norm(rel - mid * axis, axis=1).max())
+            volume = np.pi * r * r * (t1 - t0) + 4 / 3 * np.pi * r**3
+            if best is None or volume < best[0]:
+                best = (volume, np.array([centre + t0 * axis, centre + t1 * axis]), r)
     assert best is not None
     return best[1], best[2]
 

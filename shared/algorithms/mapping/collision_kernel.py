@@ -1,0 +1,178 @@
+"""The collision step's per-frame kernel, compiled (Numba, no fast-math: a replay computes what the live run did).
+
+The smallest change x of the command q_in in joint space that keeps every checked pair at least `margin` apart:
+
+    min ½ xᵀ W x  subject to  d_i(q) + g_i · (q_in + x − q) ≥ margin  for the pairs near the margin,
+                              lo ≤ q_in + x ≤ hi,
+
+W a diagonal of joint weights (the mapper weighs a pinching finger's joints up, so that the fingers in its way
+give way rather than the pinch), the distances d_i linearized at the current iterate q (g_i = n_i · (J_b p_b −
+J_a p_a), `tree_kernel.add_point_rate`) and solved again from each new iterate (a few rounds: the linearization
+of a turning link undershoots). Each round's quadratic program is solved in its dual by Hildreth's method
+(coordinate ascent over the constraints, the joint limits among them): a few constraints over ≤ 30 joints,
+solved exactly enough in a few dozen sweeps, allocation-free and the same operations in every process.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from shared.models.hands.collision_kernel import bounds_apart, pair_distance
+from shared.models.hands.tree_kernel import JIT, add_point_rate, forward
+
+CLEAR_TOLERANCE = 1e-6  # [m] after a correction, a pair this far inside the margin counts as at it
+SHORT = 1e-4  # [m] a pair the rounds leave this close to the margin is accepted (the constraints converge slowly
+# where many near-parallel ones are active, a thumb along a finger); shorter, the command falls back
+BISECTIONS = 16  # steps of the fall-back's search along the way from the previous command (2^-16 of it)
+SWEEPS = 200  # Hildreth sweeps per round at most
+SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
+
+
+@njit(**JIT)
+def _hildreth(rows, rhs, m, lo, hi, lam, x):
+    """min ½‖x‖² s.t. rows[i] · x ≥ rhs[i] (i < m), lo ≤ x ≤ hi: x (nq,), lam (m + 2 nq,) the multipliers."""
+    nq = len(x)
+    x[:] = 0.0
+    lam[: m + 2 * nq] = 0.0
+    for _ in range(SWEEPS):
+        change = 0.0
+        for i in range(m):
+            gg, gx = 0.0, 0.0
+            for c in range(nq):
+                gg += rows[i, c] * rows[i, c]
+                gx += rows[i, c] * x[c]
+            if gg < 1e-18:
+                continue
+            new = max(0.0, lam[i] + (rhs[i] - gx) / gg)
+            dl = new - lam[i]
+            if dl != 0.0:
+                lam[i] = new
+                for c in range(nq):
+                    x[c] += dl * rows[i, c]
+                change = max(change, abs(dl) * math.sqrt(gg))
+        for c in range(nq):
+            i = m + c  # x_c ≥ lo_c
+            new = max(0.0, lam[i] + lo[c] - x[c])
+            dl = new - lam[i]
+            lam[i] = new
+            x[c] += dl
+            i = m + nq + c  # −x_c ≥ −hi_c
+            new = max(0.0, lam[i] + x[c] - hi[c])
+            dl2 = new - lam[i]
+            lam[i] = new
+            x[c] -= dl2
+            change = max(change, abs(dl), abs(dl2))
+        if change < SWEEP_TOLERANCE:
+            break
+    for c in range(nq):
+        x[c] = min(max(x[c], lo[c]), hi[c])
+
+
+@njit(**JIT)
+def _constraints(parent, rotation, position, axis, source, mult, offset,
+                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                 k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, build):  # fmt: skip
+    """The closest checked pair's distance [m] at q, and (with `build`) the constraints of the pairs within
+    margin + band in rows, rhs (their count returned second)."""
+    nq = len(q)
+    pa, pb, n = work[12], work[13], work[14]
+    forward(parent, rotation, position, axis, source, mult, offset, q, o_rot, o_pos)
+    m = 0
+    worst = math.inf
+    for p in range(len(pairs)):
+        f = pair_pinch[p]
+        if f >= 0 and k[f] > 0.0:
+            continue
+        a, b = pairs[p, 0], pairs[p, 1]
+        if bounds_apart(joint, bound_c, bound_r, o_rot, o_pos, a, b) >= margin + band:
+            continue
+        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, work)
+        worst = min(worst, d)
+        if build and d < margin + band and m < len(rows):
+            rows[m, :] = 0.0
+            add_point_rate(parent, axis, source, mult, joint[b], o_rot, o_pos, pb, n, 1.0, rows[m])
+            add_point_rate(parent, axis, source, mult, joint[a], o_rot, o_pos, pa, n, -1.0, rows[m])
+            moved = 0.0
+            for c in range(nq):
+                moved += rows[m, c] * (q[c] - q_in[c])
+            rhs[m] = margin - d + moved
+            m += 1
+    return worst, m
+
+
+@njit(**JIT)
+def clear_pairs(parent, rotation, position, axis, source, mult, offset,
+                kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                k, q_in, lower, upper, weight, margin, band, rounds, q_safe, has_safe,
+                q_out, o_rot, o_pos, rows, rhs, lam, x, lo, hi, scale, work):  # fmt: skip
+    """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
+    [lower, upper], the change measured with the joint weights `weight` (nq,) [-] > 0. Returns the rounds it took
+    (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
+    by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
+    the last round's on the way from `q_safe` (with `has_safe`: the previous command, clear and inside the
+    bounds); −3 if shorter with no `q_safe`. A pair whose pinch finger has k > 0 is not checked; pairs closer than
+    margin + band [m] are constraints (so that clearing one does not push a near one in). Buffers: o_rot
+    (J, 3, 3), o_pos (J, 3), rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (15, 3); at
+    most R constraints a round (R bounds a frame's cost; pairs beyond it wait for the next round)."""
+    nq = len(q_in)
+    q = q_out
+    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
+    for c in range(nq):
+        q[c] = q_in[c]
+        scale[c] = math.sqrt(weight[c])
+        lo[c] = (min(lower[c], q_in[c]) - q_in[c]) * scale[c]
+        hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
+    worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                            kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+    if worst >= margin:
+        return 0
+    # The first linearization at the previous command where there is one: it is clear, its pairs' normals say on
+    # which side each link was, so a frame's correction continues the last one's instead of jumping to another
+    # side where two are about as near (a link deep in another has two).
+    if has_safe:
+        for c in range(nq):
+            q[c] = q_safe[c]
+    for r in range(1, rounds + 1):
+        worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                                kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                                k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, True)  # fmt: skip
+        if r > 1 and worst >= margin - CLEAR_TOLERANCE:
+            return r - 1
+        for i in range(m):
+            for c in range(nq):
+                rows[i, c] /= scale[c]
+        _hildreth(rows, rhs, m, lo, hi, lam, x)
+        for c in range(nq):
+            q[c] = q_in[c] + x[c] / scale[c]
+    worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                            kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+    if worst >= margin - CLEAR_TOLERANCE:
+        return rounds
+    if worst >= margin - SHORT:
+        return -1
+    if not has_safe:
+        return -3
+    # Linearized from deep inside, the rounds can fail to clear a pair (a link that went through another in one
+    # frame): the point clear of every pair nearest the last round's, on the segment from the previous command,
+    # by bisection (the previous command is clear: the segment's start is).
+    for c in range(nq):
+        x[c] = q[c]  # the last round's
+    s_clear, s_short = 0.0, 1.0
+    for _ in range(BISECTIONS):
+        s = 0.5 * (s_clear + s_short)
+        for c in range(nq):
+            q[c] = q_safe[c] + s * (x[c] - q_safe[c])
+        w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                             k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+        if w >= margin - SHORT:
+            s_clear = s
+        else:
+            s_short = s
+    for c in range(nq):
+        q[c] = q_safe[c] + s_clear * (x[c] - q_safe[c])
+    return -2

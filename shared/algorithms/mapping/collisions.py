@@ -1,0 +1,88 @@
+"""The mapper's last step: a command whose fingers would go through each other or the palm, changed as little as
+keeps them `collision_margin` apart (`collision_kernel.clear_pairs`), the pinch kept.
+
+A command that comes within the margin of nothing is returned as it came, the same array: the step then costs
+one forward-kinematics pass and a broad phase over the pairs. Where a finger is meant to meet the thumb (its
+gain k > 0) the thumb's and the finger's distal links are no constraint: they are to touch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shared.algorithms.mapping import collision_kernel
+from shared.models.hands import HandKinematics
+from shared.models.hands.collision import CollisionModel, build_collision_model
+from shared.models.hands.tree import kernel_array, kinematic_tree
+
+BAND = 0.003  # [m] pairs within margin + this are constraints while a frame is corrected
+ROUNDS = 6  # linearize-and-solve rounds per frame at most (a frame's overlap clears in one or two; a deep one in 5)
+MAX_ROWS = 32  # constraints per round at most: bounds a frame's cost
+PINCH_WEIGHT = 100.0  # [-] a finger's joints weigh 1 + this × its gain k in the change: at a pinch the fingers
+# in the way of the pinching pair give way (10× as far), the pinch stays
+
+
+class CollisionStep:
+    """Keeps a hand's commands clear of self-collision. Not thread-safe: it reuses its buffers."""
+
+    def __init__(self, hand: HandKinematics, margin: float, model: CollisionModel | None = None):
+        self.hand = hand
+        self.margin = float(margin)
+        self.model = build_collision_model(hand) if model is None else model
+        self.tree = kinematic_tree(hand)
+        n_joints, nq = len(self.tree.parent), hand.nq
+        self._finger_of_joint = np.zeros(nq, dtype=np.intp)  # the finger (hand order) each actuated joint moves
+        for f, name in enumerate(hand.fingers):
+            self._finger_of_joint[hand.finger_joint_index[name]] = f
+        self._buffers = (
+            np.empty((n_joints, 3, 3)),
+            np.empty((n_joints, 3)),
+            np.empty((MAX_ROWS, nq)),
+            np.empty(MAX_ROWS),
+            np.empty(MAX_ROWS + 2 * nq),
+            np.empty(nq),
+            np.empty(nq),
+            np.empty(nq),
+            np.empty(nq),
+            np.empty((15, 3)),
+        )
+        self.last_rounds = 0  # of the last call: 0 untouched, > 0 cleared, < 0 see `collision_kernel.clear_pairs`
+        self.last_change = 0.0  # [rad] of the last call: the largest joint change it made
+
+    def __call__(
+        self,
+        q: np.ndarray,
+        k: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        previous: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """q (nq,) [rad] cleared of the checked pairs within [lower, upper] (k (F,) the gains: a finger with k > 0
+        may touch the thumb with its distal link); `q` itself where no pair is within the margin. `previous`, the
+        previous command (clear, inside the bounds), is the fall-back where the linearized rounds cannot clear a
+        deep overlap: the command then stops on the way from it where the pairs are clear."""
+        q = kernel_array(q)
+        out = np.empty_like(q)
+        has_previous = previous is not None
+        rounds = collision_kernel.clear_pairs(
+            *self.tree[:7],
+            *self.model.arrays,
+            kernel_array(k),
+            q,
+            kernel_array(lower),
+            kernel_array(upper),
+            1.0 + PINCH_WEIGHT * np.asarray(k, dtype=float)[self._finger_of_joint],
+            self.margin,
+            BAND,
+            ROUNDS,
+            kernel_array(previous) if has_previous else q,
+            has_previous,
+            out,
+            *self._buffers,
+        )
+        self.last_rounds = rounds
+        if rounds == 0:
+            self.last_change = 0.0
+            return q
+        self.last_change = float(np.abs(out - q).max())
+        return out

@@ -1,0 +1,212 @@
+"""Self-collision: the hands' collision models and the mapper's collision step, in process and deterministic.
+
+- the distance kernels against brute force (capsule–capsule, box–capsule, inside and out);
+- a pose that puts two fingers through each other is cleared to the margin and no further; a pose that collides
+  with nothing comes back as the same array, and the mapper's command with the step is the command without it;
+- a URDF whose collision shapes are meshes alone (the Shadow hand's, stripped of its primitives) gets a model
+  whose shapes contain every vertex; a hand with links touching at the zero pose warns once and leaves them out.
+
+The pinch with the step on is `tests/test_mapper_contact.py` (every built-in hand, the mapper's defaults).
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.algorithms.mapping import Mapper, resolve_parameters
+from shared.algorithms.mapping.collisions import CollisionStep
+from shared.models.hands import HandKinematics, builtin_hands_dir, load_hand, load_hand_config
+from shared.models.hands import collision_kernel as ck
+from shared.models.hands.collision import build_collision_model
+from shared.models.hands.propose import propose, write_folder
+from shared.models.hands.tree_kernel import forward
+from shared.models.hands.urdf_tree import geometry_points, read_tree
+
+SHADOW = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
+TARGETS = ["three_finger", "allegro", "dlr_hit2", "ubhand4"]
+MARGIN = 0.001  # [m] the mapping's default collision_margin
+NO_FURTHER = 2e-5  # [m] cleared "to the margin and no further": the step stops at the first round that clears
+
+
+def checked_distances(step: CollisionStep, q: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """(P,) [m] the signed distance of every pair the step checks at q (a pinch's pair dropped where k > 0)."""
+    tree, arrays = step.tree, step.model.arrays
+    o_rot, o_pos = np.empty((len(tree.parent), 3, 3)), np.empty((len(tree.parent), 3))
+    forward(*tree[:7], np.ascontiguousarray(q, dtype=float), o_rot, o_pos)
+    d = np.empty(len(arrays.pairs))
+    ck.pair_distances(*arrays[:6], arrays.pairs, o_rot, o_pos, d)
+    keep = np.array([f < 0 or k[f] <= 0 for f in arrays.pair_pinch], dtype=bool)
+    return d[keep]
+
+
+def _segment_points(a: np.ndarray, b: np.ndarray, n: int = 4001) -> np.ndarray:
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def test_distance_kernels_against_brute_force() -> None:
+    rng = np.random.default_rng(3)
+    eye = np.eye(3)
+    for _ in range(40):
+        # two capsules on the universe joint (identity frames): the kernel against dense points on both axes
+        seg = rng.uniform(-0.03, 0.03, (2, 2, 3))
+        radius = rng.uniform(0.002, 0.01, 2)
+        kind, joint = np.zeros(2, dtype=np.int64), np.zeros(2, dtype=np.int64)
+        rot, half = np.stack([eye, eye]), np.zeros((2, 3))
+        o_rot, o_pos = eye[None].copy(), np.zeros((1, 3))
+        pa, pb, n, work = np.empty(3), np.empty(3), np.empty(3), np.empty((12, 3))
+        d = ck.pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, 0, 1, pa, pb, n, work)
+        a_pts, b_pts = _segment_points(*seg[0], 801), _segment_points(*seg[1], 801)
+        brute = np.sqrt(((a_pts[:, None] - b_pts[None]) ** 2).sum(-1)).min() - radius.sum()
+        assert d == pytest.approx(brute, abs=1e-4)
+        assert np.linalg.norm(n) == pytest.approx(1.0)
+        # a box (turned, off-centre) and a capsule: the signed distance of the box along the capsule's axis
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        box_half = rng.uniform(0.005, 0.03, 3)
+        centre = rng.uniform(-0.01, 0.01, 3)
+        seg2 = np.stack([np.stack([centre, centre]), seg[1]])
+        kind2 = np.array([ck.BOX, ck.CAPSULE], dtype=np.int64)
+        rot2, half2 = np.stack([q, eye]), np.stack([box_half, np.zeros(3)])
+        radius2 = np.array([0.0, radius[1]])
+        d = ck.pair_distance(kind2, joint, seg2, radius2, rot2, half2, o_rot, o_pos, 0, 1, pa, pb, n, work)
+        local = (b_pts - centre) @ q
+        excess = np.abs(local) - box_half
+        outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+        sdf = np.where(outside > 0, outside, excess.max(axis=1))
+        assert d == pytest.approx(sdf.min() - radius[1], abs=1e-4)
+
+
+def _crossed_pose(hand: HandKinematics, step: CollisionStep) -> np.ndarray:
+    """The deepest index–middle overlap among the abductions at their limits, the fingers half flexed."""
+    index, middle = hand.finger_joint_index["index"], hand.finger_joint_index["middle"]
+    best, best_d = hand.neutral(), np.inf
+    for a in (hand.lower, hand.upper):
+        for b in (hand.lower, hand.upper):
+            q = hand.mid_range().copy()
+            q[index[0]], q[middle[0]] = a[index[0]], b[middle[0]]
+            d = checked_distances(step, q, np.zeros(len(hand.fingers))).min()
+            if d < best_d:
+                best, best_d = q, d
+    return best
+
+
+def test_crossed_fingers_are_cleared_to_the_margin_and_no_further() -> None:
+    hand = load_hand("allegro")
+    step = CollisionStep(hand, MARGIN)
+    q = _crossed_pose(hand, step)
+    k = np.zeros(len(hand.fingers))
+    assert checked_distances(step, q, k).min() < -0.002, "the pose does not put the fingers through each other"
+    cleared = step(q, k, hand.lower, hand.upper)
+    assert step.last_rounds > 0 and cleared is not q
+    d = checked_distances(step, cleared, k)
+    assert MARGIN - 1e-6 <= d.min() <= MARGIN + NO_FURTHER, f"closest pair {d.min() * 1e3:.4f} mm"
+    assert np.all((cleared >= hand.lower) & (cleared <= hand.upper))
+    # the smallest change: only the two fingers that overlapped move
+    moved = np.flatnonzero(cleared != q)
+    fingers = np.concatenate([hand.finger_joint_index["index"], hand.finger_joint_index["middle"]])
+    assert set(moved) <= set(fingers.tolist())
+    assert np.array_equal(step(q, k, hand.lower, hand.upper), cleared)  # deterministic
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_a_collision_free_command_is_returned_unchanged(name: str) -> None:
+    hand = load_hand(name)
+    step = CollisionStep(hand, MARGIN)
+    q = hand.neutral()
+    k = np.zeros(len(hand.fingers))
+    assert checked_distances(step, q, k).min() >= MARGIN
+    assert step(q, k, hand.lower, hand.upper) is q and step.last_rounds == 0
+
+
+def test_the_mapper_with_the_step_maps_a_free_frame_as_without_it() -> None:
+    ph, th = load_hand("paradigmatic"), load_hand("allegro")
+    on = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "joint"}))
+    off = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "joint", "collision_avoidance": False}))
+    q_ph = ph.neutral()
+    a, b = on.solve(q_ph).q, off.solve(q_ph).q
+    assert on.collisions is not None and on.collisions.last_rounds == 0
+    assert a.tobytes() == b.tobytes()
+
+
+def test_the_step_stays_inside_the_velocity_box() -> None:
+    ph, th = load_hand("paradigmatic"), load_hand("allegro")
+    mapper = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "joint"}))
+    assert mapper.collisions is not None
+    crossed = _crossed_pose(th, mapper.collisions)
+    # a warm start at the crossed pose's joint map: the previous command, the velocity box around it
+    free = mapper.solve(ph.neutral()).q
+    dt = 0.002
+    q = mapper.solve(ph.neutral(), free, dt).q
+    assert np.array_equal(q, free)
+    step = mapper.params.max_joint_velocity * dt
+    lower, upper = np.maximum(th.lower, crossed - step), np.minimum(th.upper, crossed + step)
+    cleared = mapper.collisions(crossed, np.zeros(len(th.fingers)), lower, upper)
+    assert np.all((cleared >= lower - 1e-15) & (cleared <= upper + 1e-15))
+
+
+def _mesh_only_shadow(tmp_path: Path) -> Path:
+    folder = write_folder(propose(SHADOW), tmp_path / "shadow")
+    urdf = folder / "hand.urdf"
+    tree = ET.parse(urdf)
+    for link in tree.getroot().findall("link"):
+        for c in link.findall("collision"):
+            g = c.find("geometry")
+            if g is None or g.find("mesh") is None:
+                link.remove(c)
+    tree.write(urdf)
+    return folder
+
+
+def test_a_urdf_with_mesh_collisions_only_gets_a_model_containing_its_vertices(tmp_path: Path) -> None:
+    hand = HandKinematics(load_hand_config(_mesh_only_shadow(tmp_path)))
+    model = build_collision_model(hand)
+    assert model.shapes and all(s.source.startswith("mesh ") for s in model.shapes)
+    assert model.link_pairs and not model.unread
+    assert {s.finger for s in model.shapes} >= {"thumb", "index", "middle", "ring", "little"}
+    urdf = read_tree(hand.config.urdf)
+    for s in model.shapes:
+        assert s.outside < 1e-12 and 1.0 <= s.volume_ratio < 4.0, (s.link, s.volume_ratio)  # 0 but rounding
+    # every vertex inside its link's primitives (joint frame), checked independently of the fit's own figure
+    for name, link in urdf.links.items():
+        shapes = [s for s in model.shapes if s.link == name]
+        if not shapes:
+            continue
+        frame = hand.model.frames[hand.model.getFrameId(name)]
+        h = frame.placement.homogeneous
+        points = np.vstack([geometry_points(g) for g in link.collisions]) @ h[:3, :3].T + h[:3, 3]
+        inside = np.zeros(len(points), dtype=bool)
+        for s in shapes:
+            if s.kind == ck.BOX:
+                local = (points - s.ends[0]) @ s.rotation
+                inside |= np.all(np.abs(local) <= s.half + 1e-9, axis=1)
+            else:
+                d = s.ends[1] - s.ends[0]
+                t = np.clip((points - s.ends[0]) @ d / max(d @ d, 1e-30), 0, 1)
+                inside |= np.linalg.norm(points - s.ends[0] - t[:, None] * d, axis=1) <= s.radius + 1e-9
+        assert inside.all(), name
+    # and the mapper runs on it with the step
+    step = CollisionStep(hand, MARGIN, model)
+    q = hand.neutral()
+    assert step(q, np.zeros(len(hand.fingers)), hand.lower, hand.upper) is q
+
+
+def test_a_pair_touching_at_the_zero_pose_is_left_out_with_one_warning(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    # three_finger's two finger bases overlap at the zero pose: a copy, so that this process has not warned yet
+    folder = tmp_path / "three_finger"
+    shutil.copytree(builtin_hands_dir() / "three_finger", folder)
+    hand = HandKinematics(load_hand_config(folder))
+    with caplog.at_level(logging.WARNING, logger="shared.models.hands.collision"):
+        first = build_collision_model(hand)
+        second = build_collision_model(hand)
+    said = [r.getMessage() for r in caplog.records if "touch at the zero pose" in r.getMessage()]
+    assert len(said) == 1 and "index_link1–middle_link1" in said[0], said
+    for model in (first, second):
+        assert [(a, b) for a, b, _ in model.excluded] == [("index_link1", "middle_link1")]
+        assert ("index_link1", "middle_link1") not in {(a, b) for a, b, _ in model.link_pairs}
