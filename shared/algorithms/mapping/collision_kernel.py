@@ -111,11 +111,12 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     [lower, upper], the change measured with the joint weights `weight` (nq,) [-] > 0. Returns the rounds it took
     (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
     by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
-    the last round's on the way from `q_safe` (with `has_safe`: the previous command, clear and inside the
-    bounds); −3 if shorter with no `q_safe`. A pair whose pinch finger has k > 0 is not checked; pairs closer than
-    margin + band [m] are constraints (so that clearing one does not push a near one in). Buffers: o_rot
-    (J, 3, 3), o_pos (J, 3), rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (15, 3); at
-    most R constraints a round (R bounds a frame's cost; pairs beyond it wait for the next round)."""
+    the last round's on the way from `q_safe` (with `has_safe`: the previous command, inside the bounds); −3 if
+    shorter and `q_safe` is not clear either, or absent (q_out the last round's: the next frame goes on from it).
+    A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
+    that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), rows (R, nq), rhs
+    (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (15, 3); at most R constraints a round (R bounds a frame's
+    cost; pairs beyond it wait for the next round)."""
     nq = len(q_in)
     q = q_out
     # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
@@ -156,11 +157,19 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         return -1
     if not has_safe:
         return -3
+    for c in range(nq):
+        x[c] = q[c]  # the last round's
+        q[c] = q_safe[c]
+    w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                         kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                         k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+    if w < margin - SHORT:  # the previous command is not clear either (a pinch's pair checked again): no fall-back
+        for c in range(nq):
+            q[c] = x[c]
+        return -3
     # Linearized from deep inside, the rounds can fail to clear a pair (a link that went through another in one
     # frame): the point clear of every pair nearest the last round's, on the segment from the previous command,
     # by bisection (the previous command is clear: the segment's start is).
-    for c in range(nq):
-        x[c] = q[c]  # the last round's
     s_clear, s_short = 0.0, 1.0
     for _ in range(BISECTIONS):
         s = 0.5 * (s_clear + s_short)
