@@ -210,3 +210,16 @@ def test_a_pair_touching_at_the_zero_pose_is_left_out_with_one_warning(
     for model in (first, second):
         assert [(a, b) for a, b, _ in model.excluded] == [("index_link1", "middle_link1")]
         assert ("index_link1", "middle_link1") not in {(a, b) for a, b, _ in model.link_pairs}
+
+
+@pytest.mark.slow
+def test_bench_collisions_measures_the_urdf_with_and_without_the_step() -> None:
+    from shared.apps.bench.collisions import run
+
+    out = run(["allegro"], ["random"], rate=25.0)
+    row = out["hands"]["allegro"]["random"]
+    assert row["frames"] == 500
+    assert row["without"]["deeper_percent"]["any"] > 5.0  # the random motion crosses allegro's fingers
+    assert row["step"]["deeper_percent"]["any"] == 0.0
+    assert 0.0 < row["step"]["changed_percent"] < 100.0
+    assert out["hands"]["allegro"]["model"]["pairs"] > 0

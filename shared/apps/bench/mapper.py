@@ -9,11 +9,19 @@ from shared.models.hands import load_hand
 from shared.models.human.motions import PH_TOUCH, tip_to_tip
 
 
-def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic", rate: float | None = None) -> dict:
+def run(
+    hand: str,
+    mode: str,
+    frames: int,
+    primary: str = "paradigmatic",
+    rate: float | None = None,
+    collision_step: bool = True,
+) -> dict:
     """With `rate` [Hz] the frames are stamped `rate` apart (as the source does), so the session applies the
-    velocity limit as the mapper service does; without, frames carry no time and the mapping alone is measured."""
+    velocity limit as the mapper service does; without, frames carry no time and the mapping alone is measured.
+    `collision_step` False maps without the collision step, to compare against."""
     ph, th = load_hand(primary), load_hand(hand)
-    params = resolve_parameters(th.config.mapping, {"mode": mode})
+    params = resolve_parameters(th.config.mapping, {"mode": mode, "collision_avoidance": collision_step})
     mapper = Mapper(ph, th, params)
     session = MappingSession(mapper)
     opposing = tuple(th.config.finger(f).source for f in th.fingers if f != "thumb")
@@ -48,6 +56,7 @@ def run(hand: str, mode: str, frames: int, primary: str = "paradigmatic", rate: 
     return {
         "hand": hand,
         "mode": mode,
+        "collision_step": collision_step,
         "frames": frames,
         "rate_hz": rate,
         "compute_us": {

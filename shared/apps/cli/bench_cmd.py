@@ -19,8 +19,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rate", type=float, help="stamp frames this many per second and apply the velocity limit (sets --frames)"
     )
+    p.add_argument(
+        "--no-collision-step",
+        action="store_true",
+        help="map without the collision step (collision_avoidance = false), to compare against",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_mapper)
+
+    p = bsub.add_parser(
+        "collisions",
+        help="how often commands put a finger through another or the palm (exact URDF geometry), with and "
+        "without the collision step",
+    )
+    p.add_argument("--hand", action="append", help="target hand (repeat; default allegro, dlr_hit2, ubhand4)")
+    p.add_argument(
+        "--input",
+        action="append",
+        help="tip_to_tip, random or a keypoint file (.npy/.npz) fitted to the PH (repeat; default tip_to_tip, random)",
+    )
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--rate", type=float, default=200.0, help="frames per second of the motions (default 200)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_collisions)
 
     p = bsub.add_parser(
         "pipeline",
@@ -138,16 +159,47 @@ def cmd_mapper(args: argparse.Namespace) -> int:
         raise SystemExit("handmap bench mapper: --frames must be at least 2")
     if args.rate is not None and not 0 < args.rate <= 10000:
         raise SystemExit("handmap bench mapper: expected 0 < --rate ≤ 10000")
-    out = run(args.hand, args.mode, args.frames, rate=args.rate)
+    out = run(args.hand, args.mode, args.frames, rate=args.rate, collision_step=not args.no_collision_step)
     if args.json:
         print(json.dumps(out))
         return 0
     c = out["compute_us"]
-    print(f"{out['hand']} / {out['mode']}: {out['frames']} frames")
+    step = "" if out["collision_step"] else " (no collision step)"
+    print(f"{out['hand']} / {out['mode']}: {out['frames']} frames{step}")
     print(f"  compute per frame [µs]: median {c['median']:.1f}  p99 {c['p99']:.1f}  max {c['max']:.1f}")
     print(f"  contact gap while PH tips touch [mm]: {out['contact_gap_mm']}")
     print(f"  joint phase error max [rad]: {out['joint_phase_error_max_rad']:.3g}")
     print(f"  largest joint step between frames [rad]: {out['max_joint_step_rad']:.4f}")
+    return 0
+
+
+def cmd_collisions(args: argparse.Namespace) -> int:
+    from shared.apps.bench.collisions import run
+
+    if not 0 < args.rate <= 2000:
+        raise SystemExit("handmap bench collisions: expected 0 < --rate ≤ 2000")
+    out = run(args.hand or ["allegro", "dlr_hit2", "ubhand4"], args.input or ["tip_to_tip", "random"], args.rate,
+              args.mode)  # fmt: skip
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"commands with a pair deeper than {out['depth_mm']:g} mm (URDF geometry), {out['mode']} mode")
+    for hand, rows in out["hands"].items():
+        m = rows["model"]
+        print(f"{hand}: model {m['capsules']} capsules, {m['boxes']} boxes, {m['pairs']} pairs", end="")
+        print(f"; left out at the zero pose: {', '.join(m['excluded_at_zero_pose']) or 'none'}")
+        for name, row in rows.items():
+            if name == "model":
+                continue
+            print(f"  {name} ({row['frames']} frames)")
+            for key in ("without", "step"):
+                r = row[key]
+                p, d = r["deeper_percent"], r["deepest_mm"]
+                line = f"    {key:<8} finger–finger {p['finger_finger']:5.1f} % (deepest {d['finger_finger']:5.1f} mm)"
+                line += f"  finger–palm {p['finger_palm']:5.1f} % ({d['finger_palm']:5.1f} mm)  any {p['any']:5.1f} %"
+                if key == "step":
+                    line += f"  changed {r['changed_percent']:.1f} % (largest {r['largest_change_rad']:.3f} rad)"
+                print(line)
     return 0
 
 
