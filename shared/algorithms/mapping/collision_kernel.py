@@ -88,7 +88,7 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
         a, b = pairs[p, 0], pairs[p, 1]
         if bounds_apart(joint, bound_c, bound_r, o_rot, o_pos, a, b) >= margin + band:
             continue
-        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, work)
+        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, work, margin + band)
         worst = min(worst, d)
         if build and d < margin + band and m < len(rows):
             rows[m, :] = 0.0

@@ -168,11 +168,13 @@ def _any_normal(d, out):
 
 
 @njit(**JIT)
-def pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, normal, work):
+def pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, normal, work, cutoff=math.inf):
     """Signed distance [m] between shapes a and b (box first, if either is one; never two boxes) at the joint
     frames (o_rot, o_pos) of `tree_kernel.forward`; pa, pb (3,) the witness points (a capsule's on its axis, a
     box's on its surface), normal (3,) unit from a towards b, root link's frame. `work` (12, 3) scratch: the
-    kernel allocates nothing (an allocation costs as much as a pair's arithmetic)."""
+    kernel allocates nothing (an allocation costs as much as a pair's arithmetic). A box pair farther than
+    `cutoff` [m] may return a lower bound above it instead, witnesses unset (the search along the axis is the
+    costly part, and the box's bounding sphere rarely rules a palm's pair out)."""
     a0, a1, b0, b1 = work[0], work[1], work[2], work[3]
     _to_world(o_rot, o_pos, joint[b], seg[b, 0], b0)
     _to_world(o_rot, o_pos, joint[b], seg[b, 1], b1)
@@ -206,6 +208,14 @@ def pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, p
         l0[c] = r[0, c] * (b0[0] - centre[0]) + r[1, c] * (b0[1] - centre[1]) + r[2, c] * (b0[2] - centre[2])
         l1[c] = r[0, c] * (b1[0] - centre[0]) + r[1, c] * (b1[1] - centre[1]) + r[2, c] * (b1[2] - centre[2])
     x, surface, n_local = work[10], work[11], a0  # a0 is free: a box has no axis
+    if cutoff < math.inf:  # the signed distance is 1-Lipschitz: at the midpoint, less half the length, it bounds
+        length = 0.0
+        for i in range(3):
+            x[i] = 0.5 * (l0[i] + l1[i])
+            length += (l1[i] - l0[i]) ** 2
+        bound = _box_sdf(x, half[a]) - 0.5 * math.sqrt(length) - radius[b]
+        if bound > cutoff:
+            return bound
     d = _segment_box(l0, l1, half[a], x, surface, n_local)
     for i in range(3):
         pa[i] = centre[i] + r[i, 0] * surface[0] + r[i, 1] * surface[1] + r[i, 2] * surface[2]
