@@ -339,13 +339,20 @@ def test_lockstep_closes_the_loop_and_is_deterministic() -> None:
         source = SourceNode(SourceConfig(scenario="sphere", rate_hz=200.0, once=True))
         mapper = MapperNode(MapperConfig(HAND, overrides={"mode": "joint"}))
         sim = SimNode(
-            SimConfig(HAND, physics_rate_hz=400.0, state_rate_hz=200.0, scenario="sphere", phase_lead_ns=None)
+            SimConfig(
+                HAND,
+                physics_rate_hz=400.0,
+                state_rate_hz=200.0,
+                scenario="sphere",
+                phase_lead_ns=None,
+                command_rate_hz=200.0,
+            )
         )
-        graph, out = LockStep(source, mapper, sim), []
+        graph, out = LockStep({"source": source, "mapper": mapper, "sim": sim}, 200.0), []
         try:
             for _ in range(800):
-                step = graph.step()
-                out.append((list(step.command.positions), sorted(source.hold.held)))
+                (command,) = graph.step()[f"th/{HAND}/command"]
+                out.append((list(command.positions), sorted(source.hold.held)))
         finally:
             sim.close()
         return out

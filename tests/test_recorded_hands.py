@@ -15,7 +15,6 @@ from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
 from shared.nodes.recorder import RecorderNode
 from shared.nodes.source import SourceConfig, SourceNode
-from shared.wire.messages import Stamper
 from shared.wire.recording.hands import RecordedHands, recorded_hand_files
 from shared.wire.recording.verify import verify
 from shared.wire.transport.keys import Keys
@@ -37,17 +36,10 @@ def test_a_session_with_a_hand_by_path_verifies_without_the_folder(tmp_path: Pat
     session = tmp_path / "session"
     node = RecorderNode(keys, session, 0.05, {}, hands={"my_allegro": str(folder)})
     source = SourceNode(SourceConfig(scenario="tip_to_tip", rate_hz=100.0, once=True))
-    graph = LockStep(source, MapperNode(MapperConfig(str(folder), overrides={"mode": "distance"})))
-    info_stamper = Stamper("mapper")  # as the mapper service stamps its mapping infos (lock-step stamps commands)
-    t = 0
+    mapper = MapperNode(MapperConfig(str(folder), overrides={"mode": "distance"}))
+    graph = LockStep({"source": source, "mapper": mapper, "recorder": node}, 100.0)
     for _ in range(120):
-        step = graph.step()
-        assert step is not None and step.command is not None and step.info is not None
-        t += 10_000_000
-        info_stamper.stamp(step.info, t)
-        node.on_message(keys.ph_joints, step.frame.SerializeToString(), t)
-        node.on_message(keys.mapping("my_allegro"), step.info.SerializeToString(), t)
-        node.on_message(keys.command("my_allegro"), step.command.SerializeToString(), t)
+        assert len(graph.step()["th/my_allegro/command"]) == 1
     node.close()
     mcap = session / "session.mcap"
     assert set(recorded_hand_files(mcap)) == {"paradigmatic", "my_allegro"}

@@ -13,10 +13,12 @@ import zenoh
 from shared.core.errors import MessageError
 from shared.core.hand_rates import checked_rate, hand_rates_from
 from shared.models.hands.registry import load_config
+from shared.nodes.base import Envelope
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, HandJoints, decode
 from shared.wire.transport.channels import Newest, Outlet
+from shared.wire.transport.keys import PH_JOINTS
 
 # PH frames waiting to be mapped, at most, mapped oldest first unless outdated (`MapperNode.outdated`); a frame
 # pushed out of them is superseded (skipped, counted). Keeping only the newest left 3-5 % of a 1 kHz session's
@@ -38,7 +40,7 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
-    node = MapperNode(config_from(args), ctx.rejections, ctx.log)
+    node = MapperNode(config_from(args), ctx.rejections, ctx.log, clock=time.time_ns)
     mapper = node.session.mapper
     cached = mapper.workspace_from_cache
     ctx.log.info(
@@ -57,28 +59,21 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["decimated_frames"] = lambda: node.decimated  # PH frames --max-rate left unmapped
     ctx.counters["commands_published"] = lambda: commands.stamper.seq
     ctx.counters["mapping_published"] = lambda: infos.stamper.seq
+    outlets = {ctx.keys.stream(commands.key): commands, ctx.keys.stream(infos.key): infos}
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
     def map_frames(frames: Newest) -> None:
         try:
             for batch in frames.batches():  # blocked in the receive of the next frames until the session closes
-                newest = len(batch) - 1
-                for i, payload in enumerate(batch):
-                    received_ns = time.time_ns()  # when its mapping starts: the wait behind a frame is before
+                inputs = []
+                for payload in batch:
                     try:
-                        frame = decode(payload, HandJoints)
+                        inputs.append(Envelope(PH_JOINTS, decode(payload, HandJoints)))
                     except MessageError as exc:
                         ctx.rejections.reject(exc, "ph frame")
-                        continue
-                    if i < newest and node.outdated(frame, received_ns):
-                        continue
-                    with lock:
-                        command = node.on_frame(frame, received_ns)
-                        if command is not None:
-                            commands.put(command)
-                            info = node.mapping_info()
-                            assert info is not None  # (the command just made has its info)
-                            infos.put(info)
+                with lock:
+                    for out in node.step(inputs, time.time_ns()):
+                        outlets[out.stream].put(out.message)
         except zenoh.ZError:  # publishing while the session closes at shutdown
             pass
         ctx.log.info(
@@ -94,12 +89,11 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         period_s = min(node.config.stale_after_ns / 5e9, 0.01)
         while not ctx.stop.wait(period_s):
             with lock:
-                held = node.poll(time.time_ns())
-                if held is not None:
-                    try:
-                        commands.put(held)
-                    except zenoh.ZError:  # the session closes at shutdown
-                        return
+                try:
+                    for out in node.step((), time.time_ns()):  # no frame: the held command, when one is due
+                        outlets[out.stream].put(out.message)
+                except zenoh.ZError:  # the session closes at shutdown
+                    return
 
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
     worker = threading.Thread(

@@ -14,7 +14,6 @@ from shared.models.hands.registry import load_config
 from shared.nodes.sim import SimConfig, SimNode
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, JointCommand
-from shared.wire.messages.transforms import HandTransforms
 from shared.wire.transport.channels import Outlet
 
 
@@ -61,7 +60,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     # The link transforms are for viewers: dropped rather than queued, so a congested viewer's link can never hold
     # the physics loop (or its stop) in a put. The state stays reliable: its receipts are the end-to-end figures.
     tf_out = Outlet(ctx.session, ctx.keys.tf(node.hand.name), ctx.name, latest_value=True)
-    transforms = HandTransforms.of(node.sim)
+    outlets = {ctx.keys.stream(state_out.key): state_out, ctx.keys.stream(tf_out.key): tf_out}
     ctx.counters["other_publishers"] = lambda: node.inbox.other_publishers
     ctx.subscribe(ctx.keys.command(node.hand.name), JointCommand, node.on_command, "command")
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
@@ -77,13 +76,11 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     try:
         ticker.restart()
         while ticker.wait(ctx.stop):
-            output = node.tick(time.time_ns())
-            if output is not None:
-                state_out.put(output.state)
-                o = output
-                if o.link_positions is not None and o.link_quaternions is not None:  # a tree is due (both or none)
-                    poses = (o.tip_positions, o.tip_quaternions, o.link_positions, o.link_quaternions)
-                    tf_out.put_raw(transforms.build(*poses, o.state.header.stamp_ns))
+            for out in node.step((), time.time_ns()):  # (commands reach the node as they arrive, on_command)
+                if isinstance(out.message, bytes):
+                    outlets[out.stream].put_raw(out.message)
+                else:
+                    outlets[out.stream].put(out.message)
     finally:
         node.close()  # the subscribers go with the session's close, which run_service bounds in time
     ctx.log.info(

@@ -12,6 +12,7 @@ from services.source.ph_out import PHOut
 from shared.core.errors import ParameterError
 from shared.core.pacing import Ticker
 from shared.models.hands import load_hand
+from shared.nodes.replay import ReplayNode
 from shared.nodes.source import SourceConfig, SourceNode
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, HandJoints, HandState
@@ -24,30 +25,19 @@ def config_from(args: argparse.Namespace) -> SourceConfig:
 
 def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: PHOut) -> None:
     """Republish a recording's PH frames with their recorded timing (divided by --speed), freshly stamped."""
-    if not args.speed > 0:
-        raise ParameterError(f"--speed {args.speed}: expected a positive factor")
     frames = [HandJoints.FromString(r.data) for r in iter_recorded(Path(args.replay)) if r.topic.endswith("/ph/joints")]
     if not frames:
         raise ParameterError(f"{args.replay}: no primary-hand frames recorded")
-    first = frames[0].header.stamp_ns
+    node = ReplayNode(frames, args.speed, args.loop)
     if frames[0].hand != outlet.transforms.hand.name:
         ctx.log.warning("no PH link transforms: the frames are of %r, --hand is %r", frames[0].hand, args.hand)
-    ctx.log.info(
-        "replaying %d frames (%.1f s) at %gx", len(frames), (frames[-1].header.stamp_ns - first) / 1e9, args.speed
-    )
-    while not ctx.stop.is_set():
-        start = time.monotonic_ns()
-        for frame in frames:
-            due = start + (frame.header.stamp_ns - first) / args.speed
-            wait = (due - time.monotonic_ns()) / 1e9
-            if wait > 0 and ctx.stop.wait(wait):
-                break
-            message = HandJoints()
-            message.CopyFrom(frame)
-            message.ClearField("lineage")  # a replayed frame is its own source: end to end starts at its stamp
-            outlet.put(message)
-        if not args.loop:
+    ctx.log.info("replaying %d frames (%.1f s) at %gx", len(frames), node.duration_s, args.speed)
+    while (due := node.next_due_ns()) is not None:
+        wait = (due - time.monotonic_ns()) / 1e9
+        if wait > 0 and ctx.stop.wait(wait):
             break
+        for out in node.step((), time.monotonic_ns()):
+            outlet.put(out.message)
     ctx.log.info("replay done: %d frames published", outlet.stamper.seq)
 
 
@@ -81,9 +71,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ticker = Ticker(node.config.rate_hz)
     ctx.counters["late_ticks"] = lambda: ticker.late
     while ticker.wait(ctx.stop):
-        with lock:
-            frame = node.tick()
-        if frame is not None:
-            outlet.put(frame)
+        with lock:  # (controls and states reach the node as they arrive: on_control, on_state)
+            frames = list(node.step((), time.time_ns()))
+        for out in frames:
+            outlet.put(out.message)
     # The subscribers go with the session's close, which run_service bounds in time.
     ctx.log.info("published %d frames, %d late ticks", outlet.stamper.seq, ticker.late)

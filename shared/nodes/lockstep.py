@@ -1,68 +1,59 @@
-"""The graph's nodes in lock-step on a simulated clock: each PH frame mapped, the command simulated, and the
-simulator's state fed back to the source before the next frame — deterministic, as fast as the CPU allows.
+"""Any set of the graph's nodes in lock-step on a simulated clock, wired by their streams: each round every node
+takes what was published to its streams and publishes what it returns — deterministic, as fast as the CPU allows.
 
 The messages pass between the nodes as they would over the transport (stamped with sequence numbers and the
-simulated time), so a lock-step run exercises the code the services run.
+simulated time by the publishing node's name), so a lock-step run exercises the code the services run: the
+evaluation (source → mapper → simulator → source) and the offline replays of a recording use it.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections import defaultdict
+from collections.abc import Mapping
+from typing import Any
 
-from shared.nodes.mapper import MapperNode
-from shared.nodes.sim import SimNode
-from shared.nodes.source import SourceNode
-from shared.wire.messages import HandJoints, HandState, JointCommand, MappingInfo, Stamper
-
-
-class Step(NamedTuple):
-    """One frame's messages; `command` and `info` are None when the mapper rejected the frame, `state` when no
-    simulator runs."""
-
-    frame: HandJoints
-    command: JointCommand | None
-    info: MappingInfo | None
-    state: HandState | None
+from shared.nodes.base import Envelope, Node
+from shared.wire.messages import Stamper, has_header
+from shared.wire.transport.keys import stream_matches
 
 
 class LockStep:
-    """source → mapper → simulator → source, one frame per `step()`.
+    """`step()` runs one round at the simulated time `rounds / rate_hz` and returns its outputs by stream.
 
-    The simulated clock starts at 0 and advances one frame period a step; the simulator ticks `physics_rate /
-    frame_rate` times a frame and reports its state once, after the last of them (its `state_rate_hz` must be
-    the frame rate)."""
+    In a round the nodes step in the order given; a node takes this round's outputs of the nodes before it and the
+    last round's of those after it (feedback, such as the simulator's state to the source: one frame later, as on
+    the transport), in publication order. A node never takes its own outputs."""
 
-    def __init__(self, source: SourceNode, mapper: MapperNode, sim: SimNode | None = None):
-        self.source, self.mapper, self.sim = source, mapper, sim
-        self.frame_rate = source.config.rate_hz
-        self.frames = 0
-        self._stampers = {name: Stamper(name) for name in ("source", "mapper")}
-        if sim is not None:
-            steps = sim.config.physics_rate_hz / self.frame_rate
-            if abs(steps - round(steps)) > 1e-9 or sim.every != round(steps):
-                raise ValueError("the simulator must step a whole number of times a frame and report once a frame")
-            self.steps_per_frame = round(steps)
+    def __init__(self, nodes: Mapping[str, Node], rate_hz: float):
+        """`nodes`: name (its messages' publisher) -> node, in stepping order; `rate_hz` [Hz]: rounds a second."""
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz {rate_hz}: expected > 0")
+        self.nodes = dict(nodes)
+        self.rate_hz = rate_hz
+        self.rounds = 0
+        self._inbox: dict[str, list[Envelope]] = {name: [] for name in self.nodes}
+        self._stampers: dict[tuple[str, str], Stamper] = {}
 
-    def step(self) -> Step | None:
-        """The next frame through the graph (None while the source is paused)."""
-        now_ns = round(self.frames / self.frame_rate * 1e9)
-        self.frames += 1
-        frame = self.source.tick()
-        if frame is None:
-            return None
-        self._stampers["source"].stamp(frame, now_ns)
-        command = self.mapper.on_frame(frame, now_ns)
-        if command is None:
-            return Step(frame, None, None, None)
-        self._stampers["mapper"].stamp(command, now_ns)
-        info = self.mapper.mapping_info()
-        state = None
-        if self.sim is not None:
-            self.sim.on_command(command, now_ns)
-            period_ns = self.sim.schedule.period_ns
-            for i in range(self.steps_per_frame):
-                output = self.sim.tick(now_ns + i * period_ns)
-            assert output is not None  # the last tick of a frame reports (checked in __init__)
-            state = output.state
-            self.source.on_state(state)
-        return Step(frame, command, info, state)
+    @property
+    def now_ns(self) -> int:
+        """The simulated time of the next round [ns]."""
+        return round(self.rounds / self.rate_hz * 1e9)
+
+    def step(self) -> dict[str, list[Any]]:
+        now_ns = self.now_ns
+        self.rounds += 1
+        published: dict[str, list[Any]] = defaultdict(list)
+        for name, node in self.nodes.items():
+            inputs, self._inbox[name] = self._inbox[name], []
+            for envelope in node.step(inputs, now_ns):
+                message = envelope.message
+                if not isinstance(message, bytes) and has_header(type(message)):  # type: ignore[arg-type]  # (hashable)
+                    stamper = self._stampers.get((name, envelope.stream))
+                    if stamper is None:
+                        stamper = self._stampers[(name, envelope.stream)] = Stamper(name)
+                    stamper.stamp(message, now_ns)
+                published[envelope.stream].append(message)
+                for other, receiver in self.nodes.items():
+                    if other != name and any(stream_matches(p, envelope.stream) for p in receiver.subscribes):
+                        self._inbox[other].append(envelope)
+        return published

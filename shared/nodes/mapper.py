@@ -1,12 +1,12 @@
 """The mapper's logic: each primary-hand frame checked, mapped to one target hand's joint command, the command
-checked once more before it leaves; the last command held (marked stale) while frames stop; parameters changed
-by control messages between frames."""
+checked once more before it leaves; of frames waiting behind each other, the outdated ones skipped; the last
+command held (marked stale) while frames stop; parameters changed by control messages between frames."""
 
 from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -14,9 +14,10 @@ from shared.algorithms.mapping import build_mapper
 from shared.algorithms.mapping.mapper import Mapper, MappingResult, MappingSession
 from shared.core.errors import HandmapError, MessageError
 from shared.core.pacing import StampRate
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.wire.messages import Control, HandJoints, JointCommand, MappingInfo
 from shared.wire.messages.checks import FrameCheck
+from shared.wire.transport.keys import CONTROL, PH_JOINTS, th
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
 # A frame with a newer one waiting behind it is mapped only if it was published at most BACKLOG_PERIODS frame
@@ -59,9 +60,10 @@ class MapperConfig:
 
 
 class MapperNode:
-    """`on_frame(frame, now_ns)` → the command to send (None if the frame was rejected, or is not one to map at
-    `max_rate_hz`), then `mapping_info()` describes how it was made; `poll(now_ns)` → the held command to send
-    again while frames have stopped.
+    """`step(inputs, now_ns)`: PH frames (`ph/joints`) and controls in; a command (`th/<hand>/command`) and its
+    mapping info (`th/<hand>/mapping`) out per frame mapped, or, with no frame, the held command while frames
+    have stopped. Inside: `on_frame(frame, now_ns)` → the command (None if the frame was rejected, or is not one
+    to map at `max_rate_hz`), then `mapping_info()` describes how it was made; `poll(now_ns)` → the held command.
 
     `now_ns` is the node's clock [ns], the one the frames' stamps are on (wall-clock time in a service)."""
 
@@ -71,15 +73,22 @@ class MapperNode:
         rejections: Rejections | None = None,
         log: logging.Logger | None = None,
         mapper: Mapper | None = None,
+        clock: Callable[[], int] | None = None,
     ):
-        """`mapper`: one already built for this config (the evaluation builds its own), else built here."""
+        """`mapper`: one already built for this config (the evaluation builds its own), else built here; `clock`:
+        when the frames of one step wait behind each other in real time (a service's wall clock [ns]), what tells
+        when each one's mapping starts; None: the step's `now_ns` for every frame (lock-step, where no time passes
+        within a step)."""
         self.config = config
+        self.clock = clock
         self.log = log or logging.getLogger("handmap.mapper")
         self.rejections = rejections or Rejections(self.log)
         self.overrides = dict(config.overrides)
         self.session = MappingSession(mapper or build_mapper(config.primary, config.hand, self.overrides))
         mapper = self.session.mapper
         self.hand = mapper.target
+        self.subscribes = (PH_JOINTS, CONTROL)
+        self._command_stream, self._mapping_stream = th(self.hand.name, "command"), th(self.hand.name, "mapping")
         self.check = FrameCheck(mapper.primary)
         self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
         self._pending: Control | None = None
@@ -94,6 +103,31 @@ class MapperNode:
         self.decimated = 0  # checked frames left unmapped by `max_rate_hz` (not superseded: chosen, not lost)
         self.frame_period_ns = 0.0  # [ns] the frames' period, measured (0 until two frames)
         self._previous_header: tuple[int, int] | None = None  # (seq, stamp_ns) of the last checked frame
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        """The frames among `inputs` mapped oldest first, each yielded as command then mapping info (the info built
+        once the command is out); a frame that a newer one waits behind is skipped when `outdated`. No frame: the
+        held command, when one is due."""
+        frames = []
+        for envelope in inputs:
+            if envelope.stream == PH_JOINTS:
+                frames.append(envelope.message)
+            elif envelope.stream == CONTROL:
+                self.on_control(envelope.message)
+        if not frames:
+            held = self.poll(now_ns)
+            if held is not None:
+                yield Envelope(self._command_stream, held)
+            return
+        newest = len(frames) - 1
+        for i, frame in enumerate(frames):
+            started_ns = now_ns if i == 0 or self.clock is None else self.clock()  # the wait behind a frame is before
+            if i < newest and self.outdated(frame, started_ns):
+                continue
+            command = self.on_frame(frame, started_ns)
+            if command is not None:
+                yield Envelope(self._command_stream, command)
+                yield Envelope(self._mapping_stream, self.mapping_info())
 
     def on_control(self, msg: Control) -> None:
         """Parameters change before the next frame (never during one)."""

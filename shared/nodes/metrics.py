@@ -4,6 +4,7 @@ jitter, gaps, the mapping's quality) and, decimated, into the Rerun views."""
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from shared.algorithms.fitting.fit import FITTED_POINTS
 from shared.algorithms.simulation.scenarios import grasp_object
 from shared.core.errors import MessageError
 from shared.models.hands.registry import hand_locations
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.nodes.figures.session import SessionMetrics
 from shared.wire.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
 from shared.wire.transport.keys import Keys
@@ -73,6 +74,17 @@ class MetricsNode:
             viewer.log_latencies(t_ns, {stage: ns / 1e3 for stage, ns in values.items()}, hand=hand)
 
         self.metrics.on_receipt = on_receipt
+
+    subscribes = ("**",)
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> tuple[Envelope, ...]:
+        """Every input (its payload's bytes, or the message) into the figures and the views, received at `now_ns`;
+        nothing out."""
+        for envelope in inputs:
+            message = envelope.message  # (lock-step passes the messages themselves)
+            payload = message if isinstance(message, bytes) else message.SerializeToString()
+            self.on_batch(self.keys.key(envelope.stream), [payload], now_ns)
+        return ()
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         self.on_batch(key, [payload], received_ns)

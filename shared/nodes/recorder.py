@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Sequence
 from pathlib import Path
 from typing import cast
 
@@ -24,7 +25,7 @@ from shared.core.errors import MessageError
 from shared.models.hands import HandKinematics
 from shared.models.hands.bundle import hand_files
 from shared.models.hands.registry import load_config
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.wire.messages import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, HandJoints, Headed, Header, decode, has_header
 from shared.wire.recording.writer import JOINT_NAMES_RECORD, SessionWriter
 from shared.wire.transport.keys import Keys, th_stream
@@ -70,6 +71,16 @@ class RecorderNode:
         self.started = False
         self.lead_in_skipped = 0
         self._starts = (keys.control, f"{keys.prefix}/ph/")
+
+    subscribes = ("**",)
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> tuple[Envelope, ...]:
+        """Every input (its payload's bytes, or the message) written, received at `now_ns`; nothing out."""
+        for envelope in inputs:
+            message = envelope.message  # (lock-step passes the messages themselves)
+            payload = message if isinstance(message, bytes) else message.SerializeToString()
+            self.on_message(self.keys.key(envelope.stream), payload, now_ns)
+        return ()
 
     def on_message(self, key: str, payload: bytes, received_ns: int) -> None:
         """Write one message; what does not decode is rejected, never written. Raises RecordingError when the file

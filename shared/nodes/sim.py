@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -16,10 +17,11 @@ from shared.algorithms.simulation.scenarios import GraspObject, grasp_object
 from shared.core.errors import MessageError
 from shared.core.pacing import PhaseLock, Schedule, StampRate
 from shared.models.hands import HandKinematics, load_hand
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.wire.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
 from shared.wire.messages.checks import SequenceCheck
-from shared.wire.messages.transforms import TF_RATE_HZ
+from shared.wire.messages.transforms import TF_RATE_HZ, HandTransforms
+from shared.wire.transport.keys import CONTROL, th
 
 LIMIT_TOLERANCE = 1e-9  # [rad] a command this far outside a limit is rounding, not an error
 
@@ -150,9 +152,11 @@ class CommandInbox:
 
 
 class SimNode:
-    """`on_command(command, now_ns)` from any thread; `tick(now_ns)` at `schedule`'s due times (`tick_rate_hz`,
-    `steps_per_tick` physics steps each) returns the state to publish once a state period's steps are done (else
-    None).
+    """`step(inputs, now_ns)` at `schedule`'s due times (`tick_rate_hz`, `steps_per_tick` physics steps each):
+    commands (`th/<hand>/command`) and controls in, the state (`th/<hand>/state`) out once a state period's steps
+    are done, and with it the link transforms (`th/<hand>/tf`, serialized) when a tree is due. Commands may also
+    come through `on_command(command, now_ns)`, from any thread, as they arrive; `tick(now_ns)` is the step's
+    physics and state.
 
     `now_ns` is the node's clock [ns], the one the commands' stamps are on (wall-clock time in a service); the
     schedule runs on it too, so that the phase lock compares like with like. Not thread-safe beyond the inbox:
@@ -192,6 +196,29 @@ class SimNode:
         self._started = not config.start_at_first_command
         self._pending_scenario: str | None = None
         self.place(self._object(config.scenario))
+        self.subscribes = (th(self.hand.name, "command"), CONTROL)
+        self._state_stream, self._tf_stream = th(self.hand.name, "state"), th(self.hand.name, "tf")
+        self.transforms = HandTransforms.of(self.sim) if config.link_poses else None
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        """One tick: what came in applied, the physics stepped; the state, then (if due) the link transforms,
+        stamped like the state (its publisher stamps it when it is yielded)."""
+        for envelope in inputs:
+            if envelope.stream == CONTROL:
+                self.on_control(envelope.message)
+            elif envelope.stream == self.subscribes[0]:
+                self.on_command(envelope.message, now_ns)
+        output = self.tick(now_ns)
+        if output is None:
+            return
+        yield Envelope(self._state_stream, output.state)
+        o = output
+        if self.transforms is not None and o.link_positions is not None and o.link_quaternions is not None:
+            stamp_ns = o.state.header.stamp_ns or now_ns
+            tree = self.transforms.build(
+                o.tip_positions, o.tip_quaternions, o.link_positions, o.link_quaternions, stamp_ns
+            )
+            yield Envelope(self._tf_stream, tree)
 
     def on_command(self, command: JointCommand, now_ns: int) -> bool:
         return self.inbox.receive(command, now_ns)

@@ -5,6 +5,7 @@ at most 50 times a second whatever the frame rate."""
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,10 +15,11 @@ from shared.core.pacing import StampRate
 from shared.models.hands import HandConfig, HandKinematics, load_hand
 from shared.models.hands.kinematics import LinkPoses
 from shared.models.human.motions import MOTIONS, Motion, make_motion
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 from shared.wire.messages import Control, HandJoints, HandState
 from shared.wire.messages.transforms import TF_RATE_HZ, HandTransforms
+from shared.wire.transport.keys import CONTROL, PH_JOINTS, stream_matches
 
 MAX_RATE_HZ = 2000.0
 PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target hand's are <hand>/<link> under <hand>
@@ -47,8 +49,11 @@ class SourceConfig:
 
 
 class SourceNode:
-    """`tick()` once a period gives the next PH frame (or None while paused); motion time is the count of running
-    ticks over the rate, so the motion plays the same whatever the clock does."""
+    """`step(inputs, now_ns)` once a period: controls and the simulators' states (grasp feedback) in, the next PH
+    frame (`ph/joints`) out, none while paused; motion time is the count of running ticks over the rate, so the
+    motion plays the same whatever the clock does (`tick()` is the step's frame)."""
+
+    subscribes = (CONTROL, "th/*/state")
 
     def __init__(
         self,
@@ -71,6 +76,16 @@ class SourceNode:
         self._ticks = 0  # running ticks since the motion (re)started
         self._last_q: np.ndarray | None = None
         self._targets: dict[str, HandConfig | None] = {}
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        for envelope in inputs:
+            if envelope.stream == CONTROL:
+                self.on_control(envelope.message)
+            elif stream_matches("th/*/state", envelope.stream):
+                self.on_state(envelope.message)
+        frame = self.tick()
+        if frame is not None:
+            yield Envelope(PH_JOINTS, frame)
 
     def _hold_for(self, scenario: str) -> GraspHold | None:
         rule = GRASP_RULES.get(scenario)

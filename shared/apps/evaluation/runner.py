@@ -22,11 +22,13 @@ from shared.algorithms.simulation.scenarios import GraspObject, grasp_object, ro
 from shared.core.errors import HandmapError, ParameterError
 from shared.models.hands import HandKinematics, load_hand
 from shared.models.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, Motion, closing, rod_pinch, tip_to_tip
+from shared.nodes.base import Node
 from shared.nodes.grasp import object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
 from shared.nodes.source import SourceConfig, SourceNode
+from shared.wire.transport.keys import PH_JOINTS, th
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
 HYBRIDS = ("distance", "workspace")
@@ -190,28 +192,36 @@ def run(
                 state_rate_hz=settings.frame_rate,
                 phase_lead_ns=None,
                 start_at_first_command=True,
+                command_rate_hz=settings.frame_rate,  # a frame's physics steps in one tick, a state each
             )
         )
         sim.place(p.obj)
-    graph = LockStep(source, mapper_node, sim)
+    nodes: dict[str, Node] = {"source": source, "mapper": mapper_node}
+    if sim is not None:
+        nodes["sim"] = sim
+    graph = LockStep(nodes, settings.frame_rate)
+    streams = {kind: th(target.name, kind) for kind in ("command", "mapping", "state")}
     contact_time: dict[str, float] = {}
     contact_gain: dict[str, float] = {}
     index = "index" if "index" in target.fingers else target.fingers[1]
     touching: set[str] = set()
     try:
         for i, t in enumerate(times):
-            step = graph.step()
-            if step is None or step.command is None or step.info is None:
+            out = graph.step()
+            frames, commands, infos = out[PH_JOINTS], out[streams["command"]], out[streams["mapping"]]
+            if len(frames) != 1 or len(commands) != 1 or len(infos) != 1:
                 raise HandmapError(f"{target.name} {experiment}: frame {i} was not mapped")
-            q_ph[i], q_cmd[i] = step.frame.positions, step.command.positions
-            k[i] = [f.k for f in step.info.fingers]
+            frame, command, info = frames[0], commands[0], infos[0]
+            q_ph[i], q_cmd[i] = frame.positions, command.positions
+            k[i] = [f.k for f in info.fingers]
             k_ref[i] = reference.gains(reference.ph_tips.poses(q_ph[i])[0])
-            converged[i], compute[i] = step.info.converged, step.info.compute_ns / 1e3
-            if step.state is not None:
+            converged[i], compute[i] = info.converged, info.compute_ns / 1e3
+            if out[streams["state"]]:
                 assert q_sim is not None  # (states come from the simulator)
-                q_sim[i] = step.state.positions
+                state = out[streams["state"]][-1]
+                q_sim[i] = state.positions
                 if p.obj is not None:
-                    touching = object_touches(step.state, target.config)
+                    touching = object_touches(state, target.config)
                     for finger in touching:
                         if finger not in contact_time:
                             contact_time[finger] = float(t)

@@ -37,6 +37,12 @@ from shared.wire.messages import (
 
 ROOT = "handmap"
 DEFAULT_SESSION = "default"
+# Streams: a key below handmap/<session>/, what the nodes take in and give out (`shared.nodes.base.Envelope`).
+PH_JOINTS = "ph/joints"
+PH_KEYPOINTS = "ph/keypoints"
+PH_FIT = "ph/fit"
+PH_TF = "ph/tf"
+CONTROL = "control"
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -45,6 +51,19 @@ def check_name(value: str, what: str) -> str:
     if not _NAME.match(value or ""):
         raise ParameterError(f"{what} {value!r} must be non-empty and use only letters, digits, '_', '-' and '.'")
     return value
+
+
+def th(hand: str, stream: str) -> str:
+    """The stream `th/<hand>/<stream>` of a target hand (`stream`: command, mapping, state or tf)."""
+    return f"th/{check_name(hand, 'hand name')}/{stream}"
+
+
+def stream_matches(pattern: str, stream: str) -> bool:
+    """Whether `stream` is one of `pattern`'s: chunks equal or `*`, or a trailing `**` for any rest."""
+    want, have = pattern.split("/"), stream.split("/")
+    if want[-1] == "**":
+        return len(have) >= len(want) - 1 and all(w in ("*", h) for w, h in zip(want[:-1], have, strict=False))
+    return len(want) == len(have) and all(w in ("*", h) for w, h in zip(want, have, strict=True))
 
 
 @dataclass(frozen=True)
@@ -61,6 +80,16 @@ class Keys:
     @property
     def everything(self) -> str:
         return f"{self.prefix}/**"
+
+    def key(self, stream: str) -> str:
+        """The key of a stream of this session."""
+        return f"{self.prefix}/{stream}"
+
+    def stream(self, key: str) -> str:
+        """The stream of a key of this session (what follows `handmap/<session>/`)."""
+        if not key.startswith(self.prefix + "/"):
+            raise ParameterError(f"{key!r} is not a key of session {self.session!r}")
+        return key[len(self.prefix) + 1 :]
 
     @property
     def ph_joints(self) -> str:

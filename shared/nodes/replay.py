@@ -1,0 +1,54 @@
+"""A recording's primary-hand frames played again (`handmap replay FILE`, `source --replay`): each frame due at its
+recorded time from the first, divided by the speed, as a fresh frame of its own."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+
+from shared.core.errors import ParameterError
+from shared.nodes.base import Envelope
+from shared.wire.messages import HandJoints
+from shared.wire.transport.keys import PH_JOINTS
+
+
+class ReplayNode:
+    """`step(inputs, now_ns)` yields the frames due by `now_ns` (`ph/joints`); the first step starts the clock of
+    the replay. `next_due_ns()` says when the next one is due (None when done: after the last frame, unless
+    `loop`, which starts over)."""
+
+    subscribes: tuple[str, ...] = ()
+
+    def __init__(self, frames: Sequence[HandJoints], speed: float = 1.0, loop: bool = False):
+        if not speed > 0:
+            raise ParameterError(f"--speed {speed}: expected a positive factor")
+        if not frames:
+            raise ParameterError("no primary-hand frames to replay")
+        self.frames, self.speed, self.loop = list(frames), speed, loop
+        self._first_ns = self.frames[0].header.stamp_ns
+        self._start_ns: int | None = None  # the node's clock at the replay's (or this loop's) start
+        self._next = 0  # index of the next frame to yield
+        self.published = 0
+
+    @property
+    def duration_s(self) -> float:
+        return (self.frames[-1].header.stamp_ns - self._first_ns) / 1e9
+
+    def next_due_ns(self) -> int | None:
+        if self._next >= len(self.frames):
+            return None
+        if self._start_ns is None:
+            return 0  # at once
+        return self._start_ns + round((self.frames[self._next].header.stamp_ns - self._first_ns) / self.speed)
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        if self._start_ns is None:
+            self._start_ns = now_ns
+        while (due := self.next_due_ns()) is not None and due <= now_ns:
+            message = HandJoints()
+            message.CopyFrom(self.frames[self._next])
+            message.ClearField("lineage")  # a replayed frame is its own source: end to end starts at its stamp
+            self._next += 1
+            self.published += 1
+            if self._next == len(self.frames) and self.loop:
+                self._next, self._start_ns = 0, now_ns
+            yield Envelope(PH_JOINTS, message)
