@@ -24,7 +24,14 @@ RANKS: tuple[tuple[str, ...], ...] = (
     ("shared.nodes.figures",),
     ("shared.nodes",),
     ("shared.runtime",),
-    ("shared.apps.viewer", "shared.apps.evaluation", "shared.apps.launch", "shared.apps.hand_contract"),
+    (
+        "shared.apps.viewer",
+        "shared.apps.evaluation",
+        "shared.apps.launch",
+        "shared.apps.hand_contract",
+        "shared.apps.verify",
+        "shared.apps.session_figures",
+    ),
     ("shared.apps.bench",),
     ("shared.apps.cli",),
     ("services",),
@@ -45,10 +52,12 @@ RANK = {unit: rank for rank, units in enumerate(RANKS) for unit in units}
 
 def unit_of(module: str) -> str:
     parts = module.split(".")
-    for n in range(len(parts), 0, -1):
+    for n in range(len(parts), 1, -1):  # (the top packages themselves are units of their own only)
         prefix = ".".join(parts[:n])
         if prefix in RANK:
             return prefix
+    if module in RANK:
+        return module
     raise AssertionError(f"{module} is in no layer: add it to RANKS")
 
 

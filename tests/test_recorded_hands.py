@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shared.apps.verify import verify
 from shared.models.hands import load_hand
 from shared.models.hands.bundle import hand_files, write_hand_files
 from shared.models.hands.propose import propose, write_folder
@@ -16,7 +17,6 @@ from shared.nodes.mapper import MapperConfig, MapperNode
 from shared.nodes.recorder import RecorderNode
 from shared.nodes.source import SourceConfig, SourceNode
 from shared.wire.recording.hands import RecordedHands, recorded_hand_files
-from shared.wire.recording.verify import verify
 from shared.wire.transport.keys import Keys
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from shared.core.errors import HandmapError
 from shared.core.hand_rates import hand_rates_from
-from shared.nodes.metrics import MetricsNode
+from shared.nodes.metrics import SCORE_RATE_HZ, VIEW_RATE_HZ, MetricsNode
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
 from shared.wire.recording.folders import session_folder
@@ -23,11 +23,6 @@ from shared.wire.recording.folders import session_folder
 LIVE_VIEW_FLUSH_S = 1.0
 FILE_VIEW_FLUSH_S = 30.0
 VIEW_FLUSH_ROWS = 500_000  # a backstop only: 30 s of 60 Hz rows of 12 series is 21 600
-# What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
-# mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
-# that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
-VIEW_RATE_HZ = 60.0
-SCORE_RATE_HZ = 50.0
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:

@@ -18,6 +18,11 @@ from shared.nodes.figures.session import SessionMetrics
 from shared.wire.messages import HandJoints, HandState, KeypointFit, MappingInfo, decode, has_header
 from shared.wire.transport.keys import Keys
 
+# What a person can see: the views (poses, targets, gains, latencies) at most 60 Hz per hand and kind, and the
+# mapping's quality and tip-gap figures (forward kinematics per frame) over mapped frames sampled at 50 Hz, so
+# that the logger's cost follows these rates, not the command rate. Latencies, rates, jitter, gaps: every message.
+VIEW_RATE_HZ = 60.0
+SCORE_RATE_HZ = 50.0
 RATE_LOG_PERIOD_NS = 1_000_000_000  # each stream's rate is its own series (a Rerun chunk each per flush): 1 Hz
 RATE_WINDOW_NS = 2_000_000_000  # a logged rate is over the stream's last 2 s
 RATE_RETRY_NS = 100_000_000  # no stream with two samples yet: the rates are tried again this much later

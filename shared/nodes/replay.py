@@ -1,14 +1,16 @@
-"""A recording's primary-hand frames played again (`handmap replay FILE`, `source --replay`): each frame due at its
-recorded time from the first, divided by the speed, as a fresh frame of its own."""
+"""Recordings played again: the primary-hand frames into a graph (`handmap replay FILE`, `source --replay`), each
+due at its recorded time from the first, divided by the speed, as a fresh frame of its own; and every message as
+recorded, for observing nodes run offline (`RecordingPlayer`)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 from shared.core.errors import ParameterError
 from shared.nodes.base import Envelope
 from shared.wire.messages import HandJoints
-from shared.wire.transport.keys import PH_JOINTS
+from shared.wire.recording.reader import Recorded
+from shared.wire.transport.keys import PH_JOINTS, Keys
 
 
 class ReplayNode:
@@ -52,3 +54,30 @@ class ReplayNode:
             if self._next == len(self.frames) and self.loop:
                 self._next, self._start_ns = 0, now_ns
             yield Envelope(PH_JOINTS, message)
+
+
+class RecordingPlayer:
+    """A recording's messages played again as recorded, for the nodes that observe a session (the metrics
+    logger's figures offline): `step(inputs, now_ns)` yields, as the bytes recorded, every message logged up to
+    `now_ns` after the first; `done` once all are out."""
+
+    subscribes: tuple[str, ...] = ()
+
+    def __init__(self, records: Iterable[Recorded], keys: Keys):
+        self._records = iter(records)
+        self._keys = keys
+        self._next: Recorded | None = next(self._records, None)
+        self._first_ns = None if self._next is None else self._next.log_time_ns
+        self.played = 0
+
+    @property
+    def done(self) -> bool:
+        return self._next is None
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        while (
+            self._next is not None and self._first_ns is not None and self._next.log_time_ns - self._first_ns <= now_ns
+        ):
+            record, self._next = self._next, next(self._records, None)
+            self.played += 1
+            yield Envelope(self._keys.stream(record.topic), record.data)

@@ -262,16 +262,22 @@ class MappingSession:
         self.mapper = mapper
         self.previous: MappingResult | None = None
         self.previous_stamp_ns: int | None = None
+        self.warm: np.ndarray | None = None  # (nq,) [rad] the previous command: the next frame's warm start
+
+    def resume(self, command: np.ndarray, stamp_ns: int | None) -> None:
+        """Go on from a command made elsewhere (a recording's), for the frame stamped `stamp_ns` [ns]: the next
+        frame is mapped as the process that made it mapped the next one."""
+        self.warm, self.previous_stamp_ns = np.asarray(command, dtype=float), stamp_ns
 
     def step(self, q_primary: np.ndarray, stamp_ns: int | None = None) -> MappingResult:
         """Map the next frame; with its stamp [ns] (and the previous frame's), the command is velocity-limited."""
-        warm = self.previous.q if self.previous is not None else None
+        warm = self.warm
         dt = None
         if stamp_ns is not None and self.previous_stamp_ns is not None:
             dt = (stamp_ns - self.previous_stamp_ns) / 1e9
         result = self.mapper.solve(q_primary, warm, dt)
-        self.previous, self.previous_stamp_ns = result, stamp_ns
+        self.previous, self.previous_stamp_ns, self.warm = result, stamp_ns, result.q
         return result
 
     def reset(self) -> None:
-        self.previous = self.previous_stamp_ns = None
+        self.previous = self.previous_stamp_ns = self.warm = None

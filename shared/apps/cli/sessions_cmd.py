@@ -42,6 +42,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_show)
     q = ssub.add_parser(
+        "summary",
+        help="one session's figures computed again from its MCAP alone (the metrics logger's, offline)",
+    )
+    q.add_argument("folder", type=Path, metavar="SESSION", help="a session folder (or its session.mcap)")
+    q.set_defaults(func=cmd_summary)
+    q = ssub.add_parser(
         "export",
         help="one session as a ROS 2 bag (rosbag2, MCAP storage, CDR)",
         description="Write SESSION's PH joints, each hand's commands and states (sensor_msgs/JointState) and its "
@@ -56,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     if args.verify:
-        from shared.wire.recording.verify import verify
+        from shared.apps.verify import verify
 
         path = Path(args.replay_file)
         if not path.is_file():
@@ -93,6 +99,13 @@ def cmd_recover(args: argparse.Namespace) -> int:
     out = recover(args.broken, args.fixed)
     state = "was complete already" if out.complete else "had no footer (its writer died)"
     print(f"{args.broken} {state}: {out.messages} messages on {out.channels} channels written to {args.fixed}")
+    return 0
+
+
+def cmd_summary(args: argparse.Namespace) -> int:
+    from shared.apps.session_figures import session_figures
+
+    print(json.dumps(session_figures(_session_file(args.folder)), indent=2))
     return 0
 
 
