@@ -85,5 +85,8 @@ class CollisionStep:
         if rounds == 0:
             self.last_change = 0.0
             return q
+        # Exactly inside the bounds: the rounds' projections can leave a rounding's worth outside (-1e-34 below a
+        # limit of 0), which the node's last gate, an exact comparison, would reject.
+        np.clip(out, lower, upper, out=out)
         self.last_change = float(np.abs(out - q).max())
         return out
