@@ -188,7 +188,7 @@ class SimNode:
         self.steps_per_tick = config.steps_per_tick
         self.link_poses_due = StampRate(config.link_poses_rate_hz).due if config.link_poses else None
         lead = config.phase_lead_ns
-        self.lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
+        self.phase_lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
         self.steps = 0
         self.was_stale = False
         self._receipts: list[CommandReceipt] = []
@@ -255,8 +255,8 @@ class SimNode:
         before, self.steps = self.steps, self.steps + self.steps_per_tick
         if self.steps // self.every == before // self.every:  # no state due in this tick's steps
             return None
-        if self.lock is not None:
-            self.schedule.shift(self.lock.correction_ns(self.schedule, self._arrivals))
+        if self.phase_lock is not None:
+            self.schedule.shift(self.phase_lock.correction_ns(self.schedule, self._arrivals))
         self._arrivals.clear()
         stale = self.inbox.stale(now_ns, self.config.stale_after_ns)
         if stale != self.was_stale:
@@ -300,11 +300,11 @@ class SimNode:
         return positions, quats
 
     def phase_report(self) -> str:
-        if self.lock is None:
+        if self.phase_lock is None:
             return "off"
-        if self.lock.arrival_lead_ns is None:
+        if self.phase_lock.arrival_lead_ns is None:
             return "no steady command phase"
-        return f"commands arrived {self.lock.arrival_lead_ns / 1e3:.0f} µs before a tick"
+        return f"commands arrived {self.phase_lock.arrival_lead_ns / 1e3:.0f} µs before a tick"
 
     def close(self) -> None:
         self.sim.close()
