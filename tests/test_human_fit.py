@@ -20,11 +20,12 @@ from shared.algorithms.fitting.pinch import (
     pinch_weight,
 )
 from shared.models.hands import load_hand
-from shared.models.human.chains import chain_points, chain_points_and_jacobian, ph_geometry
+from shared.models.human.chains import ph_geometry
 from shared.models.human.geometry import LengthCalibration
 from shared.models.human.keypoint_files import load_keypoints
 from shared.models.human.layouts import DIGIT_POINTS, TIPS
 from shared.models.human.motions import contact_pose
+from tests.reference.chains import chain_points, chain_points_and_jacobian
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"

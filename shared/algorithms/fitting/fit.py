@@ -28,7 +28,7 @@ from shared.algorithms.fitting.pinch import DEFAULT_CONTACT, DEFAULT_FAR, FINGER
 from shared.core.errors import ParameterError
 from shared.models.hands import HandKinematics, load_hand
 from shared.models.human.chains import ph_geometry
-from shared.models.human.geometry import LengthCalibration, link_lengths_floats
+from shared.models.human.geometry import LengthCalibration, link_lengths
 from shared.models.human.keypoint_checks import (
     BONE_LENGTH_RANGE,
     PALM_LENGTH_RANGE,
@@ -183,7 +183,7 @@ class KeypointFitter:
             check_time(t, self.last_time)
         origin, rotation, rows = self._frame(points)
         calibration = self.calibration
-        lengths = calibration.floats if calibration.done else calibration.update_floats(link_lengths_floats(rows))
+        lengths = calibration.floats if calibration.done else calibration.update_floats(link_lengths(rows))
         assert lengths is not None  # a done calibration has its estimate
         iterations, damping = self.iterations, self.damping
         q: list[float] = []

@@ -15,20 +15,14 @@ from bisect import insort
 import numpy as np
 
 from shared.core.errors import ParameterError
-from shared.models.human.chains import ChainGeometry
 from shared.models.human.layouts import DIGIT_POINTS
 
 _DIGIT_ROWS = DIGIT_POINTS.tolist()
 
 
-def link_lengths(palm_points: np.ndarray) -> np.ndarray:
-    """(5, 3) [m] lengths of each digit's three links from base to tip, measured on (21, 3) points."""
-    chain = palm_points[DIGIT_POINTS]
-    return np.sqrt(((chain[:, 1:] - chain[:, :-1]) ** 2).sum(axis=-1))
-
-
-def link_lengths_floats(palm_rows: list[list[float]]) -> list[list[float]]:
-    """`link_lengths` on (21, 3) nested lists of floats [m] (same values), as (5, 3) nested lists."""
+def link_lengths(palm_rows: list[list[float]]) -> list[list[float]]:
+    """(5, 3) [m] lengths of each digit's three links from base to tip, measured on (21, 3) points, as nested lists
+    of floats (the fit's kernels take plain floats: see `shared.algorithms.fitting.fit_kernel`)."""
     out = []
     for ib, i1, i2, i3 in _DIGIT_ROWS:
         row = []
@@ -38,11 +32,6 @@ def link_lengths_floats(palm_rows: list[list[float]]) -> list[list[float]]:
             row.append(math.sqrt(x * x + y * y + z * z))
         out.append(row)
     return out
-
-
-def person_geometry(palm_points: np.ndarray, lengths: np.ndarray) -> ChainGeometry:
-    """The chain geometry of this frame: its digit bases [m] and the calibrated `lengths` (5, 3) [m]."""
-    return ChainGeometry(palm_points[DIGIT_POINTS[:, 0]], lengths)
 
 
 class LengthCalibration:
