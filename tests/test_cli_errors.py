@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.support import handmap
@@ -27,7 +28,11 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (broken_hand / "hand.urdf").write_text("<robot name='x'><link name='a'>")  # cut off
     random_npz = tmp / "random.npz"
     random_npz.write_bytes(bytes(range(256)) * 8)
+    all_nan = tmp / "all_nan.npy"
+    np.save(all_nan, np.full((30, 21, 3), np.nan))
     return {
+        "all_nan": str(all_nan),
+        "hand_model": str(Path(__file__).resolve().parent / "data" / "human" / "hand_landmarker.task"),
         "random_npz": str(random_npz),
         "truncated": str(truncated),
         "garbage": str(garbage),
@@ -42,6 +47,16 @@ CASES = {
     "verify a truncated recording": (["replay", "{truncated}", "--verify"], "truncated.mcap"),
     "verify what is not an MCAP": (["replay", "{garbage}", "--verify"], "not an MCAP file"),
     "run on random bytes named .npz": (["run", "--input", "{random_npz}"], "not a .npz archive"),
+    # Dead inputs fail before any service starts: a camera OpenCV cannot open (this machine has none), a file
+    # whose every frame the source would reject.
+    "run a camera that does not open": (
+        ["run", "--input", "camera:7", "--hand-model", "{hand_model}"],
+        "--input camera:7: OpenCV cannot open it",
+    ),
+    "run an all-NaN keypoint file": (
+        ["run", "--input", "{all_nan}", "--input-rate", "30"],
+        "no usable frame: of its 30 frames, 30 nonfinite",
+    ),
     "run a hand folder that does not exist": (["run", "--hand", "./no/such/hand"], "'./no/such/hand' does not exist"),
     "run a folder without hand.toml": (["run", "--hand", "{empty}"], "holds no hand.toml"),
     "show a folder without a session": (["sessions", "show", "{empty}"], "no session.mcap"),
@@ -68,6 +83,8 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_bad_arguments_exit_non_zero_with_a_message(case: str, files: dict[str, str]) -> None:
     args, expected = CASES[case]
+    if "camera" in case:
+        pytest.importorskip("mediapipe")  # (without it, the error is the extra to install)
     tmp = str(Path(files["empty"]).parent)
     run = handmap(*(a.format(tmp=tmp, **files) for a in args), timeout=120)
     assert run.returncode != 0, run.stdout
@@ -75,3 +92,14 @@ def test_bad_arguments_exit_non_zero_with_a_message(case: str, files: dict[str, 
     assert expected in run.stderr, run.stderr
     assert "recover" not in run.stderr or "recover" in case or "truncated" in case, run.stderr
     assert "allow_pickle" not in run.stderr, run.stderr
+
+
+def test_a_silent_zenoh_input_says_where_to_publish_and_exits_non_zero(tmp_path: Path) -> None:
+    """`--input zenoh` with nothing publishing: the key and the router endpoint an outside tracker must use are
+    printed, the silence is reported every 5 s, and the run that got no frame exits 1 saying why."""
+    run = handmap("run", "--input", "zenoh", "--seconds", "8", "--out", str(tmp_path / "s"), timeout=240)
+    assert run.returncode == 1, run.stderr
+    assert "publish HandKeypoints on handmap/run/ph/keypoints through the router at tcp/127.0.0.1:" in run.stderr
+    assert "no HandKeypoints on handmap/run/ph/keypoints for 5 s" in run.stderr, run.stderr
+    assert "no usable frame: no HandKeypoints came on handmap/run/ph/keypoints" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr

@@ -177,3 +177,51 @@ def test_real_video_frames_fit():
     for f in frames:
         result = fitter.fit(f.hand.points, f.t)
         assert np.isfinite(result.q).all()
+
+
+# --- inputs checked before a graph starts ----------------------------------------------------------------------
+
+
+def test_a_dead_camera_fails_the_check(tmp_path):
+    """This machine has no camera 7 (nor any): the check says OpenCV cannot open it, before any service starts."""
+    pytest.importorskip("mediapipe")
+    from shared.models.human.input_sources import InputError, check_input, parse_input
+
+    with pytest.raises(InputError, match=r"--input camera:7: OpenCV cannot open it"):
+        check_input(parse_input("camera:7"), hand_model=str(DATA / "hand_landmarker.task"))
+    not_a_video = tmp_path / "clip.mp4"
+    not_a_video.write_text("not a video\n")
+    with pytest.raises(InputError, match=r"clip\.mp4: OpenCV cannot open it \(not a video"):
+        check_input(parse_input(str(not_a_video)), hand_model=str(DATA / "hand_landmarker.task"))
+
+
+def test_a_file_without_one_usable_frame_fails_the_check(tmp_path, frames):
+    """All NaN, all zeros, or marked undetected: no frame would reach the fit, and the error says what they are."""
+    from shared.models.human.input_sources import InputError, check_input, parse_input
+
+    nan = tmp_path / "nan.npy"
+    np.save(nan, np.full((30, 21, 3), np.nan))
+    with pytest.raises(InputError, match=r"no usable frame: of its 30 frames, 30 nonfinite \(the first: keypoint"):
+        check_input(parse_input(str(nan)), rate_hz=30.0)
+    mixed = tmp_path / "mixed.npz"
+    np.savez(mixed, keypoints=np.zeros((4, 21, 3)), fps=30.0, detected=np.array([True, True, False, False]))
+    with pytest.raises(InputError, match=r"of its 4 frames, 2 all_zero .*, 2 not detected"):
+        check_input(parse_input(str(mixed)))
+    one_good = tmp_path / "one_good.npz"
+    points = np.full((5, 21, 3), np.nan)
+    points[3] = frames[0]
+    np.savez(one_good, keypoints=points, fps=30.0)
+    check_input(parse_input(str(one_good)))  # the source rejects the four others as they come
+
+
+def test_quiet_watch_warns_every_few_seconds_of_silence():
+    """On a fake clock: a warning at each 5 s of silence, none while frames come, the silence counted from the
+    last frame."""
+    from shared.models.human.input_sources import QuietWatch
+
+    watch = QuietWatch(now=0.0, every_s=5.0)
+    assert [watch.update(0, t) for t in (1.0, 4.9)] == [None, None]
+    assert watch.update(0, 5.0) == pytest.approx(5.0)
+    assert watch.update(0, 9.0) is None and watch.update(0, 10.0) == pytest.approx(10.0)
+    assert watch.update(3, 11.0) is None  # frames came
+    assert watch.update(3, 15.9) is None and watch.update(3, 16.0) == pytest.approx(5.0)

@@ -18,7 +18,14 @@ import numpy as np
 from services.source.ph_out import PHOut
 from shared.algorithms.fitting.pinch import calibrate_contact
 from shared.models.hands import load_hand
-from shared.models.human.input_sources import FrameSource, InputSpec, check_input, open_input, parse_input
+from shared.models.human.input_sources import (
+    FrameSource,
+    InputSpec,
+    QuietWatch,
+    check_input,
+    open_input,
+    parse_input,
+)
 from shared.models.human.keypoint_files import load_keypoints
 from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
 from shared.runtime.service import ServiceContext
@@ -26,6 +33,7 @@ from shared.wire.messages import Control, HandKeypoints
 from shared.wire.transport.channels import Outlet
 
 PLAYBACK_POLL_S = 0.1  # [s] how often an input that has played (or is paused) looks for a new play request
+QUIET_POLL_S = 1.0  # [s] how often a zenoh input looks whether frames still come
 
 
 def config_from(args: argparse.Namespace, spec: InputSpec) -> KeypointConfig:
@@ -99,7 +107,15 @@ def serve_keypoints(ctx: ServiceContext, args: argparse.Namespace) -> None:
     if spec.kind == "zenoh":
         ctx.subscribe(ctx.keys.ph_keypoints, HandKeypoints, fit, "keypoints")
         ctx.ready()
-        ctx.wait_for_stop()
+        ctx.log.info("waiting for HandKeypoints on %s", ctx.keys.ph_keypoints)
+        quiet = QuietWatch(time.monotonic())
+        while not ctx.stop.wait(QUIET_POLL_S):
+            with lock:
+                frames, running = node.frames, node.running
+            if not running:  # paused: silence is expected, and counts from the next START
+                quiet = QuietWatch(time.monotonic())
+            elif (silent := quiet.update(frames, time.monotonic())) is not None:
+                ctx.log.warning("no HandKeypoints on %s for %.0f s", ctx.keys.ph_keypoints, silent)
         ctx.log.info("%s", node.report())
         return
     source = open_input(spec, args.input_rate, args.hand_model)  # (the model loads before the service is ready)

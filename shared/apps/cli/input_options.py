@@ -70,3 +70,11 @@ def input_settings(args: argparse.Namespace) -> dict[str, str]:
         "HANDMAP_PINCH_CALIBRATION": args.pinch_calibration,
     }
     return {k: str(v) for k, v in values.items() if v is not None}
+
+
+def zenoh_hint(key: str, endpoint: str) -> str:
+    """Where an outside tracker publishes for `--input zenoh`: the key and the router endpoint of this graph."""
+    return (
+        f"--input zenoh: publish HandKeypoints on {key} through the router at {endpoint} "
+        "(an example client: services/source/README.md)"
+    )

@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
-from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings, zenoh_hint
 from shared.apps.cli.up_cmd import (
     add_graph_arguments,
     add_hand_rate_argument,
@@ -88,7 +88,9 @@ def _run_meta(args: argparse.Namespace) -> dict:
 class Progress:
     """One line of progress from the services' status messages: time, frames, commands, written, rejected."""
 
-    def __init__(self, graph, seconds: float, quiet: bool):
+    def __init__(self, graph, seconds: float, quiet: bool, outside_input: str | None = None):
+        """`outside_input`: the key an outside tracker publishes on (`--input zenoh`): said when it stays silent."""
+        from shared.models.human.input_sources import QuietWatch
         from shared.wire.messages import ServiceStatus, decode
         from shared.wire.messages.status import ServiceStatuses
 
@@ -97,6 +99,8 @@ class Progress:
         self.seconds, self.quiet = seconds, quiet
         self.tty = sys.stderr.isatty()
         self._last_counts = ""
+        self.outside_input = outside_input
+        self.silence = QuietWatch(time.monotonic())
 
         def on_status(sample) -> None:
             try:
@@ -129,6 +133,7 @@ class Progress:
         return "  ".join(parts)
 
     def show(self, elapsed: float) -> None:
+        self.warn_if_silent()
         if self.quiet:
             return
         if self.tty:
@@ -139,6 +144,18 @@ class Progress:
         if counts != self._last_counts:
             self._last_counts = counts
             print(self.line(elapsed), file=sys.stderr, flush=True)
+
+    def warn_if_silent(self) -> None:
+        """With an outside input: a line every few seconds while no HandKeypoints frame comes (from the source's
+        `keypoint_frames` counter, in its 1 Hz status)."""
+        if self.outside_input is None:
+            return
+        source = self.status.get("source")
+        frames = int(source.counters.get("keypoint_frames", 0)) if source else 0
+        silent = self.silence.update(frames, time.monotonic())
+        if silent is not None:
+            lead = "\r\x1b[K" if self.tty and not self.quiet else ""
+            print(f"{lead}handmap run: no HandKeypoints on {self.outside_input} for {silent:.0f} s", file=sys.stderr)
 
     def wait_for_round(self, services: list[str], after: float, timeout: float) -> None:
         """Until each of `services` has sent a status after `after` (monotonic), at most `timeout` s: the
@@ -209,7 +226,10 @@ def run(args: argparse.Namespace) -> int:
     graph = Graph(compose_file=args.file, hands=args.hand, settings=settings, output=output)
     try:
         with graph:
-            progress = Progress(graph, args.seconds, quiet=args.json)
+            outside = graph.keys.ph_keypoints if spec is not None and spec.kind == "zenoh" else None
+            if outside is not None:
+                print(f"handmap run: {zenoh_hint(outside, graph.router_address)}", file=sys.stderr, flush=True)
+            progress = Progress(graph, args.seconds, quiet=args.json, outside_input=outside)
             assert graph.session is not None  # (open while the graph is up)
             control = Outlet(graph.session, graph.keys.control, "run", latest_value=False)
             processes = {spec.name: psutil.Process(graph.supervisor.pid(spec.name)) for spec in graph.specs}
@@ -256,7 +276,28 @@ def run(args: argparse.Namespace) -> int:
         print_summary(summary, args)
     if bad:
         print(f"handmap run: services exited non-zero: {bad} (see {log_path})", file=sys.stderr)
+    if (empty := no_usable_frame(summary, args, spec)) is not None:
+        print(f"handmap run: {empty} (see {log_path})", file=sys.stderr)
+        return 1
     return 1 if bad else 0
+
+
+def no_usable_frame(summary: dict, args: argparse.Namespace, spec) -> str | None:
+    """Why the run mapped nothing, when it published no PH frame (a dead input, a silent tracker, a source that
+    kept failing); None when it did."""
+    if summary["rates_hz"].get("ph/joints", {}).get("messages", 0):
+        return None
+    if spec is None:
+        return "the source published no PH frame"
+    block = summary.get("input")
+    if not block or not block["frames"]:
+        came = f"no HandKeypoints came on handmap/{args.session}/ph/keypoints" if spec.kind == "zenoh" else None
+        return f"no usable frame: {came or f'--input {args.input} gave no keypoint frame'}"
+    rejected = ", ".join(f"{n} {reason}" for reason, n in sorted(block["rejected"].items()))
+    return (
+        f"no usable frame: of {block['frames']} keypoint frames from --input {args.input}, {block['no_hand']} "
+        f"without a hand{f', rejected {rejected}' if rejected else ''}, none fitted"
+    )
 
 
 def add_overload(

@@ -7,7 +7,7 @@ import os
 import threading
 from pathlib import Path
 
-from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings, zenoh_hint
 
 
 def add_graph_arguments(
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.recording.folders import session_folder
 
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
-    check_input_options(args)
+    spec = check_input_options(args)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
     settings.update(hand_rate_settings(args.hand_rate, args.hand))
@@ -138,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         out = settings.get("HANDMAP_OUT_DIR") or os.environ["HANDMAP_OUT_DIR"]
         print(f"handmap up: {names} running (session {graph.keys.session}); Ctrl-C stops", flush=True)
         print(f"handmap up: recording to {out}", flush=True)
+        if spec is not None and spec.kind == "zenoh":
+            print(f"handmap up: {zenoh_hint(graph.keys.ph_keypoints, graph.router_address)}", flush=True)
         stop.wait(args.seconds)
     codes = graph.exit_codes
     bad = {n: c for n, c in codes.items() if c not in (0, None)}

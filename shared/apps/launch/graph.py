@@ -107,10 +107,16 @@ class Graph:
     def hands(self) -> list[str]:
         return sorted({s.hand for s in self.specs if s.hand})
 
-    def _open_session(self) -> None:
+    @property
+    def router_address(self) -> str:
+        """The router's endpoint as a process on this machine connects to it (`tcp/127.0.0.1:PORT`): where an
+        outside tracker publishes."""
         router = next(s for s in self.specs if s.argv[:1] == ["router"])
         port = router.environment.get("HANDMAP_LISTEN", "").rsplit(":", 1)[-1]
-        env = {"HANDMAP_CONNECT": f"tcp/127.0.0.1:{port}"}
+        return f"tcp/127.0.0.1:{port}"
+
+    def _open_session(self) -> None:
+        env = {"HANDMAP_CONNECT": self.router_address}
         self.session = zenoh.open(settings_for("observer", environ={**self.env, **env}).build())
         self.alive = AliveWatch(self.session, self.keys)
 

@@ -11,20 +11,23 @@ released at its presentation time, then tracked). No clock and no transport here
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
-from shared.core.errors import HandmapError
-from shared.models.human.keypoint_files import load_keypoints
+from shared.core.errors import HandmapError, MessageError
+from shared.models.human.keypoint_checks import check_bones, check_points
+from shared.models.human.keypoint_files import KeypointRecording, load_keypoints
 
 KEYPOINT_SUFFIXES = (".npy", ".npz")
 KINDS = ("file", "video", "camera", "zenoh")
 # Input kinds whose keypoints are raw tracker output: the One-Euro filter is on for them unless told otherwise.
 FILTERED_BY_DEFAULT = ("video", "camera")
 VIDEO_EXTRA = 'pip install -e ".[video]"'
+QUIET_WARNING_S = 5.0  # [s] a zenoh input that has received nothing for this long says so, and again as often
 
 
 class InputError(HandmapError):
@@ -82,15 +85,17 @@ def parse_input(value: str) -> InputSpec:
 
 
 def check_input(spec: InputSpec, rate_hz: float | None = None, hand_model: str | None = None) -> None:
-    """Raise `InputError` now for what would fail later: a missing or unreadable file, a file without a rate,
-    mediapipe missing (which extra to install), no hand model (where to get one)."""
+    """Raise `InputError` now for what would fail later: a missing or unreadable file, a file without a rate, a
+    file without one usable frame, mediapipe missing (which extra to install), no hand model (where to get one),
+    a video or camera OpenCV cannot open."""
     if spec.kind == "zenoh":
         return
     if spec.kind == "file":
         try:
-            load_keypoints(spec.path, rate_hz)
+            recording = load_keypoints(spec.path, rate_hz)
         except HandmapError as exc:
             raise InputError(f"--input {exc}") from None
+        check_usable(recording)
         return
     if spec.kind == "video" and not Path(spec.path).is_file():
         raise InputError(f"--input {spec.path}: no such video file (or use FILE.npy/.npz, camera:N, zenoh)")
@@ -98,12 +103,37 @@ def check_input(spec: InputSpec, rate_hz: float | None = None, hand_model: str |
         import mediapipe  # noqa: F401
     except ImportError:
         raise InputError(f"--input {spec.path} needs mediapipe for video and camera input: {VIDEO_EXTRA}") from None
-    from shared.models.human.video import VideoInputError, resolve_model_path
+    from shared.models.human.video import VideoInputError, check_capture, resolve_model_path
 
     try:
         resolve_model_path(hand_model)
+        check_capture(spec.path)
     except VideoInputError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(f"--input {exc}") from None
+
+
+def check_usable(recording: KeypointRecording) -> None:
+    """`InputError` when not one frame of a keypoint file would reach the fit, with what its frames are instead
+    (the same checks the source applies to each frame: `check_points`, `check_bones`)."""
+    reasons: Counter[str] = Counter()
+    first: dict[str, str] = {}
+    for points, detected in zip(recording.points, recording.detected.tolist()):
+        if not detected:
+            reasons["not detected"] += 1
+            continue
+        try:
+            check_bones(check_points(points))
+        except MessageError as exc:
+            reasons[exc.reason] += 1
+            first.setdefault(exc.reason, str(exc).removeprefix(f"{exc.reason}: "))
+            continue
+        return  # one usable frame is enough: the source counts and rejects the others as they come
+    n = len(recording.points)
+    why = ", ".join(
+        f"{count} {reason}" + (f" (the first: {first[reason]})" if reason in first else "")
+        for reason, count in reasons.most_common()
+    )
+    raise InputError(f"--input {recording.source}: no usable frame: of its {n} frames, {why}")
 
 
 class FileInput:
@@ -196,3 +226,23 @@ def input_duration(spec: InputSpec, rate_hz: float | None = None) -> float | Non
     if spec.kind == "video":
         return video_rate_and_duration(spec.path)[1]
     return None
+
+
+class QuietWatch:
+    """When to say that an outside input is silent: `update(frames, now)` with the frames received so far and the
+    time [s] (any monotonic clock) gives the silence [s] to warn of, every `every_s` of silence, else None. The
+    source service logs it, `handmap run` prints it: one rule for both."""
+
+    def __init__(self, now: float, every_s: float = QUIET_WARNING_S):
+        self.every_s = every_s
+        self.frames = 0
+        self.silent_since = self.warned_at = now
+
+    def update(self, frames: int, now: float) -> float | None:
+        if frames != self.frames:
+            self.frames, self.silent_since, self.warned_at = frames, now, now
+            return None
+        if now - self.warned_at < self.every_s:
+            return None
+        self.warned_at = now
+        return now - self.silent_since

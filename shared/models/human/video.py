@@ -139,8 +139,11 @@ class HandTracker:
         self.close()
 
 
-def open_frames(source: str, max_frames: int | None = None) -> Iterator[tuple[np.ndarray, float]]:
-    """RGB frames (H, W, 3) uint8 and their times [s] from a video file or `camera:N`."""
+def _open_capture(source: str):
+    """An opened `cv2.VideoCapture` of a video file or `camera:N`, or `VideoInputError` saying why not.
+
+    OpenCV's own log lines of a failed open (one per backend it tries: V4L2, FFMPEG, …) are silenced: the error
+    raised here says it once."""
     try:
         import cv2
     except ImportError as exc:
@@ -151,13 +154,33 @@ def open_frames(source: str, max_frames: int | None = None) -> Iterator[tuple[np
             device = int(source.split(":", 1)[1])
         except ValueError:
             raise VideoInputError(f"{source!r}: expected camera:N with N a device number") from None
-        capture = cv2.VideoCapture(device)
-    else:
-        if not Path(source).is_file():
-            raise VideoInputError(f"{source}: no such video file")
-        capture = cv2.VideoCapture(source)
+    elif not Path(source).is_file():
+        raise VideoInputError(f"{source}: no such video file")
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        capture = cv2.VideoCapture(device if camera else source)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
     if not capture.isOpened():
-        raise VideoInputError(f"{source}: OpenCV cannot open it")
+        capture.release()
+        what = "no such camera, or it is in use" if camera else "not a video OpenCV can decode"
+        raise VideoInputError(f"{source}: OpenCV cannot open it ({what})")
+    return capture
+
+
+def check_capture(source: str) -> None:
+    """`VideoInputError` now if OpenCV cannot open `source` (a video file or `camera:N`): a dead camera fails
+    before a graph starts, not as a source that plays nothing."""
+    _open_capture(source).release()
+
+
+def open_frames(source: str, max_frames: int | None = None) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames (H, W, 3) uint8 and their times [s] from a video file or `camera:N`."""
+    import cv2
+
+    camera = source.startswith("camera:")
+    capture = _open_capture(source)
     fps = capture.get(cv2.CAP_PROP_FPS)
     fps = fps if math.isfinite(fps) and fps > 0 else 30.0
     start = time.monotonic()
