@@ -22,7 +22,8 @@
 #   volumes: ["cache:/cache", "./my_hand:/app/hands/my_hand:ro"]
 # (or mount a folder of hands and set HANDMAP_HANDS_PATH to it), in both services.
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
-# HANDMAP_RATE (source frames/s), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
+# HANDMAP_RATE (source frames/s), HANDMAP_PLAY_SECONDS (play the scenario this long, then stop; empty: until
+# stopped), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
 # HANDMAP_HAND_RATES (hands mapped below the source's rate, e.g. dlr_hit2=250,ubhand4=250);
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
 # HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
@@ -95,6 +96,7 @@ services:
       HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
       HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
+      HANDMAP_PLAY_SECONDS: ${HANDMAP_PLAY_SECONDS:-}
       HANDMAP_INPUT: ${HANDMAP_INPUT:-}
       HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-right}
       HANDMAP_INPUT_RATE: ${HANDMAP_INPUT_RATE:-}

@@ -331,6 +331,78 @@ def test_grasp_hold_keeps_only_its_stopping_fingers(primary) -> None:
     assert np.array_equal(moved[idx], q[idx]) and not np.array_equal(moved, q)
 
 
+def play(node: SourceNode) -> np.ndarray:
+    """Every frame a started source plays until it is done, (frames, nq) [rad]."""
+    frames = []
+    while (frame := node.tick()) is not None:
+        frames.append(frame.positions)
+    assert node.done
+    return np.array(frames)
+
+
+def largest_step_bound(node: SourceNode, own: np.ndarray) -> float:
+    """[rad] the largest joint step a smooth repeat may take in one frame: the larger of the motion's own largest
+    step (`own`, one play of it) and the way back's, whose eased speed peaks at π/2 × its distance / its duration."""
+    motion, rate = node.motion, node.config.rate_hz
+    distance = float(np.max(np.abs(motion(motion.duration) - motion(0.0))))
+    back = np.pi / 2 * distance / node.back_s / rate if node.back_s else 0.0
+    return 1.01 * max(float(np.max(np.abs(np.diff(own, axis=0)))), back)
+
+
+def test_a_scenario_plays_its_length_once_and_ends() -> None:
+    """`play_s` = the motion's length: exactly length × rate frames, the last one the motion's end, then nothing
+    (done) until the next start, which plays it again."""
+    rate = 100.0
+    length = SourceNode(SourceConfig(scenario="tip_to_tip")).motion.duration
+    node = SourceNode(SourceConfig(scenario="tip_to_tip", rate_hz=rate, play_s=length))
+    frames = play(node)
+    assert len(frames) == round(length * rate) == 1400
+    assert np.allclose(frames[-1], node.motion(length - 1 / rate)) and node.repeats == pytest.approx(1.0)
+    assert node.tick() is None
+    node.on_control(Control(action=Control.START))
+    assert not node.done and len(play(node)) == 1400
+
+
+@pytest.mark.parametrize("scenario", ["sphere", "random", "tip_to_tip"])
+def test_a_repeated_scenario_goes_back_to_its_start_smoothly(scenario: str) -> None:
+    """Past its end a motion repeats; one that ends away from its start (the sphere closed, random anywhere) goes
+    back to it eased, so no frame steps further than the motion's own moves or the way back's peak speed allow
+    (today's repeat of the sphere jumped 1.3 rad in one frame)."""
+    rate = 100.0
+    once = SourceNode(SourceConfig(scenario=scenario, rate_hz=rate))
+    length = once.motion.duration
+    own = np.array([once.motion(k / rate) for k in range(round(length * rate) + 1)])
+    play_s = 2.5 * (length + once.back_s)
+    node = SourceNode(SourceConfig(scenario=scenario, rate_hz=rate, play_s=play_s))
+    frames = play(node)
+    assert len(frames) == round(play_s * rate)
+    assert node.repeats == pytest.approx(2.5)
+    assert node.back_s == (0.0 if scenario == "tip_to_tip" else 1.5)
+    steps = np.max(np.abs(np.diff(frames, axis=0)), axis=1)
+    assert steps.max() <= largest_step_bound(once, own), (steps.argmax(), steps.max())
+    cycle = round((length + node.back_s) * rate)
+    assert np.allclose(frames[cycle], frames[0])  # each repetition starts where the first did
+
+
+def test_the_way_back_starts_where_the_grasp_held_the_hand(primary) -> None:
+    """A finger stopped on the sphere stays until the motion's end, then the whole hand goes back to open from
+    where it is (no jump to the motion's closed pose), lets go of the object, and feedback waits for the next
+    closing."""
+    rate = 100.0
+    node = SourceNode(SourceConfig(scenario="sphere", rate_hz=rate, play_s=12.0))
+    for _ in range(100):
+        node.tick()
+    assert node.on_state(touching_state(HAND, {"index": ["sphere"]})) == ["index"]
+    frames = play(node)
+    idx = primary.finger_joint_index["index"]
+    closing = round(node.motion.duration * rate) - 100  # frames left of the first closing
+    assert np.allclose(frames[: closing - 1, idx], frames[0, idx])  # held until the end of the closing
+    steps = np.max(np.abs(np.diff(frames, axis=0)), axis=1)
+    own = np.array([node.motion(k / rate) for k in range(round(node.motion.duration * rate) + 1)])
+    assert steps.max() <= largest_step_bound(node, own)
+    assert not node.hold.held  # let go on the way back
+
+
 # --- lock-step ------------------------------------------------------------------------------------------------
 
 

@@ -36,6 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
     parser.add_argument("--once", action="store_true", help="play the motion once and hold its last pose")
     parser.add_argument(
+        "--play-seconds",
+        type=float,
+        default=float(env("HANDMAP_PLAY_SECONDS") or 0) or None,
+        metavar="S",
+        help="after a start, play this long, then publish nothing more (the `scenario_done` counter says so); past "
+        "the motion's end it repeats, through a smooth way back to its start [env HANDMAP_PLAY_SECONDS; until "
+        "stopped]",
+    )
+    parser.add_argument(
         "--paused",
         action="store_true",
         default=env("HANDMAP_PAUSED", "") not in ("", "0"),

@@ -19,7 +19,9 @@ from shared.wire.recording.reader import iter_recorded
 
 
 def config_from(args: argparse.Namespace) -> SourceConfig:
-    return SourceConfig(args.hand, args.scenario, args.rate, args.noise, args.seed, args.once, args.paused)
+    return SourceConfig(
+        args.hand, args.scenario, args.rate, args.noise, args.seed, args.once, args.paused, args.play_seconds
+    )
 
 
 def replay(ctx: ServiceContext, args: argparse.Namespace, outlet: PHOut) -> None:
@@ -75,6 +77,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
 
         return call
 
+    ctx.counters["scenario_done"] = lambda: int(node.done)
     ctx.subscribe(ctx.keys.control, Control, locked(node.on_control), "control")
     ctx.subscribe(ctx.keys.all_th("state"), HandState, locked(node.on_state), "state")
     ctx.ready()

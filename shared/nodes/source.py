@@ -13,7 +13,7 @@ from shared.core.errors import HandmapError, MessageError, ParameterError
 from shared.core.pacing import StampRate
 from shared.models.hands import HandConfig, HandKinematics, load_hand
 from shared.models.hands.kinematics import LinkPoses
-from shared.models.human.motions import MOTIONS, Motion, make_motion
+from shared.models.human.motions import MOTIONS, Motion, make_motion, return_s, times_played, way_back
 from shared.nodes.base import Rejections
 from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
 from shared.wire.messages import Control, HandJoints, HandState
@@ -26,8 +26,10 @@ PH_FRAME = "ph"  # the primary hand's TF frames: ph/<link> under ph, as a target
 @dataclass(frozen=True)
 class SourceConfig:
     """hand: the primary hand; rate_hz [Hz]: frames a second (one a tick); noise_rad [rad]: std of the Gaussian
-    sensor noise added to each joint; once: play the motion once and hold its last pose (else periodic motions
-    repeat); paused: publish nothing until a START control message."""
+    sensor noise added to each joint; once: play the motion once and hold its last pose (else it repeats, through
+    a smooth way back to its start when it ends elsewhere: `motions.return_s`); paused: publish nothing until a
+    START control message; play_s [s]: how long to play after a start, then publish nothing more and say so
+    (`SourceNode.done`): exactly round(play_s × rate_hz) frames (None: until stopped)."""
 
     hand: str = "paradigmatic"
     scenario: str = "tip_to_tip"
@@ -36,10 +38,13 @@ class SourceConfig:
     seed: int = 0
     once: bool = False
     paused: bool = False
+    play_s: float | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= MAX_RATE_HZ:
             raise ParameterError(f"--rate {self.rate_hz:g}: expected 0 < rate ≤ {MAX_RATE_HZ:g} Hz")
+        if self.play_s is not None and not self.play_s > 0:
+            raise ParameterError(f"--play-seconds {self.play_s:g}: expected a positive duration [s]")
         if self.scenario not in MOTIONS:
             raise ParameterError(f"unknown scenario {self.scenario!r}: known scenarios are {', '.join(MOTIONS)}")
         if not self.noise_rad >= 0:
@@ -66,11 +71,26 @@ class SourceNode:
         self.running = not config.paused
         self._fixed_motion = motion is not None
         self.motion = motion or make_motion(config.scenario, self.hand)
+        self.back_s = return_s(self.motion)  # [s] the motion's way back to its start when it repeats
         self.hold = self._hold_for(config.scenario)
         self._rng = np.random.default_rng(config.seed)
         self._ticks = 0  # running ticks since the motion (re)started
         self._last_q: np.ndarray | None = None
+        self._return_from: np.ndarray | None = None  # on the way back to the start: where it began [rad]
         self._targets: dict[str, HandConfig | None] = {}
+        self.done = False  # played for `play_s` since the last start: nothing more until the next
+
+    @property
+    def frames_to_play(self) -> int | None:
+        """The frames a start plays, `play_s` × rate (None: until stopped)."""
+        p = self.config.play_s
+        return None if p is None else round(p * self.config.rate_hz)
+
+    @property
+    def repeats(self) -> float:
+        """How many times the motion has been played since the last start, way back included [-]: 1.0 is once
+        to its end."""
+        return times_played(self.motion, self._ticks / self.config.rate_hz)
 
     def _hold_for(self, scenario: str) -> GraspHold | None:
         rule = GRASP_RULES.get(scenario)
@@ -84,15 +104,17 @@ class SourceNode:
             self.scenario = msg.scenario or self.scenario
             if not self._fixed_motion:
                 self.motion = make_motion(self.scenario, self.hand)
+                self.back_s = return_s(self.motion)
             self.hold = self._hold_for(self.scenario)
-            self._ticks, self._last_q = 0, None
-            self.running = True
+            self._ticks, self._last_q, self._return_from = 0, None, None
+            self.running, self.done = True, False
         elif msg.action == Control.STOP:
             self.running = False
 
     def on_state(self, state: HandState) -> list[str]:
-        """Apply grasp feedback from a simulator's state; returns the PH fingers newly stopped."""
-        if self.hold is None or self._last_q is None:
+        """Apply grasp feedback from a simulator's state; returns the PH fingers newly stopped (none on the way
+        back to the start: the hand lets go of the object)."""
+        if self.hold is None or self._last_q is None or self._return_from is not None:
             return []
         target = self._target(state.hand)
         if target is None:
@@ -112,15 +134,36 @@ class SourceNode:
         return self._targets[hand]
 
     def tick(self) -> HandJoints | None:
-        if not self.running:
+        if not self.running or self.done:
+            return None
+        if (n := self.frames_to_play) is not None and self._ticks >= n:
+            self.done = True
+            self.log.info(
+                "played %s for %g s, %.2f times through its %g s: %d frames",
+                self.scenario,
+                n / self.config.rate_hz,
+                self.repeats,
+                self.motion.duration,
+                n,
+            )
             return None
         t = self._ticks / self.config.rate_hz
         self._ticks += 1
-        if not self.config.once and self.motion.duration > 0:
-            t %= self.motion.duration
-        q = self.motion(t)
-        if self.hold is not None:
-            q = self.hold.apply(q)
+        duration, back = self.motion.duration, self.back_s
+        if not self.config.once and duration > 0:
+            t %= duration + back
+        if self.config.once or t < duration or back == 0:
+            self._return_from = None
+            q = self.motion(t)
+            if self.hold is not None:
+                q = self.hold.apply(q)
+        else:
+            # The way back starts where the motion (or the grasp holding it) left the hand, which lets go.
+            if self._return_from is None:
+                self._return_from = self.motion(duration) if self._last_q is None else self._last_q
+                if self.hold is not None:
+                    self.hold.reset()
+            q = way_back(self._return_from, self.motion(0.0), (t - duration) / back)
         if self.config.noise_rad > 0:
             q = self.hand.clamp(q + self._rng.normal(0.0, self.config.noise_rad, q.shape))
         self._last_q = q

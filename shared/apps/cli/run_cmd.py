@@ -3,9 +3,12 @@
 The source starts paused and is started by a Control message once every service (recorder and metrics logger
 included) holds its liveliness token, so the recording and the figures cover the whole scenario.
 
-With `--input` (a person's hand keypoints instead of the glove emulator), a file or a video plays once, to its
-end (the source's status says when), unless `--seconds` says otherwise; a camera or `zenoh` input runs for
-`--seconds` (10 by default). The summary then has an `input` block (shared/nodes/figures/keypoint_input.py).
+A scenario plays once, to its end (its motion's length), unless `--seconds` says otherwise: longer repeats it,
+through a smooth way back to its start (shared/models/human/motions.py `return_s`); the source stops publishing
+after exactly that long and its status says so. With `--input` (a person's hand keypoints instead of the glove
+emulator), a file or a video plays once, to its end (the source's status says when), unless `--seconds` says
+otherwise; a camera or `zenoh` input runs for `--seconds` (10 by default). The summary then has an `input` block
+(shared/nodes/figures/keypoint_input.py); a scenario's run a `scenario` block (what was played).
 """
 
 from __future__ import annotations
@@ -56,7 +59,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
     p.add_argument(
-        "--seconds", type=float, help=f"scenario duration [s] [{DEFAULT_SECONDS:g}; a file or video input: to its end]"
+        "--seconds",
+        type=float,
+        help="how long to run [s]; longer than the scenario's motion repeats it, through a smooth way back to its "
+        f"start [a scenario: its motion, once; a file or video input: to its end; camera, zenoh: {DEFAULT_SECONDS:g}]",
     )
     p.add_argument("--out", type=Path, help="session folder [recordings/<UTC time>_<hand>_<scenario>]")
     p.add_argument("--json", action="store_true", help="print the summary JSON instead of the readable summary")
@@ -112,10 +118,12 @@ class Progress:
 
         self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)
 
-    def input_done(self) -> bool:
-        """Whether the keypoint source has played its input to the end (its `input_done` counter)."""
+    def played_to_end(self) -> bool:
+        """Whether the source has played what it was given to the end: a keypoint input (its `input_done`
+        counter), a scenario for its `--play-seconds` (`scenario_done`)."""
         status = self.status.get("source")
-        return status is not None and status.counters.get("input_done", 0) > 0
+        counters = status.counters if status is not None else {}
+        return counters.get("input_done", 0) > 0 or counters.get("scenario_done", 0) > 0
 
     def line(self, elapsed: float) -> str:
         return f"{min(elapsed, self.seconds):5.1f}/{self.seconds:g} s  {self.counts()}"
@@ -186,10 +194,14 @@ def run(args: argparse.Namespace) -> int:
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
     args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
-    until_done = spec is not None and spec.kind in ("file", "video") and args.seconds is None
+    until_done = spec is None or (spec.kind in ("file", "video") and args.seconds is None)
     what = args.scenario
     expected_s = args.seconds or DEFAULT_SECONDS
-    if spec is not None:
+    scenario = None
+    if spec is None:
+        scenario = scenario_played(args.scenario, args.seconds)
+        expected_s = scenario["played_s"]
+    else:
         from shared.models.human.input_sources import input_duration, input_rate
 
         args.rate = input_rate(spec, args.input_rate) or args.rate
@@ -207,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
     args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates})
+    if scenario is not None:
+        settings["HANDMAP_PLAY_SECONDS"] = repr(args.seconds)
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
@@ -216,10 +230,11 @@ def run(args: argparse.Namespace) -> int:
         with lock:
             log.write(f"{name:<18}| {line}\n")
 
-    source = f"{args.input} ({spec.kind})" if spec is not None else args.scenario
+    source = f"{args.input} ({spec.kind})" if spec is not None else describe_scenario(scenario)
+    to_the_end = " (to the end of the input)" if until_done and spec is not None else ""
     print(
         f"handmap run: {', '.join(args.hand)} / {args.mode} / {source} at {args.rate:g} Hz, "
-        f"{args.seconds:g} s{' (to the end of the input)' if until_done else ''} → {out}",
+        f"{args.seconds:g} s{to_the_end} → {out}",
         file=sys.stderr,
         flush=True,
     )
@@ -237,10 +252,11 @@ def run(args: argparse.Namespace) -> int:
             control.put(Control(action=Control.START, scenario=args.scenario))
             started = time.monotonic()
             if until_done:
-                # To the input's end, as the source's status says (a video may track slower than it plays); if it
-                # never says so (a source that died), give up well after the input's own duration.
+                # To the end, as the source's status says (a video may track slower than it plays, a loaded
+                # machine tick late); if it never says so (a source that died), give up well after the expected
+                # duration.
                 give_up = INPUT_GIVE_UP_FACTOR * args.seconds + INPUT_GIVE_UP_S
-                while not progress.input_done() and (elapsed := time.monotonic() - started) < give_up:
+                while not progress.played_to_end() and (elapsed := time.monotonic() - started) < give_up:
                     progress.show(elapsed)
                     time.sleep(0.2)
             else:
@@ -270,6 +286,8 @@ def run(args: argparse.Namespace) -> int:
     summary["files"]["summary"] = str(summary_path)
     summary["files"]["log"] = str(log_path)
     add_overload(summary, args, progress.status, cpu_start, cpu_end, stopped - started, out / "session.mcap")
+    if scenario is not None:
+        summary["scenario"] = scenario
     if args.json:
         print(json.dumps(summary))
     else:
@@ -298,6 +316,32 @@ def no_usable_frame(summary: dict, args: argparse.Namespace, spec) -> str | None
         f"no usable frame: of {block['frames']} keypoint frames from --input {args.input}, {block['no_hand']} "
         f"without a hand{f', rejected {rejected}' if rejected else ''}, none fitted"
     )
+
+
+def scenario_played(name: str, seconds: float | None) -> dict:
+    """What a scenario's run plays: the motion (`name`), its `length_s` [s], its way back `return_s` [s] when
+    it repeats, the `played_s` [s] (`seconds`, else its length: once) and how many `repeats` that is."""
+    from shared.models.hands import load_hand
+    from shared.models.human.motions import make_motion, return_s, times_played
+    from shared.nodes.source import SourceConfig
+
+    motion = make_motion(name, load_hand(SourceConfig.hand))  # (the glove emulator's primary hand)
+    played = seconds or motion.duration
+    return {
+        "name": name,
+        "length_s": motion.duration,
+        "return_s": return_s(motion),
+        "played_s": played,
+        "repeats": times_played(motion, played),
+    }
+
+
+def describe_scenario(scenario: dict) -> str:
+    """A scenario's run in words: "sphere (4 s, 1.5 s back to its start) 1.45 times"."""
+    back = f", {scenario['return_s']:g} s back to its start" if scenario["return_s"] else ""
+    times = scenario["repeats"]
+    how = "once" if abs(times - 1) < 1e-9 else f"{times:.2f} times" if times > 1 else f"{100 * times:.0f} % of it"
+    return f"{scenario['name']} ({scenario['length_s']:g} s{back}) {how}"
 
 
 def add_overload(
@@ -386,6 +430,8 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             cartesian = "none at k = 0" if c is None else f"{c:.3f}"
             print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>12}")
     print_tip_gaps(summary["mapping"])
+    if "scenario" in summary:
+        print(f"played: {describe_scenario(summary['scenario'])}, {summary['scenario']['played_s']:g} s")
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():

@@ -250,6 +250,31 @@ def smooth_random(hand: HandKinematics, seed: int = 0, duration: float = 20.0) -
 
 
 MOTIONS = ("tip_to_tip", "sphere", "cylinder", "open_close", "random")
+# [s] a repeated motion that ends away from its start goes back to it in this long, eased (zero speed at both
+# ends): as long as a tip-to-tip release, so the way back is no faster than the motions' own moves.
+RETURN_S = RELEASE
+SAME_POSE = 1e-9  # [rad] a motion whose end is within this of its start repeats without a way back
+
+
+def return_s(motion: Motion) -> float:
+    """[s] how long a repeated `motion` takes from its last pose back to its first: 0 for one that ends where it
+    starts (tip to tip, cylinder, open/close), `RETURN_S` otherwise (the sphere ends closed, random anywhere)."""
+    if motion.duration <= 0:
+        return 0.0
+    apart = np.max(np.abs(motion(motion.duration) - motion(0.0)))
+    return 0.0 if apart <= SAME_POSE else RETURN_S
+
+
+def times_played(motion: Motion, played_s: float) -> float:
+    """How many times `played_s` [s] of a repeating `motion` goes through it, way back included [-]."""
+    cycle = motion.duration + return_s(motion)
+    return played_s / cycle if cycle > 0 else 0.0
+
+
+def way_back(q_from: np.ndarray, q_start: np.ndarray, x: float) -> np.ndarray:
+    """The pose at fraction `x` [0, 1] of the way from `q_from` (where the motion, or its grasp, ended) back to its
+    start `q_start`, eased: no jump and no sudden speed where a repetition joins the next [rad]."""
+    return q_from + ease(x) * (q_start - q_from)
 
 
 def make_motion(name: str, hand: HandKinematics) -> Motion:
