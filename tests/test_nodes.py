@@ -10,7 +10,8 @@ import pytest
 from shared.core.errors import ParameterError
 from shared.models.hands import load_hand
 from shared.models.human.motions import open_pose
-from shared.nodes.grasp import GRASP_RULES, GraspHold, GraspRule, object_touches
+from shared.nodes.figures.contacts import object_touches
+from shared.nodes.grasp import GRASP_RULES, GraspHold, GraspRule
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import BACKLOG_AGE_NS, STALE_REPEAT_NS, MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode
@@ -372,7 +373,7 @@ def test_a_repeated_scenario_goes_back_to_its_start_smoothly(scenario: str) -> N
     once = SourceNode(SourceConfig(scenario=scenario, rate_hz=rate))
     length = once.motion.duration
     own = np.array([once.motion(k / rate) for k in range(round(length * rate) + 1)])
-    play_s = 2.5 * (length + once.back_s)
+    play_s = length + 1.5 * (length + once.back_s)  # once, then one and a half more, each with its way back
     node = SourceNode(SourceConfig(scenario=scenario, rate_hz=rate, play_s=play_s))
     frames = play(node)
     assert len(frames) == round(play_s * rate)
@@ -484,3 +485,28 @@ def test_a_frame_waiting_behind_a_newer_one_is_outdated_after_two_frame_periods(
     fresh = MapperNode(MapperConfig("allegro", overrides={"mode": "joint"}))  # no period measured yet
     assert not fresh.outdated(waiting, stamp + BACKLOG_AGE_NS)
     assert fresh.outdated(waiting, stamp + BACKLOG_AGE_NS + 1)
+
+
+def test_object_contacts_say_which_fingers_touched_and_together() -> None:
+    """The `object_contacts` block from simulator states: per finger the states on the object and the first one's
+    time, and the most fingers on it in one state; fingers touching each other are no object."""
+    from shared.nodes.figures.contacts import ObjectContacts
+
+    contacts = ObjectContacts(load_hand)
+    for t, fingers in [
+        (10.0, {"index": ["thumb"], "thumb": ["index"]}),
+        (10.5, {"index": ["sphere"]}),
+        (11.0, {"index": ["sphere"], "thumb": ["sphere"], "middle": ["sphere"]}),
+        (11.5, {"thumb": ["sphere"]}),
+    ]:
+        state = touching_state(HAND, fingers)
+        state.sim_time_s = t
+        contacts.add(state)
+    figures = contacts.figures()[HAND]
+    assert figures["states"] == 4
+    assert figures["fingers"] == {
+        "thumb": {"states": 2, "first_s": 1.0},
+        "index": {"states": 2, "first_s": 0.5},
+        "middle": {"states": 1, "first_s": 1.0},
+    }
+    assert figures["most_at_once"] == ["thumb", "index", "middle"]

@@ -19,14 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.models.hands import HandConfig, HandKinematics
-from shared.wire.messages import HandState
-
-
-def object_touches(state: HandState, target: HandConfig) -> set[str]:
-    """The TH fingers of `state` touching something other than a finger of their own hand (the object) [names]."""
-    fingers = set(target.finger_names)
-    return {f.finger for f in state.fingers if f.finger in fingers and any(t not in fingers for t in f.touching)}
+from shared.models.hands import HandKinematics
 
 
 class GraspRule(NamedTuple):

@@ -15,7 +15,8 @@ from shared.models.hands import HandConfig, HandKinematics, load_hand
 from shared.models.hands.kinematics import LinkPoses
 from shared.models.human.motions import MOTIONS, Motion, make_motion, return_s, times_played, way_back
 from shared.nodes.base import Rejections
-from shared.nodes.grasp import GRASP_RULES, GraspHold, object_touches
+from shared.nodes.figures.contacts import object_touches
+from shared.nodes.grasp import GRASP_RULES, GraspHold
 from shared.wire.messages import Control, HandJoints, HandState
 from shared.wire.messages.transforms import TF_RATE_HZ, HandTransforms
 

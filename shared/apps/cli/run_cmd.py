@@ -288,6 +288,8 @@ def run(args: argparse.Namespace) -> int:
     add_overload(summary, args, progress.status, cpu_start, cpu_end, stopped - started, out / "session.mcap")
     if scenario is not None:
         summary["scenario"] = scenario
+        if (grasp := grasp_figures(summary, args)) is not None:
+            summary["grasp"] = grasp
     if args.json:
         print(json.dumps(summary))
     else:
@@ -334,6 +336,41 @@ def scenario_played(name: str, seconds: float | None) -> dict:
         "played_s": played,
         "repeats": times_played(motion, played),
     }
+
+
+def grasp_figures(summary: dict, args: argparse.Namespace) -> dict | None:
+    """Per hand, whether the scenario's object was grasped (`grasped`: every finger the grasp needs — the sphere
+    all, the cylinder the thumb and the index, as the glove emulator's grasp rule stops them — on the object in one
+    simulator state), with `at_once` (the most fingers on it in one state), `touched` (every finger that touched
+    it) and `never` (those that did not); None for a scenario without an object."""
+    from shared.models.hands.registry import load_config
+    from shared.nodes.grasp import GRASP_RULES
+
+    rule = GRASP_RULES.get(args.scenario)
+    if rule is None:
+        return None
+    out = {}
+    for hand in args.hand:
+        config = load_config(hand)
+        contacts = summary.get("object_contacts", {}).get(config.name, {"fingers": {}, "most_at_once": []})
+        needed = rule.stopping or config.finger_names
+        out[config.name] = {
+            "grasped": all(f in contacts["most_at_once"] for f in needed),
+            "needs": list(needed),
+            "at_once": contacts["most_at_once"],
+            "touched": list(contacts["fingers"]),
+            "never": [f for f in config.finger_names if f not in contacts["fingers"]],
+        }
+    return out
+
+
+def print_grasp(scenario: str, grasp: dict) -> None:
+    """A line per hand: grasped or not, which fingers touched the object and when first."""
+    for hand, g in grasp.items():
+        together = ", ".join(g["at_once"]) or "none"
+        verdict = "grasped" if g["grasped"] else f"no grasp (it needs {', '.join(g['needs'])} on it at once)"
+        never = f"; never touched it: {', '.join(g['never'])}" if g["never"] else ""
+        print(f"grasp of the {scenario}: {hand} {verdict}; on it at once: {together}{never}")
 
 
 def describe_scenario(scenario: dict) -> str:
@@ -432,6 +469,8 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
     print_tip_gaps(summary["mapping"])
     if "scenario" in summary:
         print(f"played: {describe_scenario(summary['scenario'])}, {summary['scenario']['played_s']:g} s")
+    if "grasp" in summary:
+        print_grasp(summary["scenario"]["name"], summary["grasp"])
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():

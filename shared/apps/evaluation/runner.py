@@ -22,7 +22,7 @@ from shared.algorithms.simulation.scenarios import GraspObject, grasp_object, ro
 from shared.core.errors import HandmapError, ParameterError
 from shared.models.hands import HandKinematics, load_hand
 from shared.models.human.motions import APPROACH, HOLD, OPPOSING, RELEASE, Motion, closing, rod_pinch, tip_to_tip
-from shared.nodes.grasp import object_touches
+from shared.nodes.figures.contacts import object_touches
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
 from shared.nodes.sim import SimConfig, SimNode

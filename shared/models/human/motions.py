@@ -266,9 +266,13 @@ def return_s(motion: Motion) -> float:
 
 
 def times_played(motion: Motion, played_s: float) -> float:
-    """How many times `played_s` [s] of a repeating `motion` goes through it, way back included [-]."""
-    cycle = motion.duration + return_s(motion)
-    return played_s / cycle if cycle > 0 else 0.0
+    """How many times `played_s` [s] of a repeating `motion` goes through it [-]: 1.0 at its end; each way back
+    counts towards the repetition it leads to."""
+    if motion.duration <= 0:
+        return 0.0
+    if played_s <= motion.duration:
+        return played_s / motion.duration
+    return 1.0 + (played_s - motion.duration) / (motion.duration + return_s(motion))
 
 
 def way_back(q_from: np.ndarray, q_start: np.ndarray, x: float) -> np.ndarray:

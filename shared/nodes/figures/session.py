@@ -20,6 +20,7 @@ from google.protobuf.message import Message
 from shared.algorithms.figures.quality import Quality, QualityMeans
 from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.models.hands import HandKinematics, load_hand
+from shared.nodes.figures.contacts import ObjectContacts
 from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.pinch import TouchGaps
 from shared.wire.messages import (
@@ -115,6 +116,7 @@ class SessionMetrics:
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
+        self.contacts = ObjectContacts(self.load_hand)  # the `object_contacts` block: what the hands grasp
         # What each message type adds beyond its stream's figures (`add_batch`).
         # (Each taker takes its own type's messages: `Any` stands for "the key's type".)
         self._takers: dict[type, Callable[[Any], None]] = {
@@ -171,6 +173,7 @@ class SessionMetrics:
     def _take_state(self, state: HandState) -> None:
         self._receipts(state)
         self.input.add(state)
+        self.contacts.add(state)
 
     def _take_info(self, info: MappingInfo) -> None:
         if self._unscored(info):
@@ -273,6 +276,7 @@ class SessionMetrics:
                 if self.status.incarnations(service) > 1
             },
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
+            "object_contacts": self.contacts.figures(),
             "files": files or {},
         }
         keypoints = self.streams.get("ph/keypoints")
