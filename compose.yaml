@@ -23,7 +23,8 @@
 # (or mount a folder of hands and set HANDMAP_HANDS_PATH to it), in both services.
 # Settings: HANDMAP_SESSION, HANDMAP_SCENARIO (tip_to_tip, sphere, cylinder, open_close, random),
 # HANDMAP_RATE (source frames/s), HANDMAP_PLAY_SECONDS (play the scenario this long, then stop; empty: until
-# stopped), HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
+# stopped), HANDMAP_REQUESTED_RATE (the rate the metrics judge the PH stream by, 0: none; else HANDMAP_RATE),
+# HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
 # HANDMAP_HAND_RATES (hands mapped below the source's rate, e.g. dlr_hit2=250,ubhand4=250);
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
 # HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
@@ -125,6 +126,7 @@ services:
       <<: *peer-env
       HANDMAP_OUT_DIR: ${HANDMAP_OUT_DIR:-}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
+      HANDMAP_REQUESTED_RATE: ${HANDMAP_REQUESTED_RATE:-}
       HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
       HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
       HANDMAP_MODE: ${HANDMAP_MODE:-workspace}

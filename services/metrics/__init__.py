@@ -28,8 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--requested-rate",
         type=float,
-        default=float(env("HANDMAP_RATE") or 0) or None,
-        help="the source's requested rate [Hz], to judge the achieved one [env HANDMAP_RATE]",
+        default=float(env("HANDMAP_REQUESTED_RATE") or env("HANDMAP_RATE") or 0) or None,
+        help="the source's requested rate [Hz], to judge the achieved one; 0: none (an input whose tracker sets "
+        "the rate: camera, zenoh) [env HANDMAP_REQUESTED_RATE, else HANDMAP_RATE]",
     )
     parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand")
     add_mode_argument(parser, "the graph's mapping: where the cylinder's rod is shown")

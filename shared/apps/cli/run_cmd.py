@@ -19,6 +19,7 @@ import os
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -41,6 +42,8 @@ DRAIN_S = 0.5  # after STOP: let the last frames reach the simulator, recorder a
 STATUS_ROUND_S = 1.5  # [s] at most, after the drain: a status round of the publishers (statuses are 1 Hz)
 DEFAULT_SECONDS = 10.0
 INPUT_GIVE_UP_FACTOR, INPUT_GIVE_UP_S = 4.0, 60.0  # [-], [s]: a played input that never reports its end
+PROGRESS_EVERY_S = 5.0  # [s] between progress lines into a file or a pipe (a terminal's one line updates in place)
+RATE_STATUSES = 4  # the source's statuses (1 Hz) the progress line's frame rate is taken over
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -79,10 +82,12 @@ def _run_meta(args: argparse.Namespace) -> dict:
         "hands": args.hand,
         "hand_rates_hz": dict(args.hand_rates),
         "mode": args.mode,
-        "scenario": args.scenario,
-        "rate_hz": args.rate,
+        "scenario": None if args.input else args.scenario,  # a keypoint session plays no scenario
+        "source": args.source_label,  # what drove the PH: the scenario, or the input (`InputSpec.label`)
+        "rate_hz": args.rate,  # None: the tracker's (camera, zenoh)
         "seconds": args.seconds,
-        "input": args.input and {"input": args.input, "side": args.input_side or "right", "filter": args.filter},
+        "input": args.input
+        and {"input": args.input, "kind": args.input_kind, "side": args.input_side or "right", "filter": args.filter},
         "parameters": {
             h: resolve_parameters(load_hand(h).config.mapping, {"mode": args.mode}).as_dict() for h in args.hand
         },
@@ -92,10 +97,14 @@ def _run_meta(args: argparse.Namespace) -> dict:
 
 
 class Progress:
-    """One line of progress from the services' status messages: time, frames, commands, written, rejected."""
+    """The run's progress from the services' status messages, in one line: time, PH frames and their rate,
+    messages recorded, inputs rejected, time left. On a terminal the line updates in place; into a file or a
+    pipe, a line every `PROGRESS_EVERY_S`. (The statuses come once a second per service, each at its own time:
+    a line per status would repeat the others' counts.)"""
 
-    def __init__(self, graph, seconds: float, quiet: bool, outside_input: str | None = None):
-        """`outside_input`: the key an outside tracker publishes on (`--input zenoh`): said when it stays silent."""
+    def __init__(self, graph, seconds: float, quiet: bool, outside_input: str | None = None, tty: bool | None = None):
+        """`outside_input`: the key an outside tracker publishes on (`--input zenoh`): said when it stays silent.
+        `graph` None: statuses are given to `add` (tests)."""
         from shared.models.human.input_sources import QuietWatch
         from shared.wire.messages import ServiceStatus, decode
         from shared.wire.messages.status import ServiceStatuses
@@ -103,20 +112,27 @@ class Progress:
         self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.received: dict[str, float] = {}  # service -> when its last status arrived (monotonic)
         self.seconds, self.quiet = seconds, quiet
-        self.tty = sys.stderr.isatty()
-        self._last_counts = ""
+        self.tty = sys.stderr.isatty() if tty is None else tty
         self.outside_input = outside_input
         self.silence = QuietWatch(time.monotonic())
+        self._frames: deque[tuple[float, int]] = deque(maxlen=RATE_STATUSES)  # (received, frames) of the source
+        self._next_line_s = PROGRESS_EVERY_S
 
         def on_status(sample) -> None:
             try:
                 msg = decode(sample.payload.to_bytes(), ServiceStatus)
             except HandmapError:
                 return
-            self.status.add(msg)
-            self.received[msg.service] = time.monotonic()
+            self.add(msg, time.monotonic())
 
-        self.sub = graph.session.declare_subscriber(graph.keys.status_all, on_status)
+        self.sub = None if graph is None else graph.session.declare_subscriber(graph.keys.status_all, on_status)
+
+    def add(self, msg, now: float) -> None:
+        """One ServiceStatus, received at `now` [s, monotonic]."""
+        self.status.add(msg)
+        self.received[msg.service] = now
+        if msg.service == "source":
+            self._frames.append((now, int(self.status["source"].counters.get("frames_published", 0))))
 
     def played_to_end(self) -> bool:
         """Whether the source has played what it was given to the end: a keypoint input (its `input_done`
@@ -125,19 +141,27 @@ class Progress:
         counters = status.counters if status is not None else {}
         return counters.get("input_done", 0) > 0 or counters.get("scenario_done", 0) > 0
 
-    def line(self, elapsed: float) -> str:
-        return f"{min(elapsed, self.seconds):5.1f}/{self.seconds:g} s  {self.counts()}"
+    def frame_rate(self) -> float | None:
+        """[Hz] the PH frames' rate over the source's last few statuses; None before two of them."""
+        if len(self._frames) < 2:
+            return None
+        (t0, n0), (t1, n1) = self._frames[0], self._frames[-1]
+        return (n1 - n0) / (t1 - t0) if t1 > t0 else None
 
-    def counts(self) -> str:
-        frames = self.status.get("source")
-        recorder = self.status.get("recorder")
+    def line(self, elapsed: float) -> str:
+        source, recorder = self.status.get("source"), self.status.get("recorder")
+        frames = int(source.counters.get("frames_published", 0)) if source else 0
+        rate = self.frame_rate()
+        recorded = int(recorder.counters.get("messages_written", 0)) if recorder else 0
         rejected = sum(sum(s.rejected.values()) for s in self.status.values())
-        parts = []
-        if frames:
-            parts.append(f"{frames.counters.get('frames_published', 0)} frames")
-        if recorder:
-            parts.append(f"{recorder.counters.get('messages_written', 0)} recorded")
-        parts.append(f"{rejected} rejected")
+        left = self.seconds - elapsed
+        parts = [
+            f"{elapsed:5.1f} s",
+            f"{frames} frames" + (f" at {rate:.0f} Hz" if rate is not None else ""),
+            f"{recorded} recorded",
+            f"{rejected} rejected",
+            f"{left:.0f} s left" if left > 0 else "finishing",
+        ]
         return "  ".join(parts)
 
     def show(self, elapsed: float) -> None:
@@ -145,12 +169,9 @@ class Progress:
         if self.quiet:
             return
         if self.tty:
-            print("\r" + self.line(elapsed), end="", file=sys.stderr, flush=True)
-            return
-        # Into a file or a pipe: a line when the counts change (they change once a second, with the statuses).
-        counts = self.counts()
-        if counts != self._last_counts:
-            self._last_counts = counts
+            print("\r" + self.line(elapsed) + "\x1b[K", end="", file=sys.stderr, flush=True)
+        elif elapsed >= self._next_line_s:
+            self._next_line_s = (elapsed // PROGRESS_EVERY_S + 1) * PROGRESS_EVERY_S
             print(self.line(elapsed), file=sys.stderr, flush=True)
 
     def warn_if_silent(self) -> None:
@@ -173,7 +194,8 @@ class Progress:
             time.sleep(0.05)
 
     def close(self) -> None:
-        self.sub.undeclare()
+        if self.sub is not None:
+            self.sub.undeclare()
         if self.tty and not self.quiet:
             print(file=sys.stderr)
 
@@ -204,12 +226,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         from shared.models.human.input_sources import input_duration, input_rate
 
-        args.rate = input_rate(spec, args.input_rate) or args.rate
+        args.rate = input_rate(spec, args.input_rate)  # None: the tracker's (camera, zenoh), known only as it comes
         if until_done:
             expected_s = input_duration(spec, args.input_rate) or DEFAULT_SECONDS
         named = {"zenoh": "zenoh", "camera": spec.path.replace(":", "")}.get(spec.kind)
         what = f"input-{named or Path(spec.path).stem}"
     args.seconds = expected_s
+    args.source_label = args.scenario if spec is None else spec.label
+    args.input_kind = spec and spec.kind
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     names = "+".join(hand_id(load_config(h).name) for h in args.hand)
     out = (args.out or Path("recordings") / f"{stamp}_{names}_{what}").resolve()
@@ -221,6 +245,8 @@ def run(args: argparse.Namespace) -> int:
     settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates})
     if scenario is not None:
         settings["HANDMAP_PLAY_SECONDS"] = repr(args.seconds)
+    if args.rate is None:  # no rate to judge the PH stream by: the tracker sets it
+        settings["HANDMAP_REQUESTED_RATE"] = "0"
     (out / RUN_FILE).write_text(json.dumps(_run_meta(args)))  # the recorder keeps it in the MCAP's metadata
     log_path = out / "services.log"
     log = log_path.open("w")
@@ -230,11 +256,11 @@ def run(args: argparse.Namespace) -> int:
         with lock:
             log.write(f"{name:<18}| {line}\n")
 
-    source = f"{args.input} ({spec.kind})" if spec is not None else describe_scenario(scenario)
+    source = args.source_label if spec is not None else describe_scenario(scenario)
     to_the_end = " (to the end of the input)" if until_done and spec is not None else ""
+    at = f"{args.rate:g} Hz" if args.rate else "the tracker's rate"
     print(
-        f"handmap run: {', '.join(args.hand)} / {args.mode} / {source} at {args.rate:g} Hz, "
-        f"{args.seconds:g} s{to_the_end} → {out}",
+        f"handmap run: {', '.join(args.hand)} / {args.mode} / {source} at {at}, {args.seconds:g} s{to_the_end} → {out}",
         file=sys.stderr,
         flush=True,
     )
@@ -263,6 +289,8 @@ def run(args: argparse.Namespace) -> int:
                 while (elapsed := time.monotonic() - started) < args.seconds:
                     progress.show(elapsed)
                     time.sleep(min(0.5, max(0.0, args.seconds - elapsed)))
+            # Played to its end, or stopped at its time: the stream's last stale hold is then the session's end.
+            ended = progress.played_to_end() or not until_done
             control.put(Control(action=Control.STOP))
             stopped = time.monotonic()
             cpu_end = cpu_seconds(processes)
@@ -285,7 +313,7 @@ def run(args: argparse.Namespace) -> int:
     summary = json.loads(summary_path.read_text())
     summary["files"]["summary"] = str(summary_path)
     summary["files"]["log"] = str(log_path)
-    add_overload(summary, args, progress.status, cpu_start, cpu_end, stopped - started, out / "session.mcap")
+    add_overload(summary, args, progress.status, cpu_start, cpu_end, stopped - started, out / "session.mcap", ended)
     if scenario is not None:
         summary["scenario"] = scenario
         if (grasp := grasp_figures(summary, args)) is not None:
@@ -382,11 +410,23 @@ def describe_scenario(scenario: dict) -> str:
 
 
 def add_overload(
-    summary: dict, args, status: Mapping, cpu_start: dict, cpu_end: dict, seconds: float, mcap: Path
+    summary: dict,
+    args,
+    status: Mapping,
+    cpu_start: dict,
+    cpu_end: dict,
+    seconds: float,
+    mcap: Path,
+    ended: bool = False,
 ) -> None:
     """Into the summary: `overload` (shared/algorithms/figures/overload.py: streams below 95 % of their requested
     rate, the saturated process, CPU per process, superseded PH frames, stale holds, drops, late source ticks),
-    `overloaded` (the streams), and `published` vs `recorded` message counts per stream."""
+    `overloaded` (the streams), and `published` vs `recorded` message counts per stream.
+
+    `ended`: the session ended as it should (played to its end, or stopped at its time). Its PH frames then stop
+    for good, and each mapper holds its last command, marked stale, until it is stopped: that hold is the
+    session's end, not a fault, and goes to `stale_holds_at_end` instead of `stale_holds` (a hand whose command
+    stream ends with held repeats, `rates_hz[...]["ends_held"]`)."""
     from shared.algorithms.figures.overload import counters_by_hand, cpu_percent_between, overload_report
     from shared.apps.launch.compose import hand_id
     from shared.models.hands.registry import load_config
@@ -395,16 +435,23 @@ def add_overload(
     names = {hand_id(load_config(h).name): load_config(h).name for h in args.hand}
     by_hand = lambda counter: {names.get(k, k): v for k, v in counters_by_hand(status, counter).items()}  # noqa: E731
     source = status.get("source")
+    rates = summary["rates_hz"]
+    at_end = {
+        hand: 1
+        for hand, n in by_hand("stale_holds").items()
+        if ended and n > 0 and rates.get(f"th/{hand}/command", {}).get("ends_held")
+    }
     report = overload_report(
-        summary["rates_hz"],
+        rates,
         cpu_percent_between(cpu_start, cpu_end, seconds),
         superseded=by_hand("superseded_frames"),
-        stale_holds=by_hand("stale_holds"),
+        stale_holds={hand: n - at_end.get(hand, 0) for hand, n in by_hand("stale_holds").items()},
         drops=summary["drops_by_stream"],
         late_ticks=int(source.counters["late_ticks"]) if source and "late_ticks" in source.counters else None,
     )
     # Frames a hand's --hand-rate left unmapped: chosen, not lost, so beside the overload figures, not in them.
     report["decimated_frames"] = {h: n for h, n in by_hand("decimated_frames").items() if n}
+    report["stale_holds_at_end"] = at_end
     summary["overload"] = report
     summary["overloaded"] = report["overloaded"]
     published = {}
@@ -423,6 +470,30 @@ def add_overload(
     summary["recorded"] = {t.removeprefix(prefix): c["messages"] for t, c in sorted(channels.items())}
 
 
+# One line under each table of the readable summary: what its figures are, in which units (README: the summary).
+KEYS = {
+    "latency": "a command's way, from the simulators' receipts: source_to_mapper PH frame published → mapper got it; "
+    "mapper_compute the mapping; mapper_overhead the rest until the command left; mapper_to_sim command → "
+    "simulator; end_to_end PH frame (keypoint input: its capture) → simulator",
+    "streams": "messages a second [Hz]; achieved over fresh messages (held repeats left out); jitter: p99 of |period "
+    "− 1/requested| (no requested rate, '-': of the median period)",
+    "counts": "drops: messages missing from a publisher's sequence; rejected: inputs a service refused (by reason in "
+    "summary.json); superseded: PH frames a newer one replaced before they were mapped; stale holds: times no PH "
+    "frame came for 50 ms and the mapper held its last command (the session's own end not counted)",
+    "published": "published: the publisher's count in its last status; recorded: in session.mcap",
+    "quality": "k: a finger's blend, 0 joint mapping, 1 Cartesian. Joint error: how far the TH finger's joints leave "
+    "the joint map while it reaches its Cartesian target; Cartesian error: its thumb→tip vector against the PH's "
+    "(scaled) while it follows the joint map, over the open thumb–index gap. Each is what the other phase gives up: "
+    "large values are expected, not faults; n/a: the finger never had that k",
+    "tips": "while the PH thumb and finger tips touch (< 0.1 mm): how many mapped frames, and the TH's thumb–finger "
+    "tip distance of the command and of the simulation [mm] (0: the TH tips touch too)",
+}
+
+
+def print_key(name: str) -> None:
+    print(f"  key: {KEYS[name]}")
+
+
 def print_summary(summary: dict, args: argparse.Namespace) -> None:
     from shared.algorithms.figures.overload import warning_line
 
@@ -433,16 +504,22 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
     print("latency [µs]            p50      p99      max")
     for stage, v in lat.items():
         print(f"  {stage:<18} {v['p50']:8.0f} {v['p99']:8.0f} {v['max']:8.0f}")
-    print("streams                 requested  achieved  jitter p99 [µs]")
+    if lat:
+        print_key("latency")
+    print("streams [Hz]           requested  achieved  jitter p99 [µs]")
     for name, r in summary["rates_hz"].items():
         if name.startswith("status/"):
             continue
         req = f"{r['requested']:.0f}" if r["requested"] else "-"
         print(f"  {name:<22} {req:>9} {r['achieved']:9.1f}  {r['jitter_p99_us']:10.0f}")
+    print_key("streams")
     by_stream = ", ".join(f"{name} {n}" for name, n in summary["drops_by_stream"].items())
     print(f"drops {summary['drops']}{f' ({by_stream})' if by_stream else ''}   rejected {summary['rejected']}")
     frames = summary["rates_hz"].get("ph/joints", {}).get("messages", 0)
-    print(f"PH frames {frames}")
+    played = summary.get("scenario")
+    rate = summary["rates_hz"].get("ph/joints", {}).get("requested")
+    expected = f" ({played['played_s']:g} s at {rate:g} Hz)" if played and rate else ""
+    print(f"PH frames {frames}{expected}")
     if overload:
         hands = sorted(set(overload["superseded_frames"]) | set(overload["stale_holds"]))
         decimated = overload.get("decimated_frames", {})
@@ -452,20 +529,15 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             + (f", {decimated[h]} left to its --hand-rate" if decimated.get(h) else "")
             for h in hands
         )
+        late = overload["late_source_ticks"]
+        late_text = "" if late is None else f"; late source ticks {late}"  # (a keypoint source does not tick)
+        print(f"PH frames mapped per hand: {held or '-'}{late_text}")
         cpu = ", ".join(f"{n} {c:.0f} %" for n, c in overload["cpu_percent"].items())
-        print(f"PH frames mapped per hand: {held or '-'}; late source ticks {overload['late_source_ticks']}")
         print(f"CPU [% of a core]: {cpu}")
+    print_key("counts")
     if summary.get("published"):
-        recorded = summary.get("recorded", {})
-        counts = ", ".join(f"{s} {n}/{recorded.get(s, 0)}" for s, n in summary["published"].items())
-        print(f"published/recorded: {counts}")
-    print("mapping quality      joint error at k = 1 [rad]   Cartesian error at k = 0 [-, of the open thumb-index gap]")
-    for hand, fingers in summary["mapping"].items():
-        for finger, v in fingers.items():
-            j, c = v["joint_error_rad"], v["cartesian_error_norm"]
-            joint = "none at k = 1" if j is None else f"{j:.3f}"
-            cartesian = "none at k = 0" if c is None else f"{c:.3f}"
-            print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>12}")
+        print_published(summary)
+    print_quality(summary["mapping"])
     print_tip_gaps(summary["mapping"])
     if "scenario" in summary:
         print(f"played: {describe_scenario(summary['scenario'])}, {summary['scenario']['played_s']:g} s")
@@ -477,6 +549,39 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
         print(f"{name:>8}: {path}")
 
 
+def print_published(summary: dict) -> None:
+    """Published against recorded, per stream, with why a pair differs: a publisher's status (once a second)
+    comes before its last messages, and a mapper repeats its held command until it is stopped."""
+    recorded, rates = summary.get("recorded", {}), summary["rates_hz"]
+    counts, notes = [], []
+    for stream, n in summary["published"].items():
+        got = recorded.get(stream, 0)
+        counts.append(f"{stream} {n}/{got}")
+        if got > n:
+            held = " (held repeats of the last command)" if rates.get(stream, {}).get("held") else ""
+            notes.append(f"{stream}: {got - n} sent after its publisher's last status{held}")
+        elif got < n:
+            why = "latest-value: a newer one replaced it" if stream.endswith("/command") else "lost"
+            notes.append(f"{stream}: {n - got} not recorded ({why})")
+    print(f"published/recorded: {', '.join(counts)}")
+    print_key("published")
+    for note in notes:
+        print(f"    {note}")
+
+
+def print_quality(mapping: dict) -> None:
+    """Per hand and finger, the mean joint error at k = 1 and Cartesian error at k = 0 (`Quality`)."""
+    print("mapping quality      joint error at k = 1 [rad]   Cartesian error at k = 0 [-]")
+    for hand, fingers in mapping.items():
+        for finger, v in fingers.items():
+            j, c = v["joint_error_rad"], v["cartesian_error_norm"]
+            joint = "n/a" if j is None else f"{j:.3f}"
+            cartesian = "n/a" if c is None else f"{c:.3f}"
+            print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>26}")
+    if mapping:
+        print_key("quality")
+
+
 def print_tip_gaps(mapping: dict) -> None:
     """The TH thumb–finger tip distances while the PH tips touch, commanded and simulated, per hand and finger."""
 
@@ -486,11 +591,12 @@ def print_tip_gaps(mapping: dict) -> None:
     rows = [(h, f, v) for h, fingers in mapping.items() for f, v in fingers.items() if v.get("ph_touch_frames")]
     if not rows:
         return
-    print("tip to tip [mm]      PH touching  command min/mean  sim min/mean/max   (TH thumb-finger tip distance)")
+    print("tip to tip           PH touching [frames]  TH command min/mean [mm]  TH sim min/mean/max [mm]")
     for hand, finger, v in rows:
         command = f"{num(v['gap_command_mm_min'])}/{num(v['gap_command_mm_mean'])}"
         sim = f"{num(v['gap_sim_mm_min'])}/{num(v['gap_sim_mm_mean'])}/{num(v['gap_sim_mm_max'])}"
-        print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>11}  {command:>16}  {sim:>16}")
+        print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>20}  {command:>24}  {sim:>24}")
+    print_key("tips")
 
 
 def print_input(block: dict) -> None:
@@ -502,7 +608,8 @@ def print_input(block: dict) -> None:
     fit, res = block["fit_us"], block["residual_mm"]
     rejected = ", ".join(f"{k} {n}" for k, n in sorted(block["rejected"].items())) or "none"
     print(
-        f"input {block['kind']}: {block['frames']} frames at {block['rate_hz']:.1f} Hz, {block['fitted']} fitted, "
+        f"input {block['kind'] or '(no frame fitted)'}: {block['frames']} frames at {block['rate_hz']:.1f} Hz, "
+        f"{block['fitted']} fitted, "
         f"{block['no_hand']} without a hand, rejected {rejected}"
     )
     print(

@@ -103,6 +103,19 @@ def _session_file(folder: Path) -> Path:
     return path
 
 
+def session_source(run: dict) -> str | None:
+    """What drove a session's PH: its keypoint input ("input video clip.mp4", as `handmap run` labels it), else its
+    scenario. Sessions recorded before the label existed: from their `input` settings."""
+    if run.get("source"):
+        return run["source"]
+    given = (run.get("input") or {}).get("input")
+    if not given:
+        return run.get("scenario")
+    from shared.models.human.input_sources import parse_input
+
+    return parse_input(given).label
+
+
 def _describe(folder: Path) -> dict:
     from shared.wire.recording.reader import run_metadata, session_info
     from shared.wire.transport.keys import th_stream
@@ -115,6 +128,7 @@ def _describe(folder: Path) -> dict:
         "folder": str(path.parent),
         "hands": hands,
         "scenario": run.get("scenario"),
+        "source": session_source(run),
         "mode": run.get("mode"),
         **info.as_dict(),
     }
@@ -131,7 +145,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     for folder in sorted(p for p in args.folder.iterdir() if (p / "session.mcap").is_file()):
         try:
             d = _describe(folder)
-            rows.append({k: d[k] for k in ("folder", "hands", "scenario", "duration_s", "messages")})
+            rows.append({k: d[k] for k in ("folder", "hands", "scenario", "source", "duration_s", "messages")})
         except HandmapError as exc:
             rows.append({"folder": str(folder), "error": str(exc)})
     if args.json:
@@ -142,7 +156,7 @@ def cmd_list(args: argparse.Namespace) -> int:
             print(f"{r['folder']}: {r['error']}")
         else:
             hands = ",".join(r["hands"])
-            print(f"{r['folder']}  {hands}  {r['scenario'] or '-'}  {r['duration_s']:.1f} s  {r['messages']} messages")
+            print(f"{r['folder']}  {hands}  {r['source'] or '-'}  {r['duration_s']:.1f} s  {r['messages']} messages")
     return 0
 
 
@@ -151,7 +165,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(d))
         return 0
-    print(f"{d['folder']}: hands {', '.join(d['hands'])}; scenario {d['scenario']}; mode {d['mode']}")
+    driven = f"scenario {d['scenario']}" if d["scenario"] == d["source"] else d["source"]
+    print(f"{d['folder']}: hands {', '.join(d['hands'])}; {driven}; mode {d['mode']}")
     print(f"  {d['duration_s']:.2f} s, {d['messages']} messages")
     for topic, c in sorted(d["channels"].items()):
         print(f"  {topic:<48} {c['schema']:<26} {c['messages']:>8}")

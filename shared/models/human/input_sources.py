@@ -42,6 +42,14 @@ class InputSpec(NamedTuple):
     def filtered_by_default(self) -> bool:
         return self.kind in FILTERED_BY_DEFAULT
 
+    @property
+    def label(self) -> str:
+        """What drove a keypoint session, for its run.json and `sessions list`: "input video clip.mp4", "input
+        file keypoints.npz", "input camera:0", "input zenoh"."""
+        if self.kind in ("file", "video"):
+            return f"input {self.kind} {Path(self.path).name}"
+        return f"input {self.path or self.kind}"
+
 
 class Frame(NamedTuple):
     t: float  # [s] from the input's start (file time, video position, camera time since open)

@@ -53,11 +53,14 @@ class StreamStats:
         self.first_ns = self.last_ns = 0
         self.gaps = 0
         self.count = 0
+        self.ends_held = False  # the newest message (by sequence) repeats a held value: the stream ended stale
 
     def add(self, publisher: str, seq: int, stamp_ns: int, held: bool = False) -> None:
         last = self.last_seq.get(publisher)
         if last is not None and seq > last + 1:
             self.gaps += seq - last - 1
+        if last is None or seq > last:
+            self.ends_held = held
         self.last_seq[publisher] = seq
         if held:
             self.held += 1
@@ -252,6 +255,7 @@ class SessionMetrics:
                 "jitter_p99_us": st.jitter_p99_us(requested),
                 "messages": st.count,
                 "held": st.held,
+                "ends_held": st.ends_held,
             }
         drops_by_stream = {name: st.gaps for name, st in sorted(self.streams.items()) if st.gaps}
         rejected: dict[str, int] = defaultdict(int)
