@@ -256,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
         with lock:
             log.write(f"{name:<18}| {line}\n")
 
-    source = args.source_label if spec is not None else describe_scenario(scenario)
+    source = describe_scenario(scenario) if scenario is not None else args.source_label
     to_the_end = " (to the end of the input)" if until_done and spec is not None else ""
     at = f"{args.rate:g} Hz" if args.rate else "the tracker's rate"
     print(
