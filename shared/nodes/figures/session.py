@@ -20,6 +20,7 @@ from google.protobuf.message import Message
 from shared.algorithms.figures.quality import Quality, QualityMeans
 from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.models.hands import HandKinematics, load_hand
+from shared.nodes.figures.contacts import ObjectContacts
 from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.pinch import TouchGaps
 from shared.wire.messages import (
@@ -52,11 +53,14 @@ class StreamStats:
         self.first_ns = self.last_ns = 0
         self.gaps = 0
         self.count = 0
+        self.ends_held = False  # the newest message (by sequence) repeats a held value: the stream ended stale
 
     def add(self, publisher: str, seq: int, stamp_ns: int, held: bool = False) -> None:
         last = self.last_seq.get(publisher)
         if last is not None and seq > last + 1:
             self.gaps += seq - last - 1
+        if last is None or seq > last:
+            self.ends_held = held
         self.last_seq[publisher] = seq
         if held:
             self.held += 1
@@ -115,6 +119,7 @@ class SessionMetrics:
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
+        self.contacts = ObjectContacts(self.load_hand)  # the `object_contacts` block: what the hands grasp
         # What each message type adds beyond its stream's figures (`add_batch`).
         # (Each taker takes its own type's messages: `Any` stands for "the key's type".)
         self._takers: dict[type, Callable[[Any], None]] = {
@@ -171,6 +176,7 @@ class SessionMetrics:
     def _take_state(self, state: HandState) -> None:
         self._receipts(state)
         self.input.add(state)
+        self.contacts.add(state)
 
     def _take_info(self, info: MappingInfo) -> None:
         if self._unscored(info):
@@ -249,6 +255,7 @@ class SessionMetrics:
                 "jitter_p99_us": st.jitter_p99_us(requested),
                 "messages": st.count,
                 "held": st.held,
+                "ends_held": st.ends_held,
             }
         drops_by_stream = {name: st.gaps for name, st in sorted(self.streams.items()) if st.gaps}
         rejected: dict[str, int] = defaultdict(int)
@@ -273,6 +280,7 @@ class SessionMetrics:
                 if self.status.incarnations(service) > 1
             },
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
+            "object_contacts": self.contacts.figures(),
             "files": files or {},
         }
         keypoints = self.streams.get("ph/keypoints")
