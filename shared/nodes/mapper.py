@@ -95,6 +95,7 @@ class MapperNode:
         self._last: tuple[HandJoints, JointCommand, MappingResult] | None = None
         self.last_frame_ns: int | None = None
         self.stale = False
+        self.session_stopped = False  # a STOP came: frames that stop are the session's end
         self.stale_holds = 0  # times the input went stale
         self.other_publishers = 0  # publishers of PH frames that appeared beside the first
         self._last_repeat_ns = 0
@@ -130,9 +131,12 @@ class MapperNode:
                 yield Envelope(self._mapping_stream, self.mapping_info())
 
     def on_control(self, msg: Control) -> None:
-        """Parameters change before the next frame (never during one)."""
+        """Parameters change before the next frame (never during one). After a STOP the frames' end is the
+        session's, not a fault: the hold that follows is logged as such; a START makes them a fault again."""
         if msg.action == Control.SET_PARAMETERS and msg.hand in ("", self.hand.name):
             self._pending = msg
+        elif msg.action in (Control.STOP, Control.START):
+            self.session_stopped = msg.action == Control.STOP
 
     def _apply(self, msg: Control) -> None:
         overrides = dict(self.overrides)
@@ -260,7 +264,10 @@ class MapperNode:
         if not self.stale:
             self.stale, self._last_repeat_ns = True, now_ns - STALE_REPEAT_NS
             self.stale_holds += 1
-            self.log.warning("no PH frame for %.0f ms: holding the last command", self.config.stale_after_ns / 1e6)
+            if self.session_stopped:
+                self.log.info("the session stopped: holding the last command")
+            else:
+                self.log.warning("no PH frame for %.0f ms: holding the last command", self.config.stale_after_ns / 1e6)
         if now_ns - self._last_repeat_ns < STALE_REPEAT_NS:
             return None
         self._last_repeat_ns = now_ns

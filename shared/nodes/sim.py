@@ -191,6 +191,7 @@ class SimNode:
         self.phase_lock = None if lead is None else PhaseLock(lead, self.schedule.period_ns // 20)
         self.steps = 0
         self.was_stale = False
+        self.session_stopped = False  # a STOP came: commands that stop are the session's end, not a fault
         self._receipts: list[CommandReceipt] = []
         self._arrivals: list[int] = []
         self._started = not config.start_at_first_command
@@ -227,6 +228,8 @@ class SimNode:
         """A START of another scenario swaps the object at the next tick."""
         if msg.action == Control.START and msg.scenario:
             self._pending_scenario = msg.scenario
+        if msg.action in (Control.STOP, Control.START):
+            self.session_stopped = msg.action == Control.STOP
 
     def _object(self, scenario: str) -> GraspObject | None:
         return grasp_object(scenario, self.hand.name, mode=self.config.mode)
@@ -261,7 +264,9 @@ class SimNode:
         stale = self.inbox.stale(now_ns, self.config.stale_after_ns)
         if stale != self.was_stale:
             self.was_stale = stale
-            if stale:
+            if stale and self.session_stopped:
+                self.log.info("the session stopped: holding the last command")
+            elif stale:
                 self.log.warning("commands went stale: holding the last one")
             else:
                 self.log.info("commands back: following them")
