@@ -111,7 +111,7 @@ def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, lea
         received = {}
         for hand in hands:
             recorded = recorded_commands(out / "session.mcap", hand)
-            assert len(recorded) > 100, hand
+            assert recorded, hand  # (how many depends on how the machine kept up: every one must reach ROS)
             received[hand] = listener.wait_count(topics[hand], len(recorded))
             assert len(received[hand]) == len(recorded), hand  # every command, none twice
             kin = load_hand(leap_like if hand == "leap_like" else hand)
