@@ -17,6 +17,7 @@ from shared.models.hands.propose import propose, write_folder
 
 DATA = Path(__file__).parent / "data" / "hands"
 SHADOW = DATA / "shadow_hand" / "shadow_hand_right.urdf"
+SHADOW_LEFT = DATA / "shadow_hand" / "shadow_hand_left.urdf"
 BUILTIN = ["paradigmatic", "three_finger", "allegro", "dlr_hit2", "ubhand4"]
 
 
@@ -40,6 +41,43 @@ def test_shadow_proposal_names_fingers_holds_the_wrist_and_loads(tmp_path: Path)
     assert report.status != FAIL, report.summary()
     for name in ("tip_axes", "hand_frame", "joint_map", "simulator"):
         assert report.item(name).status == "PASS", report.item(name)
+
+
+def test_shadow_left_is_proposed_as_its_right_twin_mirrored(tmp_path: Path) -> None:
+    """The left URDF in its own mirrored frame (x towards the little finger, fingers flexing to +z): the same
+    fingers, signs and offsets as the right one (FFJ3 = +1 * index_mcp + 0, not -1 * index_mcp + 1.44), its
+    tips the right's mirrored (x -> -x), `side = "left"` in hand.toml, and `hands check` content with it."""
+    right, left = propose(SHADOW), propose(SHADOW_LEFT)
+    assert (right.side, left.side) == ("right", "left")
+    assert [(f.name, f.joints, f.tip) for f in left.fingers] == [(f.name, f.joints, f.tip) for f in right.fingers]
+    assert [(e.joint, e.source, e.scale, e.offset) for e in left.joint_map] == [
+        (e.joint, e.source, e.scale, e.offset) for e in right.joint_map
+    ]
+    ffj3 = next(e for e in left.joint_map if e.joint == "FFJ3")
+    assert (ffj3.source, ffj3.scale, ffj3.offset) == ("index_mcp", 1.0, 0.0)
+    folders = {p.side: write_folder(p, tmp_path / p.side) for p in (right, left)}
+    assert 'side = "left"' in (folders["left"] / "hand.toml").read_text()
+    hands = {side: HandKinematics(load_hand_config(folder)) for side, folder in folders.items()}
+    assert hands["left"].config.side == "left" and hands["right"].config.side == "right"
+    # The two URDFs come from one CAD model; dex-urdf's left file mirrors the right's kinematics to its 0.1 mm.
+    for q in (hands["right"].neutral(), hands["right"].mid_range()):
+        np.testing.assert_allclose(
+            hands["left"].tip_positions(q), hands["right"].tip_positions(q) * [-1.0, 1.0, 1.0], atol=1e-4
+        )
+    report = check_folder(folders["left"], mapping=False)
+    assert report.status != FAIL, report.summary()
+    for name in ("tip_axes", "hand_frame", "joint_map", "simulator"):
+        assert report.item(name).status == "PASS", report.item(name)
+
+
+def test_side_in_hand_toml_is_checked(tmp_path: Path) -> None:
+    folder = write_folder(propose(SHADOW), tmp_path / "shadow")
+    toml = folder / "hand.toml"
+    toml.write_text(toml.read_text().replace('side = "right"', 'side = "up"'))
+    with pytest.raises(HandmapError, match=r"side must be one of \('left', 'right'\), got 'up'"):
+        load_hand_config(folder)
+    toml.write_text(toml.read_text().replace('side = "up"\n', ""))
+    assert load_hand_config(folder).side == "right"  # the default
 
 
 @pytest.mark.parametrize("name", BUILTIN)

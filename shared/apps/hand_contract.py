@@ -19,6 +19,7 @@ from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
 from shared.algorithms.mapping.reach import closest_approach
 from shared.core.c_output import silenced
 from shared.core.errors import HandmapError
+from shared.core.sides import MIRROR_X
 from shared.models.hands.config import load_hand_config
 from shared.models.hands.kinematics import HandKinematics
 from shared.models.hands.registry import load_hand
@@ -197,7 +198,8 @@ def _tip_axes(hand: HandKinematics) -> CheckItem:
 
 
 def _hand_frame(hand: HandKinematics) -> CheckItem:
-    """Raising a finger's last joint moves its tip to +z; the index lies at larger x than the middle."""
+    """Raising a finger's last joint moves its tip to +z; the index lies at larger x than the middle (smaller on a
+    left hand, whose frame is its right twin's mirrored)."""
     q0 = hand.neutral()
     before = hand.tip_positions(q0)
     q1 = q0.copy()
@@ -207,11 +209,19 @@ def _hand_frame(hand: HandKinematics) -> CheckItem:
     moved = hand.tip_positions(q1) - before
     problems = [f"{f} flexes towards -z" for f, dz in zip(hand.fingers, moved[:, 2]) if f != "thumb" and dz <= 0]
     names = list(hand.fingers)
-    if "index" in names and "middle" in names and before[names.index("index"), 0] <= before[names.index("middle"), 0]:
-        problems.append("the index lies at smaller x than the middle finger")
+    towards_index = -1.0 if hand.config.side == "left" else 1.0
+    if "index" in names and "middle" in names:
+        index_beyond = towards_index * (before[names.index("index"), 0] - before[names.index("middle"), 0])
+        if index_beyond <= 0:
+            problems.append(
+                f"the index lies at {'larger' if towards_index < 0 else 'smaller'} x than the middle finger"
+                + (' (side = "left" in hand.toml: x runs towards the little finger)' if towards_index < 0 else "")
+            )
+    larger = "larger" if towards_index > 0 else "smaller"
     if problems:
         return CheckItem("hand_frame", WARN, "hand frame off the convention: " + "; ".join(problems))
-    return CheckItem("hand_frame", PASS, "fingers flex towards +z, the index at larger x than the middle")
+    side = hand.config.side
+    return CheckItem("hand_frame", PASS, f"fingers flex towards +z, the index at {larger} x than the middle ({side})")
 
 
 def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
@@ -220,6 +230,7 @@ def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
 
     ph = load_hand(primary)
     cfg = hand.config
+    mirror = MIRROR_X if cfg.side != ph.config.side else np.eye(3)  # a hand compared as its twin of the PH's side
     unknown = {j: e.source for j, e in cfg.joint_map.items() if e.source not in ph.joint_names}
     if unknown:
         return CheckItem(
@@ -236,7 +247,7 @@ def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
                 if name in cos or n < 0.1 * norms.max():
                     continue
                 entry = cfg.joint_map[name]
-                a = jt[row, :3, col] * entry.scale
+                a = mirror @ jt[row, :3, col] * entry.scale
                 b = jp[prow, :3, ph.joint_names.index(entry.source)]
                 denom = np.linalg.norm(a) * np.linalg.norm(b)
                 if denom > 1e-12:

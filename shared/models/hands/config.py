@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from shared.core.errors import HandConfigError, HandFileError
+from shared.core.sides import SIDES
 
 FINGER_NAMES = ("thumb", "index", "middle", "ring", "little")
 ROLES = ("primary", "target")
@@ -91,6 +92,9 @@ class HandConfig:
     mapping: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # default mapping parameters
     held: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # joint -> fixed angle [rad]
     ros2: Ros2Joints = field(default_factory=Ros2Joints)  # the joints as a ROS 2 driver names and orders them
+    # "left" or "right": which human hand this one is (or mirrors); its hand frame follows that side's convention
+    # (hands/README.md, "The hand frame"), and a PH drives only target hands of its own side unless asked to mirror.
+    side: str = "right"
 
     @property
     def actuated_joints(self) -> tuple[str, ...]:
@@ -163,6 +167,9 @@ def load_hand_config(folder: Path) -> HandConfig:
     role = raw.get("role", "target")
     if role not in ROLES:
         raise HandConfigError(f"{where}: role must be one of {ROLES}, got {role!r}")
+    side = raw.get("side", "right")
+    if side not in SIDES:
+        raise HandConfigError(f"{where}: side must be one of {SIDES}, got {side!r}")
     urdf = folder / raw.get("urdf", "hand.urdf")
     frame = _frame(_need(raw, "frame", dict, where), f"{where} [frame]")
     fingers = _fingers(_need(raw, "fingers", dict, where), where)
@@ -198,6 +205,7 @@ def load_hand_config(folder: Path) -> HandConfig:
         mapping=MappingProxyType(mapping),
         held=MappingProxyType(held),
         ros2=ros2,
+        side=side,
     )
 
 

@@ -8,13 +8,15 @@ angle), so the same URDF always gives the same proposal:
 - the **thumb** is the chain that opposes the others: its base lies apart from theirs and it points elsewhere;
 - the **hand frame**: y the mean knuckle-to-tip direction of the other fingers, x along their knuckle row towards
   the thumb's side, z = x × y; the fingers flexing towards +z (the larger side of their joint ranges) is a right
-  hand, towards −z a left one;
-- **index to little** in order along x, from the thumb's side;
+  hand, towards −z a left one, whose x is then flipped (towards the little finger: a left hand's frame is its
+  right twin's mirrored, `shared.core.sides`);
+- **index to little** in order along the knuckle row, from the thumb's side;
 - the **fingertip**: a link named `*tip*` on fixed joints below the distal link, else the far end of the distal
   link's geometry as `tip_offset`; its axes turned to the convention (x outward, z towards the pad) by `tip_rpy`;
-- the **joint map**: each robot joint's tip motion (hand frame) against the primary hand's joints' tip motions in
-  the same finger, paired one to one by direction (base-to-tip order breaking ties), the sign from the direction,
-  an offset only where the two ranges barely overlap; `[coupled]` from the `<mimic>` tags.
+- the **joint map**: each robot joint's tip motion (hand frame; mirrored for a hand of the other side than the
+  primary's) against the primary hand's joints' tip motions in the same finger, paired one to one by direction
+  (base-to-tip order breaking ties), the sign from the direction, an offset only where the two ranges barely
+  overlap; `[coupled]` from the `<mimic>` tags.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from scipy.optimize import linear_sum_assignment
 
 from shared.core.c_output import silenced
 from shared.core.errors import HandFileError, UrdfError
+from shared.core.sides import MIRROR_X
 from shared.models.hands.bundle import portable_urdf
 from shared.models.hands.config import FINGER_NAMES
 from shared.models.hands.registry import load_hand
@@ -310,6 +313,14 @@ def _hand_frame(
                 f"x along the knuckle row towards the thumb's side; the fingers flex towards "
                 f"{'-' if side == 'left' else '+'}z (vote {vote:+.0f}): a {side} hand"
             )
+            if side == "left":
+                # A left hand's frame is its right twin's mirrored (shared.core.sides): x towards the little
+                # finger, so that z = x × y is the palm normal again and the frame stays right-handed.
+                x = -x
+                notes.append(
+                    "a left hand: x flipped to run towards the little finger, so that z = x × y points out of the "
+                    "palm (the fingers flex towards +z) and the hand reads as its right twin mirrored (x -> -x)"
+                )
         else:
             vote = _flex_votes(tree, pose, g, rest, np.cross(x, y))
             x = x if vote >= 0 else -x
@@ -405,13 +416,17 @@ def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") 
     thumb = _thumb(g, notes)
     rest = [k for k in range(len(chains)) if k != thumb]
     x, y, z, side = _hand_frame(tree, pose, g, thumb, rest, notes)
-    order = sorted(rest, key=lambda k: -float(g.knuckle[k] @ x))
+    towards_thumb = x if side == "right" else -x
+    order = sorted(rest, key=lambda k: -float(g.knuckle[k] @ towards_thumb))
     names = {thumb: "thumb"} | {k: FINGER_NAMES[1 + i] for i, k in enumerate(order)}
-    notes.append("index to little in order along x: " + ", ".join(f"{names[k]}={chains[k][-1]}" for k in order))
+    notes.append(
+        f"index to little in order along x{' (increasing: a left hand)' if side == 'left' else ''}: "
+        + ", ".join(f"{names[k]}={chains[k][-1]}" for k in order)
+    )
     origin = _palm_origin(tree, pose, chains, notes)
     fingers = [_finger(tree, pose, g, k, names[k], rest, z) for k in [thumb, *order]]
     rotation = np.column_stack([x, y, z])
-    joint_map = _joint_map(tree, pose, fingers, rotation, mimics, load_hand(primary), notes)
+    joint_map = _joint_map(tree, pose, fingers, rotation, side, mimics, load_hand(primary), notes)
     return Proposal(
         name=name or tree.info.robot_name or urdf.stem,
         urdf=urdf,
@@ -428,8 +443,10 @@ def propose(urdf: Path, name: str | None = None, primary: str = "paradigmatic") 
     )
 
 
-def _joint_map(tree, pose, fingers, rotation, mimics, ph, notes) -> list[ProposedMapEntry]:
-    """Each finger's actuated joints paired with the primary finger's joints by the tip motions they give."""
+def _joint_map(tree, pose, fingers, rotation, side, mimics, ph, notes) -> list[ProposedMapEntry]:
+    """Each finger's actuated joints paired with the primary finger's joints by the tip motions they give; a hand
+    of the other side than the primary's compared as its twin would be, its tip motions mirrored (x -> -x)."""
+    mirror = MIRROR_X if side != ph.config.side else np.eye(3)
     # Two poses on each hand: the zero pose (straight fingers, where a joint along a finger moves nothing) and
     # mid-range; the cosines are averaged.
     jacs = [ph.tip_jacobians(ph.neutral()), ph.tip_jacobians(ph.mid_range())]
@@ -455,7 +472,7 @@ def _joint_map(tree, pose, fingers, rotation, mimics, ph, notes) -> list[Propose
             motions = []
             for j in actuated:
                 moving = {j: 1.0} | {m: mult for m, (d, mult, _) in mimics.items() if d == j}
-                motions.append(rotation.T @ pose.motion(moving, f.tip, offset))
+                motions.append(mirror @ rotation.T @ pose.motion(moving, f.tip, offset))
             norms.append(np.linalg.norm(motions, axis=1))
             cosines.append(np.array([_unit(v) for v in motions]) @ p_dirs.T)  # (n, m)
         # The zero pose, except for a joint that barely moves the tip there (one along a straight finger).
@@ -503,9 +520,13 @@ def toml_text(p: Proposal, urdf_name: str = "hand.urdf") -> str:
         f'name = "{p.name}"',
         f'title = "{p.name} (proposed from {p.urdf.name})"',
         'role = "target"',
+        f'side = "{p.side}"',
         f'urdf = "{urdf_name}"',
         "",
-        "# Hand frame in the root link: x along the knuckle row (little -> index), y along the fingers.",
+        "# Hand frame in the root link: x along the knuckle row (little -> index), y along the fingers."
+        if p.side == "right"
+        else "# Hand frame in the root link: x along the knuckle row (index -> little: a left hand), y along the "
+        "fingers.",
         "[frame]",
         f"origin = {_vec(p.origin)}",
         f"x_axis = {_vec(p.x_axis)}",

@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from shared.core.errors import MessageError, ParameterError
+from shared.core.errors import MessageError
+from shared.core.sides import SIDES, check_side  # noqa: F401 (the keypoint input imports them from here)
 from shared.models.human.layouts import BONES, MEDIAPIPE21, MIDDLE_MCP, WRIST, point_count, to_mediapipe21
 from shared.models.human.palm import chirality, mirror, palm_frame, to_palm
-
-SIDES = ("left", "right")
 
 # Plausible lengths [m] for any adult or child hand seen by a tracker, generous enough for its noise: wrist to the
 # middle MCP, and every other bone of `BONES` (wrist to digit bases, phalanges, thumb metacarpal).
@@ -20,13 +19,6 @@ PALM_LENGTH_RANGE = (0.04, 0.16)
 BONE_LENGTH_RANGE = (0.003, 0.15)
 # A hand of the wrong side shows its fingers flexed out of the back of the hand: its `chirality` is below this.
 WRONG_SIDE_BELOW = -0.006  # [m]
-
-
-def check_side(side: str) -> str:
-    """`side` if it is "left" or "right", else `ParameterError`."""
-    if side not in SIDES:
-        raise ParameterError(f"side {side!r}: expected 'left' or 'right'")
-    return side
 
 
 def check_points(points: np.ndarray, layout: str = MEDIAPIPE21) -> np.ndarray:
