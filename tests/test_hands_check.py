@@ -65,6 +65,16 @@ def _reversed_entry(f: Path) -> None:
     _edit(f / "hand.toml", 'index_mcp = "index_mcp"', 'index_mcp = { from = "index_mcp", scale = -1.0 }')
 
 
+def _reversed_abduction(f: Path) -> None:
+    _edit(f / "hand.toml", 'index_abd = "index_abd"', 'index_abd = { from = "index_abd", scale = -1.0 }')
+
+
+def _closing_index(f: Path) -> None:
+    """The index's flexion entries turned as a left hand's were when proposed in the right-hand frame."""
+    for joint in ("index_mcp", "index_pip", "index_dip"):
+        _edit(f / "hand.toml", f'{joint} = "{joint}"', f'{joint} = {{ from = "{joint}", scale = -1.0, offset = 1.4 }}')
+
+
 def _turned_tip(f: Path) -> None:
     _edit(f / "hand.toml", 'tip = "index_tip"', 'tip = "index_tip"\ntip_rpy = [0, 0, 3.14159]')
 
@@ -80,7 +90,8 @@ BROKEN: dict[str, tuple[Callable[[Path], None], str, str]] = {
     "missing mesh": (_missing_mesh, "meshes", FAIL),
     "bad toml": (_bad_toml, "config", FAIL),
     "unknown primary joint": (_unknown_source, "joint_map", FAIL),
-    "reversed entry": (_reversed_entry, "joint_map", WARN),
+    "reversed flexion entry": (_reversed_entry, "joint_map", FAIL),
+    "reversed abduction entry": (_reversed_abduction, "joint_map", WARN),
     "turned tip": (_turned_tip, "tip_axes", WARN),
     "flipped frame": (_flipped_frame, "hand_frame", WARN),
 }
@@ -102,3 +113,17 @@ def test_good_folder_passes_with_the_mapping_items(good: Path) -> None:
         assert report.item(name).status == PASS, report.item(name)
     tip = report.item("tip_to_tip")
     assert tip.status == PASS and set(tip.data["gap_mm"]) == {"index", "middle", "ring"}
+    assert min(tip.data["joint_phase_follows"].values()) > 0.9, tip.data  # each finger opens with the primary's
+
+
+def test_tip_to_tip_fails_a_finger_that_closes_while_the_primarys_opens(good: Path) -> None:
+    """The Cartesian phase hides an inverted joint map at the contact (the gap stays small): the joint phase
+    (k = 0 frames) shows it, the index opening while the primary's closes."""
+    _closing_index(good)
+    report = check_folder(good)
+    joint_map, tip = report.item("joint_map"), report.item("tip_to_tip")
+    assert joint_map.status == FAIL and set(joint_map.data["closing_against"]) >= {"index_mcp", "index_pip"}
+    assert "closes while the human's opens" in joint_map.detail
+    assert tip.status == FAIL, tip
+    follows = tip.data["joint_phase_follows"]
+    assert follows["index"] < 0 < min(follows["middle"], follows["ring"]), follows

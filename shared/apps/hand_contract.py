@@ -30,6 +30,20 @@ PASS, WARN, FAIL = "PASS", "WARN", "FAIL"
 MASS_RANGE = (1e-4, 5.0)  # [kg] a plausible link of a hand
 CONTACT_MARGIN = 2e-3  # [m] tip-to-tip: the mapped gap may exceed the reachable minimum by this
 FRAMES = 2000  # tip-to-tip frames mapped, as `bench mapper --frames 2000` (about 1 s)
+# A joint-map entry moving its tip more than 120 deg away from its primary joint's motion (cosine below -0.5)
+# moves it against that joint rather than across it. On a flexion entry that is a finger closing while the human's
+# opens: FAIL. Abduction and thumb entries stay WARN: curated hands (dlr_hit2, ubhand4) turn abduction by
+# convention, and thumbs differ. The margins measured: every finger flexion entry of the built-in hands and of the
+# Shadow hand's proposals is at +0.93 or above; the Shadow hand's left URDF proposed in the right-hand frame (before
+# left hands had their own) gave -0.92 to -0.93.
+REVERSED_BELOW = -0.5
+# tip-to-tip's joint phase: a TH finger whose opening (base-to-tip distance) changes against the PH finger's (the
+# cosine of the frame-to-frame changes below 0: on balance it closes while the primary's opens) hides behind a good
+# contact, because the Cartesian phase takes over near it (the Shadow left in the right-hand frame: contact at
+# 0.01 mm, the index's cosine -0.88). Measured on the built-in hands and the Shadow hand's proposals: +0.24 (the
+# Shadow's little finger, whose metacarpal joint follows little_mcp) to +1.00.
+FOLLOWS_BELOW = 0.0
+FLEXION_NORMAL = 0.7  # a primary joint whose tip motion is this close to the palm normal (|cos| >= 0.7) flexes
 
 
 class CheckItem(NamedTuple):
@@ -98,7 +112,7 @@ def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = Tr
     items.append(_hand_frame(hand))
     if config.role == "target":
         items.append(_joint_map(hand, primary))
-        if mapping and items[-1].status != FAIL:
+        if mapping and "unknown" not in (items[-1].data or {}):  # (a map that runs, even a failing one, is mapped)
             items += _mapping(hand, primary)
     return done()
 
@@ -226,7 +240,8 @@ def _hand_frame(hand: HandKinematics) -> CheckItem:
 
 def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
     """Each entry's tip motion (times its scale) against its primary joint's, at the neutral poses (mid-range for
-    a joint that barely moves its tip at neutral)."""
+    a joint that barely moves its tip at neutral). FAIL where a flexion entry (its primary joint moving the tip
+    mostly along the palm normal) moves the tip against it: the robot finger closes while the human's opens."""
 
     ph = load_hand(primary)
     cfg = hand.config
@@ -236,7 +251,18 @@ def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
         return CheckItem(
             "joint_map", FAIL, f"entries name joints the primary hand lacks: {unknown}", {"unknown": unknown}
         )
-    cos = {}
+    # The primary's flexion joints: those moving their tip mostly along the palm normal in the flat neutral pose,
+    # the thumb's left out (its joints' axes differ from hand to hand: dlr_hit2's thumb MCP moves its tip at -0.70 to
+    # the PH's in the neutral poses, and its thumb still meets every finger).
+    flat = ph.tip_jacobians(ph.neutral())
+    flexing = {
+        ph.joint_names[c]
+        for i, f in enumerate(ph.fingers)
+        if f != "thumb"
+        for c in ph.finger_joint_index[f]
+        if abs(flat[i, 2, c]) >= FLEXION_NORMAL * np.linalg.norm(flat[i, :3, c]) > 0
+    }
+    cos, flexion = {}, set()
     for q_th, q_ph in ((hand.neutral(), ph.neutral()), (hand.mid_range(), ph.mid_range())):
         jt, jp = hand.tip_jacobians(q_th), ph.tip_jacobians(q_ph)
         for f in cfg.fingers:
@@ -252,9 +278,26 @@ def _joint_map(hand: HandKinematics, primary: str) -> CheckItem:
                 denom = np.linalg.norm(a) * np.linalg.norm(b)
                 if denom > 1e-12:
                     cos[name] = float(a @ b / denom)
-    reversed_ = {j: round(c, 3) for j, c in cos.items() if c < -0.5}
-    weak = {j: round(c, 3) for j, c in cos.items() if -0.5 <= c < 0.3}
-    data = {"cosine": {j: round(c, 4) for j, c in cos.items()}}
+                    if entry.source in flexing:
+                        flexion.add(name)
+    reversed_ = {j: round(c, 3) for j, c in cos.items() if c < REVERSED_BELOW}
+    weak = {j: round(c, 3) for j, c in cos.items() if REVERSED_BELOW <= c < 0.3}
+    data = {"cosine": {j: round(c, 4) for j, c in cos.items()}, "flexion": sorted(flexion)}
+    closing = {j: c for j, c in reversed_.items() if j in flexion}
+    if closing:
+        data["closing_against"] = closing
+        return CheckItem(
+            "joint_map",
+            FAIL,
+            f"flexion entries moving the tip against their primary joint: {closing} (cosines of the tip motions, "
+            f"below {REVERSED_BELOW:g}): the robot finger closes while the human's opens"
+            + (
+                ' (a left hand? hand.toml says side = "right"; `hands init` proposes a left hand in its own frame)'
+                if cfg.side == "right"
+                else ""
+            ),
+            data,
+        )
     if reversed_ or weak:
         text = f"against their primary joint: {reversed_}" if reversed_ else ""
         text += ("; " if reversed_ and weak else "") + (f"unlike it: {weak}" if weak else "")
@@ -284,32 +327,64 @@ def _mapping(hand: HandKinematics, primary: str) -> list[CheckItem]:
     motion = tip_to_tip(ph, tuple(dict.fromkeys(hand.config.finger(f).source for f in others)))
     gap = dict.fromkeys(others, np.inf)
     thumb = hand.fingers.index("thumb")
-    for t in np.linspace(0.0, motion.duration, FRAMES):
+    rows = {f: hand.fingers.index(f) for f in others}
+    # The joint phase (k = 0): each finger's opening, its base-to-tip distance, on the PH and the TH.
+    ph_base, th_base = ph.forward(ph.neutral()).base_position, hand.forward(hand.neutral()).base_position
+    openings = np.full((FRAMES, len(others), 2), np.nan)
+    for i, t in enumerate(np.linspace(0.0, motion.duration, FRAMES)):
         q_ph = motion(float(t))
-        th_tips = hand.tip_positions(session.step(q_ph, None).q)
+        result = session.step(q_ph, None)
+        th_tips = hand.tip_positions(result.q)
         ph_tips = ph.tip_positions(q_ph)
-        for f, src in sources.items():
-            if np.linalg.norm(ph_tips[src] - ph_tips[0]) < PH_TOUCH:
-                gap[f] = min(gap[f], float(np.linalg.norm(th_tips[hand.fingers.index(f)] - th_tips[thumb])))
+        for n, (f, src) in enumerate(sources.items()):
+            ph_gap = float(np.linalg.norm(ph_tips[src] - ph_tips[0]))
+            th_gap = float(np.linalg.norm(th_tips[rows[f]] - th_tips[thumb]))
+            if ph_gap < PH_TOUCH:
+                gap[f] = min(gap[f], th_gap)
+            if result.k[rows[f]] == 0.0:
+                openings[i, n] = (
+                    float(np.linalg.norm(ph_tips[src] - ph_base[src])),
+                    float(np.linalg.norm(th_tips[rows[f]] - th_base[rows[f]])),
+                )
+    follows = _joint_phase_follows(openings, others)
+    closing = {f: c for f, c in follows.items() if c is not None and c < FOLLOWS_BELOW}
     short = {f: g for f, g in gap.items() if not g <= reach[f] + CONTACT_MARGIN}
     data = {
         "mode": mapper.params.mode,
         "gap_mm": {f: (round(g * 1e3, 4) if np.isfinite(g) else None) for f, g in gap.items()},
         "beyond_closest_mm": {f: (round((g - reach[f]) * 1e3, 4) if np.isfinite(g) else None) for f, g in gap.items()},
+        "joint_phase_follows": follows,
     }
     text = ", ".join(
         f"{f} {g * 1e3:.2f} mm ({(g - reach[f]) * 1e3:+.2f})" if np.isfinite(g) else f"{f} never touched"
         for f, g in gap.items()
     )
-    status = WARN if short else PASS
+    phase = ", ".join(f"{f} {c:+.2f}" for f, c in follows.items() if c is not None)
+    status = FAIL if closing else WARN if short else PASS
     items.append(
         CheckItem(
             "tip_to_tip",
             status,
             f"mapped thumb-finger gap while the primary tips touch ({mapper.params.mode} mode), beyond the closest "
             f"reachable: {text}"
-            + (f"; more than {CONTACT_MARGIN * 1e3:g} mm beyond it: {list(short)}" if short else ""),
+            + (f"; more than {CONTACT_MARGIN * 1e3:g} mm beyond it: {list(short)}" if short else "")
+            + f"; joint phase (k = 0), each TH finger's opening against the PH's: {phase or 'no frames'}"
+            + (f"; {list(closing)} close while the primary's open (below {FOLLOWS_BELOW:g})" if closing else ""),
             data,
         )
     )
     return items
+
+
+def _joint_phase_follows(openings: np.ndarray, fingers: list[str]) -> dict[str, float | None]:
+    """Per finger, the cosine of the frame-to-frame changes of the TH finger's opening (base-to-tip distance) with
+    the PH finger's, over consecutive joint-phase frames (`openings` (frames, fingers, 2) [m], NaN outside the
+    joint phase): +1 where the TH finger opens and closes with the PH's, -1 where it closes while the PH's opens;
+    None without motion."""
+    out: dict[str, float | None] = {}
+    for n, f in enumerate(fingers):
+        change = np.diff(openings[:, n], axis=0)
+        change = change[np.isfinite(change).all(axis=1)]
+        norms = np.linalg.norm(change, axis=0)
+        out[f] = round(float(change[:, 0] @ change[:, 1] / norms.prod()), 4) if norms.min() > 1e-9 else None
+    return out
