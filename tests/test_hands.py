@@ -112,7 +112,8 @@ def test_jacobians_match_finite_differences(hand_folder: Path) -> None:
 
 def test_hand_frame_axes_mean_the_same(hand_folder: Path) -> None:
     """Flexing every finger's last joint moves its tip out of the palm (+z); the index lies on the +x side of
-    the other fingers (x runs from the little finger to the index)."""
+    the other fingers (x runs from the little finger to the index), on the -x side on a left hand (its frame is
+    the right one's mirrored)."""
     hand = kinematics(hand_folder)
     q0 = hand.neutral()
     before = hand.tip_positions(q0)
@@ -126,7 +127,8 @@ def test_hand_frame_axes_mean_the_same(hand_folder: Path) -> None:
             assert dz > 0, f"{hand.name}/{finger}: flexion moves the tip into the palm side z<0"
     names = list(hand.fingers)
     if "index" in names and "middle" in names:
-        assert before[names.index("index"), 0] > before[names.index("middle"), 0]
+        towards_index = -1.0 if hand.config.side == "left" else 1.0
+        assert towards_index * (before[names.index("index"), 0] - before[names.index("middle"), 0]) > 0
 
 
 def test_load_by_name_equals_load_by_path(hand_folder: Path) -> None:

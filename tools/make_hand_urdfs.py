@@ -7,12 +7,17 @@ inertias, collision geometry and joint couplings. Run it after changing a table 
     python tools/make_hand_urdfs.py            # rewrites hands/<name>/hand.urdf for every built-in hand
 
 The generated files are committed: the URDF, not this script, is the hand's definition at run time.
+
+`paradigmatic_left` is `paradigmatic` mirrored (`MIRRORED`, `mirrored_urdf`): the same joints and limits, every
+placement reflected through the root frame's y-z plane, so that the same joint angles put its tips at the right
+hand's tips with x negated.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -335,12 +340,66 @@ def urdf(spec: HandSpec, data: dict) -> str:
     return header + palm_link + "\n" + "\n".join(chains) + "\n</robot>\n"
 
 
+# Left hands made as a right hand's mirror image: name -> the right hand it mirrors.
+MIRRORED = {"paradigmatic_left": "paradigmatic"}
+_XYZ_RPY = re.compile(r'<origin xyz="([^"]*)" rpy="([^"]*)"/>')
+_AXIS = re.compile(r'<axis xyz="([^"]*)"/>')
+
+
+def rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """The rotation of URDF roll, pitch, yaw: Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr, cp, sp, cy, sy = (f(a) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def mirrored_urdf(text: str, name: str, right: str) -> str:
+    """A right hand's generated URDF as its left twin: every frame conjugated by the reflection M = diag(-1, 1, 1)
+    (a placement (R, p) becomes (M R M, M p), a joint axis a becomes -M a, since M Rot(a, q) M = Rot(-M a, q)),
+    so the same joint angles give the mirror image. Conjugation turns a frame's x the wrong way (x' = -M x): the
+    fingertip frames get Rz(pi) after it, to point x outward and z towards the pad again. Inertias need nothing:
+    every inertia here is diagonal in its own frame, and M diag M = diag."""
+    m = np.diag([-1.0, 1.0, 1.0])
+    turn = rot(0.0, 0.0, math.pi)
+
+    def placement(match: re.Match, tip: bool) -> str:
+        xyz = np.array([float(v) for v in match.group(1).split()])
+        r = m @ rot(*(float(v) for v in match.group(2).split())) @ m
+        t = np.eye(4)
+        t[:3, :3] = r @ turn if tip else r
+        t[:3, 3] = m @ xyz
+        return origin(t)
+
+    def axis(match: re.Match) -> str:
+        a = -m @ np.array([float(v) for v in match.group(1).split()])
+        return '<axis xyz="' + " ".join(f"{v + 0.0:g}" for v in a) + '"/>'
+
+    lines = []
+    for line in text.splitlines():
+        tip = '_tip_fixed"' in line
+        line = _XYZ_RPY.sub(lambda mt, tip=tip: placement(mt, tip), line)
+        lines.append(_AXIS.sub(axis, line))
+    out = "\n".join(lines) + "\n"
+    out = out.replace(f'<robot name="{right}">', f'<robot name="{name}">')
+    return out.replace("(see README.md). -->", f"(see README.md), {right} mirrored (x -> -x). -->")
+
+
 def main() -> None:
     reference = json.loads(REFERENCE.read_text())
     for spec in HANDS:
         out = ROOT / "hands" / spec.name / "hand.urdf"
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(urdf(spec, reference[spec.source]))
+        print(f"wrote {out.relative_to(ROOT)}")
+    for name, right in MIRRORED.items():
+        out = ROOT / "hands" / name / "hand.urdf"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(mirrored_urdf((ROOT / "hands" / right / "hand.urdf").read_text(), name, right))
         print(f"wrote {out.relative_to(ROOT)}")
 
 

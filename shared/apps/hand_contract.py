@@ -22,7 +22,7 @@ from shared.core.errors import HandmapError
 from shared.core.sides import MIRROR_X
 from shared.models.hands.config import load_hand_config
 from shared.models.hands.kinematics import HandKinematics
-from shared.models.hands.registry import load_hand
+from shared.models.hands.registry import PRIMARY_BY_SIDE, load_hand
 from shared.models.hands.urdf_tree import UrdfTree, read_tree
 from shared.models.human.motions import PH_TOUCH, tip_to_tip
 
@@ -72,9 +72,10 @@ class CheckReport(NamedTuple):
         return {"folder": str(self.folder), "status": self.status, "items": [i._asdict() for i in self.items]}
 
 
-def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = True) -> CheckReport:
+def check_folder(folder: Path, primary: str | None = None, mapping: bool = True) -> CheckReport:
     """Every item of the contract on `folder`; stops after the first item that leaves nothing to check.
-    `mapping=False` skips the reach and tip-to-tip items (the slow ones, about a second per hand)."""
+    `mapping=False` skips the reach and tip-to-tip items (the slow ones, about a second per hand). `primary`: by
+    default the built-in primary hand of the folder's side (`PRIMARY_BY_SIDE`)."""
     folder = Path(folder)
     items: list[CheckItem] = []
 
@@ -111,6 +112,7 @@ def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = Tr
     items.append(_tip_axes(hand))
     items.append(_hand_frame(hand))
     if config.role == "target":
+        primary = primary or PRIMARY_BY_SIDE[config.side]
         items.append(_joint_map(hand, primary))
         if mapping and "unknown" not in (items[-1].data or {}):  # (a map that runs, even a failing one, is mapped)
             items += _mapping(hand, primary)

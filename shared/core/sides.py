@@ -27,3 +27,9 @@ def check_side(side: str) -> str:
 
 def other_side(side: str) -> str:
     return "left" if check_side(side) == "right" else "right"
+
+
+def as_right(side: str) -> np.ndarray | None:
+    """(3,) the factors taking a hand's hand-frame coordinates to its right twin's (x negated on a left hand; its
+    own inverse), or None on a right hand, where there is nothing to do."""
+    return np.array([-1.0, 1.0, 1.0]) if check_side(side) == "left" else None

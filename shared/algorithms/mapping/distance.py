@@ -1,7 +1,9 @@
 """Distance-based Cartesian mapping (eqs. 11-16) and its gains (eqs. 17-18).
 
 All positions are in the hand frames (x along the knuckle row towards the index, y towards the fingers, z out of
-the palm), which is what lets the same formulas serve every pair of hands.
+the palm), which is what lets the same formulas serve every pair of hands. On a left hand x runs the other way,
+towards the little finger (`shared.core.sides`): the knuckle row's piecewise map (eq. 14) reads x towards the
+index on each hand, so that a left pair maps as its right twins mirrored.
 """
 
 from __future__ import annotations
@@ -39,8 +41,11 @@ class DistanceCartesian:
         self.th_thumb = target.fingers.index("thumb")
         # The knuckle row: fingers both hands have, index side first.
         row = [(ph_index[s], i) for s in KNUCKLE_ORDER for i, src in enumerate(sources) if src == s]
-        self.knots_ph = np.array([ph_base[p, 0] for p, _ in row])
-        self.knots_th = np.array([th_base[t, 0] for _, t in row])
+        # x towards the index on each hand [+1 right, -1 left]: the knots run index first, decreasing
+        self.towards_index_ph = -1.0 if primary.config.side == "left" else 1.0
+        self.towards_index_th = -1.0 if target.config.side == "left" else 1.0
+        self.knots_ph = np.array([self.towards_index_ph * ph_base[p, 0] for p, _ in row])
+        self.knots_th = np.array([self.towards_index_th * th_base[t, 0] for _, t in row])
         gaps_ph = self.knots_ph[:-1] - self.knots_ph[1:]
         self.d = (self.knots_th[:-1] - self.knots_th[1:]) / gaps_ph  # eq. 12, signed: continuous at every knot
         first_ph, first_th = row[0]
@@ -48,7 +53,12 @@ class DistanceCartesian:
         self.th_first_base = th_base[first_th]
 
     def thumb_x(self, x: float) -> float:
-        """Eq. 14: piecewise along the knuckle row, keeping the thumb's place relative to the finger bases."""
+        """Eq. 14: piecewise along the knuckle row, keeping the thumb's place relative to the finger bases; x and
+        the result [m] in the PH's and the TH's hand frames."""
+        return self.towards_index_th * self._along_row(self.towards_index_ph * x)
+
+    def _along_row(self, x: float) -> float:
+        """Eq. 14 on x towards the index [m], both hands."""
         kp, kt = self.knots_ph, self.knots_th
         if x >= kp[0]:
             return float(kt[0] + self.c_s * (x - kp[0]))

@@ -40,6 +40,7 @@ from shared.algorithms.mapping.workspace_data import Workspaces
 from shared.core.errors import ParameterError
 from shared.core.rotations import geodesic_angle
 from shared.models.hands import HandKinematics
+from shared.models.hands.registry import primary_for_side
 from shared.models.hands.tree import TipKinematics, kernel_array
 
 LIMIT_DT_MAX = 0.02  # [s] the velocity limit's time step at most: after a pause the command resumes in steps
@@ -74,16 +75,20 @@ class Mapper:
         if target.config.role != "target":
             raise ParameterError(f"{target.name!r} is not a target hand (role = {target.config.role!r})")
         self.primary, self.target, self.params = primary, target, params
+        # The PH's fingertips as the target's side sees them: a target of the other side (a left robot hand from
+        # the right PH's frames, `--mirror`) is mapped from the PH's mirror twin, the same joint angles mirrored.
+        seen = primary_for_side(primary, target.config.side)
+        self.mirrored = seen is not primary
         self.fingers = target.fingers
         self.joint_map = JointMap(primary, target)
-        self.distance = DistanceCartesian(primary, target, params)
+        self.distance = DistanceCartesian(seen, target, params)
         self.workspace: WorkspaceCartesian | None = None
         self.workspace_from_cache: bool | None = None
         if params.mode == "workspace":
             if workspaces is None:
-                workspaces, self.workspace_from_cache = load_or_build(primary, target, params)
-            self.workspace = WorkspaceCartesian(primary, target, workspaces)
-        self.ph_tips = TipKinematics(primary)  # the per-frame path's compiled forward kinematics, one per hand
+                workspaces, self.workspace_from_cache = load_or_build(seen, target, params)
+            self.workspace = WorkspaceCartesian(seen, target, workspaces)
+        self.ph_tips = TipKinematics(seen)  # the per-frame path's compiled forward kinematics, one per hand
         self.th_tips = TipKinematics(target)
         self.ik = FingertipIK(target, self.th_tips)
         self.collisions = CollisionStep(target, params.collision_margin) if params.collision_avoidance else None

@@ -13,6 +13,7 @@ from numba import njit
 
 from shared.algorithms.mapping.gains import workspace_gain
 from shared.algorithms.mapping.workspace_data import Workspaces
+from shared.core.sides import as_right
 from shared.models.hands import HandKinematics
 from shared.models.hands.tree import kernel_array
 from shared.models.hands.tree_kernel import JIT
@@ -67,6 +68,9 @@ class WorkspaceCartesian:
 
     def __init__(self, primary: HandKinematics, target: HandKinematics, ws: Workspaces):
         self.ws = ws
+        # A left hand's data lies in its right twin's coordinates (workspace_build): its tips go in mirrored,
+        # a left TH's targets come out mirrored back.
+        self.ph_as_right, self.th_as_right = as_right(primary.config.side), as_right(target.config.side)
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self.ph_thumb = ph_index["thumb"]
         self.th_thumb = target.fingers.index("thumb")
@@ -137,12 +141,16 @@ class WorkspaceCartesian:
 
     def gains(self, ph_tips: np.ndarray) -> np.ndarray:
         """k (F_TH,) for the PH tips (F_PH, 3): each finger's its pair's (eqs. 21-22), the thumb's the largest."""
+        if self.ph_as_right is not None:
+            ph_tips = ph_tips * self.ph_as_right
         return pair_gains(
             kernel_array(ph_tips), self._points, *self._pattern, self.flat, self.th_rows, self.th_thumb, self.n_fingers
         )
 
     def targets(self, ph_tips: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(thumb target (3,), finger offsets from the thumb (F_TH, 3)) for the PH tips and their gains `k`."""
+        if self.ph_as_right is not None:
+            ph_tips = ph_tips * self.ph_as_right
         p_thumb = ph_tips[self.ph_thumb]
         thumb_targets = self.th_g + self.b[:, None] * (p_thumb - self.ph_g)  # eqs. 19-20
         k_pair = k[self.th_rows]
@@ -151,4 +159,6 @@ class WorkspaceCartesian:
         thumb = (k_pair @ self.project(thumb_targets)) / total if total > 0 else thumb_targets.mean(axis=0)
         offsets = np.zeros((self.n_fingers, 3))
         offsets[self.th_rows] = self.b[:, None] * (ph_tips[self.ph_rows] - p_thumb)
+        if self.th_as_right is not None:
+            return thumb * self.th_as_right, offsets * self.th_as_right
         return thumb, offsets

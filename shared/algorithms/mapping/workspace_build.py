@@ -5,6 +5,9 @@ workspace is the intersection of the thumb's and the finger's voxels, and its hu
 - The G frames have the hand frame's orientation permuted so that x is normal to the finger's frontal plane (the
   palm normal), y normal to its sagittal plane (the knuckle row) and z along the finger. Both G frames share this
   orientation relative to their hand frames, so T_THG · T_PHG⁻¹ is the translation g_TH − g_PH.
+- A left hand's tips are sampled in its right twin's coordinates (x negated, `shared.core.sides.as_right`), and
+  its data is built and read there (`workspace.WorkspaceCartesian`): a left pair's data is then its right twins'
+  mirrored exactly, where the voxels and the transition grid, laid on the frame's axes, would not be.
 - b makes the TH hull's extent along G-x (either side of g) fit inside the relocated PH hull scaled by b.
 - f is a radial-basis-function interpolant (values 1 on and inside H, 0 on and outside H_s) tabulated on a
   regular grid of step `voxel`; grid nodes inside H are set to 1 and nodes outside H_s to 0, and f is read by
@@ -22,6 +25,7 @@ import numpy as np
 
 from shared.algorithms.mapping.parameters import MappingParameters
 from shared.algorithms.mapping.workspace_data import Hull, PairWorkspace, Workspaces, workspace_key
+from shared.core.sides import as_right
 from shared.models.hands import HandKinematics
 from shared.models.hands.digest import model_digest
 
@@ -62,7 +66,9 @@ def _sample_tips(hand: HandKinematics, finger: str, per_joint: int) -> np.ndarra
     for k, values in enumerate(grid):  # this finger's tip only, in the root frame; into the hand frame at once
         q[idx] = values
         root[k] = kinematics.root_poses(q, tip)[0][0]
-    return kinematics.to_hand(root)
+    tips = kinematics.to_hand(root)
+    mirror = as_right(hand.config.side)
+    return tips if mirror is None else tips * mirror
 
 
 def _voxels(points: np.ndarray, voxel: float) -> set[tuple[int, int, int]]:

@@ -62,6 +62,12 @@ class Workspaces:
 
 def workspace_key(primary: HandKinematics, target: HandKinematics, params: MappingParameters) -> str:
     """32 hex digits naming the data of this pair of hands and parameters: a digest of both hands' URDF and
-    hand.toml, `FORMAT_VERSION` and the cache-key parameters."""
-    fields = json.dumps({"v": FORMAT_VERSION, **params.workspace_key()}, sort_keys=True).encode()
+    hand.toml, `FORMAT_VERSION` and the cache-key parameters (and, where a hand is left, the sides: its data is
+    built in its right twin's coordinates)."""
+    sides = (
+        {"sides": [primary.config.side, target.config.side]}
+        if "left" in (primary.config.side, target.config.side)
+        else {}
+    )
+    fields = json.dumps({"v": FORMAT_VERSION, **params.workspace_key(), **sides}, sort_keys=True).encode()
     return model_digest((primary, target), fields).hexdigest()[:32]

@@ -9,12 +9,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from shared.core.errors import HandFolderError, HandmapError, UnknownHandError
+from shared.core.errors import HandFolderError, HandmapError, ParameterError, UnknownHandError
 from shared.core.paths import PROJECT_ROOT
 from shared.models.hands.config import HandConfig, load_hand_config
 from shared.models.hands.kinematics import HandKinematics
 
 HANDS_PATH_ENV = "HANDMAP_HANDS_PATH"
+# The built-in primary hand of each side: the left one is the right one mirrored (tools/make_hand_urdfs.py).
+PRIMARY_BY_SIDE = {"right": "paradigmatic", "left": "paradigmatic_left"}
 
 
 def builtin_hands_dir() -> Path:
@@ -77,3 +79,20 @@ def hand_locations(hands: list[str]) -> dict[str, str]:
         except HandmapError:
             continue
     return out
+
+
+def primary_for_side(primary: HandKinematics, side: str) -> HandKinematics:
+    """`primary` where it is of `side`; else its mirror twin, the built-in primary hand of `side` (the same joints,
+    mirrored): a left target mapped from the right PH's frames (`handmap run --mirror`) is mapped from the left PH,
+    the same joint angles mirrored. `ParameterError` for a primary hand without a twin."""
+    if primary.config.side == side:
+        return primary
+    if PRIMARY_BY_SIDE.get(primary.config.side) != primary.name:
+        raise ParameterError(
+            f"primary hand {primary.name!r} is a {primary.config.side} hand and has no mirror twin for a {side} "
+            f"target hand (the built-in primaries have one: {PRIMARY_BY_SIDE})"
+        )
+    twin = load_hand(PRIMARY_BY_SIDE[side])
+    if twin.joint_names != primary.joint_names:
+        raise ParameterError(f"{twin.name!r} is not {primary.name!r} mirrored: its joints differ")
+    return twin
