@@ -8,11 +8,13 @@ from pathlib import Path
 
 import pytest
 
+from shared.models.hands.propose import propose, write_folder
 from tests.support import handmap
 
 pytestmark = pytest.mark.graph  # the CLI as a subprocess
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example" / "session.mcap"
+DATA = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +27,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     broken_hand = tmp / "broken_hand"
     shutil.copytree(Path(__file__).resolve().parents[1] / "hands" / "allegro", broken_hand)
     (broken_hand / "hand.urdf").write_text("<robot name='x'><link name='a'>")  # cut off
+    left_hand = write_folder(propose(DATA / "hands" / "shadow_hand" / "shadow_hand_left.urdf"), tmp / "shadow_left")
     random_npz = tmp / "random.npz"
     random_npz.write_bytes(bytes(range(256)) * 8)
     return {
@@ -33,6 +36,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         "garbage": str(garbage),
         "empty": str(empty),
         "broken_hand": str(broken_hand),
+        "left_hand": str(left_hand),
         "out": str(tmp / "out.mcap"),
     }
 
@@ -51,6 +55,14 @@ CASES = {
     "run an unknown scenario": (["run", "--scenario", "juggle"], "--scenario 'juggle'"),
     "bench an unknown hand": (["bench", "mapper", "--hand", "nosuch"], "unknown hand 'nosuch'"),
     "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
+    "run a left hand from the right PH without --mirror": (
+        ["run", "--hand", "{left_hand}", "--seconds", "1"],
+        "shadow_left is a left hand, and the session's primary hand is the right one",
+    ),
+    "bring up a left hand without --mirror": (["up", "--hand", "left={left_hand}"], "Give --mirror to run it so"),
+    "run a right hand as a left one": (["run", "--hand", "left=allegro"], "allegro is a right hand"),
+    "run a left hand as a right one": (["run", "--hand", "right={left_hand}", "--mirror"], "is a left hand"),
+    "run a hand with a side that is none": (["run", "--hand", "up=allegro"], "'up' is not a side"),
     "calibrate pinches without an input": (["run", "--pinch-calibration", "{garbage}"], "--pinch-calibration needs"),
     "calibrate pinches from what is not keypoints": (
         ["run", "--input", "zenoh", "--pinch-calibration", "{garbage}"],

@@ -21,6 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
+from shared.apps.cli.hand_sides import GRAPH_PRIMARY_SIDE, HAND_HELP, add_mirror_argument, check_hand_sides
 from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
 from shared.apps.cli.up_cmd import (
     add_graph_arguments,
@@ -51,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "summary.json.",
     )
     add_graph_arguments(p, session_default="run", port_default="a free port")
-    p.add_argument("--hand", action="append", help=f"target hand, by name or folder (repeatable) [{DEFAULT_HAND}]")
+    p.add_argument("--hand", action="append", help=f"{HAND_HELP} [{DEFAULT_HAND}]")
+    add_mirror_argument(p)
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
     p.add_argument(
         "--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random [%(default)s]"
@@ -167,7 +169,9 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.messages import Control
     from shared.wire.transport.channels import Outlet
 
-    args.hand = args.hand or [DEFAULT_HAND]
+    args.hand, sides = check_hand_sides(args.hand or [DEFAULT_HAND], args.mirror)
+    if mirrored := sorted(h for h, side in sides.items() if side != GRAPH_PRIMARY_SIDE):
+        print(f"handmap run: --mirror: {', '.join(mirrored)} follow the right hand's motion mirrored", file=sys.stderr)
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)

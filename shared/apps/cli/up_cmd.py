@@ -7,6 +7,7 @@ import os
 import threading
 from pathlib import Path
 
+from shared.apps.cli.hand_sides import HAND_HELP, add_mirror_argument, check_hand_sides
 from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
 
 
@@ -154,7 +155,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_graph_arguments(parser)
     parser.add_argument("services", nargs="*", metavar="SERVICE", help="only these services (and their dependencies)")
-    parser.add_argument("--hand", action="append", help="target hands to run (repeatable) [compose default: allegro]")
+    parser.add_argument("--hand", action="append", help=f"{HAND_HELP} [compose default: allegro]")
+    add_mirror_argument(parser)
     parser.add_argument("--profile", action="append", help="compose profiles to enable, e.g. all-hands")
     parser.add_argument("--scenario", help="source scenario [env HANDMAP_SCENARIO, tip_to_tip]")
     parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
@@ -171,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
     from shared.runtime.signals import stop_on_signals
     from shared.wire.recording.folders import session_folder
 
+    args.hand, _ = check_hand_sides(args.hand, args.mirror)
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     check_input_options(args)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
