@@ -3,7 +3,7 @@
 Per target hand, each command goes out as a `sensor_msgs/JointState` (default), a `std_msgs/Float64MultiArray`
 (ros2_control's forward_command_controller) or a one-point `trajectory_msgs/JointTrajectory`
 (joint_trajectory_controller), with the joint names and order of the hand's `[ros2]` table (hand.toml) and the
-PH frame's capture time as its stamp. Reliable QoS, depth 10. ROS_DOMAIN_ID and the rest of ROS 2's environment
+PH frame's capture time as its stamp. Reliable QoS, depth 1000. ROS_DOMAIN_ID and the rest of ROS 2's environment
 apply as to any ROS node. Needs rclpy: `pip install -e ".[ros2]"`, or a sourced ROS 2 (Kilted).
 """
 

@@ -19,7 +19,11 @@ from shared.nodes.ros2_bridge import (
     TransformsOut,
 )
 
-QOS_DEPTH = 10  # [messages] a reliable publisher's history: a subscriber that stalls this long starts losing them
+# [messages] a reliable publisher's history. Fast DDS's KEEP_LAST drops the oldest sample once the history is
+# full, acknowledged or not: with 10, a subscriber whose receive thread stalled 10 ms at 1 kHz (a loaded host)
+# lost commands. A second at 1 kHz rides out such stalls; a subscriber that wants only the latest keeps its own
+# depth small.
+QOS_DEPTH = 1000
 
 
 def split_ns(stamp_ns: int) -> tuple[int, int]:

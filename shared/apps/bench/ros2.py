@@ -4,7 +4,9 @@ This process publishes Allegro joint commands on Zenoh at a fixed rate, the way 
 QoS), each with its publish time as its lineage's source stamp; the ros2 service (a real process, with a router)
 republishes them as `sensor_msgs/JointState`, whose `header.stamp` is that stamp; a ROS 2 subscriber process
 (`shared/apps/bench/ros2_listener.py`) notes the wall clock in its callback. Latency = callback time − publish
-time, both `time.time_ns()` on this host; lost = published − received (after the last has had time to arrive).
+time, both `time.time_ns()` on this host; lost = published − received (after the last has had time to arrive),
+split by the service's own count of what it forwarded into the Zenoh hop's (the command's latest-value QoS drops
+when congested) and the ROS hop's.
 CPU is the ros2 service's process over the measured part, in % of one core.
 """
 
@@ -25,24 +27,35 @@ from shared.apps.launch.supervisor import free_port
 from shared.core.pacing import Ticker
 from shared.models.hands import load_hand
 from shared.nodes.ros2_bridge import default_command_topic
-from shared.wire.messages import JointCommand
+from shared.wire.messages import JointCommand, ServiceStatus, decode
 from shared.wire.transport.channels import Outlet
 
 HAND = "allegro"
 WARMUP_S = 1.0  # [s] published before the measured part: discovery settled, caches warm
 START_S = 90.0  # [s] at most for the listener to discover the service
 DRAIN_S = 5.0  # [s] at most for the last messages to arrive after the last publish
+STATUS_WAIT_S = 3.0  # [s] at most for the service's next status (one a second) after the drain
 
 
 class ListenerProcess:
-    """The ROS 2 subscriber process; its JSON lines as they come."""
+    """The ROS 2 subscriber process in its `--stamps` mode: progress while it runs, every (stamp, receive time)
+    once it stops."""
 
-    def __init__(self, topic: str, env: dict[str, str]):
-        self.received: list[tuple[int, int]] = []  # (stamp_ns, received_ns)
+    def __init__(self, topic: str, capacity: int, env: dict[str, str]):
+        self.received: list[tuple[int, int]] = []  # (stamp_ns, received_ns), filled by stop()
         self.matched = threading.Event()
         self.cond = threading.Condition()
+        self.last_stamp_ns = 0
+        self._dump: dict | None = None
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", "shared.apps.bench.ros2_listener", f"joint_state:{topic}"],
+            [
+                sys.executable,
+                "-m",
+                "shared.apps.bench.ros2_listener",
+                "--stamps",
+                str(capacity),
+                f"joint_state:{topic}",
+            ],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -57,14 +70,18 @@ class ListenerProcess:
             item = json.loads(line)
             if "matched" in item:
                 self.matched.set()
-                continue
-            with self.cond:
-                self.received.append((item["stamp_ns"], item["received_ns"]))
-                self.cond.notify_all()
+            elif "stamps_ns" in item:
+                self._dump = item
+            else:
+                with self.cond:
+                    self.last_stamp_ns = item["last_stamp_ns"]
+                    self.cond.notify_all()
 
-    def wait_for(self, stamps: set[int], timeout_s: float) -> None:
+    def wait_for(self, last_stamp_ns: int, timeout_s: float) -> None:
+        """Until the listener has received the message stamped `last_stamp_ns` (they arrive in order), or the
+        timeout [s]."""
         with self.cond:
-            self.cond.wait_for(lambda: stamps <= {s for s, _ in self.received}, timeout_s)
+            self.cond.wait_for(lambda: self.last_stamp_ns == last_stamp_ns, timeout_s)
 
     def stop(self) -> None:
         self.popen.terminate()
@@ -73,6 +90,32 @@ class ListenerProcess:
         except subprocess.TimeoutExpired:
             self.popen.kill()
             self.popen.wait()
+        self._thread.join(30)
+        if self._dump is not None:
+            self.received = list(zip(self._dump["stamps_ns"], self._dump["received_ns"]))
+
+
+class ForwardedCount:
+    """The ros2 service's count of commands it published on ROS (its status counter), as the statuses come."""
+
+    def __init__(self, graph: Graph):
+        self.cond = threading.Condition()
+        self.latest: tuple[float, int] | None = None  # (time.monotonic() at arrival, count)
+        assert graph.session is not None  # (open inside `with graph`)
+        graph.session.declare_subscriber(graph.keys.status("ros2"), self._on_status)
+
+    def _on_status(self, sample) -> None:
+        status = decode(sample.payload.to_bytes(), ServiceStatus)
+        with self.cond:
+            self.latest = (time.monotonic(), status.counters.get(f"ros_commands_{HAND}", 0))
+            self.cond.notify_all()
+
+    def after(self, since: float, timeout_s: float) -> int | None:
+        """The count of the first status that arrives after `since` [time.monotonic(), s], or None."""
+        with self.cond:
+            if self.cond.wait_for(lambda: self.latest is not None and self.latest[0] > since, timeout_s):
+                return self.latest[1]  # type: ignore[index]
+        return None
 
 
 def measure(rate: float, seconds: float) -> dict:
@@ -89,18 +132,19 @@ def measure(rate: float, seconds: float) -> dict:
         "HANDMAP_ROS2_WAIT_SUBSCRIBERS": str(START_S),
         **ros_env,
     }
-    listener = ListenerProcess(default_command_topic(HAND), {**os.environ, **ros_env})
+    warm = round(WARMUP_S * rate)
+    total = warm + round(seconds * rate)
+    listener = ListenerProcess(default_command_topic(HAND), total, {**os.environ, **ros_env})
     hand = load_hand(HAND)
     q = hand.mid_range().tolist()
     try:
         with Graph(services=["router", "ros2"], settings=settings, output=lambda *_: None) as graph:
             assert graph.session is not None  # (open inside `with graph`)
             service = psutil.Process(graph.supervisor.pid("ros2"))
+            forwarded = ForwardedCount(graph)
             commands = Outlet(graph.session, graph.keys.command(HAND), "bench-ros2", latest_value=True)
             stop = threading.Event()
             ticker = Ticker(rate)
-            warm = round(WARMUP_S * rate)
-            total = warm + round(seconds * rate)
             measured: list[int] = []
             cpu_start = wall_start = 0.0
             while ticker.wait(stop) and ticker.tick <= total:
@@ -114,7 +158,8 @@ def measure(rate: float, seconds: float) -> dict:
                     measured.append(stamp)
             times = service.cpu_times()
             cpu_s, wall_s = times.user + times.system - cpu_start, time.monotonic() - wall_start
-            listener.wait_for(set(measured), DRAIN_S)
+            listener.wait_for(measured[-1], DRAIN_S)
+            service_count = forwarded.after(time.monotonic(), STATUS_WAIT_S)
     finally:
         listener.stop()
     wanted = set(measured)
@@ -126,6 +171,10 @@ def measure(rate: float, seconds: float) -> dict:
         "published": len(measured),
         "received": len(latencies),
         "lost": len(wanted - {s for s, _ in listener.received}),
+        # Where the lost ones went, over the whole run (warm-up too): the command's own Zenoh QoS (latest value,
+        # dropped when congested, as a mapper publishes) before the service, or the reliable ROS hop after it.
+        "lost_zenoh": None if service_count is None else total - service_count,
+        "lost_ros": None if service_count is None else service_count - len(listener.received),
         "latency_us": {k: round(v, 1) for k, v in stats.items()},
         "late_ticks": ticker.late,
         "ros2_cpu_percent": round(100.0 * cpu_s / wall_s, 1),

@@ -1,8 +1,15 @@
 """A ROS 2 subscriber for `handmap bench ros2` and the tests: `python -m shared.apps.bench.ros2_listener
-TYPE:TOPIC ...` (or `python tests/ros2_listener.py`) subscribes
-(reliable, depth 1000; `robot_description` topics transient local) and writes one JSON line per message to stdout:
-{"topic", "type", "received_ns" (time.time_ns() in the callback), and the message's fields}. It prints
-{"matched": TOPIC} once a publisher is discovered on each topic, and exits 0 on SIGTERM or SIGINT.
+[--stamps N] TYPE:TOPIC ...` (or `python tests/ros2_listener.py`) subscribes (reliable, depth 1000;
+`robot_description` topics transient local). It prints {"matched": TOPIC} once a publisher is discovered on each
+topic, and exits 0 on SIGTERM or SIGINT.
+
+- By default it writes one JSON line per message to stdout: {"topic", "type", "received_ns" (time.time_ns() in
+  the callback), and the message's fields}. For the tests, which compare every value.
+- `--stamps N` (the benchmark, one JointState or trajectory topic): the callback only notes (header.stamp,
+  time.time_ns()) into arrays preallocated for N messages; the spin loop prints {"count", "last_stamp_ns"} at most
+  every PROGRESS_S, and at the stop one line {"stamps_ns": [...], "received_ns": [...]}. A JSON line per
+  message costs the callback its encoding and, once the reader falls behind, a blocking write into a full pipe:
+  the subscription's queue then grows (hundreds of ms at 1 kHz) and the bench measured its own listener.
 
 TYPE is joint_state, array, trajectory or string.
 """
@@ -11,10 +18,12 @@ from __future__ import annotations
 
 import json
 import signal
+import struct
 import sys
 import threading
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -23,9 +32,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
+STAMP = struct.Struct("<iI")  # builtin_interfaces/Time in little-endian CDR
 TYPES = {"joint_state": JointState, "array": Float64MultiArray, "trajectory": JointTrajectory, "string": String}
 DISCOVERY_POLL_S = 0.01  # [s] how often the publishers' discovery is looked at
 SPIN_S = 0.1  # [s] the longest wait for a message before the stop flag is looked at again
+PROGRESS_S = 0.05  # [s] the least time between two progress lines of --stamps
+DEPTH = 1000  # [messages] the subscription's history: a second at 1 kHz of a callback held up
 # (rclpy's EventsExecutor, tried for its lower cost a message, spun at ~56 % of a core while idle and did not
 # return from its spin at shutdown here: not used.)
 
@@ -50,7 +62,60 @@ def fields(kind: str, msg) -> dict:
     return {"data": msg.data}
 
 
-def main(specs: list[str]) -> int:
+def cdr_stamp_ns(raw: bytes) -> int:
+    """[ns] `header.stamp` of a serialized JointState or JointTrajectory: after CDR's 4-byte encapsulation header,
+    the header's `builtin_interfaces/Time` comes first (int32 sec, uint32 nanosec, little-endian)."""
+    sec, nanosec = STAMP.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class StampLog:
+    """(header.stamp, receive time) [ns] of up to `capacity` messages, in arrays made before the first one
+    (what arrives beyond them is counted, not kept)."""
+
+    def __init__(self, capacity: int):
+        self.stamps_ns = np.zeros(capacity, dtype=np.int64)
+        self.received_ns = np.zeros(capacity, dtype=np.int64)
+        self.count = 0
+
+    def note(self, stamp: int, received: int) -> None:
+        i = self.count
+        if i < len(self.stamps_ns):
+            self.stamps_ns[i], self.received_ns[i] = stamp, received
+        self.count = i + 1
+
+    def progress(self) -> dict:
+        kept = min(self.count, len(self.stamps_ns))
+        return {"count": self.count, "last_stamp_ns": int(self.stamps_ns[kept - 1]) if kept else 0}
+
+    def dump(self) -> dict:
+        kept = min(self.count, len(self.stamps_ns))
+        return {"stamps_ns": self.stamps_ns[:kept].tolist(), "received_ns": self.received_ns[:kept].tolist()}
+
+
+def subscribe_stamps(node, log: StampLog, msg_type: type, topic: str, qos: QoSProfile) -> None:
+    """A subscription that only notes each message's stamp and receive time into `log`. It takes serialized
+    (raw) messages and reads the stamp off the CDR bytes, decoding nothing else; and a wake of the executor takes
+    every message already waiting, so a backlog costs one wait set, not one a message."""
+    subscription = None
+
+    def on_message(raw: bytes) -> None:
+        log.note(cdr_stamp_ns(raw), time.time_ns())
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(msg_type, True)) is not None:
+                log.note(cdr_stamp_ns(taken[0]), time.time_ns())
+
+    subscription = node.create_subscription(msg_type, topic, on_message, qos, raw=True)
+
+
+def parse(argv: list[str]) -> tuple[int | None, list[str]]:
+    if argv[:1] == ["--stamps"]:
+        return int(argv[1]), argv[2:]
+    return None, argv
+
+
+def main(argv: list[str]) -> int:
+    capacity, specs = parse(argv)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -58,6 +123,7 @@ def main(specs: list[str]) -> int:
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("handmap_test_listener", context=context)
     lock = threading.Lock()
+    log = StampLog(capacity) if capacity is not None else None
 
     def write(line: dict) -> None:
         with lock:
@@ -69,11 +135,15 @@ def main(specs: list[str]) -> int:
         kind, _, topic = spec.partition(":")
         latched = topic.endswith("robot_description")
         qos = QoSProfile(
-            depth=1 if latched else 1000,
+            depth=1 if latched else DEPTH,
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
+        if log is not None:
+            subscribe_stamps(node, log, TYPES[kind], topic, qos)
+            topics.append(topic)
+            continue
 
         def on_message(msg, kind=kind, topic=topic) -> None:
             received_ns = time.time_ns()
@@ -84,11 +154,17 @@ def main(specs: list[str]) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     waiting = list(topics)
+    next_progress = 0.0
     while not stop.is_set():  # each turn waits for a message, at most a discovery poll's time
         executor.spin_once(timeout_sec=DISCOVERY_POLL_S if waiting else SPIN_S)
         for topic in [t for t in waiting if node.count_publishers(t) > 0]:
             write({"matched": topic})
             waiting.remove(topic)
+        if log is not None and time.monotonic() >= next_progress:
+            write(log.progress())
+            next_progress = time.monotonic() + PROGRESS_S
+    if log is not None:
+        write(log.dump())
     executor.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=context)
