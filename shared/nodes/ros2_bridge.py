@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
@@ -25,13 +25,12 @@ from shared.core.errors import MessageError, ParameterError
 from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.base import Rejections
 from shared.wire.messages import HandJoints, JointCommand
-from shared.wire.messages.checks import FrameCheck, SequenceCheck
+from shared.wire.messages.checks import CommandCheck, FrameCheck
 
 COMMAND_TYPES = ("joint_state", "array", "trajectory")
 DEFAULT_COMMAND_TYPE = "joint_state"
 PH_JOINT_STATES_TOPIC = "/handmap/ph/joint_states"
 TF_TOPIC = "/tf"
-LIMIT_TOLERANCE = 1e-9  # [rad] a command this far outside a limit is rounding, not an error
 
 
 def default_command_topic(hand: str) -> str:
@@ -158,8 +157,7 @@ class _Hand:
     topic: str
     names: tuple[str, ...]  # ROS names in message order
     order: tuple[int, ...]  # index into the command's positions, per message position
-    limits: list[tuple[float, float]]
-    sequence: SequenceCheck = field(default_factory=SequenceCheck)
+    check: CommandCheck
 
 
 class Ros2Bridge:
@@ -183,7 +181,7 @@ class Ros2Bridge:
                 output.topic or default_command_topic(kin.name),
                 ros2.names,
                 ros2.order,
-                list(zip((kin.lower - LIMIT_TOLERANCE).tolist(), (kin.upper + LIMIT_TOLERANCE).tolist())),
+                CommandCheck(kin),
             )
         topics = [h.topic for h in self.hands.values()] + [config.ph_topic]
         twice = sorted({t for t in topics if t is not None and topics.count(t) > 1})
@@ -209,7 +207,7 @@ class Ros2Bridge:
         a value not finite or outside the hand's limits, a sequence number going back)."""
         try:
             hand = self._hand_of(command)
-            values = self._checked(hand, command)
+            values = hand.check.check(command)
         except MessageError as exc:
             self.rejections.reject(exc, "command")
             return None
@@ -228,19 +226,6 @@ class Ros2Bridge:
         if hand is None:
             raise MessageError("unknown_hand", f"command for {command.hand!r}; this bridge serves {list(self.hands)}")
         return hand
-
-    @staticmethod
-    def _checked(hand: _Hand, command: JointCommand) -> list[float]:
-        values = list(command.positions)
-        if len(values) != hand.kin.nq:
-            raise MessageError("joint_count", f"{len(values)} joint values, {hand.kin.name} has {hand.kin.nq}")
-        for i, (v, (low, high)) in enumerate(zip(values, hand.limits)):
-            if not math.isfinite(v):
-                raise MessageError("nonfinite", f"positions[{i}] ({hand.kin.joint_names[i]}) is {v}")
-            if not low <= v <= high:
-                raise MessageError("out_of_limits", f"{hand.kin.joint_names[i]} = {v:.4f} rad is outside its limits")
-        hand.sequence.check(command.header.publisher, command.header.seq)
-        return values
 
     def on_ph_frame(self, frame: HandJoints) -> JointStateOut | None:
         """The PH's joints as a JointState stamped with the frame's capture time, or None (rejected, or the PH's

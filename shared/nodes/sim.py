@@ -17,11 +17,9 @@ from shared.core.errors import MessageError
 from shared.core.pacing import PhaseLock, Schedule, StampRate
 from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.base import Rejections
-from shared.wire.messages import CommandReceipt, Control, HandState, JointCommand, finite_or_raise
-from shared.wire.messages.checks import SequenceCheck
+from shared.wire.messages import CommandReceipt, Control, HandState, JointCommand
+from shared.wire.messages.checks import CommandCheck
 from shared.wire.messages.transforms import TF_RATE_HZ
-
-LIMIT_TOLERANCE = 1e-9  # [rad] a command this far outside a limit is rounding, not an error
 
 
 @dataclass(frozen=True)
@@ -83,11 +81,10 @@ class CommandInbox:
         self.newest: np.ndarray | None = None
         self.receipts: list[CommandReceipt] = []
         self.arrivals: list[int] = []  # receive times of the fresh commands since the last take [ns]
-        self.sequence = SequenceCheck()
+        self.check = CommandCheck(hand)
         self.last_received_ns = 0
         self.upstream_stale = False  # the newest command is the mapper's held one (its own input went stale)
         self.other_publishers = 0  # publishers of commands that appeared beside the first
-        self._limits = list(zip((hand.lower - LIMIT_TOLERANCE).tolist(), (hand.upper + LIMIT_TOLERANCE).tolist()))
 
     def receive(self, command: JointCommand, now_ns: int) -> bool:
         """Check and keep `command`, received at `now_ns`; False if rejected."""
@@ -111,27 +108,14 @@ class CommandInbox:
         return True
 
     def _check(self, command: JointCommand) -> np.ndarray:
-        hand = self.hand
-        if command.hand != hand.name:
-            raise MessageError("unknown_hand", f"command for {command.hand!r}, this simulator runs {hand.name!r}")
-        values = list(command.positions)  # np.array of the protobuf field costs ~7 µs, of a list ~3
-        if len(values) != hand.nq:
-            raise MessageError("joint_count", f"{len(values)} joint values, {hand.name} has {hand.nq}")
-        # The common case, every value within its limits, is one pass of plain comparisons (NaN fails them), as in
-        # the mapper's frame check: 28 → 12 µs a command with its decode (in process, 20 000 commands).
-        if not all(low <= v <= high for v, (low, high) in zip(values, self._limits)):
-            finite_or_raise(values, "positions")
-            q = np.array(values)
-            i = int(np.flatnonzero((q < hand.lower - LIMIT_TOLERANCE) | (q > hand.upper + LIMIT_TOLERANCE))[0])
-            raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {q[i]:.4f} rad is outside its limits")
-        q = np.array(values)
-        other = self.sequence.check(command.header.publisher, command.header.seq)
+        q = np.array(self.check.check(command))
+        other = self.check.another_publisher
         if other:
             self.other_publishers += 1
             self.log.error(
                 "commands from %r beside %s: two mappers drive this hand (another graph on this session?)",
                 other,
-                ", ".join(repr(p) for p in self.sequence.last if p != other),
+                ", ".join(repr(p) for p in self.check.sequence.last if p != other),
             )
         return q
 

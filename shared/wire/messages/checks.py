@@ -11,7 +11,7 @@ import numpy as np
 
 from shared.core.errors import MessageError
 from shared.models.hands import HandKinematics
-from shared.wire.messages import HandJoints, finite_or_raise
+from shared.wire.messages import HandJoints, JointCommand, finite_or_raise
 
 # A joint value this far outside its limits is not a sensor's noise but a wrong unit, joint or hand [rad].
 PHYSICAL_MARGIN = 0.5
@@ -90,3 +90,35 @@ class FrameCheck:
         check_stamp(frame.header.stamp_ns, now_ns)
         self.another_publisher = self.sequence.check(frame.header.publisher, frame.header.seq)
         return q
+
+
+# [rad] a command this far outside a limit is rounding (the mapper clamps to the limits in float64), not an error.
+LIMIT_TOLERANCE = 1e-9
+
+
+class CommandCheck:
+    """Checks a target hand's `JointCommand`s as every receiver of them does (the simulator, the ros2 bridge):
+    the hand, the joint count, every value finite and inside the hand's limits, the sequence per publisher.
+    Returns the positions [rad] in canonical order."""
+
+    def __init__(self, hand: HandKinematics):
+        self.hand = hand
+        self.sequence = SequenceCheck()
+        self._limits = list(zip((hand.lower - LIMIT_TOLERANCE).tolist(), (hand.upper + LIMIT_TOLERANCE).tolist()))
+        self.another_publisher: str | None = None  # set by the command whose publisher joined another one
+
+    def check(self, command: JointCommand) -> list[float]:
+        hand = self.hand
+        if command.hand != hand.name:
+            raise MessageError("unknown_hand", f"command for {command.hand!r}, this service takes {hand.name!r}")
+        values = list(command.positions)  # np.array of the protobuf field costs ~7 µs, of a list ~3
+        if len(values) != hand.nq:
+            raise MessageError("joint_count", f"{len(values)} joint values, {hand.name} has {hand.nq}")
+        # The common case, every value within its limits, is one pass of plain comparisons (NaN fails them), as in
+        # the mapper's frame check: 28 → 12 µs a command with its decode (in process, 20 000 commands).
+        if not all(low <= v <= high for v, (low, high) in zip(values, self._limits)):
+            finite_or_raise(values, "positions")
+            i = next(i for i, (v, (low, high)) in enumerate(zip(values, self._limits)) if not low <= v <= high)
+            raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {values[i]:.4f} rad is outside its limits")
+        self.another_publisher = self.sequence.check(command.header.publisher, command.header.seq)
+        return values
