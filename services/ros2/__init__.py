@@ -79,6 +79,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "HANDMAP_ROS2_WAIT_SUBSCRIBERS; 0: no wait]",
     )
     parser.add_argument(
+        "--robot-state",
+        action="append",
+        default=None,
+        metavar="HAND=TOPIC",
+        help="a robot's measured joints (sensor_msgs/JointState on TOPIC, named as the hand's [ros2] table) as "
+        "th/HAND/state, in the simulator's place (repeatable; HAND one of --hand) [env HANDMAP_ROS2_ROBOT_STATES, "
+        "comma-separated; none]",
+    )
+    parser.add_argument(
+        "--robot-stale-after",
+        type=float,
+        default=float(env("HANDMAP_ROS2_ROBOT_STALE_S") or 0.25),
+        metavar="S",
+        help="no robot state for S seconds: its last state again, flagged stale, until the robot is back (drivers "
+        "publish at 50 Hz and faster) "
+        "[env HANDMAP_ROS2_ROBOT_STALE_S; %(default)g]",
+    )
+    parser.add_argument(
+        "--input-topic",
+        default=env("HANDMAP_ROS2_INPUT_TOPIC") or None,
+        metavar="TOPIC",
+        help="a glove's or tracker's PH joints (sensor_msgs/JointState, the primary hand's 20 joints) republished "
+        "as ph/joints, the session's input [env HANDMAP_ROS2_INPUT_TOPIC; none]",
+    )
+    parser.add_argument(
         "--node-name", default=env("HANDMAP_ROS2_NODE") or "handmap", help="the ROS 2 node's name [%(default)s]"
     )
 
@@ -92,4 +117,6 @@ def run(args: argparse.Namespace) -> int:
         args.command_type = _env_list("HANDMAP_ROS2_COMMAND_TYPES")
     if args.topic is None:
         args.topic = _env_list("HANDMAP_ROS2_TOPICS")
+    if args.robot_state is None:
+        args.robot_state = _env_list("HANDMAP_ROS2_ROBOT_STATES")
     return run_service(NAME, args, serve)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import functools
 import logging
+import threading
+from collections.abc import Callable
 from typing import Any
 
 from shared.core.errors import HandmapError
@@ -18,12 +20,15 @@ from shared.nodes.ros2_bridge import (
     TrajectoryOut,
     TransformsOut,
 )
+from shared.nodes.ros2_inputs import JointStateIn
 
 # [messages] a reliable publisher's history. Fast DDS's KEEP_LAST drops the oldest sample once the history is
 # full, acknowledged or not: with 10, a subscriber whose receive thread stalled 10 ms at 1 kHz (a loaded host)
 # lost commands. A second at 1 kHz rides out such stalls; a subscriber that wants only the latest keeps its own
 # depth small.
 QOS_DEPTH = 1000
+STATE_DEPTH = 100  # [messages] a robot state subscription's history (a driver's burst, a slow executor turn)
+SPIN_S = 0.1  # [s] the executor's longest wait before it looks at the context again
 
 
 def split_ns(stamp_ns: int) -> tuple[int, int]:
@@ -99,6 +104,10 @@ class RosNode:
         self._point = JointTrajectoryPoint
         self._publishers: dict[str, Any] = {}  # topic -> rclpy Publisher (of a message type known at run time)
         self.tf_type = self._tf_message_type()
+        self._subscriptions: list[Any] = []
+        self.executor: Any = None  # an rclpy executor, once `spin` runs one
+        self._spinner: threading.Thread | None = None
+        self._stopping = threading.Event()
 
     def _tf_message_type(self) -> type | None:
         try:
@@ -140,6 +149,50 @@ class RosNode:
             msg.data = record.urdf
         publisher.publish(msg)
 
+    def subscribe_joint_states(self, topic: str, on_state: Callable[[JointStateIn], None]) -> None:
+        """Every `sensor_msgs/JointState` on `topic` to `on_state`, as a record, on the executor's thread (`spin`).
+        Best effort and keep last STATE_DEPTH: it matches a driver's reliable publisher and a best-effort one
+        (sensor data QoS) alike, and a state that comes late is worth less than the next one."""
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        qos = QoSProfile(depth=STATE_DEPTH, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+        def record(msg) -> JointStateIn:
+            stamp = msg.header.stamp
+            return JointStateIn(stamp.sec * 1_000_000_000 + stamp.nanosec, tuple(msg.name), tuple(msg.position))
+
+        # A wake of the executor takes every message already waiting: an executor turn costs several times a
+        # message's own work (a robot at 250 Hz on a loaded host left the history full, 0.4 s behind, when each
+        # message had a turn of its own).
+        def on_message(msg) -> None:
+            on_state(record(msg))
+            with subscription.handle:
+                while (taken := subscription.handle.take_message(JointState, False)) is not None:
+                    on_state(record(taken[0]))
+
+        subscription = self.node.create_subscription(JointState, topic, on_message, qos)
+        self._subscriptions.append(subscription)
+
+    def spin(self) -> None:
+        """Run the subscriptions' callbacks on a thread of their own, until `close` (publishing needs none)."""
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._spinner = threading.Thread(target=self._spin, name="ros2-executor", daemon=True)
+        self._spinner.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        assert self.executor is not None  # (made by spin)
+        try:
+            while not self._stopping.is_set() and self.context.ok():
+                self.executor.spin_once(timeout_sec=SPIN_S)
+        except ExternalShutdownException:
+            pass
+
     def subscription_count(self, topic: str) -> int:
         """The subscribers the publisher on `topic` has matched."""
         return self._publishers[topic].get_subscription_count()
@@ -147,5 +200,10 @@ class RosNode:
     def close(self) -> None:
         import rclpy
 
+        self._stopping.set()
+        if self._spinner is not None:
+            self._spinner.join(10 * SPIN_S)
+        if self.executor is not None:
+            self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)

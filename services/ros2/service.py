@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import threading
 import time
 from collections.abc import Mapping
 
@@ -24,9 +25,12 @@ from shared.nodes.ros2_bridge import (
     Ros2BridgeConfig,
     TrajectoryOut,
     TransformsOut,
+    check_topic,
 )
+from shared.nodes.ros2_inputs import JointStateIn, PhJointsInput, RobotStateNode
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import HandJoints, JointCommand
+from shared.wire.transport.channels import Outlet
 
 RECORD_OF_TYPE = {"joint_state": JointStateOut, "array": ArrayOut, "trajectory": TrajectoryOut}
 
@@ -79,10 +83,83 @@ def wait_for_subscribers(ctx: ServiceContext, ros: RosNode, topics: list[str], t
         ctx.log.warning("no ROS subscriber on %s after %.1f s; going on", ", ".join(waiting), timeout_s)
 
 
+def robots_from(args: argparse.Namespace, bridge: Ros2Bridge, ctx: ServiceContext) -> dict[str, RobotStateNode]:
+    """{hand name: its robot state node} of `--robot-state HAND=TOPIC`; each hand one whose commands go out."""
+    if not args.robot_stale_after > 0:
+        raise ParameterError(f"--robot-stale-after {args.robot_stale_after:g}: expected > 0 s")
+    robots = {}
+    for name, topic in per_hand(args.robot_state, "--robot-state", args.hands).items():
+        robots[name] = RobotStateNode(
+            bridge.hands[name].output.hand,
+            round(args.robot_stale_after * 1e9),
+            check_topic(topic, f"--robot-state topic for {name}"),
+            ctx.rejections,
+            ctx.log,
+        )
+    return robots
+
+
+class LockedOutlet:
+    """An Outlet put from more than one thread (its header's sequence is one counter)."""
+
+    def __init__(self, outlet: Outlet):
+        self.outlet, self.lock = outlet, threading.Lock()
+
+    def put(self, message) -> None:
+        with self.lock:
+            self.outlet.put(message)
+
+
+WATCHDOG_S = 0.05  # [s] how often the robots' states are looked at for staleness
+
+
+def serve_inputs(ctx: ServiceContext, args: argparse.Namespace, bridge: Ros2Bridge, ros: RosNode) -> dict:
+    """The ROS 2 inputs: each robot's JointState as th/<hand>/state (a watchdog thread flags a silent one), and
+    `--input-topic`'s as ph/joints. Returns the robots' nodes by hand name (commands' receipts go to them)."""
+    robots = robots_from(args, bridge, ctx)
+    outlets = {}
+    for name, robot in robots.items():
+        outlets[name] = out = LockedOutlet(Outlet(ctx.session, ctx.keys.state(name), ctx.name, latest_value=False))
+
+        def on_state(msg: JointStateIn, robot=robot, out=out) -> None:
+            state = robot.on_joint_state(msg, time.time_ns())
+            if state is not None:
+                out.put(state)
+
+        ros.subscribe_joint_states(robot.topic, on_state)
+        ctx.counters[f"robot_states_{name}"] = lambda robot=robot: robot.states
+        ctx.counters[f"robot_stale_states_{name}"] = lambda robot=robot: robot.stale_states
+    if robots:
+
+        def watchdog() -> None:
+            while not ctx.stop.wait(WATCHDOG_S):
+                for name, robot in robots.items():
+                    state = robot.tick(time.time_ns())
+                    if state is not None:
+                        outlets[name].put(state)
+
+        threading.Thread(target=watchdog, name="robot-watchdog", daemon=True).start()
+    if args.input_topic:
+        ph = PhJointsInput(args.primary, ctx.rejections)
+        frames = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+
+        def on_ph(msg: JointStateIn) -> None:
+            frame = ph.on_joint_state(msg)
+            if frame is not None:
+                frames.put(frame)
+
+        ros.subscribe_joint_states(check_topic(args.input_topic, "--input-topic"), on_ph)
+        ctx.counters["frames_published"] = lambda: ph.frames
+    if robots or args.input_topic:
+        ros.spin()
+    return robots
+
+
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     bridge = Ros2Bridge(config_from(args), ctx.rejections)
     ros = RosNode(args.node_name, ctx.log)
     ctx.on_close.append(ros.close)
+    robots = serve_inputs(ctx, args, bridge, ros)
     published = {"ph": 0, "tf": 0}
     failures = {"n": 0}
 
@@ -111,10 +188,13 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["ros_tf_messages"] = lambda: published["tf"]
     ctx.counters["ros_publish_failures"] = lambda: failures["n"]
 
-    def on_command(command: JointCommand, _received_ns: int) -> None:
+    def on_command(command: JointCommand, received_ns: int) -> None:
         record = bridge.on_command(command)
         if record is not None:
             publish(record)
+            robot = robots.get(command.hand)
+            if robot is not None:
+                robot.on_command(command, received_ns)
 
     def on_ph_frame(frame: HandJoints, _received_ns: int) -> None:
         record = bridge.on_ph_frame(frame)

@@ -29,6 +29,7 @@ from shared.apps.cli.up_cmd import (
     check_graph_options,
     graph_settings,
     hand_rate_settings,
+    robot_sims,
     ros2_settings,
 )
 from shared.core.errors import HandmapError
@@ -210,7 +211,14 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    graph = Graph(compose_file=args.file, hands=args.hand, profiles=ros2_profiles, settings=settings, output=output)
+    graph = Graph(
+        compose_file=args.file,
+        hands=args.hand,
+        profiles=ros2_profiles,
+        settings=settings,
+        output=output,
+        without=robot_sims(args),
+    )
     try:
         with graph:
             progress = Progress(graph, args.seconds, quiet=args.json)
@@ -349,6 +357,8 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             cartesian = "none at k = 0" if c is None else f"{c:.3f}"
             print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>12}")
     print_tip_gaps(summary["mapping"])
+    if "robot" in summary:
+        print_robot(summary["robot"])
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():
@@ -369,6 +379,34 @@ def print_tip_gaps(mapping: dict) -> None:
         command = f"{num(v['gap_command_mm_min'])}/{num(v['gap_command_mm_mean'])}"
         sim = f"{num(v['gap_sim_mm_min'])}/{num(v['gap_sim_mm_mean'])}/{num(v['gap_sim_mm_max'])}"
         print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>11}  {command:>16}  {sim:>16}")
+
+
+def print_robot(block: dict) -> None:
+    """The `robot` block (`--robot`): each robot's state rate and age, staleness, tracking and tip distances."""
+
+    def num(v, spec: str = ".1f") -> str:
+        return "-" if v is None else format(v, spec)
+
+    for hand, r in block.items():
+        age = r["age_us"] or {}
+        stale = "never stale"
+        if r["stale"]:
+            stale = "went stale" + (" and is stale at the end" if r["stale_at_end"] else "")
+        print(
+            f"robot {hand} ({r['measured_by']}): {r['states']} states at {r['rate_hz']:.1f} Hz, age "
+            f"{num(age.get('p50'), '.0f')} µs p50, {num(age.get('p99'), '.0f')} p99; {stale} "
+            f"({r['stale_states']} stale states)"
+        )
+        t = r["tracking"]
+        print(
+            f"  tracking lag {num(t['lag_ms'])} ms; error RMS {num(t['error_rad']['rms_all'], '.4f')} rad "
+            f"(at the lag {num(t['error_at_lag_rad']['rms_all'], '.4f')}), over {t['samples']} states"
+        )
+        worst = sorted((t["error_rad"]["max"] or {}).items(), key=lambda kv: -kv[1])[:3]
+        if worst:
+            print("  largest errors [rad]: " + ", ".join(f"{j} {v:.3f}" for j, v in worst))
+        tips = ", ".join(f"{f} {num(v['min'])}/{num(v['mean'])}" for f, v in r["tips_mm"].items())
+        print(f"  thumb-finger tips, measured [mm] min/mean: {tips}")
 
 
 def print_input(block: dict) -> None:

@@ -57,6 +57,15 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
         help="the ros2 service waits up to S seconds for a ROS subscriber on each command topic before the session "
         "starts [0]",
     )
+    group.add_argument(
+        "--robot",
+        action="append",
+        default=[],
+        metavar="[HAND=]ros2[:TOPIC]",
+        help="a real robot hand instead of HAND's simulator: its commands go out on ROS 2 and its measured joints "
+        "(sensor_msgs/JointState on TOPIC, default /joint_states) come back as th/HAND/state (implies --ros2; "
+        "repeatable; HAND may be left out with a single --hand)",
+    )
 
 
 def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
@@ -65,7 +74,8 @@ def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
     from shared.nodes.ros2_bridge import COMMAND_TYPES
 
     given = args.ros2_command_type or args.ros2_topic or args.ros2_wait is not None
-    if not args.ros2:
+    robots = robot_topics(args.robot, args.hand)
+    if not args.ros2 and not robots:
         if given:
             raise HandmapError("--ros2-command-type, --ros2-topic and --ros2-wait need --ros2")
         return [], {}
@@ -81,7 +91,47 @@ def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
     }
     if args.ros2_wait is not None:
         settings["HANDMAP_ROS2_WAIT_SUBSCRIBERS"] = str(args.ros2_wait)
+    if robots:
+        settings["HANDMAP_ROS2_ROBOT_STATES"] = ",".join(f"{hand}={topic}" for hand, topic in robots.items())
     return ["ros2"], settings
+
+
+def robot_topics(items: list[str], hands: list[str] | None) -> dict[str, str]:
+    """`--robot [HAND=]ros2[:TOPIC]` items as {hand name: JointState topic}: HAND one of `hands` (it may be left
+    out when there is one), each hand once, the topic a ROS 2 name."""
+    from shared.core.errors import HandmapError
+    from shared.models.hands.registry import load_config
+    from shared.nodes.ros2_bridge import check_topic
+    from shared.nodes.ros2_inputs import DEFAULT_STATE_TOPIC
+
+    names = {load_config(h).name for h in hands or []}
+    robots: dict[str, str] = {}
+    for item in items:
+        hand, sep, value = item.rpartition("=")
+        kind, _, topic = value.partition(":")
+        if kind != "ros2":
+            raise HandmapError(
+                f"--robot {item!r}: expected [HAND=]ros2[:TOPIC], e.g. ros2 or allegro=ros2:/joint_states"
+            )
+        if not sep:
+            if len(names) != 1:
+                raise HandmapError(f"--robot {item!r}: with {len(names)} hands, say which: HAND=ros2[:TOPIC]")
+            (name,) = names
+        else:
+            name = load_config(hand.strip()).name
+            if name not in names:
+                raise HandmapError(f"--robot {item!r}: {hand} is not one of the hands {sorted(names)}")
+        if name in robots:
+            raise HandmapError(f"--robot: hand {name!r} is given twice")
+        robots[name] = check_topic(topic or DEFAULT_STATE_TOPIC, f"--robot {item!r}: topic")
+    return robots
+
+
+def robot_sims(args: argparse.Namespace) -> list[str]:
+    """The simulators `--robot` replaces (`sim-<hand id>`): a robot's state takes their place."""
+    from shared.apps.launch.compose import hand_id
+
+    return [f"sim-{hand_id(hand)}" for hand in robot_topics(args.robot, args.hand)]
 
 
 def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, str]:
@@ -191,6 +241,7 @@ def run(args: argparse.Namespace) -> int:
         profiles=[*(args.profile or []), *ros2_profiles],
         services=args.services,
         settings=settings,
+        without=robot_sims(args),
     )
     with graph:
         names = ", ".join(s.name for s in graph.specs)

@@ -12,7 +12,7 @@ from pathlib import Path
 import zenoh
 
 from shared.algorithms.mapping import compiled
-from shared.apps.launch.compose import default_compose_file, hand_location, load_compose, select
+from shared.apps.launch.compose import ComposeError, default_compose_file, hand_location, load_compose, select
 from shared.apps.launch.supervisor import Supervisor, router_endpoint
 from shared.core.errors import HandmapError
 from shared.wire.transport.config import settings_for
@@ -84,7 +84,10 @@ class Graph:
         settings: Mapping[str, str] | None = None,
         output: Callable[[str, str], None] | None = None,
         startup_timeout: float = 90.0,
+        without: list[str] | None = None,
     ):
+        """`without`: services of the selection to leave out (a hand's simulator whose place a robot takes);
+        nothing chosen may depend on them."""
         self.compose_file = Path(compose_file or default_compose_file())
         self.env = {**os.environ, **(settings or {})}
         # Hands by name stay names; hands by path become absolute folders, which the services (run in the compose
@@ -95,7 +98,12 @@ class Graph:
         # The services that show or judge every hand (the metrics logger) learn which hands run.
         self.env.setdefault("HANDMAP_HANDS", ",".join(sorted({s.hand for s in chosen if s.hand})))
         specs = load_compose(self.compose_file, self.env, hands=hands)
-        self.specs = select(specs, hands=hands, profiles=profiles, names=services)
+        left_out = set(without or [])
+        chosen = select(specs, hands=hands, profiles=profiles, names=services)
+        self.specs = [s for s in chosen if s.name not in left_out]
+        needed = sorted({d for s in self.specs for d in s.depends_on} & left_out)
+        if needed:
+            raise ComposeError(f"services {needed} are left out, but others depend on them")
         self.keys = Keys(self.env.get("HANDMAP_SESSION", "default"))
         self.supervisor = Supervisor(self.specs, self.env, cwd=self.compose_file.parent, output=output)
         self.startup_timeout = startup_timeout

@@ -1,6 +1,7 @@
 """The figures of a running session, computed from the messages alone: per-stage latency from the lineage
 stamps, achieved rate and period jitter per stream from the publishers' stamps, drops from sequence gaps,
-rejected inputs from the services' status, and the mapping's quality per finger.
+rejected inputs from the services' status, the mapping's quality per finger, and a robot's tracking
+(shared/nodes/figures/robot.py) where a robot's state takes a simulator's place.
 
 `SessionMetrics.add(key, message, log_ns)` (or `add_batch`, a stream's run of messages) takes every decoded
 message of a session in any order; `summary()` gives the summary.json figures. The metrics logger service feeds
@@ -22,6 +23,7 @@ from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_n
 from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.pinch import TouchGaps
+from shared.nodes.figures.robot import RobotFigures
 from shared.wire.messages import (
     HandKeypoints,
     HandState,
@@ -114,6 +116,7 @@ class SessionMetrics:
         self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
+        self.robots: dict[str, RobotFigures] = {}  # per robot hand (`--robot`): from its first measured state
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
         # What each message type adds beyond its stream's figures (`add_batch`).
         # (Each taker takes its own type's messages: `Any` stands for "the key's type".)
@@ -150,11 +153,13 @@ class SessionMetrics:
         if has_header(kind):  # type: ignore[arg-type]  # (see `decode`: a class is hashable)
             # A mapper republishes its last command, marked stale, while its input is missing (10 Hz): those
             # repeats would stretch the command stream's span and lower its achieved rate.
-            repeats = kind is JointCommand
+            # A robot's stale state (the ros2 service's repeat of the last one) is such a repeat too.
+            commands, states = kind is JointCommand, kind is HandState
             headed: list[Any] = messages  # handmap messages, each with a header (a JointCommand has `stale`)
             for m in headed:
                 h = m.header
-                stats.add(h.publisher, h.seq, h.stamp_ns, repeats and m.stale)
+                held = (commands and m.stale) or (states and m.state_stale)
+                stats.add(h.publisher, h.seq, h.stamp_ns, held)
         else:
             for _ in messages:
                 stats.add("", 0, log_ns)
@@ -169,6 +174,14 @@ class SessionMetrics:
         return failures
 
     def _take_state(self, state: HandState) -> None:
+        if state.measured_by:
+            robot = self.robots.get(state.hand)
+            if robot is None:
+                robot = self.robots[state.hand] = RobotFigures(self.load_hand(state.hand), state.measured_by)
+            robot.add_state(state)
+            if state.state_stale:  # a repeat of the last state: its receipts are new, its joints and tips are not
+                self._receipts(state, tips=False)
+                return
         self._receipts(state)
         self.input.add(state)
 
@@ -177,6 +190,9 @@ class SessionMetrics:
             self._join(info.hand, info=info)
 
     def _take_command(self, command: JointCommand) -> None:
+        robot = self.robots.get(command.hand)
+        if robot is not None:
+            robot.add_command(command)
         if self._unscored(command):
             self._join(command.hand, command=command)
         self.input.add(command)
@@ -184,8 +200,8 @@ class SessionMetrics:
     def _take_status(self, status: ServiceStatus) -> None:
         self.status.add(status)
 
-    def _receipts(self, state: HandState) -> None:
-        if state.hand in self.touch:
+    def _receipts(self, state: HandState, tips: bool = True) -> None:
+        if tips and state.hand in self.touch:
             self.touch[state.hand].add_state(state)
         for r in state.receipts:
             values = stage_latencies_ns(r)
@@ -275,6 +291,8 @@ class SessionMetrics:
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
             "files": files or {},
         }
+        if self.robots:
+            out["robot"] = {hand: robot.summary() for hand, robot in sorted(self.robots.items())}
         keypoints = self.streams.get("ph/keypoints")
         block = self.input.summary(keypoints.rate_hz() if keypoints else 0.0, self.status)
         if block is not None:

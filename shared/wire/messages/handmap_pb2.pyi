@@ -196,7 +196,7 @@ class CommandReceipt(_message.Message):
     def __init__(self, command_seq: _Optional[int] = ..., command_stamp_ns: _Optional[int] = ..., received_ns: _Optional[int] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ...) -> None: ...
 
 class HandState(_message.Message):
-    __slots__ = ("header", "hand", "positions", "fingers", "receipts", "physics_steps", "command_stale", "sim_time_s")
+    __slots__ = ("header", "hand", "positions", "fingers", "receipts", "physics_steps", "command_stale", "sim_time_s", "measured_by", "measured_stamp_ns", "state_stale")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     HAND_FIELD_NUMBER: _ClassVar[int]
     POSITIONS_FIELD_NUMBER: _ClassVar[int]
@@ -205,6 +205,9 @@ class HandState(_message.Message):
     PHYSICS_STEPS_FIELD_NUMBER: _ClassVar[int]
     COMMAND_STALE_FIELD_NUMBER: _ClassVar[int]
     SIM_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    MEASURED_BY_FIELD_NUMBER: _ClassVar[int]
+    MEASURED_STAMP_NS_FIELD_NUMBER: _ClassVar[int]
+    STATE_STALE_FIELD_NUMBER: _ClassVar[int]
     header: Header
     hand: str
     positions: _containers.RepeatedScalarFieldContainer[float]
@@ -213,7 +216,10 @@ class HandState(_message.Message):
     physics_steps: int
     command_stale: bool
     sim_time_s: float
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., fingers: _Optional[_Iterable[_Union[FingerState, _Mapping]]] = ..., receipts: _Optional[_Iterable[_Union[CommandReceipt, _Mapping]]] = ..., physics_steps: _Optional[int] = ..., command_stale: _Optional[bool] = ..., sim_time_s: _Optional[float] = ...) -> None: ...
+    measured_by: str
+    measured_stamp_ns: int
+    state_stale: bool
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., fingers: _Optional[_Iterable[_Union[FingerState, _Mapping]]] = ..., receipts: _Optional[_Iterable[_Union[CommandReceipt, _Mapping]]] = ..., physics_steps: _Optional[int] = ..., command_stale: _Optional[bool] = ..., sim_time_s: _Optional[float] = ..., measured_by: _Optional[str] = ..., measured_stamp_ns: _Optional[int] = ..., state_stale: _Optional[bool] = ...) -> None: ...
 
 class Control(_message.Message):
     __slots__ = ("header", "action", "scenario", "parameters_json", "mode", "hand")

@@ -1,0 +1,203 @@
+"""A robot's state in, through the ros2 service: `handmap run --robot ros2` closes the loop with a robot stand-in
+(tests/ros2_robot_standin.py, a real rclpy node), and the robot node's checks, staleness and figures in process."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.algorithms.figures.tracking import tracking_figures
+from shared.core.errors import MessageError
+from shared.models.hands import load_hand
+from shared.nodes.base import Rejections
+from shared.nodes.ros2_inputs import JointStateCheck, JointStateIn, PhJointsInput, RobotStateNode
+from shared.wire.messages import JointCommand
+from shared.wire.recording.reader import iter_recorded
+from tests.support import GIVE_UP_S, ROOT, graph_settings, handmap
+from tests.test_ros2_graph import ros_environment
+
+MS = 1_000_000  # [ns]
+
+
+def joint_state(kin, q, stamp_ns: int, names=None) -> JointStateIn:
+    """`q` (canonical order) as a driver's JointState, in the hand's ROS order."""
+    ros2 = kin.config.ros2
+    return JointStateIn(stamp_ns, tuple(names or ros2.names), tuple(float(q[i]) for i in ros2.order))
+
+
+def test_joint_state_check_reorders_and_rejects_each_bad_class() -> None:
+    kin = load_hand("allegro")
+    check = JointStateCheck(kin)
+    q = kin.mid_range()
+    shuffled = JointStateIn(
+        10, tuple(reversed(kin.config.ros2.names)), tuple(reversed([q[i] for i in kin.config.ros2.order]))
+    )
+    assert np.array_equal(check.check(shuffled), q)  # any order of names, put in canonical order
+    good = joint_state(kin, q, 20)
+    names = list(good.names)
+    bad = {
+        "joint_names": JointStateIn(30, (*names[:-1], "arm_elbow"), good.positions),
+        "joint_count": JointStateIn(30, good.names, good.positions[:-1]),
+        "nonfinite": JointStateIn(30, good.names, (math.inf, *good.positions[1:])),
+        "timestamp": JointStateIn(10, good.names, good.positions),  # before the last accepted (10)
+    }
+    missing = JointStateIn(30, good.names[:-1], good.positions[:-1])
+    for reason, msg in [*bad.items(), ("joint_count", missing)]:
+        with pytest.raises(MessageError) as error:
+            check.check(msg)
+        assert error.value.reason == reason, (reason, str(error.value))
+    assert np.array_equal(check.check(good), q)
+
+
+def test_robot_state_node_fills_the_state_flags_a_silent_robot_and_carries_receipts() -> None:
+    kin = load_hand("allegro")
+    rejections = Rejections()
+    node = RobotStateNode("allegro", 100 * MS, "/joint_states", rejections)
+    q = kin.mid_range()
+    command = JointCommand(hand="allegro", positions=q.tolist())
+    command.header.seq, command.header.stamp_ns, command.lineage.source_stamp_ns = 7, 1000, 900
+    node.on_command(command, 1500)
+    state = node.on_joint_state(joint_state(kin, q, 2000), now_ns=2500)
+    assert state is not None and not state.state_stale
+    assert state.measured_by == "ros2:/joint_states" and state.measured_stamp_ns == 2000
+    assert np.allclose(state.positions, q)
+    tips = np.array([[f.tip_position.x, f.tip_position.y, f.tip_position.z] for f in state.fingers])
+    assert np.allclose(tips, kin.tip_positions(q))  # forward kinematics of the measured joints
+    (receipt,) = state.receipts
+    assert (receipt.command_seq, receipt.received_ns, receipt.lineage.source_stamp_ns) == (7, 1500, 900)
+    assert node.on_joint_state(joint_state(kin, q, 1999), now_ns=2600) is None  # back in time
+    assert rejections.counts == {"timestamp": 1}
+    assert node.tick(2500 + 100 * MS) is None  # not yet stale
+    stale = node.tick(2501 + 100 * MS)
+    assert stale is not None and stale.state_stale and not stale.receipts and np.allclose(stale.positions, q)
+    back = node.on_joint_state(joint_state(kin, q, 3000), now_ns=3000 + 100 * MS)
+    assert back is not None and not back.state_stale and not node.stale
+
+
+def test_ph_joints_from_ros_are_canonical_frames_stamped_at_capture() -> None:
+    ph = PhJointsInput("paradigmatic")
+    kin = ph.kin
+    q = kin.mid_range()
+    frame = ph.on_joint_state(joint_state(kin, q, 5000))
+    assert frame is not None and frame.hand == "paradigmatic" and np.allclose(frame.positions, q)
+    assert list(frame.joint_names) == list(kin.joint_names) and frame.lineage.source_stamp_ns == 5000
+    assert ph.on_joint_state(joint_state(kin, q, 4000)) is None and ph.rejections.counts == {"timestamp": 1}
+
+
+def first_order(t_s: np.ndarray, u: np.ndarray, tau_s: float) -> np.ndarray:
+    y = np.empty_like(u)
+    y[0] = u[0]
+    for k in range(1, len(u)):
+        y[k] = y[k - 1] + (1 - math.exp(-(t_s[k] - t_s[k - 1]) / tau_s)) * (u[k] - y[k - 1])
+    return y
+
+
+def test_tracking_lag_is_the_delay_plus_the_time_constant() -> None:
+    """A delay D and a first-order lag τ on a slow motion: the best-aligning delay is D + τ (a first-order lag
+    delays a signal of frequency ω by τ / (1 + ω²τ²): 0.2 % less than τ here), within half a sample period (the
+    discrete lag takes each sample at once: 1 ms) and the lag's resolution (0.25 ms)."""
+    t = np.arange(0, 6, 0.002)  # [s] 500 Hz commands
+    u = np.stack([0.5 * np.sin(2 * np.pi * 0.5 * t + k) for k in range(3)], axis=1)
+    delay, tau = 0.040, 0.020
+    measured_t = t[t > delay] + 0.0
+    shifted = np.stack([np.interp(measured_t - delay, t, u[:, j]) for j in range(3)], axis=1)
+    y = np.stack([first_order(measured_t, shifted[:, j], tau) for j in range(3)], axis=1)
+    figures = tracking_figures((t * 1e9).astype(np.int64), u, (measured_t * 1e9).astype(np.int64), y, ["a", "b", "c"])
+    assert abs(figures["lag_ms"] - 60.0) <= 1.25, figures["lag_ms"]
+    assert figures["error_at_lag_rad"]["rms_all"] < 0.1 * figures["error_rad"]["rms_all"]
+    expected = np.sqrt(np.mean((u[:, 0] - np.interp(t - 0.060, t, u[:, 0])) ** 2))  # error of a 60 ms delay
+    assert figures["error_rad"]["rms"]["a"] == pytest.approx(expected, rel=0.1)
+
+
+class StandIn:
+    """tests/ros2_robot_standin.py in a subprocess."""
+
+    def __init__(self, args: list[str], env: dict[str, str]):
+        self.lines: list[dict] = []
+        self.cond = threading.Condition()
+        self.popen = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "ros2_robot_standin.py"), *args],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            with self.cond:
+                self.lines.append(json.loads(line))
+                self.cond.notify_all()
+
+    def stop(self) -> dict:
+        self.popen.terminate()
+        assert self.popen.wait(30) == 0, self.popen.stderr.read()[-2000:] if self.popen.stderr else ""
+        self._reader.join(5)
+        return self.lines[-1]
+
+
+def recorded(mcap: Path, suffix: str, kind):
+    return [kind.FromString(r.data) for r in iter_recorded(mcap) if r.topic.endswith(suffix)]
+
+
+@pytest.mark.graph
+def test_a_robot_stand_in_closes_the_loop(tmp_path: Path) -> None:
+    """The stand-in follows the commands with a 40 ms delay and a 20 ms first-order lag, answers bad states of
+    each class first, and goes silent 4 s after the first command. The summary's lag is D + τ = 60 ms plus what
+    the path adds: the command's way to the stand-in, whose mean the stand-in measures (from the PH frame's
+    capture: an upper bound of the way from the mapper's publication, where the lag starts; a few ms on a quiet
+    host, tens on a loaded one), and its period (4 ms at 250 Hz, 2 on average; a least-squares alignment follows
+    the mean delay). Accepted: D + τ − 5 ms ≤ lag ≤ D + τ + that mean + 10 ms. The error at zero lag is what the
+    found lag makes of the recorded commands (|c(t) − c(t − lag)|), within 25 % (the first-order lag is not a pure
+    delay)."""
+    delay_ms, tau_ms = 40.0, 20.0
+    env = {**os.environ, **ros_environment(11), **graph_settings("ros2"), "PYTHONPATH": str(ROOT)}
+    stand_in = StandIn(["--delay-ms", str(delay_ms), "--tau-ms", str(tau_ms), "--bad", "--silent-after", "4"], env)
+    out = tmp_path / "run"
+    try:
+        result = handmap(
+            "run", "--hand", "allegro", "--robot", "ros2", "--mode", "joint", "--rate", "200",
+            "--seconds", "6", "--out", str(out), "--ros2-wait", str(GIVE_UP_S), "--json",
+            env=env,
+        )  # fmt: skip
+    finally:
+        standin_report = stand_in.stop()
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads(result.stdout)
+    log = (out / "services.log").read_text()
+    assert not any(line.startswith("sim-allegro") for line in log.splitlines())  # the robot took its place
+    robot = summary["robot"]["allegro"]
+    print("robot", json.dumps(robot), "stand-in", json.dumps(standin_report))
+    assert robot["measured_by"] == "ros2:/joint_states"
+    assert robot["states"] > 100 and robot["rate_hz"] > 100
+    tracking = robot["tracking"]
+    lag = tracking["lag_ms"]
+    way_ms = standin_report["end_to_end_us"]["mean"] / 1e3
+    assert delay_ms + tau_ms - 5 <= lag <= delay_ms + tau_ms + way_ms + 10, (lag, way_ms)
+    commands = sorted(recorded(out / "session.mcap", "/th/allegro/command", JointCommand), key=lambda c: c.header.seq)
+    t = np.array([c.header.stamp_ns for c in commands], dtype=float)
+    q = np.array([c.positions for c in commands])
+    inner = (t > t[0] + lag * 1e6) & (t < t[-1])
+    predicted = np.sqrt(
+        np.mean([(q[inner, j] - np.interp(t[inner] - lag * 1e6, t, q[:, j])) ** 2 for j in range(q.shape[1])])
+    )
+    assert tracking["error_rad"]["rms_all"] == pytest.approx(predicted, rel=0.25)
+    assert tracking["error_at_lag_rad"]["rms_all"] < 0.5 * tracking["error_rad"]["rms_all"]
+    assert robot["stale"] and robot["stale_at_end"] and robot["stale_states"] > 0  # it went silent
+    rejected = summary["rejected_by_service"]["ros2"]
+    assert rejected == {"joint_names": 1, "joint_count": 1, "nonfinite": 1, "timestamp": 1}, rejected
+    assert standin_report["bad"] == 4
+    fingers = robot["tips_mm"]
+    assert set(fingers) == {"index", "middle", "ring"} and all(v["min"] > 0 for v in fingers.values())
