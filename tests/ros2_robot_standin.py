@@ -4,9 +4,10 @@ measured joints, as a driver does. `python tests/ros2_robot_standin.py --delay-m
 It subscribes to the `sensor_msgs/JointState` commands (reliable), and at `--rate` publishes `/joint_states`
 (stamped with its own clock) following them: the newest command received at least D ms before, through a
 first-order lag of time constant T ms (exact discretization over each period's measured length). With `--bad`,
-once the ros2 service's subscription has matched, it also publishes one bad state of each class the service
-rejects (an unknown joint name, names and positions of different lengths, a NaN, a stamp going back). With
-`--silent-after S` it stops publishing S seconds after the first command (a robot gone quiet), and keeps running.
+after its 50th state (the service has matched it both ways by then), it also publishes one bad state of each
+class the service rejects (an unknown joint name, names and positions of different lengths, a NaN, a stamp going
+back). With `--silent-after S` it stops publishing S seconds after the first command (a robot gone quiet), and
+keeps running.
 
 Stdout, JSON lines: {"matched": TOPIC} once the command publisher is discovered; at SIGTERM/SIGINT
 {"commands", "states", "bad", "end_to_end_us": {p50, p99, max, mean}} (end to end = a command's receipt here −
@@ -38,6 +39,9 @@ def stamp_ns(stamp) -> int:
 
 def set_stamp(msg: JointState, ns: int) -> None:
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+BAD_AFTER = 50  # good states before the bad ones
 
 
 def main() -> int:
@@ -100,7 +104,7 @@ def main() -> int:
         model["last_ns"] = now
         if (now - model["first_ns"]) / 1e9 > args.silent_after:
             return
-        if args.bad and not counts["bad"] and states.get_subscription_count() > 0:
+        if args.bad and not counts["bad"] and counts["states"] >= BAD_AFTER:
             publish_bad(model["names"], model["y"])
             return  # (the next tick's stamp is after the bad ones')
         publish(model["names"], model["y"], now)

@@ -201,3 +201,47 @@ def test_a_robot_stand_in_closes_the_loop(tmp_path: Path) -> None:
     assert standin_report["bad"] == 4
     fingers = robot["tips_mm"]
     assert set(fingers) == {"index", "middle", "ring"} and all(v["min"] > 0 for v in fingers.values())
+
+
+@pytest.mark.graph
+def test_a_glove_on_ros2_is_the_sessions_input(tmp_path: Path) -> None:
+    """A real rclpy publisher of the PH's joints (tests/ros2_glove.py, its own joint order, one bad message
+    first) drives the session: every recorded PH frame is one the glove sent, in canonical order, stamped with
+    its stamp; every glove message between the first and the last recorded frame is recorded; the bad one is
+    rejected and counted; the hand is mapped."""
+    env = {**os.environ, **ros_environment(12), **graph_settings("ros2"), "PYTHONPATH": str(ROOT)}
+    glove = subprocess.Popen(
+        [sys.executable, str(ROOT / "tests" / "ros2_glove.py"), "--topic", "/glove/joint_states", "--bad"],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    out = tmp_path / "run"
+    try:
+        result = handmap(
+            "run", "--hand", "allegro", "--input", "ros2:/glove/joint_states", "--mode", "joint",
+            "--rate", "100", "--seconds", "3", "--out", str(out), "--json",
+            env=env,
+        )  # fmt: skip
+    finally:
+        glove.terminate()
+        stdout, stderr = glove.communicate(timeout=30)
+    assert glove.returncode == 0, stderr[-2000:]
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads(result.stdout)
+    sent = {stamp: q for stamp, q in json.loads(stdout.splitlines()[-1])["published"]}
+    log = (out / "services.log").read_text()
+    assert not any(line.startswith("source") for line in log.splitlines())  # the glove took the source's place
+    from shared.wire.messages import HandJoints
+
+    frames = recorded(out / "session.mcap", "/ph/joints", HandJoints)
+    assert len(frames) > 100
+    stamps = [f.lineage.source_stamp_ns for f in frames]
+    for frame in frames:
+        assert list(frame.positions) == sent[frame.lineage.source_stamp_ns]
+    between = [s for s in sent if stamps[0] <= s <= stamps[-1]]
+    assert sorted(stamps) == sorted(between)  # none lost, none twice
+    assert summary["rejected_by_service"]["ros2"] == {"joint_names": 1}
+    assert len(recorded(out / "session.mcap", "/th/allegro/command", JointCommand)) > 100

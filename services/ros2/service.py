@@ -10,6 +10,7 @@ import threading
 import time
 from collections.abc import Mapping
 
+import zenoh
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from services.ros2.ros import RosNode
@@ -100,14 +101,19 @@ def robots_from(args: argparse.Namespace, bridge: Ros2Bridge, ctx: ServiceContex
 
 
 class LockedOutlet:
-    """An Outlet put from more than one thread (its header's sequence is one counter)."""
+    """An Outlet put from more than one thread (its header's sequence is one counter), and from the ROS
+    executor's thread, which outlives the Zenoh session by a moment at the stop: a put then is dropped."""
 
-    def __init__(self, outlet: Outlet):
-        self.outlet, self.lock = outlet, threading.Lock()
+    def __init__(self, outlet: Outlet, stop: threading.Event):
+        self.outlet, self.lock, self.stop = outlet, threading.Lock(), stop
 
     def put(self, message) -> None:
         with self.lock:
-            self.outlet.put(message)
+            try:
+                self.outlet.put(message)
+            except zenoh.ZError:
+                if not self.stop.is_set():
+                    raise
 
 
 WATCHDOG_S = 0.05  # [s] how often the robots' states are looked at for staleness
@@ -119,7 +125,8 @@ def serve_inputs(ctx: ServiceContext, args: argparse.Namespace, bridge: Ros2Brid
     robots = robots_from(args, bridge, ctx)
     outlets = {}
     for name, robot in robots.items():
-        outlets[name] = out = LockedOutlet(Outlet(ctx.session, ctx.keys.state(name), ctx.name, latest_value=False))
+        outlet = Outlet(ctx.session, ctx.keys.state(name), ctx.name, latest_value=False)
+        outlets[name] = out = LockedOutlet(outlet, ctx.stop)
 
         def on_state(msg: JointStateIn, robot=robot, out=out) -> None:
             state = robot.on_joint_state(msg, time.time_ns())
@@ -141,13 +148,16 @@ def serve_inputs(ctx: ServiceContext, args: argparse.Namespace, bridge: Ros2Brid
         threading.Thread(target=watchdog, name="robot-watchdog", daemon=True).start()
     if args.input_topic:
         ph = PhJointsInput(args.primary, ctx.rejections)
-        frames = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
+        frames = LockedOutlet(Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False), ctx.stop)
 
         def on_ph(msg: JointStateIn) -> None:
             frame = ph.on_joint_state(msg)
             if frame is not None:
                 frames.put(frame)
 
+        taken = {bridge.config.ph_topic, *(h.topic for h in bridge.hands.values())}
+        if args.input_topic in taken:
+            raise ParameterError(f"--input-topic {args.input_topic}: the service publishes on it itself")
         ros.subscribe_joint_states(check_topic(args.input_topic, "--input-topic"), on_ph)
         ctx.counters["frames_published"] = lambda: ph.frames
     if robots or args.input_topic:

@@ -10,14 +10,18 @@ from pathlib import Path
 
 from shared.core.errors import HandmapError
 
+ROS2_PREFIX = "ros2:"  # `--input ros2:TOPIC`
+
 
 def add_input_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("keypoint input", "a person's hand instead of the glove emulator")
     group.add_argument(
         "--input",
-        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh",
+        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh|ros2:TOPIC",
         help="fit a person's hand keypoints from a file, a video or a camera (MediaPipe: pip install -e "
-        '".[video]"), or from HandKeypoints other processes publish on ph/keypoints (zenoh)',
+        '".[video]"), or from HandKeypoints other processes publish on ph/keypoints (zenoh); or take the PH\'s '
+        "joints from a glove or tracker on ROS 2 (ros2:TOPIC, sensor_msgs/JointState: the ros2 service "
+        "republishes them as ph/joints, no source runs)",
     )
     group.add_argument("--input-side", choices=("left", "right"), help="the person's hand [right]")
     group.add_argument("--input-rate", type=float, metavar="HZ", help="rate of a keypoint file without fps [Hz]")
@@ -39,11 +43,21 @@ def check_input_options(args: argparse.Namespace):
     run in the compose file's folder."""
     from shared.models.human.input_sources import check_input, parse_input
 
+    keypoint_options = ("input_side", "input_rate", "hand_model", "filter", "pinch_calibration")
     if not args.input:
-        for option in ("input_side", "input_rate", "hand_model", "filter", "pinch_calibration"):
+        for option in keypoint_options:
             if getattr(args, option) is not None:
                 raise HandmapError(f"--{option.replace('_', '-')} needs --input")
         return None
+    if args.input.startswith(ROS2_PREFIX):
+        from shared.models.human.input_sources import InputSpec
+        from shared.nodes.ros2_bridge import check_topic
+
+        for option in keypoint_options:
+            if getattr(args, option) is not None:
+                raise HandmapError(f"--{option.replace('_', '-')} is for keypoint inputs, not --input {args.input}")
+        topic = args.input.removeprefix(ROS2_PREFIX)
+        return InputSpec("ros2", check_topic(topic, f"--input {args.input}: the topic"))
     spec = parse_input(args.input)
     if spec.kind in ("file", "video"):
         args.input = str(Path(spec.path).resolve())
@@ -59,8 +73,18 @@ def check_input_options(args: argparse.Namespace):
     return spec
 
 
+def ros2_input_services(spec) -> tuple[list[str], list[str]]:
+    """(compose profiles to add, services to leave out) of an `--input ros2:TOPIC` (the ros2 service publishes the
+    PH frames; no source runs); nothing for the other inputs."""
+    if spec is None or spec.kind != "ros2":
+        return [], []
+    return ["ros2"], ["source"]
+
+
 def input_settings(args: argparse.Namespace) -> dict[str, str]:
     """The compose variables of the given input options."""
+    if args.input and args.input.startswith(ROS2_PREFIX):
+        return {"HANDMAP_ROS2_INPUT_TOPIC": args.input.removeprefix(ROS2_PREFIX)}
     values = {
         "HANDMAP_INPUT": args.input,
         "HANDMAP_INPUT_SIDE": args.input_side,

@@ -21,7 +21,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
-from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+from shared.apps.cli.input_options import (
+    add_input_options,
+    check_input_options,
+    input_settings,
+    ros2_input_services,
+)
 from shared.apps.cli.up_cmd import (
     add_graph_arguments,
     add_hand_rate_argument,
@@ -173,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
     ros2_profiles, ros2 = ros2_settings(args)
+    input_profiles, input_left_out = ros2_input_services(spec)
+    ros2_profiles = sorted({*ros2_profiles, *input_profiles})
     args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
     until_done = spec is not None and spec.kind in ("file", "video") and args.seconds is None
     what = args.scenario
@@ -183,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
         args.rate = input_rate(spec, args.input_rate) or args.rate
         if until_done:
             expected_s = input_duration(spec, args.input_rate) or DEFAULT_SECONDS
-        named = {"zenoh": "zenoh", "camera": spec.path.replace(":", "")}.get(spec.kind)
+        named = {"zenoh": "zenoh", "camera": spec.path.replace(":", ""), "ros2": "ros2"}.get(spec.kind)
         what = f"input-{named or Path(spec.path).stem}"
     args.seconds = expected_s
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
@@ -217,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         profiles=ros2_profiles,
         settings=settings,
         output=output,
-        without=robot_sims(args),
+        without=[*robot_sims(args), *input_left_out],
     )
     try:
         with graph:
@@ -244,7 +251,8 @@ def run(args: argparse.Namespace) -> int:
             cpu_end = cpu_seconds(processes)
             time.sleep(DRAIN_S)
             # The publishers' counts after their last message (a status round is 1 s): what the recording must hold.
-            publishers = ["source", *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
+            frames_from = "ros2" if input_left_out else "source"
+            publishers = [frames_from, *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
             progress.wait_for_round(publishers, stopped + DRAIN_S / 2, STATUS_ROUND_S)
             progress.close()
     except KeyboardInterrupt:

@@ -7,7 +7,7 @@ import os
 import threading
 from pathlib import Path
 
-from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings, ros2_input_services
 
 
 def add_graph_arguments(
@@ -222,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.recording.folders import session_folder
 
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
-    check_input_options(args)
+    input_profiles, input_left_out = ros2_input_services(check_input_options(args))
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
     settings.update(hand_rate_settings(args.hand_rate, args.hand))
@@ -238,10 +238,10 @@ def run(args: argparse.Namespace) -> int:
     graph = Graph(
         compose_file=args.file,
         hands=args.hand,
-        profiles=[*(args.profile or []), *ros2_profiles],
+        profiles=sorted({*(args.profile or []), *ros2_profiles, *input_profiles}),
         services=args.services,
         settings=settings,
-        without=robot_sims(args),
+        without=[*robot_sims(args), *input_left_out],
     )
     with graph:
         names = ", ".join(s.name for s in graph.specs)
