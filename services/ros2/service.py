@@ -134,8 +134,8 @@ def serve_inputs(ctx: ServiceContext, args: argparse.Namespace, bridge: Ros2Brid
                 out.put(state)
 
         ros.subscribe_joint_states(robot.topic, on_state)
-        ctx.counters[f"robot_states_{name}"] = lambda robot=robot: robot.states
-        ctx.counters[f"robot_stale_states_{name}"] = lambda robot=robot: robot.stale_states
+        ctx.counters[f"robot_states_{name}"] = functools.partial(getattr, robot, "states")
+        ctx.counters[f"robot_stale_states_{name}"] = functools.partial(getattr, robot, "stale_states")
     if robots:
 
         def watchdog() -> None:

@@ -40,12 +40,12 @@ def best_lag_ns(t_c: np.ndarray, q_c: np.ndarray, t_m: np.ndarray, q_m: np.ndarr
     if len(t_c) < 2 or np.ptp(q_c, axis=0).max() < MIN_MOTION_RAD:
         return None
     coarse = np.arange(0, MAX_LAG_NS + 1, COARSE_STEP_NS)
-    costs = [_cost(t_c, q_c, t_m, q_m, d) for d in coarse]
+    costs = [_cost(t_c, q_c, t_m, q_m, float(d)) for d in coarse]
     if not np.isfinite(costs).any():
         return None
     best = float(coarse[int(np.argmin(costs))])
     fine = np.arange(max(0.0, best - COARSE_STEP_NS), best + COARSE_STEP_NS + 1, FINE_STEP_NS)
-    costs = [_cost(t_c, q_c, t_m, q_m, d) for d in fine]
+    costs = [_cost(t_c, q_c, t_m, q_m, float(d)) for d in fine]
     return float(fine[int(np.argmin(costs))])
 
 

@@ -22,6 +22,7 @@ import struct
 import sys
 import threading
 import time
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -97,7 +98,7 @@ def subscribe_stamps(node, log: StampLog, msg_type: type, topic: str, qos: QoSPr
     """A subscription that only notes each message's stamp and receive time into `log`. It takes serialized
     (raw) messages and reads the stamp off the CDR bytes, decoding nothing else; and a wake of the executor takes
     every message already waiting, so a backlog costs one wait set, not one a message."""
-    subscription = None
+    subscription: Any = None  # the rclpy Subscription, made below (the callback runs only after)
 
     def on_message(raw: bytes) -> None:
         log.note(cdr_stamp_ns(raw), time.time_ns())
