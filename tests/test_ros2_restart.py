@@ -58,8 +58,8 @@ def test_a_killed_ros2_service_is_restarted_and_commands_reach_ros_again(tmp_pat
             back = time.monotonic() - killed
             assert g.supervisor.pid("ros2") != pid
 
-            def after_kill() -> list[dict]:
-                return [m for m in listener.messages(topic) if m["received_ns"] > killed_ns]
+            def after_kill() -> list[dict]:  # commands of PH frames taken after the kill: the new process's
+                return [m for m in listener.messages(topic) if m["stamp_ns"] > killed_ns]
 
             with listener.cond:
                 assert listener.cond.wait_for(after_kill, GIVE_UP_S), lines.tail(15)
