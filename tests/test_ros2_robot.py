@@ -245,3 +245,44 @@ def test_a_glove_on_ros2_is_the_sessions_input(tmp_path: Path) -> None:
     assert sorted(stamps) == sorted(between)  # none lost, none twice
     assert summary["rejected_by_service"]["ros2"] == {"joint_names": 1}
     assert len(recorded(out / "session.mcap", "/th/allegro/command", JointCommand)) > 100
+
+
+def test_robot_option_names_the_hand_and_topic_or_says_what_is_wrong() -> None:
+    from shared.apps.cli.up_cmd import robot_topics
+    from shared.core.errors import HandmapError
+
+    assert robot_topics(["ros2"], ["allegro"]) == {"allegro": "/joint_states"}
+    assert robot_topics(["allegro=ros2:/allegro/joint_states"], ["allegro", "dlr_hit2"]) == {
+        "allegro": "/allegro/joint_states"
+    }
+    wrong = {
+        "expected [HAND=]ros2[:TOPIC]": (["gazebo"], ["allegro"]),
+        "say which": (["ros2"], ["allegro", "dlr_hit2"]),
+        "is not one of the hands": (["dlr_hit2=ros2"], ["allegro"]),
+        "given twice": (["ros2", "allegro=ros2:/other"], ["allegro"]),
+        "absolute ROS 2 topic name": (["ros2:joint states"], ["allegro"]),
+    }
+    for message, (items, hands) in wrong.items():
+        with pytest.raises(HandmapError, match=message.replace("[", r"\[").replace("]", r"\]")):
+            robot_topics(items, hands)
+
+
+def test_input_ros2_takes_a_topic_and_no_keypoint_options() -> None:
+    import argparse
+
+    from shared.apps.cli.input_options import check_input_options, input_settings, ros2_input_services
+    from shared.core.errors import HandmapError
+
+    def args(**given) -> argparse.Namespace:
+        keys = ("input", "input_side", "input_rate", "hand_model", "filter", "pinch_calibration")
+        return argparse.Namespace(**{k: given.get(k) for k in keys})
+
+    ok = args(input="ros2:/glove/joint_states")
+    spec = check_input_options(ok)
+    assert (spec.kind, spec.path) == ("ros2", "/glove/joint_states")
+    assert input_settings(ok) == {"HANDMAP_ROS2_INPUT_TOPIC": "/glove/joint_states"}
+    assert ros2_input_services(spec) == (["ros2"], ["source"])
+    with pytest.raises(HandmapError, match="--input-side is for keypoint inputs"):
+        check_input_options(args(input="ros2:/glove", input_side="left"))
+    with pytest.raises(HandmapError, match="absolute ROS 2 topic name"):
+        check_input_options(args(input="ros2:glove"))
