@@ -8,6 +8,9 @@ time, both `time.time_ns()` on this host; lost = published − received (after t
 split by the service's own count of what it forwarded into the Zenoh hop's (the command's latest-value QoS drops
 when congested) and the ROS hop's.
 CPU is the ros2 service's process over the measured part, in % of one core.
+
+With `--end-to-end`, a whole session as well (`measure_end_to_end`): the PH frame's capture to the ROS 2
+subscriber's callback, beside the same frames' end to end to the simulator.
 """
 
 from __future__ import annotations
@@ -21,19 +24,20 @@ import time
 
 import psutil
 
-from shared.algorithms.figures.stats import percentiles_us
+from shared.algorithms.figures.stats import percentiles_us, stage_latencies_ns
 from shared.apps.launch.graph import Graph
 from shared.apps.launch.supervisor import free_port
 from shared.core.pacing import Ticker
 from shared.models.hands import load_hand
 from shared.nodes.ros2_bridge import default_command_topic
-from shared.wire.messages import JointCommand, ServiceStatus, decode
+from shared.wire.messages import HandState, JointCommand, ServiceStatus, decode
 from shared.wire.transport.channels import Outlet
 
 HAND = "allegro"
 WARMUP_S = 1.0  # [s] published before the measured part: discovery settled, caches warm
 START_S = 90.0  # [s] at most for the listener to discover the service
 DRAIN_S = 5.0  # [s] at most for the last messages to arrive after the last publish
+E2E_MODE = "joint"  # the session's mapping for the end to end: the cheapest, so the mapper is not the figure
 STATUS_WAIT_S = 3.0  # [s] at most for the service's next status (one a second) after the drain
 
 
@@ -181,10 +185,81 @@ def measure(rate: float, seconds: float) -> dict:
     }
 
 
-def run(rates: list[float], seconds: float, progress=None) -> dict:
-    results = []
+def measure_end_to_end(rate: float, seconds: float, mode: str = E2E_MODE) -> dict:
+    """A session's end to end to ROS 2 beside its end to end to the simulator, at `rate` [Hz] for `seconds` [s]:
+    the graph (router, source, the mapper and the simulator of HAND, the ros2 service) and the ROS 2 subscriber
+    process. From the PH frame's capture (the command's lineage `source_stamp_ns`, which the service makes the
+    JointState's `header.stamp`) to the subscriber's callback, and to the simulator's receipt (its states'
+    receipts, `stage_latencies_ns`), over the commands of the PH frames taken in the same measured window."""
+    session = f"benchros2e2e{os.getpid()}"
+    ros_env = {"ROS_DOMAIN_ID": str(1 + (os.getpid() + 50) % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    settings = {
+        "HANDMAP_SESSION": session,
+        "HANDMAP_ROUTER_PORT": str(free_port()),
+        "HANDMAP_RATE": str(rate),
+        "HANDMAP_MODE": mode,
+        "HANDMAP_ROS2_TF": "off",
+        "HANDMAP_ROS2_PH_TOPIC": "none",
+        "HANDMAP_ROS2_WAIT_SUBSCRIBERS": str(START_S),
+        **ros_env,
+    }
+    capacity = round(rate * (seconds + WARMUP_S + START_S))
+    listener = ListenerProcess(default_command_topic(HAND), capacity, {**os.environ, **ros_env})
+    receipts: list[bytes] = []
+    window = {"open": False}
+    try:
+        with Graph(
+            services=["router", "source", "ros2"], hands=[HAND], settings=settings, output=lambda *_: None
+        ) as graph:
+            assert graph.session is not None  # (open inside `with graph`)
+
+            def on_state(sample) -> None:
+                if window["open"]:
+                    receipts.append(sample.payload.to_bytes())
+
+            sub = graph.session.declare_subscriber(graph.keys.state(HAND), on_state)
+            stop = threading.Event()
+            stop.wait(WARMUP_S)
+            start_ns = time.time_ns()
+            window["open"] = True
+            stop.wait(seconds)
+            end_ns = time.time_ns()
+            stop.wait(DRAIN_S / 5)  # the window's last commands reach both ends
+            window["open"] = False
+            sub.undeclare()
+    finally:
+        listener.stop()
+    in_window = lambda stamp: start_ns <= stamp < end_ns  # noqa: E731
+    ros = [received - stamp for stamp, received in listener.received if in_window(stamp)]
+    sim = [
+        stage_latencies_ns(r)["end_to_end"]
+        for payload in receipts
+        for r in decode(payload, HandState).receipts
+        if in_window(r.lineage.source_stamp_ns)
+    ]
+    return {
+        "rate_hz": rate,
+        "seconds": seconds,
+        "mode": mode,
+        "ros_received": len(ros),
+        "sim_receipts": len(sim),
+        "ros_end_to_end_us": {k: round(v, 1) for k, v in percentiles_us(ros).items()},
+        "sim_end_to_end_us": {k: round(v, 1) for k, v in percentiles_us(sim).items()},
+    }
+
+
+def run(rates: list[float], seconds: float, progress=None, end_to_end: bool = False) -> dict:
+    """The hop at each rate; with `end_to_end`, a session's end to end to ROS and to the simulator too."""
+    results, sessions = [], []
     for rate in rates:
         if progress:
             progress(f"bench ros2: {rate:g} Hz for {seconds:g} s ...")
         results.append(measure(rate, seconds))
-    return {"hand": HAND, "runs": results}
+    for rate in rates if end_to_end else []:
+        if progress:
+            progress(f"bench ros2: a session at {rate:g} Hz for {seconds:g} s, end to end to ROS and to the sim ...")
+        sessions.append(measure_end_to_end(rate, seconds))
+    out: dict = {"hand": HAND, "runs": results}
+    if end_to_end:
+        out["end_to_end"] = sessions
+    return out

@@ -98,6 +98,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rate", type=float, action="append", help="command rate [Hz] (repeatable; default 500 and 1000)")
     p.add_argument("--seconds", type=float, default=20.0, help="measured duration per rate [s] (default 20)")
+    p.add_argument(
+        "--end-to-end",
+        action="store_true",
+        help="also a session per rate (source, mapper, simulator, ros2 service): end to end from the PH frame to "
+        "the ROS 2 subscriber, beside the same frames' end to end to the simulator",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_ros2)
 
@@ -110,7 +116,9 @@ def cmd_ros2(args: argparse.Namespace) -> int:
     rates = args.rate or [500.0, 1000.0]
     if not all(0 < r <= 2000 for r in rates) or not args.seconds > 0:
         raise SystemExit("handmap bench ros2: expected 0 < --rate ≤ 2000 and --seconds > 0")
-    out = run(rates, args.seconds, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    out = run(
+        rates, args.seconds, progress=lambda line: print(line, file=sys.stderr, flush=True), end_to_end=args.end_to_end
+    )
     if args.json:
         print(json.dumps(out))
         return 0
@@ -122,6 +130,12 @@ def cmd_ros2(args: argparse.Namespace) -> int:
             f"  {r['rate_hz']:9g} {lat['p50']:10.0f} {lat['p99']:10.0f} {lat['max']:10.0f} {r['published']:11d} "
             f"{r['lost']:6d}   {r['ros2_cpu_percent']:.1f}"
         )
+    if out.get("end_to_end"):
+        print("end to end from the PH frame [µs]   to ROS p50 / p99        to the simulator p50 / p99")
+        for e in out["end_to_end"]:
+            ros, sim = e["ros_end_to_end_us"], e["sim_end_to_end_us"]
+            rate = e["rate_hz"]
+            print(f"  {rate:9g} Hz {ros['p50']:14.0f} / {ros['p99']:<8.0f} {sim['p50']:16.0f} / {sim['p99']:.0f}")
     return 0
 
 
