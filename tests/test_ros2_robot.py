@@ -286,3 +286,55 @@ def test_input_ros2_takes_a_topic_and_no_keypoint_options() -> None:
         check_input_options(args(input="ros2:/glove", input_side="left"))
     with pytest.raises(HandmapError, match="absolute ROS 2 topic name"):
         check_input_options(args(input="ros2:glove"))
+
+
+def test_session_metrics_summarize_a_robot_beside_its_commands() -> None:
+    """Commands at 200 Hz; the robot's states at 100 Hz, measuring the command of 30 ms before, received 2 ms after
+    their measurement, then two stale repeats: the robot block says so."""
+    from shared.nodes.figures.session import SessionMetrics
+    from shared.wire.messages import HandState
+    from shared.wire.transport.keys import Keys
+
+    keys = Keys("s")
+    metrics = SessionMetrics(keys)
+    kin = load_hand("allegro")
+    low, high = kin.lower, kin.upper
+
+    def q_at(t_s: float) -> np.ndarray:
+        return low + (0.5 - 0.3 * np.cos(2 * np.pi * 0.5 * t_s)) * (high - low)
+
+    t0 = 1_700_000_000_000_000_000
+    first_state = HandState(hand="allegro", measured_by="ros2:/joint_states", measured_stamp_ns=t0)
+    first_state.header.seq, first_state.header.stamp_ns, first_state.header.publisher = 1, t0 + 2 * MS, "ros2"
+    first_state.positions.extend(q_at(-0.030).tolist())
+    metrics.add(keys.state("allegro"), first_state, t0)  # the robot is known from its first state on
+    for i in range(1, 1200):  # 6 s of commands
+        t = t0 + i * 5 * MS
+        command = JointCommand(hand="allegro", positions=q_at(i * 0.005).tolist())
+        command.header.seq, command.header.stamp_ns, command.header.publisher = i, t, "mapper-allegro"
+        metrics.add(keys.command("allegro"), command, t)
+    node = RobotStateNode("allegro", 100 * MS)
+    seq = 1
+    for i in range(1, 600):
+        t = t0 + i * 10 * MS
+        state = node.on_joint_state(joint_state(kin, q_at(i * 0.010 - 0.030), t), t + 2 * MS)
+        assert state is not None
+        seq += 1
+        state.header.seq, state.header.stamp_ns, state.header.publisher = seq, t + 2 * MS, "ros2"
+        metrics.add(keys.state("allegro"), state, t)
+    for k in range(2):  # the robot went silent
+        stale = node.tick(t + (150 + 50 * k) * MS)
+        assert stale is not None and stale.state_stale
+        seq += 1
+        stale.header.seq, stale.header.stamp_ns, stale.header.publisher = seq, t + (150 + 50 * k) * MS, "ros2"
+        metrics.add(keys.state("allegro"), stale, t)
+    robot = metrics.summary()["robot"]["allegro"]
+    assert robot["states"] == 600 and robot["rate_hz"] == pytest.approx(100.0, rel=1e-3)
+    assert robot["age_us"]["p50"] == pytest.approx(2000.0)
+    assert robot["stale"] and robot["stale_at_end"] and robot["stale_states"] == 2 and robot["went_stale"] == 1
+    tracking = robot["tracking"]
+    assert tracking["lag_ms"] == pytest.approx(30.0, abs=0.25)
+    assert tracking["error_at_lag_rad"]["rms_all"] < 1e-3 < tracking["error_rad"]["rms_all"]
+    assert set(tracking["error_rad"]["rms"]) == set(kin.joint_names)
+    assert set(robot["tips_mm"]) == {"index", "middle", "ring"}
+    assert metrics.summary()["rates_hz"]["th/allegro/state"]["held"] == 2  # the repeats are not in the rate
