@@ -26,7 +26,13 @@ from pathlib import Path
 
 from shared import __version__
 from shared.apps.cli.hand_sides import GRAPH_PRIMARY_SIDE, HAND_HELP, add_mirror_argument, check_hand_sides
-from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings, zenoh_hint
+from shared.apps.cli.input_options import (
+    add_input_options,
+    check_input_options,
+    input_settings,
+    ros2_input_services,
+    zenoh_hint,
+)
 from shared.apps.cli.up_cmd import (
     add_graph_arguments,
     add_hand_rate_argument,
@@ -34,6 +40,7 @@ from shared.apps.cli.up_cmd import (
     check_graph_options,
     graph_settings,
     hand_rate_settings,
+    robot_sims,
     ros2_settings,
 )
 from shared.core.errors import HandmapError
@@ -223,6 +230,8 @@ def run(args: argparse.Namespace) -> int:
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
     ros2_profiles, ros2 = ros2_settings(args)
+    input_profiles, input_left_out = ros2_input_services(spec)
+    ros2_profiles = sorted({*ros2_profiles, *input_profiles})
     args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
     until_done = spec is None or (spec.kind in ("file", "video") and args.seconds is None)
     what = args.scenario
@@ -237,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
         args.rate = input_rate(spec, args.input_rate)  # None: the tracker's (camera, zenoh), known only as it comes
         if until_done:
             expected_s = input_duration(spec, args.input_rate) or DEFAULT_SECONDS
-        named = {"zenoh": "zenoh", "camera": spec.path.replace(":", "")}.get(spec.kind)
+        named = {"zenoh": "zenoh", "camera": spec.path.replace(":", ""), "ros2": "ros2"}.get(spec.kind)
         what = f"input-{named or Path(spec.path).stem}"
     args.seconds = expected_s
     args.source_label = args.scenario if spec is None else spec.label
@@ -272,7 +281,14 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    graph = Graph(compose_file=args.file, hands=args.hand, profiles=ros2_profiles, settings=settings, output=output)
+    graph = Graph(
+        compose_file=args.file,
+        hands=args.hand,
+        profiles=ros2_profiles,
+        settings=settings,
+        output=output,
+        without=[*robot_sims(args), *input_left_out],
+    )
     try:
         with graph:
             outside = graph.keys.ph_keypoints if spec is not None and spec.kind == "zenoh" else None
@@ -304,7 +320,8 @@ def run(args: argparse.Namespace) -> int:
             cpu_end = cpu_seconds(processes)
             time.sleep(DRAIN_S)
             # The publishers' counts after their last message (a status round is 1 s): what the recording must hold.
-            publishers = ["source", *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
+            frames_from = "ros2" if input_left_out else "source"
+            publishers = [frames_from, *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
             progress.wait_for_round(publishers, stopped + DRAIN_S / 2, STATUS_ROUND_S)
             progress.close()
     except KeyboardInterrupt:
@@ -551,6 +568,8 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
         print(f"played: {describe_scenario(summary['scenario'])}, {summary['scenario']['played_s']:g} s")
     if "grasp" in summary:
         print_grasp(summary["scenario"]["name"], summary["grasp"])
+    if "robot" in summary:
+        print_robot(summary["robot"])
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():
@@ -605,6 +624,34 @@ def print_tip_gaps(mapping: dict) -> None:
         sim = f"{num(v['gap_sim_mm_min'])}/{num(v['gap_sim_mm_mean'])}/{num(v['gap_sim_mm_max'])}"
         print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>20}  {command:>24}  {sim:>24}")
     print_key("tips")
+
+
+def print_robot(block: dict) -> None:
+    """The `robot` block (`--robot`): each robot's state rate and age, staleness, tracking and tip distances."""
+
+    def num(v, spec: str = ".1f") -> str:
+        return "-" if v is None else format(v, spec)
+
+    for hand, r in block.items():
+        age = r["age_us"] or {}
+        stale = "never stale"
+        if r["stale"]:
+            stale = "went stale" + (" and is stale at the end" if r["stale_at_end"] else "")
+        print(
+            f"robot {hand} ({r['measured_by']}): {r['states']} states at {r['rate_hz']:.1f} Hz, age "
+            f"{num(age.get('p50'), '.0f')} µs p50, {num(age.get('p99'), '.0f')} p99; {stale} "
+            f"({r['stale_states']} stale states)"
+        )
+        t = r["tracking"]
+        print(
+            f"  tracking lag {num(t['lag_ms'])} ms; error RMS {num(t['error_rad']['rms_all'], '.4f')} rad "
+            f"(at the lag {num(t['error_at_lag_rad']['rms_all'], '.4f')}), over {t['samples']} states"
+        )
+        worst = sorted((t["error_rad"]["max"] or {}).items(), key=lambda kv: -kv[1])[:3]
+        if worst:
+            print("  largest errors [rad]: " + ", ".join(f"{j} {v:.3f}" for j, v in worst))
+        tips = ", ".join(f"{f} {num(v['min'])}/{num(v['mean'])}" for f, v in r["tips_mm"].items())
+        print(f"  thumb-finger tips, measured [mm] min/mean: {tips}")
 
 
 def print_input(block: dict) -> None:
