@@ -270,6 +270,8 @@ class SimNode:
             fs.tip_position.x, fs.tip_position.y, fs.tip_position.z = (float(v) for v in positions[i])
             o = fs.tip_orientation
             o.x, o.y, o.z, o.w = (float(v) for v in quats[i])
+        for contact in sim.self_contacts():
+            state.self_contacts.add(link_a=contact.link_a, link_b=contact.link_b, depth_m=contact.depth)
         return positions, quats
 
     def phase_report(self) -> str:

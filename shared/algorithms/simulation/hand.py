@@ -1,6 +1,15 @@
 """A target hand in PyBullet: position-controlled joints, coupled joints driven like their drivers, fingertip
 poses and per-finger contacts, all in the hand's own frame and joint order.
 
+Self-collision is on (`SimulationSettings.self_collision`): a simulated finger cannot pass through another or the
+palm, as a real one cannot: the pairs of links on different fingers, and a finger's links against the palm's, the
+pairs the mapper's collision step keeps apart (`shared/models/hands/collision.py`). Left out: a link and its
+parent (they meet at their joint), the links of one finger among themselves (their joints' design keeps them
+apart; their approximate URDF shapes overlap at a flexed joint), the pairs the collision model leaves out because
+they touch at the zero pose, and any other pair already overlapping there in PyBullet's own geometry (a model's
+overlap, which would push the hand apart at the first step). Cylinders are Bullet's implicit cylinders, not their
+hulls, which read ~1 mm larger.
+
 PyBullet ignores URDF mimic tags, so every command is expanded to the full joint vector here
 (`HandKinematics.full_positions`) — the same expansion Pinocchio applies, so both agree on every fingertip.
 One instance owns one PyBullet physics client (DIRECT by default, GUI optional).
@@ -22,6 +31,7 @@ from shared.algorithms.simulation.urdf_patch import UrdfPatch, plan_patch, write
 from shared.core.c_output import silenced
 from shared.core.errors import UrdfError
 from shared.models.hands import HandKinematics
+from shared.models.hands.collision import build_collision_model
 
 log = logging.getLogger("handmap.simulation")
 
@@ -34,10 +44,23 @@ class SimulationSettings:
     force_scale: float = 1.0  # motor force limit = scale * URDF effort [N m]
     gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m/s^2] in the hand frame; a mounted hand ignores it
     gui: bool = False
+    self_collision: bool = True  # the hand's links collide with each other (see the module's docstring)
 
 
 # Two fingertips touch when their collision shapes are this close or overlap [m].
 TOUCH_DISTANCE = 1e-3
+# Two links are in contact when they overlap deeper than this [m] (a finger resting on another overlaps by the
+# solver's slop, ~0.05 mm: a contact too).
+SELF_CONTACT_DEPTH = 0.0
+
+
+class SelfContact(NamedTuple):
+    """Two of the hand's own links in contact, other than a pinch's pair (the thumb's and a finger's distal
+    links, which are meant to touch)."""
+
+    link_a: str
+    link_b: str
+    depth: float  # [m] how deep they overlap (> 0)
 
 
 class Contact(NamedTuple):
@@ -91,6 +114,10 @@ class SimulatedHand:
         self.link_parents = tuple(int(info[16]) for info in infos)  # each link's parent link index (-1: the root)
         self.root_pose = (tuple(base_pos.tolist()), tuple(base_orn))  # the root link in the hand frame [m], xyzw
         self._links = list(range(len(infos)))
+        self.self_excluded: tuple[tuple[str, str], ...] = ()  # pairs of different fingers or the palm left out
+        self._pinch_links: set[frozenset[int]] = set()  # the thumb's and a finger's distal links: a pinch's contact
+        if self.settings.self_collision:
+            self._filter_self_pairs(hand)
         names = hand.full_joint_names
         self._actuated_in_full = np.array([names.index(j) for j in hand.joint_names], dtype=np.intp)
         efforts = [hand.urdf.joint(n).effort for n in hand.full_joint_names]
@@ -124,12 +151,70 @@ class SimulatedHand:
                         basePosition=base_pos.tolist(),
                         baseOrientation=base_orn,
                         useFixedBase=True,
-                        flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                        flags=self._flags(),
                         physicsClientId=self.client,
                     )
             except pybullet.error as exc:
                 raise UrdfError(f"{urdf}: PyBullet cannot load it ({exc})") from None
         return patch
+
+    def _flags(self) -> int:
+        flags = pybullet.URDF_USE_INERTIA_FROM_FILE | pybullet.URDF_USE_IMPLICIT_CYLINDER
+        if self.settings.self_collision:
+            flags |= pybullet.URDF_USE_SELF_COLLISION | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+        return flags
+
+    def _filter_self_pairs(self, hand: HandKinematics) -> None:
+        """Leave out of self-collision the pairs that overlap at the zero pose (see the module's docstring)."""
+        c, body = self.client, self.body
+        index = {name: i for i, name in enumerate(self.link_names)} | {self.root_link: -1}
+        model = build_collision_model(hand)
+        for a, b, pinch in model.link_pairs:
+            if pinch >= 0:
+                self._pinch_links.add(frozenset((index[a], index[b])))
+        off = {frozenset((index[a], index[b])) for a, b, _ in model.excluded}
+        full = hand.full_positions(hand.neutral())
+        for jid, value in zip(self.joint_ids, full):
+            pybullet.resetJointState(body, jid, float(value), 0.0, physicsClientId=c)
+        with_shapes = [i for i in [-1, *self._links] if pybullet.getCollisionShapeData(body, i, physicsClientId=c)]
+        parent = dict(enumerate(self.link_parents))
+        finger_of = self._finger_of_links(hand, index)
+        for n, a in enumerate(with_shapes):
+            for b in with_shapes[n + 1 :]:
+                if parent.get(b) == a or parent.get(a) == b:
+                    continue  # URDF_USE_SELF_COLLISION_EXCLUDE_PARENT leaves them out
+                if finger_of.get(a) is not None and finger_of.get(a) == finger_of.get(b):
+                    off.add(frozenset((a, b)))
+                    continue
+                close = pybullet.getClosestPoints(body, body, 0.0, linkIndexA=a, linkIndexB=b, physicsClientId=c)
+                if any(pt[8] < 0.0 for pt in close):
+                    off.add(frozenset((a, b)))
+        name = {i: n for n, i in index.items()}
+        excluded = []
+        for pair in sorted(off, key=sorted):
+            a, b = sorted(pair)
+            pybullet.setCollisionFilterPair(body, body, a, b, enableCollision=0, physicsClientId=c)
+            if finger_of.get(a) is None or finger_of.get(a) != finger_of.get(b):
+                excluded.append((name[a], name[b]))
+        self.self_excluded = tuple(excluded)
+        if excluded:
+            log.info(
+                "%s: self-collision off for %s (overlapping at the zero pose)",
+                hand.name,
+                ", ".join(f"{a}–{b}" for a, b in excluded),
+            )
+
+    def _finger_of_links(self, hand: HandKinematics, index: dict[str, int]) -> dict[int, str]:
+        """PyBullet link index -> the finger whose first joint it hangs below (the palm's links are in none)."""
+        first = {index[hand.urdf.joint(f.joints[0]).child]: f.name for f in hand.config.fingers}
+        out: dict[int, str] = {}
+        for link in self._links:
+            up = link
+            while up >= 0 and up not in first:
+                up = self.link_parents[up]
+            if up >= 0:
+                out[link] = first[up]
+        return out
 
     # --- state ---------------------------------------------------------------------------------------------
 
@@ -199,8 +284,24 @@ class SimulatedHand:
             out.append(Contact(self._link_finger[link], other, np.array(pt[5]), float(pt[9])))
         return out
 
+    def self_contacts(self) -> list[SelfContact]:
+        """The hand's links in contact with each other after the last step, deeper than SELF_CONTACT_DEPTH, one per
+        pair of links (its deepest point), a pinch's pair left out; deepest first."""
+        deepest: dict[tuple[int, int], float] = {}
+        for pt in pybullet.getContactPoints(bodyA=self.body, bodyB=self.body, physicsClientId=self.client):
+            a, b, depth = pt[3], pt[4], -float(pt[8])
+            if depth <= SELF_CONTACT_DEPTH or frozenset((a, b)) in self._pinch_links:
+                continue
+            key = (min(a, b), max(a, b))
+            deepest[key] = max(deepest.get(key, 0.0), depth)
+        out = [SelfContact(self._link_name(a), self._link_name(b), d) for (a, b), d in deepest.items()]
+        return sorted(out, key=lambda contact: -contact.depth)
+
+    def _link_name(self, index: int) -> str:
+        return self.root_link if index < 0 else self.link_names[index]
+
     def touching_fingers(self) -> list[tuple[str, str]]:
-        """Pairs of fingers whose fingertip shapes touch (closer than TOUCH_DISTANCE; self-collision is off)."""
+        """Pairs of fingers whose fingertip shapes touch (closer than TOUCH_DISTANCE)."""
         pairs = []
         names = self.hand.fingers
         for a in range(len(names)):

@@ -31,6 +31,7 @@ from shared.wire.messages.handmap_pb2 import (
     MappingInfo,
     MessageBatch,
     Quaternion,
+    SelfContact,
     ServiceStatus,
     Vector3,
 )
@@ -68,6 +69,7 @@ __all__ = [
     "MappingInfo",
     "MessageBatch",
     "Quaternion",
+    "SelfContact",
     "ServiceStatus",
     "Stamper",
     "Vector3",

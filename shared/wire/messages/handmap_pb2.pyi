@@ -144,7 +144,7 @@ class FingerMapping(_message.Message):
     def __init__(self, finger: _Optional[str] = ..., k: _Optional[float] = ..., target: _Optional[_Union[Vector3, _Mapping]] = ..., position_residual_m: _Optional[float] = ..., orientation_residual_rad: _Optional[float] = ...) -> None: ...
 
 class MappingInfo(_message.Message):
-    __slots__ = ("header", "lineage", "hand", "mode", "fingers", "ik_iterations", "converged", "compute_ns", "primary_positions", "parameters_json", "primary_hand")
+    __slots__ = ("header", "lineage", "hand", "mode", "fingers", "ik_iterations", "converged", "compute_ns", "primary_positions", "parameters_json", "primary_hand", "collision_step", "collision_changed", "collision_change_rad", "collision_closest_m")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     LINEAGE_FIELD_NUMBER: _ClassVar[int]
     HAND_FIELD_NUMBER: _ClassVar[int]
@@ -156,6 +156,10 @@ class MappingInfo(_message.Message):
     PRIMARY_POSITIONS_FIELD_NUMBER: _ClassVar[int]
     PARAMETERS_JSON_FIELD_NUMBER: _ClassVar[int]
     PRIMARY_HAND_FIELD_NUMBER: _ClassVar[int]
+    COLLISION_STEP_FIELD_NUMBER: _ClassVar[int]
+    COLLISION_CHANGED_FIELD_NUMBER: _ClassVar[int]
+    COLLISION_CHANGE_RAD_FIELD_NUMBER: _ClassVar[int]
+    COLLISION_CLOSEST_M_FIELD_NUMBER: _ClassVar[int]
     header: Header
     lineage: Lineage
     hand: str
@@ -167,7 +171,11 @@ class MappingInfo(_message.Message):
     primary_positions: _containers.RepeatedScalarFieldContainer[float]
     parameters_json: str
     primary_hand: str
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., hand: _Optional[str] = ..., mode: _Optional[str] = ..., fingers: _Optional[_Iterable[_Union[FingerMapping, _Mapping]]] = ..., ik_iterations: _Optional[int] = ..., converged: _Optional[bool] = ..., compute_ns: _Optional[int] = ..., primary_positions: _Optional[_Iterable[float]] = ..., parameters_json: _Optional[str] = ..., primary_hand: _Optional[str] = ...) -> None: ...
+    collision_step: bool
+    collision_changed: bool
+    collision_change_rad: float
+    collision_closest_m: float
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., hand: _Optional[str] = ..., mode: _Optional[str] = ..., fingers: _Optional[_Iterable[_Union[FingerMapping, _Mapping]]] = ..., ik_iterations: _Optional[int] = ..., converged: _Optional[bool] = ..., compute_ns: _Optional[int] = ..., primary_positions: _Optional[_Iterable[float]] = ..., parameters_json: _Optional[str] = ..., primary_hand: _Optional[str] = ..., collision_step: _Optional[bool] = ..., collision_changed: _Optional[bool] = ..., collision_change_rad: _Optional[float] = ..., collision_closest_m: _Optional[float] = ...) -> None: ...
 
 class FingerState(_message.Message):
     __slots__ = ("finger", "tip_position", "tip_orientation", "touching", "normal_force_n")
@@ -196,7 +204,7 @@ class CommandReceipt(_message.Message):
     def __init__(self, command_seq: _Optional[int] = ..., command_stamp_ns: _Optional[int] = ..., received_ns: _Optional[int] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ...) -> None: ...
 
 class HandState(_message.Message):
-    __slots__ = ("header", "hand", "positions", "fingers", "receipts", "physics_steps", "command_stale", "sim_time_s")
+    __slots__ = ("header", "hand", "positions", "fingers", "receipts", "physics_steps", "command_stale", "sim_time_s", "self_contacts")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     HAND_FIELD_NUMBER: _ClassVar[int]
     POSITIONS_FIELD_NUMBER: _ClassVar[int]
@@ -205,6 +213,7 @@ class HandState(_message.Message):
     PHYSICS_STEPS_FIELD_NUMBER: _ClassVar[int]
     COMMAND_STALE_FIELD_NUMBER: _ClassVar[int]
     SIM_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    SELF_CONTACTS_FIELD_NUMBER: _ClassVar[int]
     header: Header
     hand: str
     positions: _containers.RepeatedScalarFieldContainer[float]
@@ -213,7 +222,18 @@ class HandState(_message.Message):
     physics_steps: int
     command_stale: bool
     sim_time_s: float
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., fingers: _Optional[_Iterable[_Union[FingerState, _Mapping]]] = ..., receipts: _Optional[_Iterable[_Union[CommandReceipt, _Mapping]]] = ..., physics_steps: _Optional[int] = ..., command_stale: _Optional[bool] = ..., sim_time_s: _Optional[float] = ...) -> None: ...
+    self_contacts: _containers.RepeatedCompositeFieldContainer[SelfContact]
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., fingers: _Optional[_Iterable[_Union[FingerState, _Mapping]]] = ..., receipts: _Optional[_Iterable[_Union[CommandReceipt, _Mapping]]] = ..., physics_steps: _Optional[int] = ..., command_stale: _Optional[bool] = ..., sim_time_s: _Optional[float] = ..., self_contacts: _Optional[_Iterable[_Union[SelfContact, _Mapping]]] = ...) -> None: ...
+
+class SelfContact(_message.Message):
+    __slots__ = ("link_a", "link_b", "depth_m")
+    LINK_A_FIELD_NUMBER: _ClassVar[int]
+    LINK_B_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_M_FIELD_NUMBER: _ClassVar[int]
+    link_a: str
+    link_b: str
+    depth_m: float
+    def __init__(self, link_a: _Optional[str] = ..., link_b: _Optional[str] = ..., depth_m: _Optional[float] = ...) -> None: ...
 
 class Control(_message.Message):
     __slots__ = ("header", "action", "scenario", "parameters_json", "mode", "hand")
