@@ -215,6 +215,14 @@ class MapperNode:
             )
             target = fm.target
             target.x, target.y, target.z = x, y, z
+        step = self.session.mapper.collisions
+        if step is not None:  # of the last solve, which made this command
+            info.collision_step = True
+            info.collision_changed = step.last_rounds != 0
+            info.collision_change_rad = step.last_change
+            closest = step.closest(result.q, result.k)
+            if closest < float("inf"):
+                info.collision_closest_m = closest
         return info
 
     def poll(self, now_ns: int) -> JointCommand | None:

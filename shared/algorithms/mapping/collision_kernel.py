@@ -103,6 +103,18 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
 
 
 @njit(**JIT)
+def closest_distance(parent, rotation, position, axis, source, mult, offset,
+                     kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                     k, q, reach, o_rot, o_pos, rows, rhs, work):  # fmt: skip
+    """The closest checked pair's signed distance [m] at q (a pinch's pair not checked where its finger's k > 0);
+    +inf where none is within `reach` [m] (the broad phase skips the others)."""
+    worst, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                             k, q, q, 0.0, reach, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+    return worst
+
+
+@njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                 k, q_in, lower, upper, weight, margin, band, rounds, q_safe, has_safe,

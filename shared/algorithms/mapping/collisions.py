@@ -20,6 +20,7 @@ ROUNDS = 6  # linearize-and-solve rounds per frame at most (a frame's overlap cl
 MAX_ROWS = 32  # constraints per round at most: bounds a frame's cost
 PINCH_WEIGHT = 100.0  # [-] a finger's joints weigh 1 + this × its gain k in the change: at a pinch the fingers
 # in the way of the pinching pair give way (10× as far), the pinch stays
+CLOSEST_RANGE = 0.01  # [m] `closest` measures the pairs this close at most: what a session's figures need to see
 
 
 class CollisionStep:
@@ -87,3 +88,14 @@ class CollisionStep:
             return q
         self.last_change = float(np.abs(out - q).max())
         return out
+
+    def closest(self, q: np.ndarray, k: np.ndarray) -> float:
+        """The closest approach [m] of the checked pairs at q (gains k (F,): a pinch's pair is not checked where its
+        finger's k > 0), negative where they overlap; +inf where none is within CLOSEST_RANGE."""
+        o_rot, o_pos, rows, rhs = self._buffers[:4]
+        return float(
+            collision_kernel.closest_distance(
+                *self.tree[:7], *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
+                o_rot, o_pos, rows, rhs, self._buffers[9],
+            )
+        )  # fmt: skip

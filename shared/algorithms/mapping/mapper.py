@@ -244,6 +244,7 @@ class Mapper:
         frame, so that a service's first Cartesian frame does not wait for the compiler."""
         if self.collisions is not None:
             self.collisions(self.target.neutral(), np.zeros(len(self.fingers)), self.target.lower, self.target.upper)
+            self.collisions.closest(self.target.neutral(), np.zeros(len(self.fingers)))
         if self.params.mode == "joint":
             return
         q_ph = self.primary.neutral()

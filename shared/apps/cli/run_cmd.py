@@ -349,6 +349,7 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
             cartesian = "none at k = 0" if c is None else f"{c:.3f}"
             print(f"  {hand + ' ' + finger:<18} {joint:>24}   {cartesian:>12}")
     print_tip_gaps(summary["mapping"])
+    print_collisions(summary.get("collisions", {}))
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():
@@ -369,6 +370,26 @@ def print_tip_gaps(mapping: dict) -> None:
         command = f"{num(v['gap_command_mm_min'])}/{num(v['gap_command_mm_mean'])}"
         sim = f"{num(v['gap_sim_mm_min'])}/{num(v['gap_sim_mm_mean'])}/{num(v['gap_sim_mm_max'])}"
         print(f"  {hand + ' ' + finger:<18} {v['ph_touch_frames']:>11}  {command:>16}  {sim:>16}")
+
+
+def print_collisions(collisions: dict) -> None:
+    """Per hand: what the collision step changed, the closest approach it saw, the simulator's self-contacts."""
+    if not collisions:
+        return
+    print("self-collision       step changed  largest [rad]  closest [mm]   sim in contact  deepest [mm]  pairs")
+    for hand, v in collisions.items():
+        mapper, sim = v.get("mapper"), v.get("sim")
+        if mapper is None:
+            step = f"{'step off':>12}  {'-':>13}  {'-':>12}"
+        else:
+            closest = "> 10" if mapper["closest_mm"] is None else f"{mapper['closest_mm']:.2f}"
+            step = f"{mapper['changed_percent']:11.1f}%  {mapper['largest_change_rad']:13.3f}  {closest:>12}"
+        if sim is None:
+            contact = f"{'-':>14}  {'-':>12}  -"
+        else:
+            pairs = ", ".join(list(sim["pairs"])[:3]) or "-"
+            contact = f"{sim['in_contact_percent']:13.1f}%  {sim['deepest_mm']:12.2f}  {pairs}"
+        print(f"  {hand:<18} {step}   {contact}")
 
 
 def print_input(block: dict) -> None:

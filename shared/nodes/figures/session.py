@@ -20,6 +20,7 @@ from google.protobuf.message import Message
 from shared.algorithms.figures.quality import Quality, QualityMeans
 from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.models.hands import HandKinematics, load_hand
+from shared.nodes.figures.collisions import CollisionFigures
 from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.pinch import TouchGaps
 from shared.wire.messages import (
@@ -112,6 +113,7 @@ class SessionMetrics:
         self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
+        self.collisions: dict[str, CollisionFigures] = defaultdict(CollisionFigures)  # per hand: self-collision
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
@@ -170,9 +172,11 @@ class SessionMetrics:
 
     def _take_state(self, state: HandState) -> None:
         self._receipts(state)
+        self.collisions[state.hand].add_state(state)
         self.input.add(state)
 
     def _take_info(self, info: MappingInfo) -> None:
+        self.collisions[info.hand].add_info(info)
         if self._unscored(info):
             self._join(info.hand, info=info)
 
@@ -273,6 +277,8 @@ class SessionMetrics:
                 if self.status.incarnations(service) > 1
             },
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
+            # per hand: the collision step's changes and closest approach, the simulator's self-contacts
+            "collisions": {hand: figures.summary() for hand, figures in sorted(self.collisions.items())},
             "files": files or {},
         }
         keypoints = self.streams.get("ph/keypoints")
