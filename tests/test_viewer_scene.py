@@ -29,6 +29,7 @@ T0 = 1_800_000_000_000_000_000  # [ns]
 PERIOD = 2_000_000  # [ns] 500 Hz
 FRAMES = 1500  # 3 s
 TARGETS = ("allegro", "dlr_hit2")
+SELF_LINKS = ("index_link3", "middle_link3")  # a self-contact the simulator reports (by name: the viewer draws it)
 SPIKE_EVERY = 400  # one command in 400 is 250 ms late
 TYPICAL_US, SPIKE_US = 800.0, 250_000.0
 
@@ -72,6 +73,9 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> dict:
                 if j < 2:  # thumb and index pinch the rod
                     fs.touching.extend(["cylinder", kin.fingers[1 - j]])
                     fs.normal_force_n = 1.5
+            if i % 2:  # every other state: the index against the middle finger, 0.3 mm deep
+                contact = state.self_contacts.add(link_a=f"{SELF_LINKS[0]}", link_b=f"{SELF_LINKS[1]}", depth_m=3e-4)
+                contact.position.x, contact.position.y, contact.position.z = (float(v) for v in tips[1])
             late = SPIKE_US if i % SPIKE_EVERY == SPIKE_EVERY - 1 else TYPICAL_US
             receipt = CommandReceipt(command_stamp_ns=t + 400_000, received_ns=t + round(late * 1e3))
             receipt.lineage.source_stamp_ns = t
@@ -150,6 +154,18 @@ def test_contacts_are_drawn_and_their_forces_plotted(session: dict, hand: str) -
     forces = session["chunks"][paths.contact_force(hand)]
     names = _series_names(forces)
     assert names == [f"{hand} {f}" for f in kin.fingers]
+
+
+@pytest.mark.parametrize("hand", TARGETS)
+def test_self_contacts_are_marked_where_the_links_touch(session: dict, hand: str) -> None:
+    kin = session["hands"][hand]
+    chunks = session["chunks"][paths.hand_self_contacts(hand)]
+    rows = _rows(chunks, "positions")
+    assert rows and {len(r) for r in rows} == {0, 1}  # drawn while in contact, cleared when not
+    np.testing.assert_allclose(next(r for r in rows if r)[0], kin.tip_positions(kin.neutral())[1], atol=1e-6)
+    labels = [label for row in _rows(chunks, "labels") for label in row]
+    assert labels and set(labels) == {f"{SELF_LINKS[0]} – {SELF_LINKS[1]} (0.30 mm deep)"}
+    assert _static(chunks, "CoordinateFrame:frame") == [paths.hand_frame(hand)]
 
 
 def _series_names(chunks: list) -> list[str]:

@@ -136,7 +136,11 @@ class MetricsNode:
             tips = np.array([[f.tip_position.x, f.tip_position.y, f.tip_position.z] for f in fingers])
             forces = [f.normal_force_n for f in fingers]
             touching = [list(f.touching) for f in fingers]
-            viewer.log_contacts(message.hand, message.header.stamp_ns, tips, touching, forces)
+            own = [
+                (c.link_a, c.link_b, c.depth_m, np.array([c.position.x, c.position.y, c.position.z]))
+                for c in message.self_contacts
+            ]
+            viewer.log_contacts(message.hand, message.header.stamp_ns, tips, touching, forces, own)
         elif isinstance(message, MappingInfo):
             t = message.lineage.source_stamp_ns
             k = [f.k for f in message.fingers]

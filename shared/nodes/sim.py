@@ -271,7 +271,8 @@ class SimNode:
             o = fs.tip_orientation
             o.x, o.y, o.z, o.w = (float(v) for v in quats[i])
         for contact in sim.self_contacts():
-            state.self_contacts.add(link_a=contact.link_a, link_b=contact.link_b, depth_m=contact.depth)
+            sc = state.self_contacts.add(link_a=contact.link_a, link_b=contact.link_b, depth_m=contact.depth)
+            sc.position.x, sc.position.y, sc.position.z = (float(v) for v in contact.position)
         return positions, quats
 
     def phase_report(self) -> str:

@@ -61,6 +61,7 @@ class SelfContact(NamedTuple):
     link_a: str
     link_b: str
     depth: float  # [m] how deep they overlap (> 0)
+    position: np.ndarray  # (3,) [m] the deepest point on link_a, hand frame
 
 
 class Contact(NamedTuple):
@@ -287,14 +288,15 @@ class SimulatedHand:
     def self_contacts(self) -> list[SelfContact]:
         """The hand's links in contact with each other after the last step, deeper than SELF_CONTACT_DEPTH, one per
         pair of links (its deepest point), a pinch's pair left out; deepest first."""
-        deepest: dict[tuple[int, int], float] = {}
+        deepest: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
         for pt in pybullet.getContactPoints(bodyA=self.body, bodyB=self.body, physicsClientId=self.client):
             a, b, depth = pt[3], pt[4], -float(pt[8])
             if depth <= SELF_CONTACT_DEPTH or frozenset((a, b)) in self._pinch_links:
                 continue
-            key = (min(a, b), max(a, b))
-            deepest[key] = max(deepest.get(key, 0.0), depth)
-        out = [SelfContact(self._link_name(a), self._link_name(b), d) for (a, b), d in deepest.items()]
+            key, on_first = (a, b) if a < b else (b, a), pt[5] if a < b else pt[6]
+            if key not in deepest or depth > deepest[key][0]:
+                deepest[key] = (depth, np.array(on_first))
+        out = [SelfContact(self._link_name(a), self._link_name(b), d, p) for (a, b), (d, p) in deepest.items()]
         return sorted(out, key=lambda contact: -contact.depth)
 
     def _link_name(self, index: int) -> str:

@@ -13,6 +13,7 @@ under the `time` timeline, a wall-clock timestamp taken from the messages):
     /hands/<hand>/tip_targets               fingertip targets of the fingers with k > 0, hand frame (temporal)
     /hands/<hand>/object                    the scenario's object where the simulator has it, hand frame (temporal)
     /hands/<hand>/contacts                  the fingertips that touch something, sized by force (temporal)
+    /hands/<hand>/self_contacts             where two of the hand's links touch (self-collision), red (temporal)
     /hands/<hand>/label                     the hand's title below its wrist (static)
     /gains/<hand>                           transition gain k [1], one series per finger ("<hand> <finger>")
     /contact_force/<hand>                   contact normal force [N], one series per finger ("<hand> <finger>")
@@ -100,6 +101,10 @@ def hand_object(hand_name: str) -> str:
 
 def hand_contacts(hand_name: str) -> str:
     return f"{hand(hand_name)}/contacts"
+
+
+def hand_self_contacts(hand_name: str) -> str:
+    return f"{hand(hand_name)}/self_contacts"
 
 
 def hand_label(hand_name: str) -> str:

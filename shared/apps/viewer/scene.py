@@ -23,6 +23,8 @@ CONTACT_COLOR = (60, 230, 90)
 CONTACT_RADIUS = 0.006  # [m] at no force
 CONTACT_RADIUS_PER_N = 0.002  # [m/N]
 CONTACT_RADIUS_MAX = 0.014  # [m]
+SELF_CONTACT_COLOR = (230, 30, 30)  # red: a finger against another or the palm is what a real hand must not do
+SELF_CONTACT_RADIUS = 0.004  # [m] at no depth (+ the depth)
 # Quaternion (xyzw) turning Rerun's cylinder axis (z) onto the hand frame's x, as the simulator places its rods.
 CYLINDER_ALONG_X = (0.0, 0.7071067811865476, 0.0, 0.7071067811865476)
 
@@ -48,6 +50,12 @@ def log_hand_statics(rec: rr.RecordingStream, hand_name: str) -> None:
     rec.log(
         paths.hand_contacts(hand_name),
         rr.Points3D.from_fields(colors=[CONTACT_COLOR], show_labels=False),
+        frame,
+        static=True,
+    )
+    rec.log(
+        paths.hand_self_contacts(hand_name),
+        rr.Points3D.from_fields(colors=[SELF_CONTACT_COLOR], show_labels=False),
         frame,
         static=True,
     )
@@ -83,6 +91,16 @@ def contact_row(
     radii = np.minimum(CONTACT_RADIUS + CONTACT_RADIUS_PER_N * np.asarray(force_n, dtype=float), CONTACT_RADIUS_MAX)
     labels = [f"{finger} – {', '.join(t)} ({f:.2f} N)" for finger, t, f, o in zip(fingers, touching, force_n, on) if o]
     return PointRow(int(t_ns), tips[on], radii[on], labels)
+
+
+def self_contact_row(t_ns: int, contacts: Sequence[tuple[str, str, float, np.ndarray]]) -> PointRow:
+    """A dot where two of the hand's links touch each other, larger the deeper (contacts: link a, link b, depth [m],
+    position (3,) [m] hand frame); labelled with the links and the depth (shown on hover)."""
+    depth = np.array([c[2] for c in contacts], dtype=float)
+    positions = np.array([c[3] for c in contacts], dtype=float).reshape(-1, 3)
+    radii = np.minimum(SELF_CONTACT_RADIUS + depth, CONTACT_RADIUS_MAX)
+    labels = [f"{a} – {b} ({d * 1e3:.2f} mm deep)" for a, b, d, _ in contacts]
+    return PointRow(int(t_ns), positions, radii, labels)
 
 
 def log_object(

@@ -83,6 +83,7 @@ class _HandState:
         self.poses: list[tuple[int, np.ndarray]] = []  # (t_ns, (N, 4) quaternions)
         self.targets: list[scene.PointRow] = []
         self.contacts: list[scene.PointRow] = []
+        self.self_contacts: list[scene.PointRow] = []
         self.gains_style = series.Style(
             tuple(f"{model.name} {f}" for f in self.fingers), series.palette(len(self.fingers))
         )
@@ -262,10 +263,12 @@ class HandViewer:
         tip_positions: np.ndarray,
         touching: Sequence[Sequence[str]],
         normal_force_n: Sequence[float] | np.ndarray,
+        self_contacts: Sequence[tuple[str, str, float, np.ndarray]] = (),
     ) -> bool:
         """A simulated hand's contacts: fingertip positions (F, 3) [m] in its hand frame, what each finger touches
-        (other fingers, "palm", an object's name) and its contact normal force [N]. The force of every state goes
-        to `/contact_force/<hand>`; the touching tips are drawn, decimated like the poses."""
+        (other fingers, "palm", an object's name) and its contact normal force [N]; its links in contact with each
+        other (link a, link b, depth [m], position (3,) [m] hand frame). The force of every state goes to
+        `/contact_force/<hand>`; the touching tips and the self-contacts are drawn, decimated like the poses."""
         hs = self._hand(hand)
         f = len(hs.fingers)
         force = np.asarray(normal_force_n, dtype=float)
@@ -279,8 +282,10 @@ class HandViewer:
         if not self._admit(hs.contacts_gate, t_ns):
             return False
         row = scene.contact_row(t_ns, hs.fingers, tips, [list(t) for t in touching], force)
+        own = scene.self_contact_row(t_ns, self_contacts)
         with self._lock:
             hs.contacts.append(row)
+            hs.self_contacts.append(own)
         self._flush_if_due()
         return True
 
@@ -412,6 +417,9 @@ class HandViewer:
                 if hs.contacts:
                     visuals.append((paths.hand_contacts(name), *scene.point_columns(hs.contacts)))
                     hs.contacts = []
+                if hs.self_contacts:
+                    visuals.append((paths.hand_self_contacts(name), *scene.point_columns(hs.self_contacts)))
+                    hs.self_contacts = []
             if batches or visuals:
                 self._flushes += 1
         rec = self.recording

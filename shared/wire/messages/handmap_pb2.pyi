@@ -226,14 +226,16 @@ class HandState(_message.Message):
     def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., fingers: _Optional[_Iterable[_Union[FingerState, _Mapping]]] = ..., receipts: _Optional[_Iterable[_Union[CommandReceipt, _Mapping]]] = ..., physics_steps: _Optional[int] = ..., command_stale: _Optional[bool] = ..., sim_time_s: _Optional[float] = ..., self_contacts: _Optional[_Iterable[_Union[SelfContact, _Mapping]]] = ...) -> None: ...
 
 class SelfContact(_message.Message):
-    __slots__ = ("link_a", "link_b", "depth_m")
+    __slots__ = ("link_a", "link_b", "depth_m", "position")
     LINK_A_FIELD_NUMBER: _ClassVar[int]
     LINK_B_FIELD_NUMBER: _ClassVar[int]
     DEPTH_M_FIELD_NUMBER: _ClassVar[int]
+    POSITION_FIELD_NUMBER: _ClassVar[int]
     link_a: str
     link_b: str
     depth_m: float
-    def __init__(self, link_a: _Optional[str] = ..., link_b: _Optional[str] = ..., depth_m: _Optional[float] = ...) -> None: ...
+    position: Vector3
+    def __init__(self, link_a: _Optional[str] = ..., link_b: _Optional[str] = ..., depth_m: _Optional[float] = ..., position: _Optional[_Union[Vector3, _Mapping]] = ...) -> None: ...
 
 class Control(_message.Message):
     __slots__ = ("header", "action", "scenario", "parameters_json", "mode", "hand")
