@@ -102,3 +102,14 @@ def test_good_folder_passes_with_the_mapping_items(good: Path) -> None:
         assert report.item(name).status == PASS, report.item(name)
     tip = report.item("tip_to_tip")
     assert tip.status == PASS and set(tip.data["gap_mm"]) == {"index", "middle", "ring"}
+
+
+def test_check_reports_the_collision_model_and_warns_of_pairs_touching_at_the_zero_pose(good: Path) -> None:
+    item = check_folder(good, mapping=False).item("collision_model")
+    # allegro's thumb base sits in its palm box: the pairs are left out, with a warning naming them
+    assert item.status == WARN and "palm–thumb_link2" in item.detail, item
+    data = item.data
+    assert data is not None and data["pairs"] > 0 and data["outside_mm_max"] == 0.0
+    shapes = [shape for link in data["links"].values() for shape in link]
+    assert len(shapes) == data["shapes"] and {s["primitive"] for s in shapes} == {"capsule", "box"}
+    assert all(s["volume_ratio"] >= 1.0 for s in shapes)  # each contains its URDF shape

@@ -40,6 +40,9 @@ def test_shadow_proposal_names_fingers_holds_the_wrist_and_loads(tmp_path: Path)
     assert report.status != FAIL, report.summary()
     for name in ("tip_axes", "hand_frame", "joint_map", "simulator"):
         assert report.item(name).status == "PASS", report.item(name)
+    collisions = report.item("collision_model")  # meshes fitted with capsules, the palm's with a box or capsule
+    assert collisions.status != FAIL and collisions.data is not None and collisions.data["meshes_fitted"] > 0
+    assert collisions.data["unread_meshes"] == [] and collisions.data["pairs"] > 0
 
 
 @pytest.mark.parametrize("name", BUILTIN)

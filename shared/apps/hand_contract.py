@@ -93,6 +93,8 @@ def check_folder(folder: Path, primary: str = "paradigmatic", mapping: bool = Tr
     items.append(_limits(hand))
     items.append(_inertials(tree))
     items.append(_tip_collision(tree, hand))
+    if config.role == "target":
+        items.append(collision_model_item(hand))
     items.append(_tip_axes(hand))
     items.append(_hand_frame(hand))
     if config.role == "target":
@@ -164,6 +166,31 @@ def _tip_collision(tree: UrdfTree, hand: HandKinematics) -> CheckItem:
             {"bare": bare},
         )
     return CheckItem("tip_collision", PASS, "every fingertip link has collision geometry")
+
+
+def collision_model_item(hand: HandKinematics) -> CheckItem:
+    """The mapper's collision model of the hand (shared/models/hands/collision.py): its primitives per link and how
+    well they fit, the pairs it checks; WARN for pairs touching at the zero pose (left out: no command could clear
+    them, and the simulator leaves them out of its self-collision) and for meshes it cannot read."""
+    from shared.models.hands.collision import build_collision_model
+
+    model = build_collision_model(hand)
+    info = model.describe()
+    ratio = info["mesh_volume_ratio_max"]
+    fit = f"; meshes fitted {info['meshes_fitted']}, at most ×{ratio:.2f} their hull's volume" if ratio else ""
+    detail = (
+        f"{info['shapes']} shapes on {len(info['links'])} links ({info['capsules']} capsules, {info['boxes']} boxes; "
+        f"each contains its URDF shape, {info['outside_mm_max']:.2f} mm outside at most{fit}), {info['pairs']} link "
+        f"pairs checked ({info['pinch_pairs']} a pinch's)"
+    )
+    problems = []
+    if info["excluded_at_zero_pose"]:
+        problems.append("pairs touching at the zero pose, left out: " + ", ".join(info["excluded_at_zero_pose"]))
+    if info["unread_meshes"]:
+        problems.append(f"meshes it cannot read (their links are not in it): {info['unread_meshes']}")
+    if problems:
+        return CheckItem("collision_model", WARN, detail + "; " + "; ".join(problems), info)
+    return CheckItem("collision_model", PASS, detail, info)
 
 
 def _last_joint_motion(hand: HandKinematics, q: np.ndarray) -> np.ndarray:

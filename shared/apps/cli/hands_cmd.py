@@ -198,12 +198,15 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 def cmd_init(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from shared.apps.hand_contract import collision_model_item
     from shared.models.hands.propose import propose, write_folder
+    from shared.models.hands.registry import load_hand
 
     proposal = propose(Path(args.urdf))
     out = write_folder(proposal, Path(args.out) if args.out else Path(proposal.name))
+    collisions = collision_model_item(load_hand(str(out)))
     if args.json:
-        print(json.dumps({**proposal.summary(), "folder": str(out)}, indent=2))
+        print(json.dumps({**proposal.summary(), "folder": str(out), "collision_model": collisions.data}, indent=2))
         return 0
     n = len(proposal.fingers)
     print(f"{proposal.urdf} -> {out} ({proposal.seconds:.2f} s): a {proposal.side} hand, {n} fingers")
@@ -211,6 +214,7 @@ def cmd_init(args: argparse.Namespace) -> int:
         print(f"  - {note}")
     for f in proposal.fingers:
         print(f"  {f.name:<7} {', '.join(f.joints)}; tip {f.tip}: {f.why}")
+    print(f"  collision model ({collisions.status}): {collisions.detail}")
     print(f"\nwrote {out / 'hand.toml'}, {out / 'hand.urdf'}, {out / 'README.md'}; edit any guess, then")
     print(f"  handmap hands show {out}\n  handmap hands check {out}")
     return 0

@@ -107,7 +107,30 @@ class CollisionModel:
             "mesh_volume_ratio_max": max((s.volume_ratio for s in meshes), default=None),
             "outside_mm_max": max((s.outside for s in self.shapes), default=0.0) * 1e3,
             "unread_meshes": list(self.unread),
+            "links": self.links(),
         }
+
+    def links(self) -> dict[str, list[dict]]:
+        """Per link, each primitive: what it is, what it stands for and how well it fits (`volume_ratio` its volume
+        over the source's, `outside_mm` how far a source point lies outside it: 0, it contains them)."""
+        out: dict[str, list[dict]] = {}
+        for s in self.shapes:
+            length = float(np.linalg.norm(s.ends[1] - s.ends[0]))
+            size = (
+                {"radius_mm": round(s.radius * 1e3, 3), "length_mm": round(length * 1e3, 3)}
+                if s.kind == CAPSULE
+                else {"size_mm": [round(float(v) * 2e3, 3) for v in s.half]}
+            )
+            out.setdefault(s.link, []).append(
+                {
+                    "primitive": "capsule" if s.kind == CAPSULE else "box",
+                    **size,
+                    "source": s.source,
+                    "volume_ratio": round(s.volume_ratio, 3) if np.isfinite(s.volume_ratio) else None,
+                    "outside_mm": round(s.outside * 1e3, 4),
+                }
+            )
+        return out
 
 
 def _capsule_fit(points: np.ndarray) -> tuple[np.ndarray, float]:
