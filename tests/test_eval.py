@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from shared.apps.cli.main import main
-from shared.apps.evaluation.metrics import METRICS
+from shared.apps.evaluation.metrics import METRICS, PHASE_METRICS
 from shared.apps.evaluation.runner import EXPERIMENTS
 
 HAND = "three_finger"
@@ -62,6 +62,22 @@ def test_results_have_every_field_with_finite_values(results: dict) -> None:
     assert evaluation["frame_rate"] > 0 and evaluation["steps_per_frame"] >= 1
     assert results["software"]["handmap"] and results["software"]["pybullet"]
     assert results["timing"]["wall_s"] > 0
+
+
+@pytest.mark.slow  # runs experiments
+def test_the_collision_steps_effect_is_reported_per_hand_and_mapping(results: dict, evaluation: Path) -> None:
+    rows = results["collision_effect"]
+    pairs = {(r["hand"], r["mapping"]) for r in rows}
+    assert pairs == {(HAND, "joint"), (HAND, "cartesian")}
+    by = {(r["mapping"], r["metric"]): r for r in rows}
+    # without the step the joint baseline's command is the joint map itself: no joint error at all
+    assert by[("joint", "joint_error_cartesian_phase")]["without_step"] == 0.0
+    for mapping in ("joint", "cartesian"):
+        for metric in (*PHASE_METRICS, "tip_gap_command_mm_min"):
+            assert by[(mapping, metric)]["with_step"] is not None
+        changed = by[(mapping, "tip_gap_command_mm_min")]
+        assert 0.0 <= changed["commands_changed_percent"] <= 100.0 and changed["largest_change_rad"] >= 0.0
+    assert "## The collision step's effect" in (evaluation / "report.md").read_text()
 
 
 @pytest.mark.slow  # runs experiments

@@ -73,6 +73,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sensitivity sweep of r_in, r_out (distance) and s (workspace) on allegro, or the first hand "
         "[on for the full run, off when hands, mappings or experiments are chosen]",
     )
+    p.add_argument(
+        "--collision-compare",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="run tip-to-tip once more per hand and mapping with the collision step off and report its effect "
+        "(about a third more run time) [on]",
+    )
     p.add_argument("--jobs", type=int, default=2, help="worker processes [%(default)s]")
     p.add_argument("--rate", type=float, default=200.0, help="PH frames per second of motion time [%(default)s]")
     p.add_argument(
@@ -108,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         sweep=sweep,
         sweep_hand=SWEEP_HAND if SWEEP_HAND in target_hands else target_hands[0],
         jobs=args.jobs,
+        collision_compare=args.collision_compare,
     )
     check_config(config)  # bad names fail here, before any folder is made
     out = args.out or DEFAULT_OUT / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")

@@ -324,6 +324,42 @@ def _tip_contact_section(results: dict[str, Any]) -> list[str]:
     return lines + _table(header, rows)
 
 
+def _mm(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def _collision_section(results: dict[str, Any]) -> list[str]:
+    rows = results.get("collision_effect")
+    if not rows:
+        return []
+    lines = [
+        "## The collision step's effect (tip-to-tip, the same run with `collision_avoidance` off)",
+        "",
+        "Each hand and mapping's tip-to-tip run again without the collision step: the two tip-to-tip metrics from the "
+        "command (and the simulated joints), with the step and without it; the share of frames whose command differs "
+        "and the largest joint difference; the smallest commanded thumb–finger tip gap while the PH tips touch [mm].",
+        "",
+    ]
+    by_pair: dict[tuple[str, str], dict[str, dict]] = {}
+    for r in rows:
+        by_pair.setdefault((r["hand"], r["mapping"]), {})[r["metric"]] = r
+    header = ["hand", "mapping"]
+    for metric in PHASE_METRICS:
+        header += [f"{metric} with", "without", "sim with", "sim without"]
+    header += ["commands changed [%]", "largest change [rad]", "tip gap min with / without [mm]"]
+    table = []
+    for (hand, mapping), metrics in by_pair.items():
+        row: list[Any] = [hand, mapping]
+        for metric in PHASE_METRICS:
+            m = metrics[metric]
+            row += [m["with_step"], m["without_step"], m["with_step_sim"], m["without_step_sim"]]
+        gaps = metrics["tip_gap_command_mm_min"]
+        pinch = ", ".join(f"{f} {_mm(v)} / {_mm(gaps['without_step'].get(f))}" for f, v in gaps["with_step"].items())
+        row += [gaps["commands_changed_percent"], gaps["largest_change_rad"], pinch]
+        table.append(row)
+    return lines + _table(header, table)
+
+
 def _hands_section(results: dict[str, Any], figures: dict[str, Path], drawn: Sequence[str]) -> list[str]:
     hand_figures = [k for k in figures if k.startswith("hands_")]
     if not hand_figures:
@@ -382,6 +418,7 @@ def write_report(results: dict[str, Any], figures: dict[str, Path], out: Path, d
         *_coincide_section(results),
         *_grasps_section(results),
         *_tip_contact_section(results),
+        *_collision_section(results),
         *_hands_section(results, figures, drawn),
         *_sweep_section(results, figures),
         *_definitions_section(results),

@@ -121,6 +121,10 @@ def build_results(config: EvalConfig, raw: dict[str, Any], command: str | None =
             (c for r in main for c in r["tip_contacts"]),
             key=lambda c: (config.hands.index(c["hand"]), config.mappings.index(c["mapping"])),
         ),
+        # per hand and mapping: the tip-to-tip metrics with the collision step and without it (null: not compared)
+        "collision_effect": [row for r in main for row in r.get("collision_effect", [])]
+        if config.collision_compare
+        else None,
         "sweep": sweep,
         "parameters": {
             "mapping": mapping_params,

@@ -47,6 +47,7 @@ class EvalConfig:
     sweep_hand: str = SWEEP_HAND
     sweep_values: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=lambda: dict(SWEEP))
     jobs: int = 2
+    collision_compare: bool = True  # tip-to-tip once more per hand and mapping with the collision step off
 
 
 def check_config(config: EvalConfig) -> None:
@@ -84,6 +85,7 @@ class Job:
     # Experiments another job of the same hand runs for this one: (experiment, that job's mapping). The hybrids'
     # sphere enforces the joint mapping, so it is one run per hand (`share_sphere`).
     borrows: tuple[tuple[str, str], ...] = ()
+    collision_compare: bool = False  # the tip-to-tip run again with collision_avoidance off, beside the normal one
 
     @property
     def label(self) -> str:
@@ -111,6 +113,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "snapshots": [],
         "runs": {},
         "borrows": job.borrows,
+        "collision_effect": [],
     }
     for experiment in job.experiments:
         t0 = time.perf_counter()
@@ -126,6 +129,8 @@ def run_job(job: Job) -> dict[str, Any]:
             continue
         if experiment == "tip_to_tip":
             out["tip_contacts"] = tip_contacts(trace, quality)
+            if job.collision_compare and mapper.collisions is not None:
+                out["collision_effect"] = collision_effect(job, trace, quality, reference)
             out["series"] = {
                 "fingers": list(trace.fingers),
                 "t": trace.t,
@@ -152,6 +157,47 @@ def run_job(job: Job) -> dict[str, Any]:
     return out
 
 
+def collision_effect(job: Job, trace: Any, quality: Quality, reference: Any) -> list[dict[str, Any]]:
+    """The tip-to-tip metrics of `trace` (the collision step on) beside those of the same run with it off, per
+    metric: command and simulated values, on and off, and the per-finger smallest commanded tip gap while the
+    PH tips touch (the pinch the step must keep)."""
+    primary, target = load_hand(job.settings.primary), load_hand(job.hand)
+    without = make_mapper(primary, target, job.mapping, {**dict(job.overrides), "collision_avoidance": False})
+    off = run(without, reference, "tip_to_tip", job.settings)
+    on_entries = {e["metric"]: e for e in trace_metrics(trace, quality)}
+    off_entries = {e["metric"]: e for e in trace_metrics(off, quality)}
+    rows = []
+    for metric in PHASE_METRICS:
+        a, b = on_entries[metric], off_entries[metric]
+        rows.append(
+            {
+                "hand": job.hand,
+                "mapping": job.mapping,
+                "metric": metric,
+                "with_step": a["value"],
+                "without_step": b["value"],
+                "with_step_sim": a["value_sim"],
+                "without_step_sim": b["value_sim"],
+            }
+        )
+    n = min(len(trace.q_command), len(off.q_command))  # (the same frames: the motion's, with no object to stop it)
+    on_q, off_q = trace.q_command[:n], off.q_command[:n]
+    gaps_on = {c["finger"]: c["gap_command_mm_min"] for c in tip_contacts(trace, quality)}
+    gaps_off = {c["finger"]: c["gap_command_mm_min"] for c in tip_contacts(off, quality)}
+    rows.append(
+        {
+            "hand": job.hand,
+            "mapping": job.mapping,
+            "metric": "tip_gap_command_mm_min",
+            "with_step": gaps_on,
+            "without_step": gaps_off,
+            "commands_changed_percent": 100.0 * float(np.mean(np.any(on_q != off_q, axis=1))),
+            "largest_change_rad": float(np.abs(on_q - off_q).max()),
+        }
+    )
+    return rows
+
+
 # --- planning and running ---------------------------------------------------------------------------------------
 
 
@@ -165,9 +211,29 @@ def main_jobs(config: EvalConfig, figures: str | None = None) -> list[Job]:
         for m in config.mappings:
             if provider is not None and m != provider and m in HYBRIDS:
                 own = tuple(e for e in config.experiments if e != "sphere")
-                jobs.append(Job("main", h, m, own, config.settings, borrows=(("sphere", provider),)))
+                jobs.append(
+                    Job(
+                        "main",
+                        h,
+                        m,
+                        own,
+                        config.settings,
+                        borrows=(("sphere", provider),),
+                        collision_compare=config.collision_compare,
+                    )
+                )
             else:
-                jobs.append(Job("main", h, m, config.experiments, config.settings, figures=figures))
+                jobs.append(
+                    Job(
+                        "main",
+                        h,
+                        m,
+                        config.experiments,
+                        config.settings,
+                        figures=figures,
+                        collision_compare=config.collision_compare,
+                    )
+                )
     return jobs
 
 
