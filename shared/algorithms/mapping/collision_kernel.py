@@ -73,9 +73,9 @@ def _hildreth(rows, rhs, m, lo, hi, lam, x):
 @njit(**JIT)
 def _constraints(parent, rotation, position, axis, source, mult, offset,
                  kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                 k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, build):  # fmt: skip
+                 k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, build):  # fmt: skip
     """The closest checked pair's distance [m] at q, and (with `build`) the constraints of the pairs within
-    margin + band in rows, rhs (their count returned second)."""
+    margin + band in rows, rhs, their distances at q in dist (their count returned second)."""
     nq = len(q)
     pa, pb, n = work[12], work[13], work[14]
     forward(parent, rotation, position, axis, source, mult, offset, q, o_rot, o_pos)
@@ -98,6 +98,7 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
             for c in range(nq):
                 moved += rows[m, c] * (q[c] - q_in[c])
             rhs[m] = margin - d + moved
+            dist[m] = d
             m += 1
     return worst, m
 
@@ -105,20 +106,49 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
 @njit(**JIT)
 def closest_distance(parent, rotation, position, axis, source, mult, offset,
                      kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                     k, q, reach, o_rot, o_pos, rows, rhs, work):  # fmt: skip
+                     k, q, reach, o_rot, o_pos, rows, rhs, dist, work):  # fmt: skip
     """The closest checked pair's signed distance [m] at q (a pinch's pair not checked where its finger's k > 0);
     +inf where none is within `reach` [m] (the broad phase skips the others)."""
     worst, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                              kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                             k, q, q, 0.0, reach, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+                             k, q, q, 0.0, reach, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
     return worst
+
+
+@njit(**JIT)
+def _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m):
+    """The cache (see `clear_pairs`) := the constraints rows, dist (m of them) built at q with the gains k."""
+    for i in range(m):
+        cache_dist[i] = dist[i]
+        for c in range(len(q)):
+            cache_rows[i, c] = rows[i, c]
+    for c in range(len(q)):
+        cache_q[c] = q[c]
+    for f in range(len(k)):
+        cache_k[f] = k[f]
+    cache_m[0] = m
+
+
+@njit(**JIT)
+def _cached_at(q, k, cache_q, cache_k, cache_m):
+    """Whether the cache holds the constraints at q with the gains k."""
+    if cache_m[0] < 0:
+        return False
+    for c in range(len(q)):
+        if cache_q[c] != q[c]:
+            return False
+    for f in range(len(k)):  # noqa: SIM110 (a loop: Numba compiles no generator into all())
+        if cache_k[f] != k[f]:
+            return False
+    return True
 
 
 @njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                 k, q_in, lower, upper, weight, margin, band, rounds, q_safe, has_safe,
-                q_out, o_rot, o_pos, rows, rhs, lam, x, lo, hi, scale, work):  # fmt: skip
+                q_out, o_rot, o_pos, rows, rhs, lam, x, lo, hi, scale, work,
+                dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
     [lower, upper], the change measured with the joint weights `weight` (nq,) [-] > 0. Returns the rounds it took
     (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
@@ -128,7 +158,12 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
     that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), rows (R, nq), rhs
     (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (15, 3); at most R constraints a round (R bounds a frame's
-    cost; pairs beyond it wait for the next round)."""
+    cost; pairs beyond it wait for the next round). dist (R,) the constraints' distances.
+
+    The cache (cache_rows (R, nq), cache_dist (R,), cache_q (nq,), cache_k (F,), cache_m (1,) int64, −1: empty)
+    keeps the constraints of the last pass of the last call, at the command it returned: the next frame's first
+    round linearizes at that command (`q_safe`), and takes them from there when q_safe and k are the same,
+    bit for bit (the same constraints a pass would build: one pass fewer a corrected frame, the same result)."""
     nq = len(q_in)
     q = q_out
     # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
@@ -139,9 +174,11 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
     worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
     if worst >= margin:
+        _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
         return 0
+    cached = has_safe and _cached_at(q_safe, k, cache_q, cache_k, cache_m)
     # The first linearization at the previous command where there is one: it is clear, its pairs' normals say on
     # which side each link was, so a frame's correction continues the last one's instead of jumping to another
     # side where two are about as near (a link deep in another has two).
@@ -149,10 +186,20 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         for c in range(nq):
             q[c] = q_safe[c]
     for r in range(1, rounds + 1):
-        worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
-                                kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                                k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, True)  # fmt: skip
+        if r == 1 and cached:  # the previous command's constraints, against this frame's input
+            m = cache_m[0]
+            for i in range(m):
+                moved = 0.0
+                for c in range(nq):
+                    rows[i, c] = cache_rows[i, c]
+                    moved += rows[i, c] * (q[c] - q_in[c])
+                rhs[i] = margin - cache_dist[i] + moved
+        else:
+            worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
+                                    kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
+                                    k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
         if r > 1 and worst >= margin - CLEAR_TOLERANCE:
+            _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
             return r - 1
         for i in range(m):
             for c in range(nq):
@@ -162,19 +209,21 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             q[c] = q_in[c] + x[c] / scale[c]
     worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
+    _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
     if worst >= margin - CLEAR_TOLERANCE:
         return rounds
     if worst >= margin - SHORT:
         return -1
     if not has_safe:
         return -3
+    cache_m[0] = -1  # the command returned below is not where the last pass ran
     for c in range(nq):
         x[c] = q[c]  # the last round's
         q[c] = q_safe[c]
     w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                          kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                         k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+                         k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
     if w < margin - SHORT:  # the previous command is not clear either (a pinch's pair checked again): no fall-back
         for c in range(nq):
             q[c] = x[c]
@@ -189,7 +238,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             q[c] = q_safe[c] + s * (x[c] - q_safe[c])
         w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                              kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                             k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, work, False)  # fmt: skip
+                             k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
         if w >= margin - SHORT:
             s_clear = s
         else:

@@ -47,6 +47,16 @@ class CollisionStep:
             np.empty(nq),
             np.empty((15, 3)),
         )
+        n_fingers = len(hand.fingers)
+        # the constraints' distances, and the kernel's cache of the last call's (see `clear_pairs`)
+        self._cache = (
+            np.empty(MAX_ROWS),
+            np.empty((MAX_ROWS, nq)),
+            np.empty(MAX_ROWS),
+            np.empty(nq),
+            np.empty(n_fingers),
+            np.full(1, -1, dtype=np.int64),
+        )
         self.last_rounds = 0  # of the last call: 0 untouched, > 0 cleared, < 0 see `collision_kernel.clear_pairs`
         self.last_change = 0.0  # [rad] of the last call: the largest joint change it made
 
@@ -81,6 +91,7 @@ class CollisionStep:
             has_previous,
             out,
             *self._buffers,
+            *self._cache,
         )
         self.last_rounds = rounds
         if rounds == 0:
@@ -96,6 +107,6 @@ class CollisionStep:
         return float(
             collision_kernel.closest_distance(
                 *self.tree[:7], *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
-                o_rot, o_pos, rows, rhs, self._buffers[9],
+                o_rot, o_pos, rows, rhs, self._cache[0], self._buffers[9],
             )
         )  # fmt: skip
