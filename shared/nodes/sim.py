@@ -270,9 +270,9 @@ class SimNode:
             fs.tip_position.x, fs.tip_position.y, fs.tip_position.z = (float(v) for v in positions[i])
             o = fs.tip_orientation
             o.x, o.y, o.z, o.w = (float(v) for v in quats[i])
-        for contact in sim.self_contacts():
-            sc = state.self_contacts.add(link_a=contact.link_a, link_b=contact.link_b, depth_m=contact.depth)
-            sc.position.x, sc.position.y, sc.position.z = (float(v) for v in contact.position)
+        for own in sim.self_contacts():
+            sc = state.self_contacts.add(link_a=own.link_a, link_b=own.link_b, depth_m=own.depth)
+            sc.position.x, sc.position.y, sc.position.z = (float(v) for v in own.position)
         return positions, quats
 
     def phase_report(self) -> str:

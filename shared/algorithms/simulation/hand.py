@@ -170,10 +170,10 @@ class SimulatedHand:
         c, body = self.client, self.body
         index = {name: i for i, name in enumerate(self.link_names)} | {self.root_link: -1}
         model = build_collision_model(hand)
-        for a, b, pinch in model.link_pairs:
+        for link_a, link_b, pinch in model.link_pairs:
             if pinch >= 0:
-                self._pinch_links.add(frozenset((index[a], index[b])))
-        off = {frozenset((index[a], index[b])) for a, b, _ in model.excluded}
+                self._pinch_links.add(frozenset((index[link_a], index[link_b])))
+        off = {frozenset((index[link_a], index[link_b])) for link_a, link_b, _ in model.excluded}
         full = hand.full_positions(hand.neutral())
         for jid, value in zip(self.joint_ids, full):
             pybullet.resetJointState(body, jid, float(value), 0.0, physicsClientId=c)
@@ -193,10 +193,10 @@ class SimulatedHand:
         name = {i: n for n, i in index.items()}
         excluded = []
         for pair in sorted(off, key=sorted):
-            a, b = sorted(pair)
-            pybullet.setCollisionFilterPair(body, body, a, b, enableCollision=0, physicsClientId=c)
-            if finger_of.get(a) is None or finger_of.get(a) != finger_of.get(b):
-                excluded.append((name[a], name[b]))
+            first, second = sorted(pair)
+            pybullet.setCollisionFilterPair(body, body, first, second, enableCollision=0, physicsClientId=c)
+            if finger_of.get(first) is None or finger_of.get(first) != finger_of.get(second):
+                excluded.append((name[first], name[second]))
         self.self_excluded = tuple(excluded)
         if excluded:
             log.info(
