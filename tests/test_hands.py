@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.algorithms.simulation import SimulatedHand
+from shared.algorithms.simulation import SimulatedHand, SimulationSettings
 from shared.apps.hand_contract import PASS, check_folder
 from shared.models.hands import HandKinematics, load_hand, load_hand_config
 from tests.dh_reference import reference, reference_map, rigid_fit, tip_mm
@@ -24,7 +24,17 @@ def test_folder_contract(hand_folder: Path) -> None:
     report = check_folder(hand_folder, mapping=False)
     # The curated joint maps of dlr_hit2, ubhand4 and three_finger turn some abduction and thumb entries against
     # their primary joint's tip motion; check reports that as WARN, which these folders carry for now.
-    bad = [i for i in report.items if i.status != PASS and i.name != "joint_map"]
+    # allegro's, three_finger's and ubhand4's collision shapes overlap at the zero pose (a thumb base in the palm
+    # box, finger bases in each other): the model and the simulator leave those pairs out, and check warns of them.
+    bad = [
+        i
+        for i in report.items
+        if i.status != PASS
+        and i.name != "joint_map"
+        and not (
+            i.name == "collision_model" and i.data and i.data["excluded_at_zero_pose"] and not i.data["unread_meshes"]
+        )
+    ]
     assert not bad, bad
     assert all(i.status != "FAIL" for i in report.items)
     hand = kinematics(hand_folder)
@@ -81,7 +91,10 @@ def test_pinocchio_and_pybullet_agree(hand_folder: Path) -> None:
 def test_one_simulated_second_under_random_targets(hand_folder: Path) -> None:
     hand = kinematics(hand_folder)
     rng = np.random.default_rng(3)
-    with SimulatedHand(hand) as sim:
+    # Random targets put fingers through each other, which no command does (the collision step): with
+    # self-collision on, a thumb driven into the index pushes its abduction past its limit. The limits are tested
+    # alone; self-collision is test_sim_self_collision.py's.
+    with SimulatedHand(hand, SimulationSettings(self_collision=False)) as sim:
         dt = sim.settings.timestep
         velocity = np.array([hand.urdf.joint(n).velocity for n in hand.full_joint_names])
         # PyBullet's limits are constraints: a joint may cross by what it travels in one step at full speed.
