@@ -570,6 +570,7 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
         print_grasp(summary["scenario"]["name"], summary["grasp"])
     if "robot" in summary:
         print_robot(summary["robot"])
+    print_collisions(summary.get("collisions", {}))
     if "input" in summary:
         print_input(summary["input"])
     for name, path in summary["files"].items():
@@ -652,6 +653,26 @@ def print_robot(block: dict) -> None:
             print("  largest errors [rad]: " + ", ".join(f"{j} {v:.3f}" for j, v in worst))
         tips = ", ".join(f"{f} {num(v['min'])}/{num(v['mean'])}" for f, v in r["tips_mm"].items())
         print(f"  thumb-finger tips, measured [mm] min/mean: {tips}")
+
+
+def print_collisions(collisions: dict) -> None:
+    """Per hand: what the collision step changed, the closest approach it saw, the simulator's self-contacts."""
+    if not collisions:
+        return
+    print("self-collision       step changed  largest [rad]  closest [mm]   sim in contact  deepest [mm]  pairs")
+    for hand, v in collisions.items():
+        mapper, sim = v.get("mapper"), v.get("sim")
+        if mapper is None:
+            step = f"{'step off':>12}  {'-':>13}  {'-':>12}"
+        else:
+            closest = "> 10" if mapper["closest_mm"] is None else f"{mapper['closest_mm']:.2f}"
+            step = f"{mapper['changed_percent']:11.1f}%  {mapper['largest_change_rad']:13.3f}  {closest:>12}"
+        if sim is None:
+            contact = f"{'-':>14}  {'-':>12}  -"
+        else:
+            pairs = ", ".join(list(sim["pairs"])[:3]) or "-"
+            contact = f"{sim['in_contact_percent']:13.1f}%  {sim['deepest_mm']:12.2f}  {pairs}"
+        print(f"  {hand:<18} {step}   {contact}")
 
 
 def print_input(block: dict) -> None:

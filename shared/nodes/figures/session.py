@@ -21,6 +21,7 @@ from google.protobuf.message import Message
 from shared.algorithms.figures.quality import Quality, QualityMeans
 from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
 from shared.models.hands import HandKinematics, load_hand
+from shared.nodes.figures.collisions import CollisionFigures
 from shared.nodes.figures.contacts import ObjectContacts
 from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.pinch import TouchGaps
@@ -118,6 +119,7 @@ class SessionMetrics:
         self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
+        self.collisions: dict[str, CollisionFigures] = defaultdict(CollisionFigures)  # per hand: self-collision
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.robots: dict[str, RobotFigures] = {}  # per robot hand (`--robot`): from its first measured state
@@ -188,10 +190,12 @@ class SessionMetrics:
                 self._receipts(state, tips=False)
                 return
         self._receipts(state)
+        self.collisions[state.hand].add_state(state)
         self.input.add(state)
         self.contacts.add(state)
 
     def _take_info(self, info: MappingInfo) -> None:
+        self.collisions[info.hand].add_info(info)
         if self._unscored(info):
             self._join(info.hand, info=info)
 
@@ -297,6 +301,8 @@ class SessionMetrics:
             },
             "mapping": {hand: self._mapping(hand) for hand in sorted(self.quality)},
             "object_contacts": self.contacts.figures(),
+            # per hand: the collision step's changes and closest approach, the simulator's self-contacts
+            "collisions": {hand: figures.summary() for hand, figures in sorted(self.collisions.items())},
             "files": files or {},
         }
         if self.robots:
