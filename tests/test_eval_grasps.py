@@ -29,13 +29,24 @@ def _entry(trace: Trace) -> dict:
     return grasp_metric(trace, Quality(load_hand("paradigmatic"), load_hand(trace.hand)))
 
 
+# dlr_hit2's joint-mapped thumb sweeps across the palm into its index and ring on the way to the sphere: with the
+# simulator's self-collision on, the thumb holds the index and middle off the sphere (thumb_link2 against index_link4
+# and index_tip in most states), and the collision step, keeping the commands clear of that, the ring too. A finding about that hand's joint map, which a simulator letting fingers pass
+# through each other hid; the hybrids still coincide with the joint mapping there.
+THUMB_IN_THE_WAY = {"dlr_hit2"}
+
+
 @pytest.mark.parametrize("hand", HANDS)
 def test_sphere_hybrids_coincide_with_the_joint_mapping(hand: str) -> None:
     """The sphere enforces the joint mapping (the paper's protocol): distance and workspace command exactly what
-    joint commands, so their figures are the joint baseline's; and the joint mapping grasps, every finger on it."""
+    joint commands, so their figures are the joint baseline's; and the joint mapping grasps, every finger on it
+    (but where the thumb is in the fingers' way)."""
     joint = _trace(hand, "joint", "sphere")
     baseline = _entry(joint)
-    assert joint.grasped and set(joint.final_contacts) == set(joint.fingers), joint.final_contacts
+    if hand in THUMB_IN_THE_WAY:
+        assert not joint.grasped and {"thumb", "little"} <= set(joint.final_contacts), joint.final_contacts
+    else:
+        assert joint.grasped and set(joint.final_contacts) == set(joint.fingers), joint.final_contacts
     assert baseline["value"] is not None and baseline["value_sim"] is not None
     for mapping in HYBRIDS:
         trace = _trace(hand, mapping, "sphere")
