@@ -45,9 +45,10 @@ def test_sphere_hybrids_coincide_with_the_joint_mapping(hand: str) -> None:
     baseline = _entry(joint)
     if hand in THUMB_IN_THE_WAY:
         assert not joint.grasped and {"thumb", "little"} <= set(joint.final_contacts), joint.final_contacts
+        assert baseline["value"] is None  # (the metric is "at the grasp": none here)
     else:
         assert joint.grasped and set(joint.final_contacts) == set(joint.fingers), joint.final_contacts
-    assert baseline["value"] is not None and baseline["value_sim"] is not None
+        assert baseline["value"] is not None and baseline["value_sim"] is not None
     for mapping in HYBRIDS:
         trace = _trace(hand, mapping, "sphere")
         assert trace.mapping == mapping and trace.enforced == "joint"
