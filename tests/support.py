@@ -7,6 +7,7 @@ to give up (`GIVE_UP_S`, generous: a loaded machine is slow, never wrong).
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -201,3 +202,45 @@ def glove_send_good(g) -> int:
     got = g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp and not c.stale)
     assert got is not None, "a good frame was not mapped:\n" + g.lines.tail()
     return stamp
+
+
+class JsonLinesProcess:
+    """A helper script of the tests (a ROS 2 listener, a robot stand-in) in a subprocess: the JSON objects it prints
+    a line each, collected as they come, with waits on them."""
+
+    def __init__(self, script: str, args: list[str], env: dict[str, str]):
+        self.lines: list[dict] = []
+        self.cond = threading.Condition()
+        self.popen = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / script), *args],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None  # (started with stdout=PIPE)
+        for line in self.popen.stdout:
+            with self.cond:
+                self.lines.append(json.loads(line))
+                self.cond.notify_all()
+
+    def messages(self, topic: str) -> list[dict]:
+        with self.cond:
+            return [m for m in self.lines if m.get("topic") == topic]
+
+    def wait_count(self, topic: str, n: int) -> list[dict]:
+        with self.cond:
+            self.cond.wait_for(lambda: sum(m.get("topic") == topic for m in self.lines) >= n, GIVE_UP_S)
+        return self.messages(topic)
+
+    def terminate(self) -> int:
+        """SIGTERM, then its exit code once it is gone."""
+        self.popen.terminate()
+        code = self.popen.wait(30)
+        self._reader.join(5)
+        return code

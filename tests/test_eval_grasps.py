@@ -31,8 +31,9 @@ def _entry(trace: Trace) -> dict:
 
 # dlr_hit2's joint-mapped thumb sweeps across the palm into its index and ring on the way to the sphere: with the
 # simulator's self-collision on, the thumb holds the index and middle off the sphere (thumb_link2 against index_link4
-# and index_tip in most states), and the collision step, keeping the commands clear of that, the ring too. A finding about that hand's joint map, which a simulator letting fingers pass
-# through each other hid; the hybrids still coincide with the joint mapping there.
+# and index_tip in most states), and the collision step, keeping the commands clear of that, the ring too. A finding
+# about that hand's joint map, which a simulator letting fingers pass through each other hid; the hybrids still
+# coincide with the joint mapping there.
 THUMB_IN_THE_WAY = {"dlr_hit2"}
 
 

@@ -3,12 +3,8 @@ equal to the recording's, for each of the three command types, named as each han
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
-import subprocess
-import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -16,7 +12,7 @@ import pytest
 from shared.models.hands import builtin_hands_dir, load_hand
 from shared.wire.messages import JointCommand
 from shared.wire.recording.reader import iter_recorded
-from tests.support import GIVE_UP_S, ROOT, graph_settings, handmap
+from tests.support import GIVE_UP_S, ROOT, JsonLinesProcess, graph_settings, handmap
 from tests.test_ros2_bridge import LEAP_NAMES, LEAP_ORDER, ros2_table
 
 pytestmark = pytest.mark.graph
@@ -30,43 +26,14 @@ def ros_environment(test_number: int) -> dict[str, str]:
     }
 
 
-class Listener:
-    """tests/ros2_listener.py in a subprocess: its JSON lines, and waits for them."""
+class Listener(JsonLinesProcess):
+    """tests/ros2_listener.py in a subprocess: what it received, a JSON line a message."""
 
     def __init__(self, specs: list[str], env: dict[str, str]):
-        self.lines: list[dict] = []
-        self.cond = threading.Condition()
-        self.popen = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests" / "ros2_listener.py"), *specs],
-            env=env,
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.popen.stdout:
-            with self.cond:
-                self.lines.append(json.loads(line))
-                self.cond.notify_all()
-
-    def messages(self, topic: str) -> list[dict]:
-        with self.cond:
-            return [m for m in self.lines if m.get("topic") == topic]
-
-    def wait_count(self, topic: str, n: int) -> list[dict]:
-        with self.cond:
-            self.cond.wait_for(lambda: sum(m.get("topic") == topic for m in self.lines) >= n, GIVE_UP_S)
-        return self.messages(topic)
+        super().__init__("ros2_listener.py", specs, env)
 
     def stop(self) -> int:
-        self.popen.terminate()
-        code = self.popen.wait(30)
-        self._reader.join(5)
-        return code
+        return self.terminate()
 
 
 def recorded_commands(mcap: Path, hand: str) -> list[JointCommand]:

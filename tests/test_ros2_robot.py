@@ -8,7 +8,6 @@ import math
 import os
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ from shared.nodes.base import Rejections
 from shared.nodes.ros2_inputs import JointStateCheck, JointStateIn, PhJointsInput, RobotStateNode
 from shared.wire.messages import JointCommand
 from shared.wire.recording.reader import iter_recorded
-from tests.support import GIVE_UP_S, ROOT, graph_settings, handmap
+from tests.support import GIVE_UP_S, ROOT, JsonLinesProcess, graph_settings, handmap
 from tests.test_ros2_graph import ros_environment
 
 MS = 1_000_000  # [ns]
@@ -117,34 +116,15 @@ def test_tracking_lag_is_the_delay_plus_the_time_constant() -> None:
     assert figures["error_rad"]["rms"]["a"] == pytest.approx(expected, rel=0.1)
 
 
-class StandIn:
-    """tests/ros2_robot_standin.py in a subprocess."""
+class StandIn(JsonLinesProcess):
+    """tests/ros2_robot_standin.py in a subprocess; `stop()` gives its last line, what it measured."""
 
     def __init__(self, args: list[str], env: dict[str, str]):
-        self.lines: list[dict] = []
-        self.cond = threading.Condition()
-        self.popen = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests" / "ros2_robot_standin.py"), *args],
-            env=env,
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.popen.stdout is not None
-        for line in self.popen.stdout:
-            with self.cond:
-                self.lines.append(json.loads(line))
-                self.cond.notify_all()
+        super().__init__("ros2_robot_standin.py", args, env)
 
     def stop(self) -> dict:
-        self.popen.terminate()
-        assert self.popen.wait(30) == 0, self.popen.stderr.read()[-2000:] if self.popen.stderr else ""
-        self._reader.join(5)
+        code = self.terminate()
+        assert code == 0, self.popen.stderr.read()[-2000:] if self.popen.stderr else ""
         return self.lines[-1]
 
 
