@@ -36,9 +36,9 @@ NO_FURTHER = 2e-5  # [m] cleared "to the margin and no further": the step stops 
 
 def checked_distances(step: CollisionStep, q: np.ndarray, k: np.ndarray) -> np.ndarray:
     """(P,) [m] the signed distance of every pair the step checks at q (a pinch's pair dropped where k > 0)."""
-    tree, arrays = step.tree, step.model.arrays
-    o_rot, o_pos = np.empty((len(tree.parent), 3, 3)), np.empty((len(tree.parent), 3))
-    forward(*tree[:7], np.ascontiguousarray(q, dtype=float), o_rot, o_pos)
+    joints, arrays = step.tree.joints, step.model.arrays
+    o_rot, o_pos = np.empty((len(joints.parent), 3, 3)), np.empty((len(joints.parent), 3))
+    forward(*joints, np.ascontiguousarray(q, dtype=float), o_rot, o_pos)
     d = np.empty(len(arrays.pairs))
     ck.pair_distances(*arrays[:6], arrays.pairs, o_rot, o_pos, d)
     keep = np.array([f < 0 or k[f] <= 0 for f in arrays.pair_pinch], dtype=bool)

@@ -33,8 +33,8 @@ def _hand(name: str, tmp_path: Path) -> HandKinematics:
 def test_tips_and_jacobians_equal_pinocchio(name: str, tmp_path: Path) -> None:
     hand = _hand(name, tmp_path)
     tips, reference = TipKinematics(hand), hand.frame_kinematics()
-    tree = tips.tree
-    n = len(tree.parent)
+    joints, frames = tips.tree
+    n = len(joints.parent)
     o_rot, o_pos, jac = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((6, hand.nq))
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -48,11 +48,11 @@ def test_tips_and_jacobians_equal_pinocchio(name: str, tmp_path: Path) -> None:
         tips.poses(q)  # the joint frames of q in the kernel's buffers
         o_rot[:], o_pos[:] = tips._o_rot, tips._o_pos
         for f in range(len(hand.fingers)):
-            tip_jacobian(tree.parent, tree.axis, tree.source, tree.mult, tree.tip_joint, o_rot, o_pos, f,
+            tip_jacobian(joints.parent, joints.axis, joints.source, joints.mult, frames.joint, o_rot, o_pos, f,
                          root_pos[f], jac)  # fmt: skip
             np.testing.assert_allclose(jac, ref_jac[f], rtol=0, atol=TOL)
     if hand.config.coupled:  # the coupled joints were in the comparison: they share their drivers' coordinates
-        assert len(set(tree.source[1:])) < n - 1
+        assert len(set(joints.source[1:])) < n - 1
 
 
 def test_blend_is_pinocchios_geodesic_also_near_half_a_turn() -> None:

@@ -30,7 +30,7 @@ class CollisionStep:
         self.margin = float(margin)
         self.model = build_collision_model(hand) if model is None else model
         self.tree = kinematic_tree(hand)
-        n_joints, nq = len(self.tree.parent), hand.nq
+        n_joints, nq = len(self.tree.joints.parent), hand.nq
         self._finger_of_joint = np.zeros(nq, dtype=np.intp)  # the finger (hand order) each actuated joint moves
         for f, name in enumerate(hand.fingers):
             self._finger_of_joint[hand.finger_joint_index[name]] = f
@@ -66,7 +66,7 @@ class CollisionStep:
         has_previous = previous is not None
         start = q if previous is None else kernel_array(previous)
         rounds = collision_kernel.clear_pairs(
-            *self.tree[:7],
+            *self.tree.joints,
             *self.model.arrays,
             kernel_array(k),
             q,

@@ -22,7 +22,8 @@ The iteration stops when every active position error is within tolerance, at the
 iteration reduces the weighted squared error by less than 1 − STALL (a target out of reach, or moving faster
 than the joints may follow): the next frame continues from there (warm start). The work happens in the root
 link's frame, where Pinocchio computes; the targets are moved there once per frame. The iteration itself is
-compiled (`ik_kernel.py`), on the hand's kinematic tree read off its Pinocchio model.
+compiled (`ik_kernel.py`), on the hand's kinematic tree read off its Pinocchio model; the terms it takes are the
+named pieces of `ik_terms.py`, lowered into one `IKProblem`, and its settings one `IKSettings`.
 """
 
 from __future__ import annotations
@@ -32,8 +33,20 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.algorithms.mapping import ik_kernel
+from shared.algorithms.mapping.ik_terms import (
+    FingerJoints,
+    FingertipOrientations,
+    FingertipPositions,
+    HandFrame,
+    IKSettings,
+    JointLimits,
+    PostureTask,
+    ThumbCoupling,
+    lower,
+    no_posture,
+)
 from shared.models.hands import HandKinematics
-from shared.models.hands.tree import TipKinematics, kernel_array
+from shared.models.hands.tree import TipKinematics
 
 STALL = 0.95  # an accepted step that keeps more than this share of the weighted squared error is the last
 # of the frame: a step that gains under 5 % is not worth its cost inside the frame, the next frame goes on
@@ -47,19 +60,25 @@ SECONDARY_DAMPING = 1e-3  # [-] damping of the secondary (orientation) solve
 SECONDARY_TOLERANCE = 1e-3  # [rad] a secondary step smaller than this (every position within tolerance) ends it
 ACTIVE_SET_PASSES = 4  # [-] damped solves per step at most, each freezing the joints the last took out of the box
 
-# The constants in the order the kernel reads them.
-IK_CONSTANTS = (
-    STALL,
-    MAX_STEP,
-    THUMB_WEIGHT,
-    MAX_DAMPING_GROWTH,
-    LIMIT_EPS,
-    SECONDARY_ITERATIONS,
-    SECONDARY_MAX_STEP,
-    SECONDARY_DAMPING,
-    SECONDARY_TOLERANCE,
-    ACTIVE_SET_PASSES,
-)
+
+def ik_settings(damping: float, tolerance: float, max_iterations: int) -> IKSettings:
+    """The solver's settings: the mapping's damping w̄ [-], tolerance [m] and iteration cap, and this module's
+    constants."""
+    return IKSettings(
+        damping=float(damping),
+        tolerance=float(tolerance),
+        max_iterations=int(max_iterations),
+        stall=STALL,
+        max_step=MAX_STEP,
+        thumb_weight=THUMB_WEIGHT,
+        max_damping_growth=MAX_DAMPING_GROWTH,
+        limit_eps=LIMIT_EPS,
+        secondary_iterations=SECONDARY_ITERATIONS,
+        secondary_max_step=SECONDARY_MAX_STEP,
+        secondary_damping=SECONDARY_DAMPING,
+        secondary_tolerance=SECONDARY_TOLERANCE,
+        active_set_passes=ACTIVE_SET_PASSES,
+    )
 
 
 class IKResult(NamedTuple):
@@ -76,73 +95,46 @@ class FingertipIK:
         """`tips`: the hand's `TipKinematics`, whose tree and frame the IK shares (default: its own)."""
         self.hand = hand
         tips = tips if tips is not None else TipKinematics(hand)
-        tree = tips.tree
+        self.tree = tips.tree
         groups = [np.asarray(hand.finger_joint_index[f], dtype=np.int64) for f in hand.fingers]
+        self.fingers = FingerJoints(np.concatenate(groups), np.cumsum([0] + [len(g) for g in groups]).astype(np.int64))
+        self.frame = HandFrame(*tips.hand_frame)
+        # Writable copies: the kernels' one compiled signature (`tree.kernel_array`).
+        self.lower, self.upper = np.array(hand.lower), np.array(hand.upper)
         self.thumb = hand.fingers.index("thumb")
-        self._hand_args = (
-            tuple(tree[:7]),
-            tuple(tree[7:]),
-            np.concatenate(groups),
-            np.cumsum([0] + [len(g) for g in groups]).astype(np.int64),
-            np.array(hand.lower),  # writable copies: one compiled signature (`tree.kernel_array`)
-            np.array(hand.upper),
-            *tips.hand_frame,
-            self.thumb,
-            IK_CONSTANTS,
-        )
-
-    @property
-    def finger_groups(self) -> tuple[np.ndarray, np.ndarray]:
-        """(cols, start): finger f's actuated joints are cols[start[f]:start[f + 1]]."""
-        return self._hand_args[2], self._hand_args[3]
 
     def solve(
         self,
         q0: np.ndarray,
-        active: np.ndarray,
-        base: np.ndarray,
+        positions: FingertipPositions,
         coupling: np.ndarray,
-        rotation: np.ndarray,
+        orientations: FingertipOrientations,
+        settings: IKSettings,
         *,
-        damping: float,
-        tolerance: float,
-        max_iterations: int,
-        orientation_weight: float,
         frame_step: float = np.inf,
-        posture: np.ndarray | None = None,
-        posture_weight: np.ndarray | None = None,
-        task_weight: np.ndarray | None = None,
+        posture: PostureTask | None = None,
     ) -> IKResult:
-        """Move the `active` fingers (F,) bool from q0 [rad] towards the position targets base + coupling · thumb
-        tip (F, 3) [m], (F,) [-], each finger's joints towards `posture` (nq,) [rad] with `posture_weight` (F,)
-        [m/rad] (default: none), and, in what these leave free, towards the orientation targets `rotation`
-        (F, 3, 3), hand frame. Inactive fingers keep q0 exactly; the thumb's coupling must be 0. No joint ends
-        further than `frame_step` [rad] from q0.
+        """Move the active fingers from q0 [rad] towards their `positions`, each finger's target following the
+        thumb tip by its `coupling` (F,) [-] (the thumb's must be 0), each finger's joints towards the `posture`
+        (default: none) and, in what these leave free, towards the `orientations`, hand frame. Inactive fingers
+        keep q0 exactly. No joint ends further than `frame_step` [rad] from q0.
 
         Levenberg–Marquardt from q0: evaluate a point; accept it if it lowers the cost (or every task holds), else
         go back to the best point with μ × 8; from the point, a box-constrained damped step (active-set passes
         of damped least squares), capped at `MAX_STEP`."""
         n_f = len(self.hand.fingers)
-        if not active.any():
+        if not positions.active.any():
             return IKResult(q0.copy(), np.zeros((n_f, 3)), np.zeros(n_f), np.zeros(n_f), 0, True)
-        has_posture = posture is not None and posture_weight is not None
-        if posture is None or posture_weight is None:  # (unused by the kernel: placeholders of its signature)
-            posture, posture_weight = q0, np.zeros(n_f)
-        q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(
-            *self._hand_args,
-            kernel_array(q0),
-            np.array(active, dtype=np.bool_),
-            kernel_array(base),
-            kernel_array(coupling),
-            kernel_array(rotation),
-            float(damping),
-            float(tolerance),
-            int(max_iterations),
-            float(orientation_weight),
-            float(frame_step),
-            kernel_array(posture),
-            kernel_array(posture_weight),
-            has_posture,
-            np.ones(n_f) if task_weight is None else kernel_array(task_weight),
+        problem = lower(
+            self.tree,
+            self.fingers,
+            self.frame,
+            JointLimits(self.lower, self.upper, frame_step),
+            q0,
+            positions,
+            ThumbCoupling(coupling, self.thumb),
+            orientations,
+            no_posture(q0, n_f) if posture is None else posture,
         )
+        q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(problem, settings)
         return IKResult(q, target, pos_err, rot_err, int(iterations), bool(converged))

@@ -31,7 +31,8 @@ import numpy as np
 from shared.algorithms.mapping import hybrid_kernel
 from shared.algorithms.mapping.collisions import CollisionStep
 from shared.algorithms.mapping.distance import DistanceCartesian
-from shared.algorithms.mapping.ik import FingertipIK, IKResult
+from shared.algorithms.mapping.ik import FingertipIK, IKResult, ik_settings
+from shared.algorithms.mapping.ik_terms import FingertipOrientations, FingertipPositions, PostureTask
 from shared.algorithms.mapping.joint_map import JointMap
 from shared.algorithms.mapping.parameters import MappingParameters
 from shared.algorithms.mapping.workspace import WorkspaceCartesian
@@ -86,6 +87,7 @@ class Mapper:
         self.ph_tips = TipKinematics(primary)  # the per-frame path's compiled forward kinematics, one per hand
         self.th_tips = TipKinematics(target)
         self.ik = FingertipIK(target, self.th_tips)
+        self._ik_settings = ik_settings(params.ik_damping, params.ik_tolerance, params.ik_max_iterations)
         self.collisions = CollisionStep(target, params.collision_margin) if params.collision_avoidance else None
         self._orientation_input = np.tile(np.eye(3), (len(self.fingers), 1, 1))  # the last IK frame's
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
@@ -216,7 +218,7 @@ class Mapper:
             self._ph_thumb,
             kernel_array(warm_start) if warm_start is not None else q_q,  # (has_warm)
             has_warm,
-            *self.ik.finger_groups,
+            *self.ik.fingers,
             POSTURE_WEIGHT,
             TASK_WEIGHT_EPS,
             TASK_WEIGHT_MIN,
@@ -225,18 +227,12 @@ class Mapper:
         p = self.params
         return self.ik.solve(
             q0,
-            k > 0.0,
-            base,
+            FingertipPositions(k > 0.0, base, task_weight),
             coupling,
-            rotation,
-            damping=p.ik_damping,
-            tolerance=p.ik_tolerance,
-            max_iterations=p.ik_max_iterations,
-            orientation_weight=p.orientation_weight,
+            FingertipOrientations(rotation, p.orientation_weight),
+            self._ik_settings,
             frame_step=p.ik_frame_step,
-            posture=q_q,
-            posture_weight=posture_weight,
-            task_weight=task_weight,
+            posture=PostureTask(q_q, posture_weight),
         )
 
     def _warm_up(self) -> None:

@@ -219,7 +219,7 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
     finger_of = _finger_of_links(hand, children)
     model = hand.model
     kin = kinematic_tree(hand)
-    tip_joint = {f: int(kin.tip_joint[i]) for i, f in enumerate(hand.fingers)}
+    tip_joint = {f: int(kin.tips.joint[i]) for i, f in enumerate(hand.fingers)}
 
     shapes: list[CollisionShape] = []
     unread: list[str] = []
@@ -272,8 +272,8 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
     for s in shapes:
         by_link.setdefault(s.link, []).append(s)
     arrays = _arrays(shapes, [], [])
-    o_rot, o_pos = np.empty((len(kin.parent), 3, 3)), np.empty((len(kin.parent), 3))
-    tree_kernel.forward(*kin[:7], np.ascontiguousarray(hand.neutral(), dtype=float), o_rot, o_pos)
+    o_rot, o_pos = np.empty((len(kin.joints.parent), 3, 3)), np.empty((len(kin.joints.parent), 3))
+    tree_kernel.forward(*kin.joints, np.ascontiguousarray(hand.neutral(), dtype=float), o_rot, o_pos)
     pairs: list[tuple[int, int]] = []
     pinch_of: list[int] = []
     kept: list[tuple[str, str, int]] = []

@@ -20,12 +20,13 @@ if TYPE_CHECKING:
     from shared.models.hands.kinematics import HandKinematics
 
 
-class KinematicTree(NamedTuple):
-    """Joints in Pinocchio's order (0 the universe; parent before child), tips in the hand's finger order.
+class Joints(NamedTuple):
+    """A tree's joints in Pinocchio's order (0 the universe; parent before child), the arrays `tree_kernel`'s
+    `forward` takes in this order (`*tree.joints`).
 
     Joint j turns about `axis[j]` by mult[j] · q[source[j]] + offset[j] (q the actuated vector in the hand's
     canonical order; a coupled joint names its driver), after the fixed placement (rotation[j], position[j]) in
-    its parent's frame. Everything is in the URDF root link's frame, where Pinocchio computes."""
+    its parent's frame."""
 
     parent: np.ndarray  # (J,) int64, parent[0] = 0
     rotation: np.ndarray  # (J, 3, 3) placement in the parent joint's frame
@@ -34,9 +35,24 @@ class KinematicTree(NamedTuple):
     source: np.ndarray  # (J,) int64 actuated index moving the joint, −1 for the universe
     mult: np.ndarray  # (J,) [-]
     offset: np.ndarray  # (J,) [rad]
-    tip_joint: np.ndarray  # (F,) int64 the joint each fingertip frame hangs on
-    tip_rotation: np.ndarray  # (F, 3, 3) the fingertip frame in that joint's frame
-    tip_position: np.ndarray  # (F, 3) [m]
+
+
+class TipFrames(NamedTuple):
+    """The fingertip frames, in the hand's finger order: the arrays `tree_kernel`'s `tip_pose` takes in this order
+    (`*tree.tips`)."""
+
+    joint: np.ndarray  # (F,) int64 the joint each fingertip frame hangs on
+    rotation: np.ndarray  # (F, 3, 3) the fingertip frame in that joint's frame
+    position: np.ndarray  # (F, 3) [m] its origin in that joint's frame
+
+
+class KinematicTree(NamedTuple):
+    """A hand's joints and fingertip frames, everything in the URDF root link's frame, where Pinocchio computes.
+    Two named parts because the kernels take them apart: forward kinematics and Jacobians the joints, the tip
+    poses the tips."""
+
+    joints: Joints
+    tips: TipFrames
 
 
 def kernel_array(a: np.ndarray) -> np.ndarray:
@@ -60,15 +76,17 @@ class TipKinematics:
             np.ascontiguousarray(frame.rotation.T, dtype=float),
             np.asarray(frame.origin, dtype=float).copy(),
         )
-        n = len(self.tree.parent)
+        n = len(self.tree.joints.parent)
         self._o_rot, self._o_pos = np.empty((n, 3, 3)), np.empty((n, 3))
-        self.n_tips = len(self.tree.tip_joint)
+        self.n_tips = len(self.tree.tips.joint)
 
     def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (F, 3) [m], rotations (F, 3, 3)) of every fingertip at q (nq,) [rad], hand frame."""
         pos, rot = np.empty((self.n_tips, 3)), np.empty((self.n_tips, 3, 3))
         q = kernel_array(q)
-        tree_kernel.hand_tip_poses(*self.tree, *self.hand_frame, q, self._o_rot, self._o_pos, rot, pos)
+        tree_kernel.hand_tip_poses(
+            *self.tree.joints, *self.tree.tips, *self.hand_frame, q, self._o_rot, self._o_pos, rot, pos
+        )
         return pos, rot
 
 
@@ -96,14 +114,10 @@ def kinematic_tree(hand: HandKinematics) -> KinematicTree:
         source[j], mult[j], offset[j] = index[driver], m, o
     tips = [model.frames[i] for i in hand.tip_ids]
     return KinematicTree(
-        parent,
-        rotation,
-        position,
-        axis,
-        source,
-        mult,
-        offset,
-        np.array([f.parentJoint for f in tips], dtype=np.int64),
-        np.array([f.placement.rotation for f in tips]).reshape(len(tips), 3, 3),
-        np.array([f.placement.translation for f in tips]).reshape(len(tips), 3),
+        Joints(parent, rotation, position, axis, source, mult, offset),
+        TipFrames(
+            np.array([f.parentJoint for f in tips], dtype=np.int64),
+            np.array([f.placement.rotation for f in tips]).reshape(len(tips), 3, 3),
+            np.array([f.placement.translation for f in tips]).reshape(len(tips), 3),
+        ),
     )

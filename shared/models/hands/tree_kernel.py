@@ -2,8 +2,9 @@
 IEEE operations in every process, so a replay computes what the live run computed).
 
 The 3×3 products are written out: at this size a call into BLAS costs more than the arithmetic. Arguments are the
-tree's arrays in `KinematicTree` order (`*tree`); results go into caller-owned buffers, the kernels allocate
-nothing.
+tree's arrays in field order, `*tree.joints` (`Joints`) and `*tree.tips` (`TipFrames`): flat arrays rather than the
+named tuples themselves, because Numba's dispatcher types a plain array argument in C and a named tuple in Python
+(a few µs a call). Results go into caller-owned buffers, the kernels allocate nothing.
 """
 
 from __future__ import annotations
