@@ -122,7 +122,7 @@ def test_a_frame_with_and_without_posture_solves_through_one_signature() -> None
     without = ik.solve(q0, positions, coupling, orientations, settings, frame_step=0.05)
     posture = PostureTask(hand.neutral(), np.full(len(hand.fingers), 0.3))
     with_posture = ik.solve(q0, positions, coupling, orientations, settings, frame_step=0.05, posture=posture)
-    assert len(ik_kernel.solve.signatures) == 1
+    assert len(ik_kernel.solve_tuples.signatures) == 1
     still = np.concatenate(
         [hand.finger_joint_index[name] for f, name in enumerate(hand.fingers) if not positions.active[f]]
     )

@@ -136,5 +136,5 @@ class FingertipIK:
             orientations,
             no_posture(q0, n_f) if posture is None else posture,
         )
-        q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(problem, settings)
+        q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve_from_python(problem, settings)
         return IKResult(q, target, pos_err, rot_err, int(iterations), bool(converged))

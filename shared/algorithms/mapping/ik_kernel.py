@@ -6,12 +6,15 @@ as loops over the active fingers and joints, on the forward kinematics and Jacob
 fast-math: every process computes the same IEEE operations in the same order, so replays are exact.
 
 `solve(problem, settings)` takes the frame's terms lowered into one `ik_terms.IKProblem` and the solver's
-`ik_terms.IKSettings`; inside, one small function per step of the method: the active set (`_active_set`), the
-frame's tasks on it (`_frame_tasks`), the evaluation of a point (`_evaluate`), the acceptance test
-(`_judge`), the linearization at the best point (`_linearize`), the box-constrained damped least-squares step
-(`_box_step`: `_position_step` then `_orientation_step`, the secondary task in the position tasks' null space),
-the end of the secondary iterations (`_secondary_done`), the step taken (`_take_step`) and the residuals
-(`_residuals`).
+`ik_terms.IKSettings` (from Python, through `solve_from_python`, which hands them over as plain tuples: Numba's
+dispatcher types a plain tuple in C, a named one in Python, ~15 µs a frame for this one). Inside, one small
+function per step of the method: the active set (`_active_set`), the frame's tasks on it (`_frame_tasks`), the
+evaluation of a point (`_evaluate`), the acceptance test (`_judge`), the linearization at the best point
+(`_linearize`), the box-constrained damped least-squares step (`_box_step`: `_position_step`, then
+`_orientation_step`, the secondary task in the position tasks' null space), the end of the secondary iterations
+(`_secondary_done`), the step taken (`_take_step`) and the residuals (`_residuals`). The steps are inlined
+into `solve` (`inline="always"`, Numba's IR inlining: the same operations in the same order): called as separate
+functions, their named tuples of arrays cost ~10 µs a frame in argument passing and reference counts.
 """
 
 from __future__ import annotations
@@ -22,6 +25,18 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from shared.algorithms.mapping.ik_terms import (
+    FingerJoints,
+    FingertipOrientations,
+    FingertipPositions,
+    HandFrame,
+    IKProblem,
+    IKSettings,
+    JointLimits,
+    PostureTask,
+    ThumbCoupling,
+)
+from shared.models.hands.tree import Joints, KinematicTree, TipFrames
 from shared.models.hands.tree_kernel import JIT, forward, tip_jacobian, tip_pose
 
 PIVOT_FLOOR = 1e-12  # [-] a failed Cholesky factorization retries with the diagonal raised by this × its largest
@@ -150,7 +165,7 @@ class Linearization(NamedTuple):
     jac: np.ndarray  # (6, nq) scratch: one tip's Jacobian
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _active_set(active, fingers, thumb):
     """The active fingers' rows and joints (`ActiveSet`), and the tips the cost needs (the thumb's always)."""
     n_f = len(active)
@@ -158,6 +173,7 @@ def _active_set(active, fingers, thumb):
     for f in range(n_f):
         if active[f]:
             n_a += 1
+    start, finger_cols = fingers.start, fingers.cols
     rows = np.empty(n_a, dtype=np.int64)
     n = 0
     a = 0
@@ -165,7 +181,7 @@ def _active_set(active, fingers, thumb):
         if active[f]:
             rows[a] = f
             a += 1
-            n += fingers.start[f + 1] - fingers.start[f]
+            n += start[f + 1] - start[f]
     cols = np.empty(n, dtype=np.int64)
     joint_rows = np.empty(n, dtype=np.int64)
     i = 0
@@ -174,8 +190,8 @@ def _active_set(active, fingers, thumb):
         f = rows[a]
         if f == thumb:
             thumb_row = a
-        for g in range(fingers.start[f], fingers.start[f + 1]):
-            cols[i] = fingers.cols[g]
+        for g in range(start[f], start[f + 1]):
+            cols[i] = finger_cols[g]
             joint_rows[i] = f
             i += 1
     n_need = n_a if thumb_row >= 0 else n_a + 1
@@ -188,13 +204,16 @@ def _active_set(active, fingers, thumb):
     return ActiveSet(rows, cols, joint_rows, thumb_row, need, thumb_need)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _frame_tasks(problem, act, thumb_weight):
     """The frame's tasks on the active set (`FrameTasks`): the box of limits and frame step around q0, the
     position rows' weights, the posture's rows, the targets moved into the root link's frame."""
-    q0, limits = problem.q0, problem.limits
-    positions, orientations = problem.positions, problem.orientations
+    # The fields read in the loops, taken out of their tuples once.
+    q0, lower, upper, frame_step = problem.q0, problem.limits.lower, problem.limits.upper, problem.limits.frame_step
+    base, task_weight, coupling = problem.positions.base, problem.positions.weight, problem.coupling.coupling
+    rotation, posture, posture_weight = problem.orientations.rotation, problem.posture.posture, problem.posture.weight
     r_t, origin = problem.frame.rotation, problem.frame.origin
+    joint_rows = act.joint_rows
     rows, cols = act.rows, act.cols
     n_a, n = len(rows), len(cols)
     qc0 = np.empty(n)
@@ -202,14 +221,14 @@ def _frame_tasks(problem, act, thumb_weight):
     box_hi = np.empty(n)
     for i in range(n):
         qc0[i] = q0[cols[i]]
-        box_lo[i] = max(limits.lower[cols[i]], qc0[i] - limits.frame_step)
-        box_hi[i] = min(limits.upper[cols[i]], qc0[i] + limits.frame_step)
+        box_lo[i] = max(lower[cols[i]], qc0[i] - frame_step)
+        box_hi[i] = min(upper[cols[i]], qc0[i] + frame_step)
     c = np.empty(n_a)
     weight = np.empty(n_a)
     c_max = -np.inf
     for a in range(n_a):
-        c[a] = problem.coupling.coupling[rows[a]]
-        weight[a] = positions.weight[rows[a]]
+        c[a] = coupling[rows[a]]
+        weight[a] = task_weight[rows[a]]
         c_max = max(c_max, c[a])
     if act.thumb_row >= 0:
         weight[act.thumb_row] = 1.0 - (1.0 - thumb_weight) * c_max
@@ -224,14 +243,13 @@ def _frame_tasks(problem, act, thumb_weight):
     pw2 = np.zeros(n)
     rest = np.zeros(n)
     use_posture = False
-    posture_weight = problem.posture.weight
     for i in range(n):
-        pw[i] = posture_weight[act.joint_rows[i]]
+        pw[i] = posture_weight[joint_rows[i]]
         if pw[i] != 0.0:
             use_posture = True
     if use_posture:
         for i in range(n):
-            rest[i] = problem.posture.posture[cols[i]]
+            rest[i] = posture[cols[i]]
             pw2[i] = pw[i] * pw[i]
     base_root = np.empty((n_a, 3))
     rot_target = np.empty((n_a, 3, 3))
@@ -240,32 +258,32 @@ def _frame_tasks(problem, act, thumb_weight):
         for d in range(3):
             s = 0.0
             for e in range(3):
-                s += positions.base[f, e] * r_t[e, d]
+                s += base[f, e] * r_t[e, d]
             base_root[a, d] = s + (1.0 - c[a]) * origin[d]
             for col in range(3):
                 t = 0.0
                 for e in range(3):
-                    t += r_t[e, d] * orientations.rotation[f, e, col]
+                    t += r_t[e, d] * rotation[f, e, col]
                 rot_target[a, d, col] = t
     return FrameTasks(qc0, box_lo, box_hi, c, weight, followers, row_weight, row_scale, pw, pw2, rest, use_posture,
                       base_root, rot_target)  # fmt: skip
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _point(q, qc, n_need, n_a):
     """A point at (q, qc) with its buffers (the posture errors 0 until evaluated with a posture)."""
     return Point(q, qc, np.empty((n_need, 3)), np.empty((n_need, 3, 3)), np.empty((n_a, 3)), np.empty(3 * n_a),
                  np.zeros(len(qc)))  # fmt: skip
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _keep(src, dst):
     """dst ← src, every array of the point."""
     dst.q[:], dst.qc[:], dst.pos[:], dst.rot[:] = src.q, src.qc, src.pos, src.rot
     dst.e_p[:], dst.ew[:], dst.e_r[:] = src.e_p, src.ew, src.e_r
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _evaluate(tree, act, tasks, tolerance2, o_rot, o_pos, point):
     """The tips `need` at point.q into point.pos, point.rot; the task errors into point.e_p, ew, e_r; returns
     (cost, within): the weighted squared error [m²] and whether every task is within tolerance."""
@@ -302,7 +320,7 @@ def _evaluate(tree, act, tasks, tolerance2, o_rot, o_pos, point):
     return cost, within
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _judge(cost, within, best_cost, mu, secondary, settings):
     """Levenberg–Marquardt's test of an evaluated point: (accepted, stop, μ). Accepted if it lowers the cost or
     every task holds (the orientation may cost position then), μ / 3; the frame stops there once the secondary
@@ -316,7 +334,7 @@ def _judge(cost, within, best_cost, mu, secondary, settings):
     return False, mu > settings.max_damping_growth, mu
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _linearize(tree, act, tasks, thumb, best, orient, o_rot, o_pos, lin):
     """The tasks linearized at the best point (o_rot, o_pos its joint frames) into `lin`: the weighted position
     Jacobian (J_f − c_f J_thumb), with `orient` the angular Jacobians and rotation errors, and the normal
@@ -324,17 +342,18 @@ def _linearize(tree, act, tasks, thumb, best, orient, o_rot, o_pos, lin):
     joints, tip_joint = tree.joints, tree.tips.joint
     parent, axis, source, mult = joints.parent, joints.axis, joints.source, joints.mult
     cols, need, weight, c = act.cols, act.need, tasks.weight, tasks.coupling
+    best_pos, best_rot, rot_target = best.pos, best.rot, tasks.rot_target
     aw, jo, e_o, jac = lin.aw, lin.jo, lin.e_o, lin.jac
     n_a, n = len(act.rows), len(cols)
     for a in range(n_a):
         f = need[a]
-        tip_jacobian(parent, axis, source, mult, tip_joint, o_rot, o_pos, f, best.pos[a], jac)
+        tip_jacobian(parent, axis, source, mult, tip_joint, o_rot, o_pos, f, best_pos[a], jac)
         for d in range(3):
             for i in range(n):
                 aw[3 * a + d, i] = weight[a] * jac[d, cols[i]]
                 jo[3 * a + d, i] = jac[3 + d, cols[i]]
     if tasks.followers:
-        tip_jacobian(parent, axis, source, mult, tip_joint, o_rot, o_pos, thumb, best.pos[act.thumb_need], jac)
+        tip_jacobian(parent, axis, source, mult, tip_joint, o_rot, o_pos, thumb, best_pos[act.thumb_need], jac)
         for a in range(n_a):
             cw = weight[a] * c[a]
             for d in range(3):
@@ -342,7 +361,7 @@ def _linearize(tree, act, tasks, thumb, best, orient, o_rot, o_pos, lin):
                     aw[3 * a + d, i] -= cw * jac[d, cols[i]]
     if orient:  # sin(θ)·axis of each tip's rotation error, target · reachedᵀ
         for a in range(n_a):
-            m = tasks.rot_target[a] @ best.rot[a].T
+            m = rot_target[a] @ best_rot[a].T
             e_o[3 * a] = 0.5 * (m[2, 1] - m[1, 2])
             e_o[3 * a + 1] = 0.5 * (m[0, 2] - m[2, 0])
             e_o[3 * a + 2] = 0.5 * (m[1, 0] - m[0, 1])
@@ -357,7 +376,7 @@ def _linearize(tree, act, tasks, thumb, best, orient, o_rot, o_pos, lin):
             ata[j, j] += pw2[j]
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _position_step(lin, ew, e_r, tasks, orient, frozen, any_frozen, fixed, lam):
     """The damped least-squares step of the position (and posture) tasks: (dq (n,), sol). The joints not `frozen`
     solve (AᵀA + λI) dq = Aᵀe, the frozen ones take `fixed`; with `orient`, sol's columns 1.. hold h⁻¹ AᵀA, of
@@ -404,7 +423,7 @@ def _position_step(lin, ew, e_r, tasks, orient, frozen, any_frozen, fixed, lam):
     return dq, sol
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _orientation_step(lin, sol, dq, frozen, any_frozen, orientation_weight, reg, max_step):
     """The secondary task: dq += the orientation step in the damped null space I − h⁻¹ AᵀA of the position tasks
     (`sol` of `_position_step`), frozen joints held, capped at `max_step` [rad]."""
@@ -431,7 +450,7 @@ def _orientation_step(lin, sol, dq, frozen, any_frozen, orientation_weight, reg,
     dq += d2
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _box_step(lin, best, tasks, lam, orient, orientation_weight, reg, settings, frozen, fixed):
     """The step (n,) from the best point within the box, by active set: joints at the box pushed outwards held
     from the start; a joint a step would take out of the box stops there and the rest is solved again
@@ -464,44 +483,52 @@ def _box_step(lin, best, tasks, lam, orient, orientation_weight, reg, settings, 
     return dq
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _secondary_done(peak, use_orientation, secondary_tolerance):
     """Once every task holds, whether the frame ends before the step of largest joint change `peak` [rad]: no
     orientation is asked, or its step has become smaller than `secondary_tolerance` [rad]."""
     return not use_orientation or peak < secondary_tolerance
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _take_step(best, act, tasks, dq, peak, max_step, point):
     """point ← the best point moved by dq, capped at `max_step` [rad] (the trust region), projected into the box."""
     if peak > max_step:
         dq *= max_step / peak
-    point.q[:] = best.q
+    q, qc, best_qc = point.q, point.qc, best.qc
+    q[:] = best.q
     cols, box_lo, box_hi = act.cols, tasks.box_lo, tasks.box_hi
     for i in range(len(cols)):
-        point.qc[i] = min(max(best.qc[i] + dq[i], box_lo[i]), box_hi[i])
-        point.q[cols[i]] = point.qc[i]
+        qc[i] = min(max(best_qc[i] + dq[i], box_lo[i]), box_hi[i])
+        q[cols[i]] = qc[i]
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _residuals(problem, act, tasks, best):
     """(target (F, 3) [m], position error (F,) [m], orientation error (F,) [rad]) at the best point, hand frame:
     the position targets it met (base + c · the thumb tip reached) and each active finger's residuals."""
     n_f = len(problem.positions.active)
     r_t, origin = problem.frame.rotation, problem.frame.origin
-    rows, e_p, rot = act.rows, best.e_p, best.rot
+    rows, e_p, rot, pos, rot_target, thumb_need = (
+        act.rows,
+        best.e_p,
+        best.rot,
+        best.pos,
+        tasks.rot_target,
+        act.thumb_need,
+    )
     pos_err, rot_err = np.zeros(n_f), np.zeros(n_f)
     for a in range(len(rows)):
         f = rows[a]
         pos_err[f] = math.sqrt(e_p[a, 0] ** 2 + e_p[a, 1] ** 2 + e_p[a, 2] ** 2)
-        cos = ((tasks.rot_target[a] * rot[a]).sum() - 1.0) / 2.0
+        cos = ((rot_target[a] * rot[a]).sum() - 1.0) / 2.0
         rot_err[f] = math.acos(min(max(cos, -1.0), 1.0))
     thumb_tip = np.empty(3)
     for d in range(3):  # the thumb tip in the hand frame: (p − origin) r_tᵀ
         thumb_tip[d] = 0.0
     for d in range(3):
         for e in range(3):
-            thumb_tip[d] += (best.pos[act.thumb_need, e] - origin[e]) * r_t[d, e]
+            thumb_tip[d] += (pos[thumb_need, e] - origin[e]) * r_t[d, e]
     base, coupling = problem.positions.base, problem.coupling.coupling
     target = np.empty((n_f, 3))
     for f in range(n_f):
@@ -510,7 +537,7 @@ def _residuals(problem, act, tasks, best):
     return target, pos_err, rot_err
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def solve(problem, settings):
     """One frame's IK (`ik_terms.IKProblem`, `ik_terms.IKSettings`); returns (q (nq,), target (F, 3),
     position_error (F,), orientation_error (F,), iterations, converged), as `FingertipIK.solve`, hand frame.
@@ -563,3 +590,43 @@ def solve(problem, settings):
 
     target, pos_err, rot_err = _residuals(problem, act, tasks, best)
     return best.q, target, pos_err, rot_err, iterations, best_within
+
+
+@njit(**JIT)
+def solve_tuples(problem, settings):
+    """`solve` of the problem and settings given as plain tuples in their fields' order (`solve_from_python`),
+    named again here, where naming costs nothing."""
+    (joints, tips), fingers, frame, limits, q0, positions, coupling, orientations, posture = problem
+    named = IKProblem(
+        KinematicTree(Joints(*joints), TipFrames(*tips)),
+        FingerJoints(*fingers),
+        HandFrame(*frame),
+        JointLimits(*limits),
+        q0,
+        FingertipPositions(*positions),
+        ThumbCoupling(*coupling),
+        FingertipOrientations(*orientations),
+        PostureTask(*posture),
+    )
+    return solve(named, IKSettings(*settings))
+
+
+def solve_from_python(problem: IKProblem, settings: IKSettings) -> tuple:
+    """`solve(problem, settings)` called from Python: (q, target, position_error, orientation_error, iterations,
+    converged). The named tuples cross into compiled code as plain ones (`solve_tuples`): the dispatcher types
+    those in C, ~1 µs, where it types the named ones in Python, ~15 µs."""
+    tree = problem.tree
+    return solve_tuples(
+        (
+            (tuple(tree.joints), tuple(tree.tips)),
+            tuple(problem.fingers),
+            tuple(problem.frame),
+            tuple(problem.limits),
+            problem.q0,
+            tuple(problem.positions),
+            tuple(problem.coupling),
+            tuple(problem.orientations),
+            tuple(problem.posture),
+        ),
+        tuple(settings),
+    )
