@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.models.hands.tree import KinematicTree, kernel_array
+from shared.models.hands.tree import KinematicTree, is_kernel_array, kernel_array
 
 
 class FingerJoints(NamedTuple):
@@ -134,17 +134,17 @@ def lower(
     posture: PostureTask,
 ) -> IKProblem:
     """The terms as the kernel takes them: float arrays C-contiguous and writable, the mask bool, the scalars
-    Python floats and ints (each another type would be another compiled signature, compiled mid-run)."""
-    return IKProblem(
-        tree,
-        fingers,
-        frame,
-        JointLimits(limits.lower, limits.upper, float(limits.frame_step)),
-        kernel_array(q0),
-        FingertipPositions(
-            np.array(positions.active, dtype=np.bool_), kernel_array(positions.base), kernel_array(positions.weight)
-        ),
-        ThumbCoupling(kernel_array(coupling.coupling), int(coupling.thumb)),
-        FingertipOrientations(kernel_array(orientations.rotation), float(orientations.weight)),
-        PostureTask(kernel_array(posture.posture), kernel_array(posture.weight)),
-    )
+    Python floats and ints (each another type would be another compiled signature, compiled mid-run). A term
+    already so is taken as it is: this runs every IK frame, and a term rebuilt costs ~1 µs."""
+    if type(limits.frame_step) is not float:
+        limits = JointLimits(limits.lower, limits.upper, float(limits.frame_step))
+    active, base, weight = positions
+    if not (is_kernel_array(active, np.bool_) and is_kernel_array(base) and is_kernel_array(weight)):
+        positions = FingertipPositions(np.array(active, dtype=np.bool_), kernel_array(base), kernel_array(weight))
+    if not (is_kernel_array(coupling.coupling) and type(coupling.thumb) is int):
+        coupling = ThumbCoupling(kernel_array(coupling.coupling), int(coupling.thumb))
+    if not (is_kernel_array(orientations.rotation) and type(orientations.weight) is float):
+        orientations = FingertipOrientations(kernel_array(orientations.rotation), float(orientations.weight))
+    if not (is_kernel_array(posture.posture) and is_kernel_array(posture.weight)):
+        posture = PostureTask(kernel_array(posture.posture), kernel_array(posture.weight))
+    return IKProblem(tree, fingers, frame, limits, kernel_array(q0), positions, coupling, orientations, posture)

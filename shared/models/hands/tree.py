@@ -55,11 +55,16 @@ class KinematicTree(NamedTuple):
     tips: TipFrames
 
 
+def is_kernel_array(a: np.ndarray, dtype: type = np.float64) -> bool:
+    """Whether `a` is as the kernels' one compiled signature takes it: C-contiguous, writable, of `dtype`."""
+    return a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
+
+
 def kernel_array(a: np.ndarray) -> np.ndarray:
     """`a` as the kernels' one compiled signature takes it: C-contiguous float64, writable (Numba compiles a
     read-only or strided array as another signature, which a service would wait for mid-run). No copy when it
     already is (`np.require` costs ~5 µs a call, these checks ~0.3)."""
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+    if is_kernel_array(a):
         return a
     return np.array(a, dtype=np.float64)
 
