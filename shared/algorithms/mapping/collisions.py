@@ -109,7 +109,7 @@ class CollisionStep:
         o_rot, o_pos, rows, rhs = self._buffers[:4]
         return float(
             collision_kernel.closest_distance(
-                *self.tree[:7], *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
+                *self.tree.joints, *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
                 o_rot, o_pos, rows, rhs, self._cache[0], self._buffers[9],
             )
         )  # fmt: skip
