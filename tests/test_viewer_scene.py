@@ -261,3 +261,22 @@ def test_blueprint_frames_every_hand_and_plans_the_views(session: dict) -> None:
         for p in points:
             ray = (p - eye) / np.linalg.norm(p - eye)
             assert np.degrees(np.arccos(np.clip(ray @ axis, -1, 1))) < np.degrees(VIEW_FOV_Y) / 2, kin.name
+
+
+def _panel_states(rrd: Path) -> dict[str, int]:
+    """The recording blueprint's panels: entity path -> state (1 hidden, 2 collapsed, 3 expanded)."""
+    reader = RrdReader(rrd)
+    (store,) = reader.blueprints()
+    states = {}
+    for c in reader.stream(store=store).to_chunks():
+        batch = c.to_record_batch()
+        for name in batch.schema.names:
+            if name.endswith("Blueprint:state"):
+                states[c.entity_path] = batch.column(name).to_pylist()[-1][0]
+    return states
+
+
+def test_blueprint_closes_the_side_panels_so_the_views_get_the_window(session: dict) -> None:
+    states = _panel_states(session["rrd"])
+    assert states["/blueprint_panel"] == 2 and states["/selection_panel"] == 2  # collapsed
+    assert states["/time_panel"] == 2  # the compact time bar: the cursor stays in reach

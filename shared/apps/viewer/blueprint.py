@@ -20,7 +20,9 @@ from shared.apps.viewer import paths
 
 SCALAR_WINDOW_S = 10.0  # [s] how much history the time series show, behind the time cursor
 VIEW_FOV_Y = math.radians(55.0)  # Rerun's default vertical field of view of a 3-D eye
-VIEW_ASPECT = 1.0  # [width / height] the 3-D view's, with the default layout in a 16:9 window
+COLUMN_SHARES = (3, 2)  # the 3-D view's and the plots' shares of the window's width
+# [width / height] the 3-D view's: 3/5 of a 16:9 window's width, its full height less the collapsed time panel
+VIEW_ASPECT = 1.0
 EYE_DIRECTION = (0.0, -0.5, 1.0)  # from the scene's centre: above the palms (z), tilted towards the wrists (-y)
 
 
@@ -114,4 +116,10 @@ def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
         contact.append(_series("fit residual [mm]", paths.FIT))
     # Three rows of at most three plots: each tall enough for a legend of five fingers in a 16:9 window.
     right = rrb.Vertical(rrb.Horizontal(*gains), rrb.Horizontal(*contact), latency)
-    return rrb.Blueprint(rrb.Horizontal(spatial, right, column_shares=[1, 1]), collapse_panels=False)
+    # The blueprint and selection panels closed: the 3-D view and the plots share the whole window.
+    return rrb.Blueprint(
+        rrb.Horizontal(spatial, right, column_shares=list(COLUMN_SHARES)),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
+    )
