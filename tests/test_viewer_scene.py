@@ -280,3 +280,17 @@ def test_blueprint_closes_the_side_panels_so_the_views_get_the_window(session: d
     states = _panel_states(session["rrd"])
     assert states["/blueprint_panel"] == 2 and states["/selection_panel"] == 2  # collapsed
     assert states["/time_panel"] == 2  # the compact time bar: the cursor stays in reach
+
+
+def test_plots_run_on_session_seconds_from_the_first_message(session: dict) -> None:
+    assert session["viewer"].session_start_ns == T0  # the first frame's stamp
+    for path in (paths.gains(TARGETS[0]), paths.contact_force(TARGETS[0]), paths.tip_targets(TARGETS[0])):
+        for chunk in (c for c in session["chunks"][path] if not c.is_static):
+            batch = chunk.to_record_batch()
+            wall = batch.column(paths.TIMELINE).cast("int64").to_numpy()
+            since = batch.column(paths.SESSION_TIMELINE).cast("int64").to_numpy()
+            np.testing.assert_array_equal(since, wall - T0)
+    views = _blueprint(session["rrd"])
+    for name in ("contact force [N]", "rate [Hz]", f"gain k — {TARGETS[0]}"):
+        (ranges,) = views[name]["VisibleTimeRanges:ranges"]
+        assert ranges["timeline"] == paths.SESSION_TIMELINE

@@ -69,7 +69,7 @@ def eye_for(bounds: Bounds) -> rrb.EyeControls3D:
 
 def _recent() -> rrb.VisibleTimeRange:
     return rrb.VisibleTimeRange(
-        paths.TIMELINE,
+        paths.SESSION_TIMELINE,
         start=rrb.TimeRangeBoundary.cursor_relative(seconds=-SCALAR_WINDOW_S),
         end=rrb.TimeRangeBoundary.cursor_relative(),
     )
@@ -121,5 +121,5 @@ def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
         rrb.Horizontal(spatial, right, column_shares=list(COLUMN_SHARES)),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=paths.SESSION_TIMELINE),
     )

@@ -33,6 +33,32 @@ class Times:
     def as_arrow_array(self) -> pa.Array:
         return pa.array(self.ns, type=pa.timestamp("ns"))
 
+    def indexes(self, start_ns: int) -> list[Times | SessionTimes]:
+        """Both timelines of these stamps: wall clock, and the duration since the session's start `start_ns` [ns]."""
+        return [self, SessionTimes(self.ns - start_ns)]
+
+
+class SessionTimes:
+    """Durations since the session's first message [ns] as a column of the `session` timeline: Rerun shows a
+    duration timeline in seconds ("3.250s"), where a timestamp one shows one clock label for a whole plot."""
+
+    __slots__ = ("ns",)
+
+    def __init__(self, ns: np.ndarray):
+        self.ns = ns  # (n,) int64 [ns]
+
+    def timeline_name(self) -> str:
+        return paths.SESSION_TIMELINE
+
+    def as_arrow_array(self) -> pa.Array:
+        return pa.array(self.ns, type=pa.duration("ns"))
+
+
+def set_time(rec: rr.RecordingStream, t_ns: int, start_ns: int) -> None:
+    """Both timelines at message stamp `t_ns` [ns], for the `rec.log` calls that follow."""
+    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+    rec.set_time(paths.SESSION_TIMELINE, duration=np.timedelta64(int(t_ns) - int(start_ns), "ns"))
+
 
 def times(stamps_ns) -> Times:
     """A `Times` column of message stamps [ns] (a sequence or an array)."""

@@ -34,9 +34,10 @@ def log_statics(rec: rr.RecordingStream) -> None:
     rec.log(paths.KEYPOINT_FITTED, rr.Points3D.from_fields(colors=[FITTED_COLOR], radii=[0.003]), frame, static=True)
 
 
-def log_frame(rec: rr.RecordingStream, t_ns: int, points: np.ndarray, fitted: np.ndarray) -> None:
-    """(21, 3) [m] keypoints and fitted points, mediapipe21, palm frame: points, bones, fitted points."""
-    times = [columns.times([t_ns])]
+def log_frame(rec: rr.RecordingStream, t_ns: int, start_ns: int, points: np.ndarray, fitted: np.ndarray) -> None:
+    """(21, 3) [m] keypoints and fitted points, mediapipe21, palm frame: points, bones, fitted points, at message
+    stamp `t_ns` [ns] of a session started at `start_ns` [ns]."""
+    times = columns.times([t_ns]).indexes(start_ns)
     rec.send_columns(
         paths.KEYPOINT_POINTS, indexes=times, columns=rr.Points3D.columns(positions=points).partition([len(points)])
     )

@@ -3,7 +3,8 @@
 Planned so that one look at the default blueprint (`shared.apps.viewer.blueprint`) answers three questions: do the
 tips meet (the 3-D view: hands, targets, object, contacts; the contact forces), how fast is it (latency
 percentiles, stream rates), is anything late (p99 / max and the raw stage latencies). Entity tree of a recording (all
-under the `time` timeline, a wall-clock timestamp taken from the messages):
+on two timelines: `time`, the wall-clock timestamp taken from the messages, and `session`, the same stamp as the
+duration since the session's first message, which the plots and the time panel use):
 
     /hands/<hand>                           root of one hand (the URDF loader's CoordinateFrame, static)
     /hands/<hand>/collision_geometries/...  the URDF's boxes, cylinders and spheres (static, from Rerun's loader)
@@ -40,6 +41,8 @@ import re
 from shared.core.errors import ParameterError
 
 TIMELINE = "time"  # Rerun timeline: wall-clock timestamps [ns] carried by the messages
+# Rerun timeline: the same stamps as a duration since the session's first message [s], what the plots' axes show
+SESSION_TIMELINE = "session"
 WORLD_FRAME = "tf#/"  # Rerun's implicit frame of the entity root "/"
 
 HANDS = "/hands"

@@ -107,20 +107,22 @@ def log_object(
     rec: rr.RecordingStream,
     hand_name: str,
     t_ns: int,
+    start_ns: int,
     shape: str | None,
     position: np.ndarray | None = None,
     radius: float = 0.0,
     length: float = 0.0,
 ) -> None:
     """The scenario's object in the hand frame from `t_ns` on: a sphere, a cylinder along the hand frame's x, or
-    nothing (`shape` None). Whatever was there before is cleared just before."""
+    nothing (`shape` None), stamped `t_ns` [ns] of a session started at `start_ns` [ns]. Whatever was there before is
+    cleared just before."""
     path = paths.hand_object(hand_name)
-    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns) - 1, "ns"))
+    columns.set_time(rec, int(t_ns) - 1, start_ns)
     rec.log(path, rr.Clear(recursive=False))
     if shape is None:
         rec.reset_time()
         return
-    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+    columns.set_time(rec, t_ns, start_ns)
     centre = [np.asarray(position, dtype=float)]
     if shape == "sphere":
         rec.log(path, rr.Ellipsoids3D(centers=centre, half_sizes=[[radius] * 3], colors=[OBJECT_COLOR]))

@@ -86,10 +86,11 @@ class ScalarBuffer:
         return batches
 
 
-def send(rec: rr.RecordingStream, batch: Batch) -> None:
+def send(rec: rr.RecordingStream, batch: Batch, start_ns: int) -> None:
+    """One entity's buffered rows, on both timelines (`start_ns` [ns]: the session's first message)."""
     offsets = np.arange(len(batch.stamps) + 1, dtype=np.int32) * batch.width
     values = columns.SCALARS.column(pa.array(batch.values, type=pa.float64()), offsets)
-    rec.send_columns(batch.path, indexes=[columns.times(batch.stamps)], columns=[values])
+    rec.send_columns(batch.path, indexes=columns.times(batch.stamps).indexes(start_ns), columns=[values])
 
 
 class Percentiles:

@@ -14,7 +14,8 @@ Cost model (it runs beside a 1 kHz pipeline on two cores): a Rerun call costs 30
   `flush_period_s` or `flush_rows` scalars: a pose is one Transform3D row per revolute joint, the frame names and
   joint origins built once (`shared.apps.viewer.hand_model`).
 
-Timestamps are the messages' own (wall-clock [ns], `time.time_ns()` style) on the `time` timeline.
+Timestamps are the messages' own (wall-clock [ns], `time.time_ns()` style) on the `time` timeline, and the same
+stamps as durations since the session's first message on the `session` timeline, which the plots show in seconds.
 """
 
 from __future__ import annotations
@@ -116,6 +117,7 @@ class HandViewer:
     hands, each placed with its hand frame aligned to the world axes, `spacing` [m] apart along x, in the order
     given. `keypoints`: frame the keypoint views too from the start (else the view is re-framed at the first
     keypoints). `blueprint`: send the default blueprint planned for these hands (`shared.apps.viewer.blueprint`).
+    `session_start_ns` [ns]: the message stamp at 0 s of the `session` timeline; None: the first stamp logged.
 
     Thread-safe: the message callbacks of several subscriptions may call it concurrently.
     """
@@ -131,6 +133,7 @@ class HandViewer:
         flush_rows: int = 2000,
         keypoints: bool = False,
         blueprint: bool = True,
+        session_start_ns: int | None = None,
     ):
         if not hands:
             raise ParameterError("HandViewer needs at least one hand")
@@ -149,6 +152,7 @@ class HandViewer:
         self._flush_rows = flush_rows
         self._lock = threading.Lock()
         self._closed = False
+        self._start_ns = session_start_ns
 
         primaries = [h for h in hands if h.config.role == "primary"]
         self.primary: str = (primaries[0] if primaries else hands[0]).name
@@ -207,11 +211,23 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return False
+            self._note_start(t_ns)
             if not gate.admit(t_ns):
                 self._visuals_decimated += 1
                 return False
             self._visuals_logged += 1
             return True
+
+    def _note_start(self, t_ns: int) -> int:
+        """The session's start [ns], the first stamp logged unless given (call with the lock held)."""
+        if self._start_ns is None:
+            self._start_ns = int(t_ns)
+        return self._start_ns
+
+    @property
+    def session_start_ns(self) -> int | None:
+        """The message stamp [ns] at 0 s of the `session` timeline (None until something is logged)."""
+        return self._start_ns
 
     def log_primary(self, t_ns: int, q: np.ndarray) -> bool:
         """The primary hand's pose: actuated joint vector `q` (nq,) [rad], message time `t_ns` [ns].
@@ -311,10 +327,11 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return False
+            start_ns = self._note_start(t_ns)
             if placed == hs.object:
                 return False
             hs.object = placed
-        scene.log_object(self.recording, hand, t_ns, *(placed or (None,)))
+        scene.log_object(self.recording, hand, t_ns, start_ns, *(placed or (None,)))
         return True
 
     # --- scalars -------------------------------------------------------------------------------------------
@@ -329,6 +346,7 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return
+            self._note_start(t_ns)
             self._scalars.add(path, t_ns, values)
             self._scalar_rows += len(values)
             due = self._scalars.pending >= self._flush_rows or now - self._last_flush >= self._flush_period_ns
@@ -389,7 +407,10 @@ class HandViewer:
         assert self._keypoint_gate is not None  # (made by the first call)
         if not self._admit(self._keypoint_gate, t_ns):
             return False
-        keypoints.log_frame(self.recording, t_ns, np.asarray(points, dtype=float), np.asarray(fitted, dtype=float))
+        assert self._start_ns is not None  # (noted by _admit)
+        keypoints.log_frame(
+            self.recording, t_ns, self._start_ns, np.asarray(points, dtype=float), np.asarray(fitted, dtype=float)
+        )
         return True
 
     def log_fit_residual(self, t_ns: int, median_mm: float, max_mm: float) -> None:
@@ -422,11 +443,12 @@ class HandViewer:
                     hs.self_contacts = []
             if batches or visuals:
                 self._flushes += 1
+            start_ns = self._start_ns or 0  # (set by the first row buffered: nothing is sent before it)
         rec = self.recording
         for path, times, columns in visuals:
-            rec.send_columns(path, indexes=[times], columns=columns)
+            rec.send_columns(path, indexes=times.indexes(start_ns), columns=columns)
         for batch in batches:
-            series.send(rec, batch)
+            series.send(rec, batch, start_ns)
         now = time.monotonic_ns()
         if now - self._last_drain >= DRAIN_PERIOD_NS:
             # Wait for Rerun's own threads to write what was sent: on a busy machine (the logger runs niced) they
