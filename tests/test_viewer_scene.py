@@ -243,12 +243,13 @@ def _blueprint(rrd: Path) -> dict[str, dict]:
 def test_blueprint_frames_every_hand_and_plans_the_views(session: dict) -> None:
     views = _blueprint(session["rrd"])
     for hand in TARGETS:
-        gains = views[f"gain k — {hand}"]
-        assert gains["ViewBlueprint:space_origin"] == [paths.gains(hand)]
-    assert views["rate [Hz]"]["ViewContents:query"] == [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"]
-    assert views["latency p50 / p90 [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_TYPICAL]
-    assert views["latency p99 / max [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_WORST]
-    for name in ("contact force [N]", "rate [Hz]", f"gain k — {TARGETS[0]}"):
+        assert views[f"k {hand}"]["ViewBlueprint:space_origin"] == [paths.gains(hand)]
+        assert views[f"touching {hand}"]["ViewBlueprint:space_origin"] == [paths.touching(hand)]
+        assert views[f"force {hand} [N]"]["ViewBlueprint:space_origin"] == [paths.contact_force(hand)]
+    assert views["rates [Hz]"]["ViewContents:query"] == [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"]
+    assert views["p50/p90 [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_TYPICAL]
+    assert views["p99/max [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_WORST]
+    for name in (f"touching {TARGETS[0]}", "rates [Hz]", f"k {TARGETS[0]}"):
         (ranges,) = views[name]["VisibleTimeRanges:ranges"]
         assert ranges["range"]["start"] == -10_000_000_000  # the last 10 s
     spatial = views["hands"]
@@ -291,6 +292,31 @@ def test_plots_run_on_session_seconds_from_the_first_message(session: dict) -> N
             since = batch.column(paths.SESSION_TIMELINE).cast("int64").to_numpy()
             np.testing.assert_array_equal(since, wall - T0)
     views = _blueprint(session["rrd"])
-    for name in ("contact force [N]", "rate [Hz]", f"gain k — {TARGETS[0]}"):
+    for name in (f"touching {TARGETS[0]}", "rates [Hz]", f"k {TARGETS[0]}"):
         (ranges,) = views[name]["VisibleTimeRanges:ranges"]
         assert ranges["timeline"] == paths.SESSION_TIMELINE
+
+
+def test_titles_are_short_and_legends_sit_above_the_zero_one_lines(session: dict) -> None:
+    views = _blueprint(session["rrd"])
+    plots = {name: v for name, v in views.items() if name != "hands"}
+    # A plot a fifth of a window wide shows its whole title: a dozen characters besides the hand's name.
+    assert plots and max(len(name) - sum(len(h) for h in TARGETS if h in name) for name in plots) <= 12
+    for hand in TARGETS:
+        for name, top in ((f"k {hand}", 1.0), (f"touching {hand}", len(session["hands"][hand].fingers) - 0.3)):
+            legend = views[name]
+            assert legend["PlotLegend:corner"] == [2]  # right top: in the headroom above the lines
+            (low, high) = legend["ScalarAxis:range"][0]
+            assert high - top >= 0.35 * (high - low)  # a legend of five fingers in a plot a third of a window high
+
+
+@pytest.mark.parametrize("hand", TARGETS)
+def test_touching_shows_the_tips_that_touch_even_without_object_force(session: dict, hand: str) -> None:
+    fingers = session["hands"][hand].fingers
+    chunks = session["chunks"][paths.touching(hand)]
+    assert _series_names(chunks) == [f"{hand} {f}" for f in fingers]
+    rows = np.array(_rows(chunks, "scalars"))
+    assert len(rows) == FRAMES  # every state, like the force
+    lanes = np.arange(len(fingers), dtype=float)
+    # The thumb and index touch (the rod and each other) in every state, the others nothing: a step up in their lane.
+    np.testing.assert_allclose(rows, np.tile(lanes + 0.7 * (lanes < 2), (FRAMES, 1)))

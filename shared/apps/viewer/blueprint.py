@@ -2,10 +2,12 @@
 it, is anything late.
 
 Left, the 3-D view framing every hand side by side from the start (its eye placed from the hands' extents): hands,
-fingertip targets (k > 0 only), the scenario's object and the contacts. Right, over the last 10 s: each target
-hand's gains and contact forces (named "<hand> <finger>", a colour per finger), end-to-end latency percentiles
-per 0.5 s (p50 / p90 beside p99 / max, so rare spikes do not flatten typical values; every command's stage
-latencies are in a second tab), and the data streams' rates (the 1 Hz status streams left out of the legend).
+fingertip targets (k > 0 only), the scenario's object and the contacts. Right, over the last 10 s of session
+seconds: each target hand's gains and which of its tips touch something (named "<hand> <finger>", a colour per
+finger; the object's normal force in a tab behind, since a tip-to-tip touch carries none), end-to-end latency
+percentiles per 0.5 s (p50 / p90 beside p99 / max, so rare spikes do not flatten typical values; every command's
+stage latencies are in a second tab), and the data streams' rates (the 1 Hz status streams left out of the
+legend). The side panels start collapsed and the legends sit where the lines are not.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class SceneLayout(NamedTuple):
     targets: tuple[str, ...]
     bounds: Bounds
     keypoints: bool = False
+    fingers: int = 5  # the most fingers of any target hand: the touching plots' lanes
 
 
 def eye_for(bounds: Bounds) -> rrb.EyeControls3D:
@@ -75,20 +78,37 @@ def _recent() -> rrb.VisibleTimeRange:
     )
 
 
-def _series(name: str, origin: str, contents: list[str] | None = None, **kwargs) -> rrb.TimeSeriesView:
+# The 0/1 plots (gains, touching) get headroom above their data for the legend, drawn there: it covers no line.
+GAIN_RANGE = (-0.05, 1.8)  # [1] k spans 0..1; a legend of five fingers fits above
+LEGEND_ABOVE = rrb.Corner2D.RightTop
+LEGEND_BELOW = rrb.Corner2D.RightBottom  # autoscaled plots: the lines' newest values are rarely at their minimum
+
+
+def _series(
+    name: str,
+    origin: str,
+    contents: list[str] | None = None,
+    legend: rrb.Corner2D = LEGEND_BELOW,
+    **kwargs,
+) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(
         name=name,
         origin=origin,
         contents=contents or "$origin/**",
         time_ranges=[_recent()],
-        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True),
+        plot_legend=rrb.PlotLegend(corner=legend, visible=True),
         **kwargs,
     )
 
 
+def touching_range(n_fingers: int) -> tuple[float, float]:
+    """The touching plot's y range [lane]: one lane per finger, and room above the top one for the legend."""
+    return (-0.3, n_fingers + 2.5)
+
+
 def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
-    """The 3-D view on the left, the time series on the right; without a layout, no planned eye and one gain view
-    for all hands."""
+    """The 3-D view on the left, the time series on the right; without a layout, no planned eye and one gain and
+    touching view for all hands. Titles are short so that they fit a plot a fifth of a window wide."""
     scene = [f"{paths.HANDS}/**"]
     if layout is None or layout.keypoints:
         scene.append(f"{paths.KEYPOINTS}/**")
@@ -98,24 +118,43 @@ def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
         contents=scene,
         eye_controls=None if layout is None else eye_for(layout.bounds),
     )
-    gains = [
-        _series(f"gain k — {hand}", paths.gains(hand), axis_y=rrb.ScalarAxis(range=(-0.05, 1.05)))
-        for hand in (layout.targets if layout is not None else ())
-    ] or [_series("transition gain k", paths.GAINS, axis_y=rrb.ScalarAxis(range=(-0.05, 1.05)))]
+    targets = layout.targets if layout is not None else ()
+    gain_axis = rrb.ScalarAxis(range=GAIN_RANGE)
+    gains = [_series(f"k {hand}", paths.gains(hand), legend=LEGEND_ABOVE, axis_y=gain_axis) for hand in targets] or [
+        _series("k", paths.GAINS, legend=LEGEND_ABOVE, axis_y=gain_axis)
+    ]
+    touch_axis = rrb.ScalarAxis(range=touching_range(layout.fingers if layout is not None else 5))
+    # Each hand's touching lanes, its object's normal force in a tab behind: a tip-to-tip touch carries no force.
+    contact = rrb.Horizontal(
+        *[
+            rrb.Tabs(
+                _series(f"touching {hand}", paths.touching(hand), legend=LEGEND_ABOVE, axis_y=touch_axis),
+                _series(f"force {hand} [N]", paths.contact_force(hand)),
+                active_tab=0,
+            )
+            for hand in targets
+        ]
+        or [
+            rrb.Tabs(
+                _series("touching", paths.TOUCHING, legend=LEGEND_ABOVE, axis_y=touch_axis),
+                _series("force [N]", paths.CONTACT_FORCE),
+                active_tab=0,
+            )
+        ]
+    )
     latency = rrb.Horizontal(
         rrb.Tabs(
-            _series("latency p50 / p90 [µs]", paths.LATENCY_TYPICAL),
-            _series("latency per command [µs]", paths.LATENCY_STAGES),
+            _series("p50/p90 [µs]", paths.LATENCY_TYPICAL),
+            _series("stages [µs]", paths.LATENCY_STAGES),
             active_tab=0,
         ),
-        _series("latency p99 / max [µs]", paths.LATENCY_WORST),
+        _series("p99/max [µs]", paths.LATENCY_WORST),
     )
-    rates = _series("rate [Hz]", paths.RATES, [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"])
-    contact = [_series("contact force [N]", paths.CONTACT_FORCE), rates]
+    rates = _series("rates [Hz]", paths.RATES, [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"])
+    health = [latency, rates]
     if layout is None or layout.keypoints:
-        contact.append(_series("fit residual [mm]", paths.FIT))
-    # Three rows of at most three plots: each tall enough for a legend of five fingers in a 16:9 window.
-    right = rrb.Vertical(rrb.Horizontal(*gains), rrb.Horizontal(*contact), latency)
+        health.append(_series("fit [mm]", paths.FIT))
+    right = rrb.Vertical(rrb.Horizontal(*gains), contact, rrb.Horizontal(*health))
     # The blueprint and selection panels closed: the 3-D view and the plots share the whole window.
     return rrb.Blueprint(
         rrb.Horizontal(spatial, right, column_shares=list(COLUMN_SHARES)),

@@ -18,6 +18,7 @@ duration since the session's first message, which the plots and the time panel u
     /hands/<hand>/label                     the hand's title below its wrist (static)
     /gains/<hand>                           transition gain k [1], one series per finger ("<hand> <finger>")
     /contact_force/<hand>                   contact normal force [N], one series per finger ("<hand> <finger>")
+    /touching/<hand>                        whether each tip touches anything [lane]: finger i at i, i + 0.7 touching
     /latency/typical[/<hand>]               end-to-end latency [µs], p50 / p90 over each 0.5 s of messages
     /latency/worst[/<hand>]                 end-to-end latency [µs], p99 / max over each 0.5 s of messages
     /latency/stages[/<hand>]                every command's latency [µs], one series per stage
@@ -48,6 +49,7 @@ WORLD_FRAME = "tf#/"  # Rerun's implicit frame of the entity root "/"
 HANDS = "/hands"
 GAINS = "/gains"
 CONTACT_FORCE = "/contact_force"
+TOUCHING = "/touching"
 LATENCY = "/latency"
 LATENCY_TYPICAL = f"{LATENCY}/typical"
 LATENCY_WORST = f"{LATENCY}/worst"
@@ -122,6 +124,11 @@ def gains(hand_name: str) -> str:
 def contact_force(hand_name: str) -> str:
     """One entity for all of a hand's contact forces: a row of F scalars per state."""
     return f"{CONTACT_FORCE}/{_part(hand_name, 'hand name')}"
+
+
+def touching(hand_name: str) -> str:
+    """One entity for whether each of a hand's tips touches anything (an object, a finger, the palm): F lanes."""
+    return f"{TOUCHING}/{_part(hand_name, 'hand name')}"
 
 
 def latencies(stages: tuple[str, ...], hand_name: str | None = None) -> str:

@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 DRAIN_PERIOD_NS = 500_000_000  # how often the SDK is made to catch up with what was sent
 DRAIN_TIMEOUT_S = 5.0
 PERCENTILE_WINDOW_NS = 500_000_000  # latency percentiles over each 0.5 s of messages
+TOUCH_STEP = 0.7  # [lane] how far a finger's touching line steps up from its lane (below the next one)
 END_TO_END = "end_to_end"  # the stage whose percentiles are drawn (the last stage when a row has no such one)
 
 
@@ -91,6 +92,8 @@ class _HandState:
         self.force_style = self.gains_style
         self.gains_path = paths.gains(model.name)
         self.force_path = paths.contact_force(model.name)
+        self.touching_path = paths.touching(model.name)
+        self.lanes = np.arange(len(self.fingers), dtype=float)  # finger i's touching line rests at i
         self.object: tuple | None = None  # the object shown, as log_object's arguments
 
 
@@ -195,7 +198,8 @@ class HandViewer:
         if with_keypoints:
             bounds = bounds.union(keypoints.bounds())
         targets = tuple(n for n in self._hands if n != self.primary)
-        return SceneLayout(self.primary, targets, bounds, with_keypoints)
+        fingers = max((len(self._hands[n].fingers) for n in targets), default=5)
+        return SceneLayout(self.primary, targets, bounds, with_keypoints, fingers)
 
     # --- visuals -------------------------------------------------------------------------------------------
 
@@ -284,7 +288,9 @@ class HandViewer:
         """A simulated hand's contacts: fingertip positions (F, 3) [m] in its hand frame, what each finger touches
         (other fingers, "palm", an object's name) and its contact normal force [N]; its links in contact with each
         other (link a, link b, depth [m], position (3,) [m] hand frame). The force of every state goes to
-        `/contact_force/<hand>`; the touching tips and the self-contacts are drawn, decimated like the poses."""
+        `/contact_force/<hand>` and whether each tip touches anything to `/touching/<hand>` (a lane per finger, so
+        that a thumb-index touch, which carries no object force, shows as both lines stepping up); the touching
+        tips and the self-contacts are drawn, decimated like the poses."""
         hs = self._hand(hand)
         f = len(hs.fingers)
         force = np.asarray(normal_force_n, dtype=float)
@@ -295,6 +301,8 @@ class HandViewer:
                 f"expected one per finger ({f})"
             )
         self._add_scalars(t_ns, hs.force_path, force, hs.force_style)
+        touches = np.array([bool(t) for t in touching], dtype=float)
+        self._add_scalars(t_ns, hs.touching_path, hs.lanes + TOUCH_STEP * touches, hs.gains_style)
         if not self._admit(hs.contacts_gate, t_ns):
             return False
         row = scene.contact_row(t_ns, hs.fingers, tips, [list(t) for t in touching], force)
