@@ -135,6 +135,15 @@ def test_targets_only_where_k_is_positive_and_at_their_place(session: dict, hand
 
 
 @pytest.mark.parametrize("hand", TARGETS)
+def test_targets_are_labelled_and_coloured_as_their_fingers_gain_lines(session: dict, hand: str) -> None:
+    chunks = session["chunks"][paths.tip_targets(hand)]
+    assert _static(chunks, "show_labels") == [True]  # the finger names are drawn, not only on hover
+    gain_colors = _static(session["chunks"][paths.gains(hand)], "SeriesLines:colors")
+    for colors in _rows(chunks, "Points3D:colors"):
+        assert colors == gain_colors[:2]  # thumb and index: the colours of their k lines, not the hand's
+
+
+@pytest.mark.parametrize("hand", TARGETS)
 def test_the_scenario_object_is_where_the_simulator_places_it(session: dict, hand: str) -> None:
     chunks = session["chunks"][paths.hand_object(hand)]
     obj = grasp_object("cylinder", hand)

@@ -107,6 +107,15 @@ QUATERNION = Component(rr.Transform3D.columns(quaternion=np.zeros((1, 4))))
 POSITIONS = Component(rr.Points3D.columns(positions=np.zeros((1, 3))))
 RADII = Component(rr.Points3D.columns(radii=np.zeros(1)))
 LABELS = Component(rr.Points3D.columns(labels=["x"]))
+COLORS = Component(rr.Points3D.columns(colors=np.zeros((1, 3), dtype=np.uint8)))
+
+
+def packed_rgba(rgb: np.ndarray) -> np.ndarray:
+    """(n, 3) 0–255 colours as Rerun's packed 0xRRGGBBAA (opaque), the `COLORS` component's values."""
+    c = np.asarray(rgb, dtype=np.uint32).reshape(-1, 3)
+    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | np.uint32(255)
+
+
 SCALARS = Component(rr.Scalars.columns(scalars=np.zeros(1)))
 
 

@@ -16,8 +16,7 @@ import rerun as rr
 from shared.apps.viewer import columns, paths
 from shared.core.errors import ParameterError
 
-TIP_TARGET_COLOR = (255, 60, 40)
-TIP_TARGET_RADIUS = 0.005  # [m]
+TIP_TARGET_RADIUS = 0.004  # [m] a little smaller than a fingertip, so the tip reaching it covers it
 OBJECT_COLOR = (150, 110, 70, 170)  # brown, translucent: the fingers inside it stay visible
 CONTACT_COLOR = (60, 230, 90)
 CONTACT_RADIUS = 0.006  # [m] at no force
@@ -30,12 +29,14 @@ CYLINDER_ALONG_X = (0.0, 0.7071067811865476, 0.0, 0.7071067811865476)
 
 
 class PointRow(NamedTuple):
-    """One update of a points entity: (m, 3) positions [m] in the hand frame, (m,) radii [m] or None, m labels."""
+    """One update of a points entity: (m, 3) positions [m] in the hand frame, (m,) radii [m] or None, m labels,
+    (m, 3) 0–255 colours or None (the entity's static colour)."""
 
     t_ns: int
     positions: np.ndarray
     radii: np.ndarray | None
     labels: list[str]
+    colors: np.ndarray | None = None
 
 
 def log_hand_statics(rec: rr.RecordingStream, hand_name: str) -> None:
@@ -43,7 +44,7 @@ def log_hand_statics(rec: rr.RecordingStream, hand_name: str) -> None:
     frame = rr.CoordinateFrame(paths.hand_frame(hand_name))
     rec.log(
         paths.tip_targets(hand_name),
-        rr.Points3D.from_fields(colors=[TIP_TARGET_COLOR], radii=[TIP_TARGET_RADIUS], show_labels=False),
+        rr.Points3D.from_fields(radii=[TIP_TARGET_RADIUS], show_labels=True),  # each labelled with its finger
         frame,
         static=True,
     )
@@ -70,16 +71,25 @@ def point_columns(rows: list[PointRow]) -> tuple[columns.Times, list]:
     cols = [columns.POSITIONS.vectors(positions, offsets), columns.LABELS.texts(labels, offsets)]
     if rows[0].radii is not None:
         cols.append(columns.RADII.floats(np.concatenate([r.radii for r in rows]).astype(np.float32), offsets))
+    if rows[0].colors is not None:
+        packed = columns.packed_rgba(np.concatenate([np.reshape(r.colors, (-1, 3)) for r in rows]))
+        cols.append(columns.COLORS.floats(packed, offsets))
     return columns.times([r.t_ns for r in rows]), cols
 
 
 def target_row(
-    t_ns: int, fingers: tuple[str, ...], targets: np.ndarray, k: Sequence[float] | np.ndarray | None
+    t_ns: int,
+    fingers: tuple[str, ...],
+    targets: np.ndarray,
+    k: Sequence[float] | np.ndarray | None,
+    colors: Sequence[tuple[int, int, int]],
 ) -> PointRow:
     """The targets that mean something: those of fingers with k > 0 (a k = 0 finger is joint-mapped and the mapper
-    sends (0, 0, 0), which would put a dot in the palm)."""
+    sends (0, 0, 0), which would put a dot in the palm). Each is labelled with its finger and drawn in its finger's
+    `colors` entry (the colour of its gain line), unlike the hand's own tips."""
     shown = np.ones(len(fingers), dtype=bool) if k is None else np.asarray(k, dtype=float) > 0
-    return PointRow(int(t_ns), targets[shown], None, [f for f, s in zip(fingers, shown) if s])
+    rgb = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)[shown]
+    return PointRow(int(t_ns), targets[shown], None, [f for f, s in zip(fingers, shown) if s], rgb)
 
 
 def contact_row(

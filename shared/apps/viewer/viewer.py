@@ -270,7 +270,7 @@ class HandViewer:
             raise ParameterError(f"{hand}: tip targets have shape {targets.shape}, expected ({f}, 3)")
         if k is not None and len(k) != f:
             raise ParameterError(f"{hand}: {len(k)} gains with the tip targets, expected {f}")
-        row = scene.target_row(t_ns, hs.fingers, targets, k)
+        row = scene.target_row(t_ns, hs.fingers, targets, k, hs.gains_style.colors or ())
         with self._lock:
             hs.targets.append(row)
         self._flush_if_due()
