@@ -19,7 +19,8 @@ from rerun.chunk import RrdReader
 
 from shared.algorithms.simulation.scenarios import grasp_object
 from shared.apps.viewer import HandViewer, add_sink_arguments, paths, start_recording
-from shared.apps.viewer.blueprint import VIEW_FOV_Y
+from shared.apps.viewer.blueprint import SCENE_BACKGROUND, VIEW_FOV_Y
+from shared.apps.viewer.hand_model import PRIMARY_COLOR, TARGET_COLORS
 from shared.models.hands import load_hand
 from shared.nodes.metrics import MetricsNode
 from shared.wire.messages import CommandReceipt, HandJoints, HandState, MappingInfo, ServiceStatus, Stamper
@@ -329,3 +330,21 @@ def test_touching_shows_the_tips_that_touch_even_without_object_force(session: d
     lanes = np.arange(len(fingers), dtype=float)
     # The thumb and index touch (the rod and each other) in every state, the others nothing: a step up in their lane.
     np.testing.assert_allclose(rows, np.tile(lanes + 0.7 * (lanes < 2), (FRAMES, 1)))
+
+
+def _luminance(rgb: tuple[int, ...]) -> float:
+    """WCAG relative luminance of an sRGB colour."""
+    c = np.asarray(rgb[:3], dtype=float) / 255
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return float(c @ [0.2126, 0.7152, 0.0722])
+
+
+def test_the_human_hand_stands_out_from_the_background_and_the_robot_hands(session: dict) -> None:
+    views = _blueprint(session["rrd"])
+    packed = views["hands"]["Background:color"][0]
+    background = ((packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255)
+    assert background == SCENE_BACKGROUND
+    contrast = (_luminance(PRIMARY_COLOR) + 0.05) / (_luminance(background) + 0.05)
+    assert contrast >= 4.5  # WCAG's contrast for text: a hand's outline reads at a glance
+    nearest = min(np.linalg.norm(np.subtract(PRIMARY_COLOR, c)) for c in TARGET_COLORS)
+    assert nearest >= 70  # [0–255 RGB distance] not mistaken for a robot hand

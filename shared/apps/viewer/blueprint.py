@@ -22,6 +22,7 @@ from shared.apps.viewer import paths
 
 SCALAR_WINDOW_S = 10.0  # [s] how much history the time series show, behind the time cursor
 VIEW_FOV_Y = math.radians(55.0)  # Rerun's default vertical field of view of a 3-D eye
+SCENE_BACKGROUND = (28, 30, 36)  # the 3-D view's: solid and dark, so that every hand colour stands out the same
 COLUMN_SHARES = (3, 2)  # the 3-D view's and the plots' shares of the window's width
 # [width / height] the 3-D view's: 3/5 of a 16:9 window's width, its full height less the collapsed time panel
 VIEW_ASPECT = 1.0
@@ -117,6 +118,7 @@ def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
         origin="/",
         contents=scene,
         eye_controls=None if layout is None else eye_for(layout.bounds),
+        background=rrb.Background(kind=rrb.BackgroundKind.SolidColor, color=SCENE_BACKGROUND),
     )
     targets = layout.targets if layout is not None else ()
     gain_axis = rrb.ScalarAxis(range=GAIN_RANGE)

@@ -19,7 +19,9 @@ from shared.core.errors import ParameterError
 from shared.core.rotations import quat_mul
 from shared.models.hands import HandKinematics
 
-PRIMARY_COLOR = (230, 185, 150)  # the human hand
+# The human hand: a rose, bright against the 3-D view's dark background (`blueprint.SCENE_BACKGROUND`) and away in
+# hue from every robot hand's colour below (a skin beige sat next to their tan and faded into the grey).
+PRIMARY_COLOR = (240, 100, 110)
 TARGET_COLORS = ((120, 160, 220), (140, 200, 140), (220, 170, 100), (185, 145, 220), (200, 200, 120))
 LABEL_OFFSET_Y = -0.05  # [m] the hand's name this far below its wrist (hand frame's y points to the fingers)
 
