@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 from shared.algorithms.simulation.scenarios import grasp_object
@@ -348,3 +349,21 @@ def test_the_human_hand_stands_out_from_the_background_and_the_robot_hands(sessi
     assert contrast >= 4.5  # WCAG's contrast for text: a hand's outline reads at a glance
     nearest = min(np.linalg.norm(np.subtract(PRIMARY_COLOR, c)) for c in TARGET_COLORS)
     assert nearest >= 70  # [0–255 RGB distance] not mistaken for a robot hand
+
+
+def test_a_hand_with_a_forearm_is_framed_on_its_fingers_and_labelled_beyond_them(tmp_path: Path) -> None:
+    from shared.models.hands.propose import propose, write_folder
+
+    urdf = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
+    shadow = load_hand(write_folder(propose(urdf), tmp_path / "shadow"))
+    rec = rr.RecordingStream("handmap_test_framing")
+    rec.save(tmp_path / "framing.rrd")
+    viewer = HandViewer([load_hand("paradigmatic"), shadow], rec)
+    model = viewer._hands[shadow.name].model
+    box = model.bounds()
+    tips = shadow.tip_positions(shadow.neutral())
+    # The forearm's link frame is 0.25 m behind the palm: the box ends a margin behind the palm's centre.
+    assert box.lower[1] == pytest.approx(-0.02, abs=0.015)
+    assert box.upper[1] >= tips[:, 1].max() + 0.02  # the fingertips and the label beyond them
+    assert model.label_position[1] > tips[:, 1].max()  # where no forearm covers it
+    viewer.close()

@@ -23,7 +23,10 @@ from shared.models.hands import HandKinematics
 # hue from every robot hand's colour below (a skin beige sat next to their tan and faded into the grey).
 PRIMARY_COLOR = (240, 100, 110)
 TARGET_COLORS = ((120, 160, 220), (140, 200, 140), (220, 170, 100), (185, 145, 220), (200, 200, 120))
-LABEL_OFFSET_Y = -0.05  # [m] the hand's name this far below its wrist (hand frame's y points to the fingers)
+# [m] the hand's name this far beyond its fingertips at the neutral pose (the hand frame's y points to the fingers):
+# below the wrist, a forearm (the Shadow hand's) would cover it.
+LABEL_GAP_Y = 0.03
+FRAME_MARGIN = 0.02  # [m] around a hand's fingers in the view's framing
 
 # Rerun's URDF loader names each geometry entity after its primitive; the archetype that carries its color.
 _GEOMETRY_ARCHETYPES: dict[str, type[rr.Boxes3D | rr.Cylinders3D | rr.Ellipsoids3D | rr.Capsules3D]] = {
@@ -62,6 +65,7 @@ class HandModel:
         self.name = kin.name
         self.offset_x = offset_x
         self.color = color
+        self.label_position = np.array([0.0, float(kin.tip_positions(kin.neutral())[:, 1].max()) + LABEL_GAP_Y, 0.0])
         tree = self._log_static(recording)
         joints = []
         for name in kin.full_joint_names:
@@ -119,18 +123,25 @@ class HandModel:
         )
         rec.log(
             paths.hand_label(name),
-            rr.Points3D([[0.0, LABEL_OFFSET_Y, 0.0]], labels=[name], radii=[0.001], colors=[self.color]),
+            rr.Points3D([self.label_position], labels=[name], radii=[0.001], colors=[self.color]),
             rr.CoordinateFrame(paths.hand_frame(name)),
             static=True,
         )
         return tree
 
     def bounds(self) -> Bounds:
-        """Where the hand is in the world [m], from its fingertips over its joint range, its wrist and its label."""
+        """Where the hand's fingers are in the world [m]: their joints at the zero pose, their tips over the joint
+        range, the palm's centre (the hand frame's origin) and the label. Not the URDF's geometry: a forearm (the
+        Shadow hand's, 0.25 m long) would make the hands small in the view and put the eye far from the fingers."""
         kin = self.kin
         poses = [kin.lower, kin.upper, kin.neutral(), 0.5 * (kin.lower + kin.upper)]
-        points = np.vstack([kin.tip_positions(q) for q in poses] + [np.zeros((1, 3)), [[0.0, LABEL_OFFSET_Y, 0.0]]])
-        return Bounds.of(points + [self.offset_x, 0.0, 0.0], margin=0.02)  # noqa: RUF005 (numpy broadcast)
+        zero = np.clip(np.zeros(len(kin.lower)), kin.lower, kin.upper)
+        to_hand = kin.frame_kinematics().to_hand
+        joints = [to_hand(kin.chain_points(zero, finger)) for finger in kin.fingers]
+        points = np.vstack(
+            [kin.tip_positions(q) for q in poses] + joints + [np.zeros((1, 3)), self.label_position[None]]
+        )
+        return Bounds.of(points + [self.offset_x, 0.0, 0.0], margin=FRAME_MARGIN)  # noqa: RUF005 (numpy broadcast)
 
     # --- poses ---------------------------------------------------------------------------------------------
 
