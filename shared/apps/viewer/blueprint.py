@@ -153,7 +153,7 @@ def default_blueprint(layout: SceneLayout | None = None) -> rrb.Blueprint:
         _series("p99/max [µs]", paths.LATENCY_WORST),
     )
     rates = _series("rates [Hz]", paths.RATES, [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"])
-    health = [latency, rates]
+    health: list[rrb.Container | rrb.View] = [latency, rates]
     if layout is None or layout.keypoints:
         health.append(_series("fit [mm]", paths.FIT))
     right = rrb.Vertical(rrb.Horizontal(*gains), contact, rrb.Horizontal(*health))

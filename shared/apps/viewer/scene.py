@@ -72,7 +72,10 @@ def point_columns(rows: list[PointRow]) -> tuple[columns.Times, list]:
     if rows[0].radii is not None:
         cols.append(columns.RADII.floats(np.concatenate([r.radii for r in rows]).astype(np.float32), offsets))
     if rows[0].colors is not None:
-        packed = columns.packed_rgba(np.concatenate([np.reshape(r.colors, (-1, 3)) for r in rows]))
+        # (rows of one entity all have colours or none)
+        packed = columns.packed_rgba(
+            np.concatenate([np.reshape(r.colors, (-1, 3)) for r in rows if r.colors is not None])
+        )
         cols.append(columns.COLORS.floats(packed, offsets))
     return columns.times([r.t_ns for r in rows]), cols
 
