@@ -1,7 +1,7 @@
 """Every Rerun entity path and transform-frame name handmap writes, in one place.
 
 Planned so that one look at the default blueprint (`shared.apps.viewer.blueprint`) answers three questions: do the
-tips meet (the 3-D view: hands, targets, object, contacts; the contact forces), how fast is it (latency
+tips meet (the 3-D view: hands, targets, object, contacts; which tips touch), how fast is it (latency
 percentiles, stream rates), is anything late (p99 / max and the raw stage latencies). Entity tree of a recording (all
 on two timelines: `time`, the wall-clock timestamp taken from the messages, and `session`, the same stamp as the
 duration since the session's first message, which the plots and the time panel use):
