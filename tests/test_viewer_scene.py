@@ -15,11 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 from shared.algorithms.simulation.scenarios import grasp_object
 from shared.apps.viewer import HandViewer, add_sink_arguments, paths, start_recording
-from shared.apps.viewer.blueprint import VIEW_FOV_Y
+from shared.apps.viewer.blueprint import SCENE_BACKGROUND, VIEW_FOV_Y
+from shared.apps.viewer.hand_model import PRIMARY_COLOR, TARGET_COLORS
 from shared.models.hands import load_hand
 from shared.nodes.metrics import MetricsNode
 from shared.wire.messages import CommandReceipt, HandJoints, HandState, MappingInfo, ServiceStatus, Stamper
@@ -135,6 +137,15 @@ def test_targets_only_where_k_is_positive_and_at_their_place(session: dict, hand
 
 
 @pytest.mark.parametrize("hand", TARGETS)
+def test_targets_are_labelled_and_coloured_as_their_fingers_gain_lines(session: dict, hand: str) -> None:
+    chunks = session["chunks"][paths.tip_targets(hand)]
+    assert _static(chunks, "show_labels") == [True]  # the finger names are drawn, not only on hover
+    gain_colors = _static(session["chunks"][paths.gains(hand)], "SeriesLines:colors")
+    for colors in _rows(chunks, "Points3D:colors"):
+        assert colors == gain_colors[:2]  # thumb and index: the colours of their k lines, not the hand's
+
+
+@pytest.mark.parametrize("hand", TARGETS)
 def test_the_scenario_object_is_where_the_simulator_places_it(session: dict, hand: str) -> None:
     chunks = session["chunks"][paths.hand_object(hand)]
     obj = grasp_object("cylinder", hand)
@@ -243,12 +254,13 @@ def _blueprint(rrd: Path) -> dict[str, dict]:
 def test_blueprint_frames_every_hand_and_plans_the_views(session: dict) -> None:
     views = _blueprint(session["rrd"])
     for hand in TARGETS:
-        gains = views[f"gain k — {hand}"]
-        assert gains["ViewBlueprint:space_origin"] == [paths.gains(hand)]
-    assert views["rate [Hz]"]["ViewContents:query"] == [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"]
-    assert views["latency p50 / p90 [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_TYPICAL]
-    assert views["latency p99 / max [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_WORST]
-    for name in ("contact force [N]", "rate [Hz]", f"gain k — {TARGETS[0]}"):
+        assert views[f"k {hand}"]["ViewBlueprint:space_origin"] == [paths.gains(hand)]
+        assert views[f"touching {hand}"]["ViewBlueprint:space_origin"] == [paths.touching(hand)]
+        assert views[f"force {hand} [N]"]["ViewBlueprint:space_origin"] == [paths.contact_force(hand)]
+    assert views["rates [Hz]"]["ViewContents:query"] == [f"{paths.RATES}/**", f"- {paths.STATUS_RATES}/**"]
+    assert views["p50/p90 [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_TYPICAL]
+    assert views["p99/max [µs]"]["ViewBlueprint:space_origin"] == [paths.LATENCY_WORST]
+    for name in (f"touching {TARGETS[0]}", "rates [Hz]", f"k {TARGETS[0]}"):
         (ranges,) = views[name]["VisibleTimeRanges:ranges"]
         assert ranges["range"]["start"] == -10_000_000_000  # the last 10 s
     spatial = views["hands"]
@@ -261,3 +273,97 @@ def test_blueprint_frames_every_hand_and_plans_the_views(session: dict) -> None:
         for p in points:
             ray = (p - eye) / np.linalg.norm(p - eye)
             assert np.degrees(np.arccos(np.clip(ray @ axis, -1, 1))) < np.degrees(VIEW_FOV_Y) / 2, kin.name
+
+
+def _panel_states(rrd: Path) -> dict[str, int]:
+    """The recording blueprint's panels: entity path -> state (1 hidden, 2 collapsed, 3 expanded)."""
+    reader = RrdReader(rrd)
+    (store,) = reader.blueprints()
+    states = {}
+    for c in reader.stream(store=store).to_chunks():
+        batch = c.to_record_batch()
+        for name in batch.schema.names:
+            if name.endswith("Blueprint:state"):
+                states[c.entity_path] = batch.column(name).to_pylist()[-1][0]
+    return states
+
+
+def test_blueprint_closes_the_side_panels_so_the_views_get_the_window(session: dict) -> None:
+    states = _panel_states(session["rrd"])
+    assert states["/blueprint_panel"] == 2 and states["/selection_panel"] == 2  # collapsed
+    assert states["/time_panel"] == 2  # the compact time bar: the cursor stays in reach
+
+
+def test_plots_run_on_session_seconds_from_the_first_message(session: dict) -> None:
+    assert session["viewer"].session_start_ns == T0  # the first frame's stamp
+    for path in (paths.gains(TARGETS[0]), paths.contact_force(TARGETS[0]), paths.tip_targets(TARGETS[0])):
+        for chunk in (c for c in session["chunks"][path] if not c.is_static):
+            batch = chunk.to_record_batch()
+            wall = batch.column(paths.TIMELINE).cast("int64").to_numpy()
+            since = batch.column(paths.SESSION_TIMELINE).cast("int64").to_numpy()
+            np.testing.assert_array_equal(since, wall - T0)
+    views = _blueprint(session["rrd"])
+    for name in (f"touching {TARGETS[0]}", "rates [Hz]", f"k {TARGETS[0]}"):
+        (ranges,) = views[name]["VisibleTimeRanges:ranges"]
+        assert ranges["timeline"] == paths.SESSION_TIMELINE
+
+
+def test_titles_are_short_and_legends_sit_above_the_zero_one_lines(session: dict) -> None:
+    views = _blueprint(session["rrd"])
+    plots = {name: v for name, v in views.items() if name != "hands"}
+    # A plot a fifth of a window wide shows its whole title: a dozen characters besides the hand's name.
+    assert plots and max(len(name) - sum(len(h) for h in TARGETS if h in name) for name in plots) <= 12
+    for hand in TARGETS:
+        for name, top in ((f"k {hand}", 1.0), (f"touching {hand}", len(session["hands"][hand].fingers) - 0.3)):
+            legend = views[name]
+            assert legend["PlotLegend:corner"] == [2]  # right top: in the headroom above the lines
+            (low, high) = legend["ScalarAxis:range"][0]
+            assert high - top >= 0.35 * (high - low)  # a legend of five fingers in a plot a third of a window high
+
+
+@pytest.mark.parametrize("hand", TARGETS)
+def test_touching_shows_the_tips_that_touch_even_without_object_force(session: dict, hand: str) -> None:
+    fingers = session["hands"][hand].fingers
+    chunks = session["chunks"][paths.touching(hand)]
+    assert _series_names(chunks) == [f"{hand} {f}" for f in fingers]
+    rows = np.array(_rows(chunks, "scalars"))
+    assert len(rows) == FRAMES  # every state, like the force
+    lanes = np.arange(len(fingers), dtype=float)
+    # The thumb and index touch (the rod and each other) in every state, the others nothing: a step up in their lane.
+    np.testing.assert_allclose(rows, np.tile(lanes + 0.7 * (lanes < 2), (FRAMES, 1)))
+
+
+def _luminance(rgb: tuple[int, ...]) -> float:
+    """WCAG relative luminance of an sRGB colour."""
+    c = np.asarray(rgb[:3], dtype=float) / 255
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return float(c @ [0.2126, 0.7152, 0.0722])
+
+
+def test_the_human_hand_stands_out_from_the_background_and_the_robot_hands(session: dict) -> None:
+    views = _blueprint(session["rrd"])
+    packed = views["hands"]["Background:color"][0]
+    background = ((packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255)
+    assert background == SCENE_BACKGROUND
+    contrast = (_luminance(PRIMARY_COLOR) + 0.05) / (_luminance(background) + 0.05)
+    assert contrast >= 4.5  # WCAG's contrast for text: a hand's outline reads at a glance
+    nearest = min(np.linalg.norm(np.subtract(PRIMARY_COLOR, c)) for c in TARGET_COLORS)
+    assert nearest >= 70  # [0–255 RGB distance] not mistaken for a robot hand
+
+
+def test_a_hand_with_a_forearm_is_framed_on_its_fingers_and_labelled_beyond_them(tmp_path: Path) -> None:
+    from shared.models.hands.propose import propose, write_folder
+
+    urdf = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
+    shadow = load_hand(write_folder(propose(urdf), tmp_path / "shadow"))
+    rec = rr.RecordingStream("handmap_test_framing")
+    rec.save(tmp_path / "framing.rrd")
+    viewer = HandViewer([load_hand("paradigmatic"), shadow], rec)
+    model = viewer._hands[shadow.name].model
+    box = model.bounds()
+    tips = shadow.tip_positions(shadow.neutral())
+    # The forearm's link frame is 0.25 m behind the palm: the box ends a margin behind the palm's centre.
+    assert box.lower[1] == pytest.approx(-0.02, abs=0.015)
+    assert box.upper[1] >= tips[:, 1].max() + 0.02  # the fingertips and the label beyond them
+    assert model.label_position[1] > tips[:, 1].max()  # where no forearm covers it
+    viewer.close()

@@ -1,9 +1,10 @@
 """Every Rerun entity path and transform-frame name handmap writes, in one place.
 
 Planned so that one look at the default blueprint (`shared.apps.viewer.blueprint`) answers three questions: do the
-tips meet (the 3-D view: hands, targets, object, contacts; the contact forces), how fast is it (latency
+tips meet (the 3-D view: hands, targets, object, contacts; which tips touch), how fast is it (latency
 percentiles, stream rates), is anything late (p99 / max and the raw stage latencies). Entity tree of a recording (all
-under the `time` timeline, a wall-clock timestamp taken from the messages):
+on two timelines: `time`, the wall-clock timestamp taken from the messages, and `session`, the same stamp as the
+duration since the session's first message, which the plots and the time panel use):
 
     /hands/<hand>                           root of one hand (the URDF loader's CoordinateFrame, static)
     /hands/<hand>/collision_geometries/...  the URDF's boxes, cylinders and spheres (static, from Rerun's loader)
@@ -17,6 +18,7 @@ under the `time` timeline, a wall-clock timestamp taken from the messages):
     /hands/<hand>/label                     the hand's title below its wrist (static)
     /gains/<hand>                           transition gain k [1], one series per finger ("<hand> <finger>")
     /contact_force/<hand>                   contact normal force [N], one series per finger ("<hand> <finger>")
+    /touching/<hand>                        whether each tip touches anything [lane]: finger i at i, i + 0.7 touching
     /latency/typical[/<hand>]               end-to-end latency [µs], p50 / p90 over each 0.5 s of messages
     /latency/worst[/<hand>]                 end-to-end latency [µs], p99 / max over each 0.5 s of messages
     /latency/stages[/<hand>]                every command's latency [µs], one series per stage
@@ -40,11 +42,14 @@ import re
 from shared.core.errors import ParameterError
 
 TIMELINE = "time"  # Rerun timeline: wall-clock timestamps [ns] carried by the messages
+# Rerun timeline: the same stamps as a duration since the session's first message [s], what the plots' axes show
+SESSION_TIMELINE = "session"
 WORLD_FRAME = "tf#/"  # Rerun's implicit frame of the entity root "/"
 
 HANDS = "/hands"
 GAINS = "/gains"
 CONTACT_FORCE = "/contact_force"
+TOUCHING = "/touching"
 LATENCY = "/latency"
 LATENCY_TYPICAL = f"{LATENCY}/typical"
 LATENCY_WORST = f"{LATENCY}/worst"
@@ -119,6 +124,11 @@ def gains(hand_name: str) -> str:
 def contact_force(hand_name: str) -> str:
     """One entity for all of a hand's contact forces: a row of F scalars per state."""
     return f"{CONTACT_FORCE}/{_part(hand_name, 'hand name')}"
+
+
+def touching(hand_name: str) -> str:
+    """One entity for whether each of a hand's tips touches anything (an object, a finger, the palm): F lanes."""
+    return f"{TOUCHING}/{_part(hand_name, 'hand name')}"
 
 
 def latencies(stages: tuple[str, ...], hand_name: str | None = None) -> str:

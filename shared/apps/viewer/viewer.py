@@ -14,7 +14,8 @@ Cost model (it runs beside a 1 kHz pipeline on two cores): a Rerun call costs 30
   `flush_period_s` or `flush_rows` scalars: a pose is one Transform3D row per revolute joint, the frame names and
   joint origins built once (`shared.apps.viewer.hand_model`).
 
-Timestamps are the messages' own (wall-clock [ns], `time.time_ns()` style) on the `time` timeline.
+Timestamps are the messages' own (wall-clock [ns], `time.time_ns()` style) on the `time` timeline, and the same
+stamps as durations since the session's first message on the `session` timeline, which the plots show in seconds.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ log = logging.getLogger(__name__)
 DRAIN_PERIOD_NS = 500_000_000  # how often the SDK is made to catch up with what was sent
 DRAIN_TIMEOUT_S = 5.0
 PERCENTILE_WINDOW_NS = 500_000_000  # latency percentiles over each 0.5 s of messages
+TOUCH_STEP = 0.7  # [lane] how far a finger's touching line steps up from its lane (below the next one)
 END_TO_END = "end_to_end"  # the stage whose percentiles are drawn (the last stage when a row has no such one)
 
 
@@ -90,6 +92,8 @@ class _HandState:
         self.force_style = self.gains_style
         self.gains_path = paths.gains(model.name)
         self.force_path = paths.contact_force(model.name)
+        self.touching_path = paths.touching(model.name)
+        self.lanes = np.arange(len(self.fingers), dtype=float)  # finger i's touching line rests at i
         self.object: tuple | None = None  # the object shown, as log_object's arguments
 
 
@@ -116,6 +120,7 @@ class HandViewer:
     hands, each placed with its hand frame aligned to the world axes, `spacing` [m] apart along x, in the order
     given. `keypoints`: frame the keypoint views too from the start (else the view is re-framed at the first
     keypoints). `blueprint`: send the default blueprint planned for these hands (`shared.apps.viewer.blueprint`).
+    `session_start_ns` [ns]: the message stamp at 0 s of the `session` timeline; None: the first stamp logged.
 
     Thread-safe: the message callbacks of several subscriptions may call it concurrently.
     """
@@ -131,6 +136,7 @@ class HandViewer:
         flush_rows: int = 2000,
         keypoints: bool = False,
         blueprint: bool = True,
+        session_start_ns: int | None = None,
     ):
         if not hands:
             raise ParameterError("HandViewer needs at least one hand")
@@ -149,6 +155,7 @@ class HandViewer:
         self._flush_rows = flush_rows
         self._lock = threading.Lock()
         self._closed = False
+        self._start_ns = session_start_ns
 
         primaries = [h for h in hands if h.config.role == "primary"]
         self.primary: str = (primaries[0] if primaries else hands[0]).name
@@ -191,7 +198,8 @@ class HandViewer:
         if with_keypoints:
             bounds = bounds.union(keypoints.bounds())
         targets = tuple(n for n in self._hands if n != self.primary)
-        return SceneLayout(self.primary, targets, bounds, with_keypoints)
+        fingers = max((len(self._hands[n].fingers) for n in targets), default=5)
+        return SceneLayout(self.primary, targets, bounds, with_keypoints, fingers)
 
     # --- visuals -------------------------------------------------------------------------------------------
 
@@ -207,11 +215,23 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return False
+            self._note_start(t_ns)
             if not gate.admit(t_ns):
                 self._visuals_decimated += 1
                 return False
             self._visuals_logged += 1
             return True
+
+    def _note_start(self, t_ns: int) -> int:
+        """The session's start [ns], the first stamp logged unless given (call with the lock held)."""
+        if self._start_ns is None:
+            self._start_ns = int(t_ns)
+        return self._start_ns
+
+    @property
+    def session_start_ns(self) -> int | None:
+        """The message stamp [ns] at 0 s of the `session` timeline (None until something is logged)."""
+        return self._start_ns
 
     def log_primary(self, t_ns: int, q: np.ndarray) -> bool:
         """The primary hand's pose: actuated joint vector `q` (nq,) [rad], message time `t_ns` [ns].
@@ -250,7 +270,7 @@ class HandViewer:
             raise ParameterError(f"{hand}: tip targets have shape {targets.shape}, expected ({f}, 3)")
         if k is not None and len(k) != f:
             raise ParameterError(f"{hand}: {len(k)} gains with the tip targets, expected {f}")
-        row = scene.target_row(t_ns, hs.fingers, targets, k)
+        row = scene.target_row(t_ns, hs.fingers, targets, k, hs.gains_style.colors or ())
         with self._lock:
             hs.targets.append(row)
         self._flush_if_due()
@@ -268,7 +288,9 @@ class HandViewer:
         """A simulated hand's contacts: fingertip positions (F, 3) [m] in its hand frame, what each finger touches
         (other fingers, "palm", an object's name) and its contact normal force [N]; its links in contact with each
         other (link a, link b, depth [m], position (3,) [m] hand frame). The force of every state goes to
-        `/contact_force/<hand>`; the touching tips and the self-contacts are drawn, decimated like the poses."""
+        `/contact_force/<hand>` and whether each tip touches anything to `/touching/<hand>` (a lane per finger, so
+        that a thumb-index touch, which carries no object force, shows as both lines stepping up); the touching
+        tips and the self-contacts are drawn, decimated like the poses."""
         hs = self._hand(hand)
         f = len(hs.fingers)
         force = np.asarray(normal_force_n, dtype=float)
@@ -279,6 +301,8 @@ class HandViewer:
                 f"expected one per finger ({f})"
             )
         self._add_scalars(t_ns, hs.force_path, force, hs.force_style)
+        touches = np.array([bool(t) for t in touching], dtype=float)
+        self._add_scalars(t_ns, hs.touching_path, hs.lanes + TOUCH_STEP * touches, hs.gains_style)
         if not self._admit(hs.contacts_gate, t_ns):
             return False
         row = scene.contact_row(t_ns, hs.fingers, tips, [list(t) for t in touching], force)
@@ -311,10 +335,11 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return False
+            start_ns = self._note_start(t_ns)
             if placed == hs.object:
                 return False
             hs.object = placed
-        scene.log_object(self.recording, hand, t_ns, *(placed or (None,)))
+        scene.log_object(self.recording, hand, t_ns, start_ns, *(placed or (None,)))
         return True
 
     # --- scalars -------------------------------------------------------------------------------------------
@@ -329,6 +354,7 @@ class HandViewer:
             if self._closed:
                 self._after_close += 1
                 return
+            self._note_start(t_ns)
             self._scalars.add(path, t_ns, values)
             self._scalar_rows += len(values)
             due = self._scalars.pending >= self._flush_rows or now - self._last_flush >= self._flush_period_ns
@@ -389,7 +415,10 @@ class HandViewer:
         assert self._keypoint_gate is not None  # (made by the first call)
         if not self._admit(self._keypoint_gate, t_ns):
             return False
-        keypoints.log_frame(self.recording, t_ns, np.asarray(points, dtype=float), np.asarray(fitted, dtype=float))
+        assert self._start_ns is not None  # (noted by _admit)
+        keypoints.log_frame(
+            self.recording, t_ns, self._start_ns, np.asarray(points, dtype=float), np.asarray(fitted, dtype=float)
+        )
         return True
 
     def log_fit_residual(self, t_ns: int, median_mm: float, max_mm: float) -> None:
@@ -422,11 +451,12 @@ class HandViewer:
                     hs.self_contacts = []
             if batches or visuals:
                 self._flushes += 1
+            start_ns = self._start_ns or 0  # (set by the first row buffered: nothing is sent before it)
         rec = self.recording
         for path, times, columns in visuals:
-            rec.send_columns(path, indexes=[times], columns=columns)
+            rec.send_columns(path, indexes=times.indexes(start_ns), columns=columns)
         for batch in batches:
-            series.send(rec, batch)
+            series.send(rec, batch, start_ns)
         now = time.monotonic_ns()
         if now - self._last_drain >= DRAIN_PERIOD_NS:
             # Wait for Rerun's own threads to write what was sent: on a busy machine (the logger runs niced) they
