@@ -66,8 +66,10 @@ def test_tip_to_tip_makes_the_simulated_thumb_and_index_touch(graph) -> None:
         tips = {f.finger: np.array([f.tip_position.x, f.tip_position.y, f.tip_position.z]) for f in s.fingers}
         return float(np.linalg.norm(tips["thumb"] - tips["index"]))
 
-    # The fingertip points themselves meet (not only the tip spheres' sides): within 3 mm in the simulation.
-    state = graph.states.wait_for(lambda s: s.header.stamp_ns > started and thumb_touches_index(s) and gap(s) < 0.003)
+    # The fingertip points themselves meet (not only the tip spheres' sides): within 4 mm in the simulation. The tip
+    # points lie on the tips' collision spheres (12 mm, allegro), which collide now that the simulator's
+    # self-collision is on: pressed together at an angle, the points stop a few mm apart where the surfaces meet.
+    state = graph.states.wait_for(lambda s: s.header.stamp_ns > started and thumb_touches_index(s) and gap(s) < 0.004)
     closest = min((gap(s) for s in graph.states.snapshot() if s.header.stamp_ns > started), default=None)
     assert state is not None, f"the simulated thumb and index tips never met (closest {closest} m)"
     # States carry a receipt per command received since the state before (none, if no command came in between).
