@@ -10,7 +10,7 @@ from shared.runtime import cpu_latency
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit, ros2")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit, ros2, collisions")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")

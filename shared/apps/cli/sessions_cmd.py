@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("fixed", type=Path, metavar="FIXED.mcap")
     p.set_defaults(func=cmd_recover)
 
-    p = sub.add_parser("sessions", help="recorded sessions: list, show, export")
+    p = sub.add_parser("sessions", help="recorded sessions: list, show, summary, export")
     ssub = p.add_subparsers(dest="sessions_command", metavar="COMMAND", required=True)
     q = ssub.add_parser("list", help="sessions under a folder (default recordings/)")
     q.add_argument("folder", nargs="?", type=Path, default=Path("recordings"))
