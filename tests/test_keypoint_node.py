@@ -13,6 +13,7 @@ import pytest
 from shared.models.hands import load_hand
 from shared.models.human.layouts import OPENXR26_TO_MEDIAPIPE21
 from shared.models.human.palm import mirror
+from shared.nodes.base import Envelope
 from shared.nodes.figures.session import SessionMetrics
 from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
 from shared.nodes.mapper import MapperConfig, MapperNode
@@ -235,3 +236,14 @@ def test_a_pinch_calibration_sets_each_fingers_contact_distance() -> None:
     for bad in ((0.01, 0.01), (0.01, -0.01, 0.01, 0.01), float("nan")):
         with pytest.raises(ParameterError):
             KeypointConfig(contact_distance=bad)
+
+
+def test_the_node_protocol_gives_each_frame_then_its_fit_and_takes_controls(real) -> None:
+    """`step`: a keypoint frame in, the PH frame (`ph/joints`) and then its fit (`ph/fit`) out, the command path's
+    first; a STOP among the inputs stops the fitting from there on."""
+    node, tracker = KeypointNode(KeypointConfig(input="file")), Tracker()
+    out = list(node.step([Envelope("ph/keypoints", tracker.frame(real[0]))], T0))
+    assert [e.stream for e in out] == ["ph/joints", "ph/fit"]
+    assert out[1].message.lineage == out[0].message.lineage
+    stopped = [Envelope("control", Control(action=Control.STOP)), Envelope("ph/keypoints", tracker.frame(real[1]))]
+    assert list(node.step(stopped, T0 + PERIOD)) == []

@@ -27,10 +27,12 @@ from shared.models.human.input_sources import (
     parse_input,
 )
 from shared.models.human.keypoint_files import load_keypoints
+from shared.nodes.base import Envelope
 from shared.nodes.keypoints import PRIMARY, KeypointConfig, KeypointNode, keypoints_message
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, HandKeypoints
 from shared.wire.transport.channels import Outlet
+from shared.wire.transport.keys import PH_FIT, PH_JOINTS, PH_KEYPOINTS
 
 PLAYBACK_POLL_S = 0.1  # [s] how often an input that has played (or is paused) looks for a new play request
 QUIET_POLL_S = 1.0  # [s] how often a zenoh input looks whether frames still come
@@ -86,12 +88,12 @@ def serve_keypoints(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["input_done"] = lambda: int(playback.done)
     lock = threading.Lock()  # frames, controls and the playback thread all drive the node
 
+    outlets: dict[str, PHOut | Outlet] = {PH_JOINTS: joints, PH_FIT: fits}
+
     def fit(msg: HandKeypoints, received_ns: int) -> None:
         with lock:
-            out = node.on_keypoints(msg, received_ns)
-            if out is not None:
-                joints.put(out.joints)  # the command path first,
-                fits.put(out.fit)  # then how it was made
+            for out in node.step([Envelope(PH_KEYPOINTS, msg)], received_ns):  # the PH frame first, then its fit
+                outlets[out.stream].put(out.message)
 
     def on_control(msg: Control, _received_ns: int) -> None:
         with lock:

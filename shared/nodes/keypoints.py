@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import logging
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,9 +29,10 @@ from shared.core.errors import MessageError, ParameterError
 from shared.models.human.keypoint_checks import check_points, check_side, check_time
 from shared.models.human.layouts import LAYOUTS, MEDIAPIPE21, point_count
 from shared.models.human.palm import mirror, to_palm
-from shared.nodes.base import Rejections
+from shared.nodes.base import Envelope, Rejections
 from shared.nodes.figures.keypoint_input import FitFigures
 from shared.wire.messages import Control, HandJoints, HandKeypoints, KeypointFit
+from shared.wire.transport.keys import CONTROL, PH_FIT, PH_JOINTS, PH_KEYPOINTS
 
 PRIMARY = "paradigmatic"
 
@@ -119,6 +121,20 @@ class KeypointNode:
             self.filter.reset()
         self.fitter.last_time = None
         self._t0 = None
+
+    subscribes = (PH_KEYPOINTS, CONTROL)
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        """Controls applied and each keypoint frame fitted in order: the PH frame (`ph/joints`), then how it was
+        fitted (`ph/fit`), so that the command path's message goes out first."""
+        for envelope in inputs:
+            if envelope.stream == CONTROL:
+                self.on_control(envelope.message)
+            elif envelope.stream == PH_KEYPOINTS:
+                out = self.on_keypoints(envelope.message, now_ns)
+                if out is not None:
+                    yield Envelope(PH_JOINTS, out.joints)
+                    yield Envelope(PH_FIT, out.fit)
 
     def on_keypoints(self, msg: HandKeypoints, now_ns: int) -> KeypointOutput | None:
         """Check, filter and fit one frame received at `now_ns` [ns] (not used by the fit: the frame's own time is)."""
