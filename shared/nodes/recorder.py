@@ -22,7 +22,6 @@ from typing import cast
 from google.protobuf.message import Message
 
 from shared.core.errors import MessageError
-from shared.models.hands import HandKinematics
 from shared.models.hands.bundle import hand_files
 from shared.models.hands.registry import load_config
 from shared.nodes.base import Envelope, Rejections
@@ -150,7 +149,7 @@ class RecorderNode:
             return
         self._hand_files += [(HAND_FILE_ATTACHMENT.format(hand=hand, file=name), data) for name, data in files.items()]
         if not names:
-            names = list(HandKinematics(config).joint_names)
+            names = list(config.actuated_joints)  # (no kinematics built for a name list)
         self.writer.metadata(
             JOINT_NAMES_RECORD.format(hand=hand),
             {
