@@ -34,7 +34,7 @@ class Lineage(_message.Message):
     def __init__(self, source_seq: _Optional[int] = ..., source_stamp_ns: _Optional[int] = ..., mapper_received_ns: _Optional[int] = ..., mapper_compute_ns: _Optional[int] = ...) -> None: ...
 
 class HandJoints(_message.Message):
-    __slots__ = ("header", "hand", "joint_names", "positions", "scenario", "scenario_time_s", "lineage")
+    __slots__ = ("header", "hand", "joint_names", "positions", "scenario", "scenario_time_s", "lineage", "side")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     HAND_FIELD_NUMBER: _ClassVar[int]
     JOINT_NAMES_FIELD_NUMBER: _ClassVar[int]
@@ -42,6 +42,7 @@ class HandJoints(_message.Message):
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_TIME_S_FIELD_NUMBER: _ClassVar[int]
     LINEAGE_FIELD_NUMBER: _ClassVar[int]
+    SIDE_FIELD_NUMBER: _ClassVar[int]
     header: Header
     hand: str
     joint_names: _containers.RepeatedScalarFieldContainer[str]
@@ -49,7 +50,8 @@ class HandJoints(_message.Message):
     scenario: str
     scenario_time_s: float
     lineage: Lineage
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., joint_names: _Optional[_Iterable[str]] = ..., positions: _Optional[_Iterable[float]] = ..., scenario: _Optional[str] = ..., scenario_time_s: _Optional[float] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ...) -> None: ...
+    side: str
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., hand: _Optional[str] = ..., joint_names: _Optional[_Iterable[str]] = ..., positions: _Optional[_Iterable[float]] = ..., scenario: _Optional[str] = ..., scenario_time_s: _Optional[float] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., side: _Optional[str] = ...) -> None: ...
 
 class HandKeypoints(_message.Message):
     __slots__ = ("header", "side", "layout", "positions_m", "confidence", "capture_stamp_ns", "no_hand")
@@ -70,7 +72,7 @@ class HandKeypoints(_message.Message):
     def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., side: _Optional[str] = ..., layout: _Optional[str] = ..., positions_m: _Optional[_Iterable[float]] = ..., confidence: _Optional[_Iterable[float]] = ..., capture_stamp_ns: _Optional[int] = ..., no_hand: _Optional[bool] = ...) -> None: ...
 
 class KeypointFit(_message.Message):
-    __slots__ = ("header", "lineage", "input", "fit_us", "keypoints_m", "fitted_m", "residual_m", "human_distance_m", "ph_distance_m", "calibrating")
+    __slots__ = ("header", "lineage", "input", "fit_us", "keypoints_m", "fitted_m", "residual_m", "human_distance_m", "ph_distance_m", "calibrating", "side")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     LINEAGE_FIELD_NUMBER: _ClassVar[int]
     INPUT_FIELD_NUMBER: _ClassVar[int]
@@ -81,6 +83,7 @@ class KeypointFit(_message.Message):
     HUMAN_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     PH_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     CALIBRATING_FIELD_NUMBER: _ClassVar[int]
+    SIDE_FIELD_NUMBER: _ClassVar[int]
     header: Header
     lineage: Lineage
     input: str
@@ -91,7 +94,8 @@ class KeypointFit(_message.Message):
     human_distance_m: _containers.RepeatedScalarFieldContainer[float]
     ph_distance_m: _containers.RepeatedScalarFieldContainer[float]
     calibrating: bool
-    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., input: _Optional[str] = ..., fit_us: _Optional[float] = ..., keypoints_m: _Optional[_Iterable[float]] = ..., fitted_m: _Optional[_Iterable[float]] = ..., residual_m: _Optional[_Iterable[float]] = ..., human_distance_m: _Optional[_Iterable[float]] = ..., ph_distance_m: _Optional[_Iterable[float]] = ..., calibrating: _Optional[bool] = ...) -> None: ...
+    side: str
+    def __init__(self, header: _Optional[_Union[Header, _Mapping]] = ..., lineage: _Optional[_Union[Lineage, _Mapping]] = ..., input: _Optional[str] = ..., fit_us: _Optional[float] = ..., keypoints_m: _Optional[_Iterable[float]] = ..., fitted_m: _Optional[_Iterable[float]] = ..., residual_m: _Optional[_Iterable[float]] = ..., human_distance_m: _Optional[_Iterable[float]] = ..., ph_distance_m: _Optional[_Iterable[float]] = ..., calibrating: _Optional[bool] = ..., side: _Optional[str] = ...) -> None: ...
 
 class JointCommand(_message.Message):
     __slots__ = ("header", "lineage", "hand", "positions", "stale")

@@ -4,6 +4,7 @@ handmap/<session>/ph/joints              primary-hand frames            HandJoin
 handmap/<session>/ph/keypoints           a hand tracker's 3-D keypoints HandKeypoints reliable stream
 handmap/<session>/ph/fit                 how each keypoint frame fitted KeypointFit   reliable stream
 handmap/<session>/ph/tf                  PH link poses for viewers      FrameTransforms latest value
+handmap/<session>/ph/left/<stream>       the same four of the left PH (the keys above are the right PH's)
 handmap/<session>/th/<hand>/command      mapper → simulator             JointCommand  latest value
 handmap/<session>/th/<hand>/mapping      k, targets, residuals, time    MappingInfo   reliable stream
 handmap/<session>/th/<hand>/state        simulated joints, tips, touch  HandState     reliable stream
@@ -24,6 +25,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf.message import Message
 
 from shared.core.errors import ParameterError
+from shared.core.sides import check_side
 from shared.wire.messages import (
     Control,
     HandJoints,
@@ -43,6 +45,7 @@ PH_KEYPOINTS = "ph/keypoints"
 PH_FIT = "ph/fit"
 PH_TF = "ph/tf"
 CONTROL = "control"
+PH_KINDS = ("joints", "keypoints", "fit", "tf")
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -51,6 +54,25 @@ def check_name(value: str, what: str) -> str:
     if not _NAME.match(value or ""):
         raise ParameterError(f"{what} {value!r} must be non-empty and use only letters, digits, '_', '-' and '.'")
     return value
+
+
+def ph(side: str, kind: str) -> str:
+    """The stream of one side's primary hand (`kind`: joints, keypoints, fit or tf): `ph/<kind>` for the right PH,
+    `ph/left/<kind>` for the left. The right PH keeps the keys that sessions had before there were two sides, so
+    that tools subscribed to them and recordings made before go on as they were."""
+    if kind not in PH_KINDS:
+        raise ParameterError(f"primary-hand stream {kind!r}: expected one of {', '.join(PH_KINDS)}")
+    return f"ph/{kind}" if check_side(side) == "right" else f"ph/{side}/{kind}"
+
+
+def ph_side(stream: str) -> tuple[str, str] | None:
+    """(side, kind) of a primary-hand stream (`ph/joints` → right, `ph/left/joints` → left), else None."""
+    parts = stream.split("/")
+    if len(parts) == 2 and parts[0] == "ph" and parts[1] in PH_KINDS:
+        return "right", parts[1]
+    if len(parts) == 3 and parts[0] == "ph" and parts[1] == "left" and parts[2] in PH_KINDS:
+        return "left", parts[2]
+    return None
 
 
 def th(hand: str, stream: str) -> str:
@@ -164,7 +186,8 @@ def _message_type(prefix: str, key: str) -> type[Message] | None:
     if rest == key:
         return None
     if rest.startswith("ph/"):
-        return PH_STREAM_TYPES.get(rest[3:])
+        side_kind = ph_side(rest)
+        return PH_STREAM_TYPES[side_kind[1]] if side_kind else None
     if rest == "control":
         return Control
     parts = rest.split("/")
@@ -194,10 +217,15 @@ STREAM_TYPES: dict[str, type[Message]] = {
 # handmap/<session>/batch/<stream>, so that an observer receives a hundred batches a second, not a thousand
 # messages, whatever the command rate. A process of another kind publishing one of these streams sends its batches
 # too (an `Outlet` does), or its messages are neither recorded nor in the figures.
-BATCHED_STREAMS = ("ph/joints", "th/*/command", "th/*/mapping")
+BATCHED_STREAMS = ("ph/joints", "ph/left/joints", "th/*/command", "th/*/mapping")
 # What the observers receive message by message: every other stream (at a person's, a tracker's or the state's
 # rate; some published by processes outside handmap, such as a tracker's keypoints).
-_STREAMS = (*(f"ph/{s}" for s in PH_STREAM_TYPES), *(f"th/*/{s}" for s in STREAM_TYPES), "control", "status/*")
+_STREAMS = (
+    *(ph(side, kind) for side in ("right", "left") for kind in PH_KINDS),
+    *(f"th/*/{s}" for s in STREAM_TYPES),
+    "control",
+    "status/*",
+)
 OBSERVED_DIRECTLY = tuple(stream for stream in _STREAMS if stream not in BATCHED_STREAMS)
 BATCH = "batch"
 
@@ -228,6 +256,12 @@ def th_stream(key: str) -> tuple[str, str] | None:
 
 
 def ph_stream(key: str) -> str | None:
-    """The stream of a primary-hand key `handmap/<session>/ph/<stream>` of any session (joints, tf, ...), else None."""
-    parts = key.split("/")
-    return parts[3] if len(parts) == 4 and parts[0] == ROOT and parts[2] == "ph" else None
+    """The kind of a primary-hand key of any session, either side (joints, tf, ...), else None."""
+    side_kind = ph_key_side(key)
+    return side_kind[1] if side_kind else None
+
+
+def ph_key_side(key: str) -> tuple[str, str] | None:
+    """(side, kind) of a primary-hand key `handmap/<session>/ph/[left/]<kind>` of any session, else None."""
+    parts = key.split("/", 2)
+    return ph_side(parts[2]) if len(parts) == 3 and parts[0] == ROOT else None
