@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from shared.core.sides import SIDES
 from shared.runtime.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "source"
@@ -24,6 +25,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_cpu_latency_argument(parser)
     env = os.environ.get
     parser.add_argument("--hand", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
+    parser.add_argument(
+        "--sides",
+        type=parse_sides,
+        default=parse_sides(env("HANDMAP_SIDES") or "right"),
+        metavar="SIDE[,SIDE]",
+        help="the primary hands this source drives, each on its own keys (ph/... the right's, ph/left/... the "
+        "left's): right, left or left,right [env HANDMAP_SIDES, right]",
+    )
     parser.add_argument(
         "--scenario",
         default=env("HANDMAP_SCENARIO", "tip_to_tip"),
@@ -52,6 +61,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_replay_arguments(parser)
     add_input_arguments(parser)
+
+
+def parse_sides(value: str) -> tuple[str, ...]:
+    """`right`, `left` or both, comma-separated, as a tuple in the order left, right; `argparse`'s error for
+    anything else."""
+    items = {item.strip() for item in value.split(",") if item.strip()}
+    if not items or not items <= set(SIDES):
+        raise argparse.ArgumentTypeError(f"{value!r}: expected right, left or left,right")
+    return tuple(side for side in SIDES if side in items)
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
