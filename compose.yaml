@@ -26,6 +26,9 @@
 # stopped), HANDMAP_REQUESTED_RATE (the rate the metrics judge the PH stream by, 0: none; else HANDMAP_RATE),
 # HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
 # HANDMAP_HAND_RATES (hands mapped below the source's rate, e.g. dlr_hit2=250,ubhand4=250);
+# HANDMAP_SIDES (the primary hands the source drives: right, left or left,right), HANDMAP_HAND_SIDES (the primary
+# hand's side each hand follows, e.g. allegro=right,shadow_left=left; a hand not in it: its own side), and
+# HANDMAP_SCENARIO per side (right=tip_to_tip,left=open_close);
 # keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
 # HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
 # path the source can read: in a container, mount it), HANDMAP_PINCH_CALIBRATION (a keypoint file of the person
@@ -52,6 +55,7 @@ x-mapper: &mapper
     <<: *peer-env
     HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
+    HANDMAP_HAND_SIDES: ${HANDMAP_HAND_SIDES:-}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always
@@ -64,6 +68,7 @@ x-sim: &sim
     HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     HANDMAP_RATE: ${HANDMAP_RATE:-500}
     HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
+    HANDMAP_HAND_SIDES: ${HANDMAP_HAND_SIDES:-}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always
@@ -95,6 +100,8 @@ services:
     environment:
       <<: *peer-env
       HANDMAP_SCENARIO: ${HANDMAP_SCENARIO:-tip_to_tip}
+      HANDMAP_SIDES: ${HANDMAP_SIDES:-right}
+      HANDMAP_HAND_SIDES: ${HANDMAP_HAND_SIDES:-}
       HANDMAP_RATE: ${HANDMAP_RATE:-500}
       HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
       HANDMAP_PLAY_SECONDS: ${HANDMAP_PLAY_SECONDS:-}

@@ -70,11 +70,15 @@ CASES = {
     "run an unknown scenario": (["run", "--scenario", "juggle"], "--scenario 'juggle'"),
     "bench an unknown hand": (["bench", "mapper", "--hand", "nosuch"], "unknown hand 'nosuch'"),
     "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
-    "run a left hand from the right PH without --mirror": (
-        ["run", "--hand", "{left_hand}", "--seconds", "1"],
-        "shadow_left is a left hand, and the session's primary hand is the right one",
+    "run a left hand from a right hand's keypoints without --mirror": (
+        ["run", "--input", "{all_nan}", "--input-rate", "30", "--hand", "{left_hand}", "--seconds", "1"],
+        "shadow_left is a left hand, and the input gives only the person's right hand",
     ),
-    "bring up a left hand without --mirror": (["up", "--hand", "left={left_hand}"], "Give --mirror to run it so"),
+    "bring up a left hand from a right hand's keypoints without --mirror": (
+        ["up", "--input", "{all_nan}", "--hand", "left={left_hand}"],
+        "Give --mirror to run it so",
+    ),
+    "run a scenario per side that is none": (["run", "--scenario", "left=juggle"], "'juggle' (left) is not one of"),
     "run a right hand as a left one": (["run", "--hand", "left=allegro"], "allegro is a right hand"),
     "run a left hand as a right one": (["run", "--hand", "right={left_hand}", "--mirror"], "is a left hand"),
     "run a hand with a side that is none": (["run", "--hand", "up=allegro"], "'up' is not a side"),

@@ -7,7 +7,14 @@ from pathlib import Path
 
 import pytest
 
-from shared.apps.cli.hand_sides import HandChoice, check_hand_sides, parse_hand_option
+from shared.apps.cli.hand_sides import (
+    HandChoice,
+    check_hand_sides,
+    follow_sides,
+    parse_hand_option,
+    scenarios_by_side,
+    session_sides,
+)
 from shared.core.errors import HandmapError
 from shared.models.hands.propose import propose, write_folder
 
@@ -36,24 +43,56 @@ def test_a_path_with_an_equals_sign_is_a_path(tmp_path: Path) -> None:
 
 
 def test_sides_follow_hand_toml_and_a_given_side_must_agree(left_hand: str) -> None:
-    assert check_hand_sides(None, mirror=False) == (None, {})  # (up: compose's default hands)
-    assert check_hand_sides(["allegro", "right=dlr_hit2"], mirror=False) == (
+    assert check_hand_sides(None) == (None, {})  # (up: compose's default hands)
+    assert check_hand_sides(["allegro", "right=dlr_hit2"]) == (
         ["allegro", "dlr_hit2"],
         {"allegro": "right", "dlr_hit2": "right"},
     )
-    assert check_hand_sides(["right=allegro", f"left={left_hand}"], mirror=True) == (
+    assert check_hand_sides(["right=allegro", f"left={left_hand}"]) == (
         ["allegro", left_hand],
         {"allegro": "right", "shadow_left": "left"},
     )
-    assert check_hand_sides([left_hand], mirror=True)[1] == {"shadow_left": "left"}  # its hand.toml's side
+    assert check_hand_sides([left_hand])[1] == {"shadow_left": "left"}  # its hand.toml's side
     with pytest.raises(HandmapError, match=r'--hand left=allegro: allegro is a right hand \(.*side = "right"\)'):
-        check_hand_sides(["left=allegro"], mirror=True)
+        check_hand_sides(["left=allegro"])
     with pytest.raises(HandmapError, match=r"shadow_left is a left hand .*give it as left="):
-        check_hand_sides([f"right={left_hand}"], mirror=True)
+        check_hand_sides([f"right={left_hand}"])
 
 
-@pytest.mark.parametrize("given", ["{}", "left={}"])
-def test_a_left_target_from_the_right_ph_needs_mirror(left_hand: str, given: str) -> None:
-    refused = r"is a left hand, and the session's primary hand is the right one.*--mirror"
+def test_each_hand_follows_the_ph_of_its_side() -> None:
+    """The glove emulator gives both sides: a left robot hand follows the left PH, a right one the right; the
+    session has the sides its hands need (the right alone for compose's default hands)."""
+    follows = follow_sides({"allegro": "right", "shadow_left": "left"}, mirror=False)
+    assert follows == {"allegro": "right", "shadow_left": "left"}
+    assert session_sides(follows) == ("left", "right")
+    assert session_sides(follow_sides({"shadow_left": "left"}, mirror=False)) == ("left",)
+    assert session_sides({}) == ("right",)
+
+
+def test_mirror_drives_every_hand_from_one_ph() -> None:
+    """`--mirror`: one PH, the right (as before there were two sides), or a keypoint input's only side."""
+    own = {"allegro": "right", "shadow_left": "left"}
+    assert follow_sides(own, mirror=True) == {"allegro": "right", "shadow_left": "right"}
+    assert follow_sides(own, mirror=True, input_sides=("left",)) == {"allegro": "left", "shadow_left": "left"}
+
+
+@pytest.mark.parametrize(("own", "given"), [({"shadow_left": "left"}, "right"), ({"allegro": "right"}, "left")])
+def test_a_hand_of_a_side_the_input_does_not_give_needs_mirror(own: dict, given: str) -> None:
+    """A right robot hand is never driven from a left PH (nor a left one from a right PH) unless asked for."""
+    ((hand, side),) = own.items()
+    refused = rf"{hand} is a {side} hand, and the input gives only the person's {given} hand.*--mirror"
     with pytest.raises(HandmapError, match=refused):
-        check_hand_sides(["allegro", given.format(left_hand)], mirror=False)
+        follow_sides(own, mirror=False, input_sides=(given,))
+
+
+def test_scenarios_for_both_sides_or_each() -> None:
+    assert scenarios_by_side(None) == {"left": "tip_to_tip", "right": "tip_to_tip"}
+    assert scenarios_by_side("sphere") == {"left": "sphere", "right": "sphere"}
+    assert scenarios_by_side("right=tip_to_tip,left=open_close") == {"left": "open_close", "right": "tip_to_tip"}
+    assert scenarios_by_side("left=open_close") == {"left": "open_close", "right": "tip_to_tip"}
+    with pytest.raises(HandmapError, match=r"'juggle' \(right\) is not one of"):
+        scenarios_by_side("right=juggle")
+    with pytest.raises(HandmapError, match=r"the left side is given twice"):
+        scenarios_by_side("left=sphere,left=cylinder")
+    with pytest.raises(HandmapError, match=r"'middle=sphere': expected NAME or SIDE=NAME"):
+        scenarios_by_side("middle=sphere")

@@ -1,5 +1,8 @@
 """The mapper service: one per target hand. Maps the newest primary-hand frame to a joint command.
 
+It follows one side's primary hand (`--side`): a right robot hand the right PH's frames on ph/joints, a left one the
+left PH's on ph/left/joints; a frame of the other side or of another PH model is rejected and counted.
+
 Frames are taken newest-first: if mapping ever falls behind, older frames are skipped, never queued. Every
 published command is finite and inside the target hand's limits (the mapping library guarantees it and the
 command is checked again here before it leaves), and moves no joint faster than the mapping's
@@ -26,7 +29,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     env = os.environ.get
     parser.add_argument("--hand", default=env("HANDMAP_HAND"), required=env("HANDMAP_HAND") is None, help="target hand")
-    parser.add_argument("--primary", default=env("HANDMAP_PRIMARY", "paradigmatic"), help="primary hand [%(default)s]")
+    parser.add_argument(
+        "--side",
+        choices=("left", "right"),
+        help="the side of the primary hand to follow: its frames on ph/joints (right) or ph/left/joints (left) "
+        "[env HANDMAP_HAND_SIDES' entry for this hand, else the hand's own side]",
+    )
+    parser.add_argument(
+        "--primary",
+        default=env("HANDMAP_PRIMARY"),
+        help="primary hand, of that side [env HANDMAP_PRIMARY, else the side's built-in one: paradigmatic, "
+        "paradigmatic_left]",
+    )
     add_mode_argument(parser, "the mapping")
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="override a mapping parameter"

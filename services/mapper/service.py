@@ -12,13 +12,14 @@ import zenoh
 
 from shared.core.errors import MessageError
 from shared.core.hand_rates import checked_rate, hand_rates_from
-from shared.models.hands.registry import load_config
+from shared.core.sides import hand_sides_from
+from shared.models.hands.registry import PRIMARY_BY_SIDE, load_config
 from shared.nodes.base import Envelope
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, HandJoints, decode
 from shared.wire.transport.channels import Newest, Outlet
-from shared.wire.transport.keys import PH_JOINTS
+from shared.wire.transport.keys import ph
 
 # PH frames waiting to be mapped, at most, mapped oldest first unless outdated (`MapperNode.outdated`); a frame
 # pushed out of them is superseded (skipped, counted). Keeping only the newest left 3-5 % of a 1 kHz session's
@@ -31,21 +32,26 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
     overrides = parse_overrides(args.param)
     if args.mode:
         overrides["mode"] = args.mode
+    config = load_config(args.hand)
     max_rate = args.max_rate
     if max_rate is None:  # the graph's per-hand rates name hands as their configs do
-        max_rate = hand_rates_from(environ).get(load_config(args.hand).name)
+        max_rate = hand_rates_from(environ).get(config.name)
     else:
         checked_rate(max_rate, f"--max-rate {max_rate:g}")
-    return MapperConfig(args.hand, args.primary, overrides, round(args.stale_after * 1e6), max_rate)
+    side = args.side or hand_sides_from(environ).get(config.name, config.side)
+    primary = args.primary or PRIMARY_BY_SIDE[side]
+    return MapperConfig(args.hand, primary, overrides, round(args.stale_after * 1e6), max_rate, side)
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     node = MapperNode(config_from(args), ctx.rejections, ctx.log, clock=time.time_ns)
     mapper = node.session.mapper
     cached = mapper.workspace_from_cache
+    frames_stream = ph(node.config.side, "joints")
     ctx.log.info(
-        "mapping %s → %s, mode %s%s%s",
+        "mapping %s (%s) → %s, mode %s%s%s",
         mapper.primary.name,
+        frames_stream,
         mapper.target.name,
         mapper.params.mode,
         "" if cached is None else f" (workspace {'cached' if cached else 'built'})",
@@ -68,7 +74,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                 inputs = []
                 for payload in batch:
                     try:
-                        inputs.append(Envelope(PH_JOINTS, decode(payload, HandJoints)))
+                        inputs.append(Envelope(frames_stream, decode(payload, HandJoints)))
                     except MessageError as exc:
                         ctx.rejections.reject(exc, "ph frame")
                 with lock:
@@ -97,7 +103,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
 
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
     worker = threading.Thread(
-        target=map_frames, args=(Newest(ctx.session, ctx.keys.ph_joints, FRAME_BACKLOG),), name="mapper"
+        target=map_frames, args=(Newest(ctx.session, ctx.keys.key(frames_stream), FRAME_BACKLOG),), name="mapper"
     )
     worker.start()
     threading.Thread(target=watch_staleness, name="stale-watchdog", daemon=True).start()

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from shared.core.errors import ParameterError
 from shared.core.hand_rates import checked_rate, hand_rates_from
 from shared.core.pacing import Ticker
+from shared.core.sides import hand_sides_from
 from shared.models.hands.registry import load_config
 from shared.nodes.sim import SimConfig, SimNode
 from shared.runtime.service import ServiceContext
@@ -34,6 +35,7 @@ def command_rate(args: argparse.Namespace, environ: Mapping[str, str]) -> float 
 
 
 def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.environ) -> SimConfig:
+    hand = load_config(args.hand)
     return SimConfig(
         hand=args.hand,
         physics_rate_hz=args.physics_rate,
@@ -48,6 +50,7 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
         link_poses_rate_hz=args.tf_rate,
         mode=args.mode,
         command_rate_hz=command_rate(args, environ),
+        side=hand_sides_from(environ).get(hand.name, hand.side),  # the PH side it follows: its scenario's object
     )
 
 

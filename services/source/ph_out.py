@@ -1,4 +1,5 @@
-"""The source's PH outputs: its frames on ph/joints and, after each due one, the PH's TF tree on ph/tf."""
+"""The source's PH outputs, one side's: its frames on ph/joints (ph/left/joints) and, after each due one, the PH's
+TF tree on ph/tf (ph/left/tf)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from shared.nodes.source import PHTransforms
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import HandJoints
 from shared.wire.transport.channels import Outlet
+from shared.wire.transport.keys import ph
 
 
 class PHOut:
@@ -14,12 +16,18 @@ class PHOut:
     50 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped
     rather than queued, so a congested viewer's link can never hold the frames' loop in a put)."""
 
-    def __init__(self, ctx: ServiceContext, hand: HandKinematics):
-        self.frames = Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False)
-        self.tf = Outlet(ctx.session, ctx.keys.ph_tf, ctx.name, latest_value=True)
-        self.transforms = PHTransforms(hand)
+    def __init__(self, ctx: ServiceContext, hand: HandKinematics, side: str = "right"):
+        self.frames = Outlet(ctx.session, ctx.keys.key(ph(side, "joints")), ctx.name, latest_value=False)
+        self.tf = Outlet(ctx.session, ctx.keys.key(ph(side, "tf")), ctx.name, latest_value=True)
+        self.transforms = PHTransforms(hand, side=side)
         self.stamper = self.frames.stamper
-        ctx.counters["tf_published"] = lambda: self.transforms.published
+        # The right PH's counters keep their names; the left's carry its side.
+        suffix = "" if side == "right" else f"_{side}"
+        ctx.counters[f"tf_published{suffix}"] = lambda: self.transforms.published
+
+    def published(self) -> int:
+        """The frames put so far."""
+        return self.stamper.seq
 
     def put(self, frame: HandJoints) -> None:
         self.frames.put(frame)  # the command path first; the tree uses the stamp this gave the frame

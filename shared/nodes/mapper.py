@@ -12,12 +12,12 @@ from types import MappingProxyType
 
 from shared.algorithms.mapping import build_mapper
 from shared.algorithms.mapping.mapper import Mapper, MappingResult, MappingSession
-from shared.core.errors import HandmapError, MessageError
+from shared.core.errors import HandmapError, MessageError, ParameterError
 from shared.core.pacing import StampRate
 from shared.nodes.base import Envelope, Rejections
 from shared.wire.messages import Control, HandJoints, JointCommand, MappingInfo
 from shared.wire.messages.checks import FrameCheck
-from shared.wire.transport.keys import CONTROL, PH_JOINTS, th
+from shared.wire.transport.keys import CONTROL, ph, th
 
 STALE_REPEAT_NS = 100_000_000  # [ns] while the input is stale, the held command is sent again this often
 # A frame with a newer one waiting behind it is mapped only if it was published at most BACKLOG_PERIODS frame
@@ -47,23 +47,26 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
 class MapperConfig:
     """hand: the target hand (name or folder); overrides: mapping parameters over the hand's defaults (`mode`
     among them); stale_after_ns [ns]: no PH frame for this long holds the last command; max_rate_hz [Hz]: map at
-    most this many frames a second, chosen by their source stamps (None: every frame)."""
+    most this many frames a second, chosen by their source stamps (None: every frame); side: the side of the PH
+    whose frames it maps (`ph/joints` the right's, `ph/left/joints` the left's), `primary` the PH model of it."""
 
     hand: str
     primary: str = "paradigmatic"
     overrides: Mapping[str, object] = field(default_factory=lambda: MappingProxyType({}))
     stale_after_ns: int = 50_000_000
     max_rate_hz: float | None = None
+    side: str = "right"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", MappingProxyType(dict(self.overrides)))
 
 
 class MapperNode:
-    """`step(inputs, now_ns)`: PH frames (`ph/joints`) and controls in; a command (`th/<hand>/command`) and its
-    mapping info (`th/<hand>/mapping`) out per frame mapped, or, with no frame, the held command while frames
-    have stopped. Inside: `on_frame(frame, now_ns)` → the command (None if the frame was rejected, or is not one
-    to map at `max_rate_hz`), then `mapping_info()` describes how it was made; `poll(now_ns)` → the held command.
+    """`step(inputs, now_ns)`: its side's PH frames (`ph/joints` or `ph/left/joints`) and controls in; a command
+    (`th/<hand>/command`) and its mapping info (`th/<hand>/mapping`) out per frame mapped, or, with no frame, the
+    held command while frames have stopped. Inside: `on_frame(frame, now_ns)` → the command (None if the frame
+    was rejected, or is not one to map at `max_rate_hz`), then `mapping_info()` describes how it was made;
+    `poll(now_ns)` → the held command.
 
     `now_ns` is the node's clock [ns], the one the frames' stamps are on (wall-clock time in a service)."""
 
@@ -87,7 +90,13 @@ class MapperNode:
         self.session = MappingSession(mapper or build_mapper(config.primary, config.hand, self.overrides))
         mapper = self.session.mapper
         self.hand = mapper.target
-        self.subscribes = (PH_JOINTS, CONTROL)
+        if mapper.primary.config.side != config.side:
+            raise ParameterError(
+                f"primary hand {mapper.primary.name!r} is a {mapper.primary.config.side} hand: it cannot be the "
+                f"{config.side} side's frames"
+            )
+        self._frames_stream = ph(config.side, "joints")
+        self.subscribes = (self._frames_stream, CONTROL)
         self._command_stream, self._mapping_stream = th(self.hand.name, "command"), th(self.hand.name, "mapping")
         self.check = FrameCheck(mapper.primary)
         self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
@@ -111,7 +120,7 @@ class MapperNode:
         held command, when one is due."""
         frames = []
         for envelope in inputs:
-            if envelope.stream == PH_JOINTS:
+            if envelope.stream == self._frames_stream:
                 frames.append(envelope.message)
             elif envelope.stream == CONTROL:
                 self.on_control(envelope.message)

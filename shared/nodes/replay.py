@@ -10,13 +10,14 @@ from shared.core.errors import ParameterError
 from shared.nodes.base import Envelope
 from shared.wire.messages import HandJoints
 from shared.wire.recording.reader import Recorded
-from shared.wire.transport.keys import PH_JOINTS, Keys
+from shared.wire.transport.keys import Keys, ph
 
 
 class ReplayNode:
-    """`step(inputs, now_ns)` yields the frames due by `now_ns` (`ph/joints`); the first step starts the clock of
-    the replay. `next_due_ns()` says when the next one is due (None when done: after the last frame, unless
-    `loop`, which starts over)."""
+    """`step(inputs, now_ns)` yields the frames due by `now_ns`, each on its side's stream (`ph/joints`,
+    `ph/left/joints`: a frame without a side is the right PH's); the first step starts the clock of the replay.
+    `next_due_ns()` says when the next one is due (None when done: after the last frame, unless `loop`, which
+    starts over)."""
 
     subscribes: tuple[str, ...] = ()
 
@@ -25,7 +26,8 @@ class ReplayNode:
             raise ParameterError(f"--speed {speed}: expected a positive factor")
         if not frames:
             raise ParameterError("no primary-hand frames to replay")
-        self.frames, self.speed, self.loop = list(frames), speed, loop
+        # Both sides' frames in one timeline, each due at its stamp.
+        self.frames, self.speed, self.loop = sorted(frames, key=lambda f: f.header.stamp_ns), speed, loop
         self._first_ns = self.frames[0].header.stamp_ns
         self._start_ns: int | None = None  # the node's clock at the replay's (or this loop's) start
         self._next = 0  # index of the next frame to yield
@@ -53,7 +55,7 @@ class ReplayNode:
             self.published += 1
             if self._next == len(self.frames) and self.loop:
                 self._next, self._start_ns = 0, now_ns
-            yield Envelope(PH_JOINTS, message)
+            yield Envelope(ph(message.side or "right", "joints"), message)
 
 
 class RecordingPlayer:

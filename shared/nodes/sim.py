@@ -14,8 +14,9 @@ import numpy as np
 
 from shared.algorithms.simulation import SimulatedHand, SimulationSettings
 from shared.algorithms.simulation.scenarios import GraspObject, grasp_object
-from shared.core.errors import MessageError
+from shared.core.errors import MessageError, ParameterError
 from shared.core.pacing import PhaseLock, Schedule, StampRate
+from shared.core.sides import per_side
 from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.base import Envelope, Rejections
 from shared.wire.messages import CommandReceipt, Control, HandState, JointCommand
@@ -32,7 +33,8 @@ class SimConfig:
     the first command's pose rather than moving there (the evaluation's runs start without a transient); mode: the
     mapping that drives the hand (None: the hand's own), which decides where the cylinder scenario's rod goes
     (`scenarios.rod_for`); command_rate_hz [Hz]: how often the hand's commands come, when known (None: every
-    physics step may bring one), which sets `steps_per_tick`."""
+    physics step may bring one), which sets `steps_per_tick`; side: the PH side the hand follows, whose scenario
+    (`scenario` may name one per side: `right=sphere,left=cylinder`) places the object."""
 
     hand: str
     physics_rate_hz: float = 1000.0
@@ -48,6 +50,7 @@ class SimConfig:
     link_poses_rate_hz: float = TF_RATE_HZ  # [Hz] at most this often (by the ticks' clock): a viewer's rate
     mode: str | None = None
     command_rate_hz: float | None = None
+    side: str = "right"
 
     @property
     def steps_per_tick(self) -> int:
@@ -216,7 +219,13 @@ class SimNode:
             self.session_stopped = msg.action == Control.STOP
 
     def _object(self, scenario: str) -> GraspObject | None:
-        return grasp_object(scenario, self.hand.name, mode=self.config.mode)
+        """The object of this hand's side's scenario (`per_side`: one scenario for both sides, or each side's)."""
+        try:
+            name = per_side(scenario, "scenario", "tip_to_tip")[self.config.side]
+        except ParameterError as exc:
+            self.rejections.reject(MessageError("unknown_scenario", str(exc)), "control")
+            return None
+        return grasp_object(name, self.hand.name, mode=self.config.mode)
 
     def place(self, obj: GraspObject | None) -> None:
         """The scenario's object in front of the hand (None: nothing), replacing any placed before."""

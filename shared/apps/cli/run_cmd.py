@@ -25,7 +25,15 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from shared import __version__
-from shared.apps.cli.hand_sides import GRAPH_PRIMARY_SIDE, HAND_HELP, add_mirror_argument, check_hand_sides
+from shared.apps.cli.hand_sides import (
+    HAND_HELP,
+    add_mirror_argument,
+    check_hand_sides,
+    follow_sides,
+    scenario_option,
+    scenarios_by_side,
+    session_sides,
+)
 from shared.apps.cli.input_options import (
     add_input_options,
     check_input_options,
@@ -34,6 +42,7 @@ from shared.apps.cli.input_options import (
     zenoh_hint,
 )
 from shared.apps.cli.up_cmd import (
+    KEYPOINT_INPUT_SIDES,
     add_graph_arguments,
     add_hand_rate_argument,
     add_ros2_arguments,
@@ -42,9 +51,11 @@ from shared.apps.cli.up_cmd import (
     hand_rate_settings,
     robot_sims,
     ros2_settings,
+    side_settings,
 )
 from shared.core.errors import HandmapError
 from shared.core.hand_rates import hand_rates_from
+from shared.core.sides import SIDES
 from shared.wire.recording.folders import RUN_FILE
 
 DEFAULT_HAND = "allegro"
@@ -69,7 +80,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_mirror_argument(p)
     p.add_argument("--mode", default="workspace", help="joint, cartesian, distance or workspace [%(default)s]")
     p.add_argument(
-        "--scenario", default="tip_to_tip", help="tip_to_tip, sphere, cylinder, open_close, random [%(default)s]"
+        "--scenario",
+        action="append",
+        metavar="[SIDE=]SCENARIO",
+        help="tip_to_tip, sphere, cylinder, open_close, random, for both sides or per side: --scenario "
+        "right=tip_to_tip --scenario left=open_close [tip_to_tip]",
     )
     p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] [%(default)s]")
     p.add_argument(
@@ -95,6 +110,8 @@ def _run_meta(args: argparse.Namespace) -> dict:
         "hand_rates_hz": dict(args.hand_rates),
         "mode": args.mode,
         "scenario": None if args.input else args.scenario,  # a keypoint session plays no scenario
+        "sides": list(args.sides),  # the PH sides the session has
+        "hand_sides": dict(args.hand_sides),  # the PH side each hand follows
         "source": args.source_label,  # what drove the PH: the scenario, or the input (`InputSpec.label`)
         "rate_hz": args.rate,  # None: the tracker's (camera, zenoh)
         "seconds": args.seconds,
@@ -144,7 +161,13 @@ class Progress:
         self.status.add(msg)
         self.received[msg.service] = now
         if msg.service == "source":
-            self._frames.append((now, int(self.status["source"].counters.get("frames_published", 0))))
+            self._frames.append((now, self._source_frames()))
+
+    def _source_frames(self) -> int:
+        """The source's PH frames, every side's (`frames_published`, the left's `frames_published_left`)."""
+        source = self.status.get("source")
+        counters = source.counters if source else {}
+        return int(counters.get("frames_published", 0) + counters.get("frames_published_left", 0))
 
     def played_to_end(self) -> bool:
         """Whether the source has played what it was given to the end: a keypoint input (its `input_done`
@@ -161,8 +184,8 @@ class Progress:
         return (n1 - n0) / (t1 - t0) if t1 > t0 else None
 
     def line(self, elapsed: float) -> str:
-        source, recorder = self.status.get("source"), self.status.get("recorder")
-        frames = int(source.counters.get("frames_published", 0)) if source else 0
+        recorder = self.status.get("recorder")
+        frames = self._source_frames()
         rate = self.frame_rate()
         recorded = int(recorder.counters.get("messages_written", 0)) if recorder else 0
         rejected = sum(sum(s.rejected.values()) for s in self.status.values())
@@ -223,9 +246,13 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.messages import Control
     from shared.wire.transport.channels import Outlet
 
-    args.hand, sides = check_hand_sides(args.hand or [DEFAULT_HAND], args.mirror)
-    if mirrored := sorted(h for h, side in sides.items() if side != GRAPH_PRIMARY_SIDE):
-        print(f"handmap run: --mirror: {', '.join(mirrored)} follow the right hand's motion mirrored", file=sys.stderr)
+    args.hand, own = check_hand_sides(args.hand or [DEFAULT_HAND])
+    args.hand_sides = follow_sides(own, args.mirror, SIDES if args.input is None else KEYPOINT_INPUT_SIDES)
+    args.sides = session_sides(args.hand_sides)
+    if mirrored := sorted(h for h, side in args.hand_sides.items() if side != own[h]):
+        followed = ", ".join(sorted({args.hand_sides[h] for h in mirrored}))
+        print(f"handmap run: --mirror: {', '.join(mirrored)} follow the {followed} hand mirrored", file=sys.stderr)
+    args.scenario = scenario_option(args.scenario) or "tip_to_tip"
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
@@ -234,11 +261,11 @@ def run(args: argparse.Namespace) -> int:
     ros2_profiles = sorted({*ros2_profiles, *input_profiles})
     args.hand_rates = hand_rates_from(rates)  # {hand name: Hz}
     until_done = spec is None or (spec.kind in ("file", "video") and args.seconds is None)
-    what = args.scenario
+    what = args.scenario.replace("=", "-").replace(",", "+")
     expected_s = args.seconds or DEFAULT_SECONDS
     scenario = None
     if spec is None:
-        scenario = scenario_played(args.scenario, args.seconds)
+        scenario = scenario_played(args.scenario, args.seconds, args.sides)
         expected_s = scenario["played_s"]
     else:
         from shared.models.human.input_sources import input_duration, input_rate
@@ -260,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
     args.session = args.session or env.get("HANDMAP_SESSION") or "run"
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update({"HANDMAP_PAUSED": "1", "HANDMAP_OUT_DIR": str(out), **input_settings(args), **rates, **ros2})
+    settings.update(side_settings(args.hand_sides))
     if scenario is not None:
         settings["HANDMAP_PLAY_SECONDS"] = repr(args.seconds)
     if args.rate is None:  # no rate to judge the PH stream by: the tracker sets it
@@ -373,22 +401,39 @@ def no_usable_frame(summary: dict, args: argparse.Namespace, spec) -> str | None
     )
 
 
-def scenario_played(name: str, seconds: float | None) -> dict:
+def scenario_played(option: str, seconds: float | None, sides: tuple[str, ...] = ("right",)) -> dict:
     """What a scenario's run plays: the motion (`name`), its `length_s` [s], its way back `return_s` [s] when
-    it repeats, the `played_s` [s] (`seconds`, else its length: once) and how many `repeats` that is."""
+    it repeats, the `played_s` [s] (`seconds`, else its length: once) and how many `repeats` that is. Sides with
+    scenarios of their own (`--scenario right=A --scenario left=B`): `name` is the option, the figures the longest
+    motion's (played once, the other repeats), and `sides` each side's {name, length_s, return_s, repeats}."""
     from shared.models.hands import load_hand
     from shared.models.human.motions import make_motion, return_s, times_played
     from shared.nodes.source import SourceConfig
 
-    motion = make_motion(name, load_hand(SourceConfig.hand))  # (the glove emulator's primary hand)
-    played = seconds or motion.duration
-    return {
-        "name": name,
-        "length_s": motion.duration,
-        "return_s": return_s(motion),
+    hand = load_hand(SourceConfig.hand)  # (the glove emulator's primary hand: the left one plays the same joints)
+    chosen = scenarios_by_side(option)
+    motions = {side: make_motion(chosen[side], hand) for side in sides}
+    longest = max(motions.values(), key=lambda m: m.duration)
+    played = seconds or longest.duration
+    names = {chosen[side] for side in sides}
+    out = {
+        "name": names.pop() if len(names) == 1 else option,
+        "length_s": longest.duration,
+        "return_s": return_s(longest),
         "played_s": played,
-        "repeats": times_played(motion, played),
+        "repeats": times_played(longest, played),
     }
+    if len({chosen[side] for side in sides}) > 1:
+        out["sides"] = {
+            side: {
+                "name": chosen[side],
+                "length_s": m.duration,
+                "return_s": return_s(m),
+                "repeats": times_played(m, played),
+            }
+            for side, m in motions.items()
+        }
+    return out
 
 
 def grasp_figures(summary: dict, args: argparse.Namespace) -> dict | None:
@@ -399,22 +444,24 @@ def grasp_figures(summary: dict, args: argparse.Namespace) -> dict | None:
     from shared.models.hands.registry import load_config
     from shared.nodes.grasp import GRASP_RULES
 
-    rule = GRASP_RULES.get(args.scenario)
-    if rule is None:
-        return None
+    chosen = scenarios_by_side(args.scenario)
     out = {}
     for hand in args.hand:
         config = load_config(hand)
+        rule = GRASP_RULES.get(chosen[args.hand_sides.get(config.name, config.side)])
+        if rule is None:
+            continue
         contacts = summary.get("object_contacts", {}).get(config.name, {"fingers": {}, "most_at_once": []})
         needed = rule.stopping or config.finger_names
         out[config.name] = {
+            "scenario": chosen[args.hand_sides.get(config.name, config.side)],
             "grasped": all(f in contacts["most_at_once"] for f in needed),
             "needs": list(needed),
             "at_once": contacts["most_at_once"],
             "touched": list(contacts["fingers"]),
             "never": [f for f in config.finger_names if f not in contacts["fingers"]],
         }
-    return out
+    return out or None
 
 
 def print_grasp(scenario: str, grasp: dict) -> None:
@@ -423,7 +470,7 @@ def print_grasp(scenario: str, grasp: dict) -> None:
         together = ", ".join(g["at_once"]) or "none"
         verdict = "grasped" if g["grasped"] else f"no grasp (it needs {', '.join(g['needs'])} on it at once)"
         never = f"; never touched it: {', '.join(g['never'])}" if g["never"] else ""
-        print(f"grasp of the {scenario}: {hand} {verdict}; on it at once: {together}{never}")
+        print(f"grasp of the {g.get('scenario', scenario)}: {hand} {verdict}; on it at once: {together}{never}")
 
 
 def describe_scenario(scenario: dict) -> str:
@@ -482,6 +529,8 @@ def add_overload(
     published = {}
     if source and "frames_published" in source.counters:
         published["ph/joints"] = int(source.counters["frames_published"])
+    if source and "frames_published_left" in source.counters:
+        published["ph/left/joints"] = int(source.counters["frames_published_left"])
     for hand, n in by_hand("commands_published").items():
         published[f"th/{hand}/command"] = n
     for hand, n in by_hand("mapping_published").items():

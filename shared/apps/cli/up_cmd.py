@@ -7,7 +7,15 @@ import os
 import threading
 from pathlib import Path
 
-from shared.apps.cli.hand_sides import HAND_HELP, add_mirror_argument, check_hand_sides
+from shared.apps.cli.hand_sides import (
+    HAND_HELP,
+    add_mirror_argument,
+    check_hand_sides,
+    follow_sides,
+    scenario_option,
+    scenarios_by_side,
+    session_sides,
+)
 from shared.apps.cli.input_options import (
     add_input_options,
     check_input_options,
@@ -15,6 +23,10 @@ from shared.apps.cli.input_options import (
     ros2_input_services,
     zenoh_hint,
 )
+from shared.core.sides import HAND_SIDES_ENV, SIDES, format_hand_sides
+
+# The PH sides a keypoint input gives: the right PH (a person's left hand drives it mirrored, `--input-side`).
+KEYPOINT_INPUT_SIDES = ("right",)
 
 
 def add_graph_arguments(
@@ -163,6 +175,14 @@ def hand_rate_settings(items: list[str], hands: list[str] | None) -> dict[str, s
     return {HAND_RATES_ENV: format_hand_rates(named)}
 
 
+def side_settings(follows: dict[str, str]) -> dict[str, str]:
+    """The graph's HANDMAP_SIDES (the PH sides the source drives) and HANDMAP_HAND_SIDES (the side each hand's
+    mapper follows); none where no hand was given (compose's default hands follow the right PH)."""
+    if not follows:
+        return {}
+    return {"HANDMAP_SIDES": ",".join(session_sides(follows)), HAND_SIDES_ENV: format_hand_sides(follows)}
+
+
 def check_graph_options(
     hands: list[str] | None, mode: str | None, scenario: str | None, rate: float | None, seconds: float | None
 ) -> None:
@@ -171,12 +191,11 @@ def check_graph_options(
     from shared.algorithms.mapping.parameters import MODES
     from shared.core.errors import HandmapError
     from shared.models.hands import load_hand
-    from shared.models.human.motions import MOTIONS
 
     if mode is not None and mode not in MODES:
         raise HandmapError(f"--mode {mode!r}: expected one of {', '.join(MODES)}")
-    if scenario is not None and scenario not in MOTIONS:
-        raise HandmapError(f"--scenario {scenario!r}: expected one of {', '.join(MOTIONS)}")
+    if scenario is not None:
+        scenarios_by_side(scenario)
     if rate is not None and not 0 < rate <= 2000:
         raise HandmapError(f"--rate {rate}: expected 0 < rate ≤ 2000 Hz")
     if seconds is not None and not seconds > 0:
@@ -214,7 +233,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--hand", action="append", help=f"{HAND_HELP} [compose default: allegro]")
     add_mirror_argument(parser)
     parser.add_argument("--profile", action="append", help="compose profiles to enable, e.g. all-hands")
-    parser.add_argument("--scenario", help="source scenario [env HANDMAP_SCENARIO, tip_to_tip]")
+    parser.add_argument(
+        "--scenario",
+        action="append",
+        metavar="[SIDE=]SCENARIO",
+        help="source scenario, for both sides or per side: right=tip_to_tip, left=open_close (repeatable) "
+        "[env HANDMAP_SCENARIO, tip_to_tip]",
+    )
     parser.add_argument("--rate", type=float, help="source rate [Hz] [env HANDMAP_RATE, 500]")
     parser.add_argument("--mode", help="mapping mode [env HANDMAP_MODE, workspace]")
     parser.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
@@ -229,12 +254,15 @@ def run(args: argparse.Namespace) -> int:
     from shared.runtime.signals import stop_on_signals
     from shared.wire.recording.folders import session_folder
 
-    args.hand, _ = check_hand_sides(args.hand, args.mirror)
+    args.hand, own = check_hand_sides(args.hand)
+    follows = follow_sides(own, args.mirror, SIDES if args.input is None else KEYPOINT_INPUT_SIDES)
+    args.scenario = scenario_option(args.scenario)
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
     spec = check_input_options(args)
     input_profiles, input_left_out = ros2_input_services(spec)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
+    settings.update(side_settings(follows))
     settings.update(hand_rate_settings(args.hand_rate, args.hand))
     ros2_profiles, ros2 = ros2_settings(args)
     settings.update(ros2)

@@ -53,6 +53,7 @@ class FrameCheck:
 
     def __init__(self, hand: HandKinematics):
         self.hand = hand
+        self._side = hand.config.side
         self.sequence = SequenceCheck()
         self._names = list(hand.joint_names)
         self._limits = list(zip(hand.lower.tolist(), hand.upper.tolist()))
@@ -62,6 +63,10 @@ class FrameCheck:
 
     def check(self, frame: HandJoints, now_ns: int | None = None) -> np.ndarray:
         hand = self.hand
+        if (frame.side or "right") != self._side:  # (recordings from before two sides leave it empty: the right)
+            raise MessageError(
+                "wrong_side", f"a {frame.side or 'right'} hand's frame, this service maps the {self._side} hand's"
+            )
         if frame.hand != hand.name:
             raise MessageError("unknown_hand", f"frame of hand {frame.hand!r}, this service maps {hand.name!r}")
         if frame.joint_names and list(frame.joint_names) != self._names:
