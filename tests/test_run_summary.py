@@ -123,7 +123,7 @@ def test_a_sphere_run_says_whether_the_grasp_happened() -> None:
             }
         }
     }
-    args = argparse.Namespace(scenario="sphere", hand=["allegro"])
+    args = argparse.Namespace(scenario="sphere", hand=["allegro"], hand_sides={"allegro": "right"})
     grasp = grasp_figures(summary, args)["allegro"]
     assert grasp == {
         "grasped": False,

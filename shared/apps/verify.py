@@ -1,5 +1,7 @@
 """`handmap replay FILE --verify`: re-map every recorded frame offline, through the mapper node the service runs,
-and compare with the recorded commands.
+and compare with the recorded commands. Each hand is re-mapped from the frames of the PH side it followed (its
+mapping infos' primary hand: `paradigmatic` the right, `paradigmatic_left` the left; recordings from before two
+sides name the right one), and `hands.<hand>.side` says which.
 
 The mapper is a pure function of its inputs and state: the PH frame, the parameters (with the workspace data
 they determine) and the warm start, which is the previous command of the same mapper process. Each recorded
@@ -33,7 +35,7 @@ from shared.wire.messages import HandJoints, JointCommand, MappingInfo
 from shared.wire.recording.hands import RecordedHands
 from shared.wire.recording.reader import iter_recorded, session_info
 from shared.wire.recording.stack import versions
-from shared.wire.transport.keys import PH_JOINTS, th, th_stream
+from shared.wire.transport.keys import ph, th, th_stream
 
 OTHER_STACK_TOLERANCE = 1e-9  # [rad] what another numeric stack's rounding may change in a command
 VERIFY_RATE_HZ = 1000.0  # [Hz] the lock-step's rounds (a frame each); the mapping's time is the frames' own stamps
@@ -46,16 +48,18 @@ class MappedFrames:
 
     subscribes: tuple[str, ...] = ()
 
-    def __init__(self) -> None:
+    def __init__(self, side: str = "right") -> None:
+        """`side`: the side of the PH the mapper followed (its frames' stream, `ph(side, "joints")`)."""
         self.pending: list[MappingInfo] = []
+        self.side, self.stream = side, ph(side, "joints")
 
     def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
         while self.pending:
             info = self.pending.pop(0)
-            frame = HandJoints(hand=info.primary_hand, positions=info.primary_positions)
+            frame = HandJoints(hand=info.primary_hand, positions=info.primary_positions, side=self.side)
             frame.lineage.source_seq = info.lineage.source_seq
             frame.lineage.source_stamp_ns = info.lineage.source_stamp_ns
-            yield Envelope(PH_JOINTS, frame)
+            yield Envelope(self.stream, frame)
 
 
 def verify(path: Path) -> dict:
@@ -84,13 +88,18 @@ def verify(path: Path) -> dict:
     frames = mismatches = unmatched = unverifiable = 0
     max_diff = 0.0
     per_hand: dict[str, dict[str, int]] = defaultdict(lambda: {"frames": 0, "mismatches": 0})
+    hand_sides: dict[str, str] = {}
 
     def command_of(hand: str, info: MappingInfo) -> np.ndarray | None:
         lin = info.lineage
         return commands.get((hand, info.header.publisher, lin.source_seq, lin.source_stamp_ns))
 
     for (hand, _publisher), by_seq in sorted(infos.items()):
-        played = MappedFrames()
+        first = by_seq[min(by_seq)]
+        # The PH side the hand followed: its primary hand's (a recording from before two sides: the right).
+        side = hands.load(first.primary_hand).config.side if first.primary_hand else "right"
+        hand_sides[hand] = side
+        played = MappedFrames(side)
         node: MapperNode | None = None
         graph: LockStep | None = None
         mapper_key: tuple[str, str] | None = None
@@ -112,7 +121,7 @@ def verify(path: Path) -> dict:
                 mapper_key = (info.primary_hand, info.parameters_json)
                 params = resolve_parameters(None, json.loads(info.parameters_json))
                 mapper = Mapper(hands.load(info.primary_hand), hands.load(hand), params)
-                node = MapperNode(MapperConfig(hand, info.primary_hand), mapper=mapper)
+                node = MapperNode(MapperConfig(hand, info.primary_hand, side=side), mapper=mapper)
                 graph = LockStep({"recording": played, "mapper": node}, VERIFY_RATE_HZ)
             if warm is None:  # the first frame of a process, or of new parameters: no warm start
                 node.session.reset()
@@ -140,7 +149,7 @@ def verify(path: Path) -> dict:
         "max_abs_diff_rad": max_diff,
         "unmatched": unmatched,
         "unverifiable": unverifiable,
-        "hands": dict(per_hand),
+        "hands": {hand: {**counts, "side": hand_sides[hand]} for hand, counts in per_hand.items()},
         "stack": {"recorded": recorded_stack or None, "current": current_stack, "same": same_stack},
         "tolerance_rad": tolerance,
         "rounding_differences": rounding,

@@ -13,11 +13,12 @@ from collections.abc import Mapping
 
 OVERLOAD_SHARE = 0.95  # [-] achieved / requested below this: overloaded
 SATURATED_CPU = 90.0  # [% of a core] a process at this or more is saturated (one Python thread does the work)
-JUDGED = ("ph/joints", "ph/keypoints", "/command", "/mapping")  # streams whose requested rate is the source's
+# Streams whose requested rate is the source's: the PH frames of either side, keypoints, commands, mapping infos.
+JUDGED = ("ph/joints", "ph/keypoints", "ph/left/joints", "ph/left/keypoints", "/command", "/mapping")
 
 
 def judged(name: str) -> bool:
-    return name in JUDGED[:2] or name.endswith(JUDGED[2:])
+    return name in JUDGED[:4] or name.endswith(JUDGED[4:])
 
 
 def overload_report(

@@ -386,7 +386,7 @@ def run(args: argparse.Namespace) -> int:
 def no_usable_frame(summary: dict, args: argparse.Namespace, spec) -> str | None:
     """Why the run mapped nothing, when it published no PH frame (a dead input, a silent tracker, a source that
     kept failing); None when it did."""
-    if summary["rates_hz"].get("ph/joints", {}).get("messages", 0):
+    if any(summary["rates_hz"].get(s, {}).get("messages", 0) for s in ("ph/joints", "ph/left/joints")):
         return None
     if spec is None:
         return "the source published no PH frame"
@@ -454,7 +454,6 @@ def grasp_figures(summary: dict, args: argparse.Namespace) -> dict | None:
         contacts = summary.get("object_contacts", {}).get(config.name, {"fingers": {}, "most_at_once": []})
         needed = rule.stopping or config.finger_names
         out[config.name] = {
-            "scenario": chosen[args.hand_sides.get(config.name, config.side)],
             "grasped": all(f in contacts["most_at_once"] for f in needed),
             "needs": list(needed),
             "at_once": contacts["most_at_once"],
@@ -470,7 +469,7 @@ def print_grasp(scenario: str, grasp: dict) -> None:
         together = ", ".join(g["at_once"]) or "none"
         verdict = "grasped" if g["grasped"] else f"no grasp (it needs {', '.join(g['needs'])} on it at once)"
         never = f"; never touched it: {', '.join(g['never'])}" if g["never"] else ""
-        print(f"grasp of the {g.get('scenario', scenario)}: {hand} {verdict}; on it at once: {together}{never}")
+        print(f"grasp of the {scenario}: {hand} {verdict}; on it at once: {together}{never}")
 
 
 def describe_scenario(scenario: dict) -> str:
@@ -594,6 +593,7 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
     rate = summary["rates_hz"].get("ph/joints", {}).get("requested")
     expected = f" ({played['played_s']:g} s at {rate:g} Hz)" if played and rate else ""
     print(f"PH frames {frames}{expected}")
+    print_sides(summary.get("sides", {}))
     if overload:
         hands = sorted(set(overload["superseded_frames"]) | set(overload["stale_holds"]))
         decimated = overload.get("decimated_frames", {})
@@ -624,6 +624,17 @@ def print_summary(summary: dict, args: argparse.Namespace) -> None:
         print_input(summary["input"])
     for name, path in summary["files"].items():
         print(f"{name:>8}: {path}")
+
+
+def print_sides(sides: dict) -> None:
+    """A line per PH side of a two-side session: its stream, frames and rate, its hands, their end to end."""
+    for side, block in sides.items():
+        e2e = block["latency_us"].get("end_to_end")
+        latency = f"; end to end p50 {e2e['p50']:.0f} µs, p99 {e2e['p99']:.0f}" if e2e else ""
+        print(
+            f"  {side} PH ({block['stream']}): {block['frames']} frames at {block['achieved_hz']:.1f} Hz, hands "
+            f"{', '.join(block['hands']) or '-'}{latency}"
+        )
 
 
 def print_published(summary: dict) -> None:

@@ -73,6 +73,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         else:
             print(f"{path}: {out['frames']} frames re-mapped, {out['mismatches']} mismatches")
             print(f"  largest difference {out['max_abs_diff_rad']:.3g} rad; {out['unmatched']} without a command")
+            if len({h["side"] for h in out["hands"].values()}) > 1:  # (a hand a line where the sides differ)
+                for hand, h in sorted(out["hands"].items()):
+                    print(f"  {hand} ({h['side']} PH): {h['frames']} frames, {h['mismatches']} mismatches")
             if not out["stack"]["same"]:
                 recorded = out["stack"]["recorded"] or "not named in the recording"
                 print(f"  recorded on another numeric stack ({recorded}; here {out['stack']['current']}):")
@@ -130,16 +133,21 @@ def session_source(run: dict) -> str | None:
 
 
 def _describe(folder: Path) -> dict:
+    from shared.core.sides import SIDES
     from shared.wire.recording.reader import run_metadata, session_info
-    from shared.wire.transport.keys import th_stream
+    from shared.wire.transport.keys import ph_key_side, th_stream
 
     path = _session_file(folder)
     info = session_info(path)
     run = run_metadata(info)
     hands = run.get("hands") or sorted({th[0] for t in info.channels if (th := th_stream(t))})
+    # The PH sides: the run's, else the recorded PH streams' (a recording from before two sides: the right alone).
+    recorded_sides = {found[0] for t in info.channels if (found := ph_key_side(t))}
+    sides = run.get("sides") or [side for side in SIDES if side in recorded_sides] or ["right"]
     out = {
         "folder": str(path.parent),
         "hands": hands,
+        "sides": sides,
         "scenario": run.get("scenario"),
         "source": session_source(run),
         "mode": run.get("mode"),
@@ -158,7 +166,8 @@ def cmd_list(args: argparse.Namespace) -> int:
     for folder in sorted(p for p in args.folder.iterdir() if (p / "session.mcap").is_file()):
         try:
             d = _describe(folder)
-            rows.append({k: d[k] for k in ("folder", "hands", "scenario", "source", "duration_s", "messages")})
+            keep = ("folder", "hands", "sides", "scenario", "source", "duration_s", "messages")
+            rows.append({k: d[k] for k in keep})
         except HandmapError as exc:
             rows.append({"folder": str(folder), "error": str(exc)})
     if args.json:
@@ -169,7 +178,9 @@ def cmd_list(args: argparse.Namespace) -> int:
             print(f"{r['folder']}: {r['error']}")
         else:
             hands = ",".join(r["hands"])
-            print(f"{r['folder']}  {hands}  {r['source'] or '-'}  {r['duration_s']:.1f} s  {r['messages']} messages")
+            sides = f"  sides {','.join(r['sides'])}" if r["sides"] != ["right"] else ""  # (one right PH: as always)
+            source = r["source"] or "-"
+            print(f"{r['folder']}  {hands}{sides}  {source}  {r['duration_s']:.1f} s  {r['messages']} messages")
     return 0
 
 
@@ -179,7 +190,8 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(json.dumps(d))
         return 0
     driven = f"scenario {d['scenario']}" if d["scenario"] == d["source"] else d["source"]
-    print(f"{d['folder']}: hands {', '.join(d['hands'])}; {driven}; mode {d['mode']}")
+    sides = f"; PH sides {', '.join(d['sides'])}" if d["sides"] != ["right"] else ""
+    print(f"{d['folder']}: hands {', '.join(d['hands'])}{sides}; {driven}; mode {d['mode']}")
     print(f"  {d['duration_s']:.2f} s, {d['messages']} messages")
     for topic, c in sorted(d["channels"].items()):
         print(f"  {topic:<48} {c['schema']:<26} {c['messages']:>8}")

@@ -1,7 +1,9 @@
 """The figures of a running session, computed from the messages alone: per-stage latency from the lineage
 stamps, achieved rate and period jitter per stream from the publishers' stamps, drops from sequence gaps,
 rejected inputs from the services' status, the mapping's quality per finger, and a robot's tracking
-(shared/nodes/figures/robot.py) where a robot's state takes a simulator's place.
+(shared/nodes/figures/robot.py) where a robot's state takes a simulator's place. A session with a left PH has a
+`sides` block besides: each side's PH stream, rate, hands and their stage latencies (the top-level figures stay
+those of every hand together, as a one-side session's are).
 
 `SessionMetrics.add(key, message, log_ns)` (or `add_batch`, a stream's run of messages) takes every decoded
 message of a session in any order; `summary()` gives the summary.json figures. The metrics logger service feeds
@@ -20,6 +22,7 @@ from google.protobuf.message import Message
 
 from shared.algorithms.figures.quality import Quality, QualityMeans
 from shared.algorithms.figures.stats import STAGES, Histogram, stage_latencies_ns, weighted_percentile
+from shared.core.sides import SIDES
 from shared.models.hands import HandKinematics, load_hand
 from shared.nodes.figures.collisions import CollisionFigures
 from shared.nodes.figures.contacts import ObjectContacts
@@ -36,7 +39,7 @@ from shared.wire.messages import (
     has_header,
 )
 from shared.wire.messages.status import ServiceStatuses
-from shared.wire.transport.keys import Keys
+from shared.wire.transport.keys import Keys, ph, ph_side
 
 JOIN_WINDOW = 512  # mapping infos kept waiting for their command (and back), per hand
 
@@ -116,6 +119,10 @@ class SessionMetrics:
         self.hands = dict(hands or {})
         self.streams: dict[str, StreamStats] = defaultdict(StreamStats)
         self.stages: dict[str, Histogram] = {s: Histogram() for s in STAGES}
+        # Per PH side: the stages of the commands of the hands that follow it (a hand's side from its mapping
+        # infos' primary hand: its receipts before the first info are in `stages` alone).
+        self.hand_sides: dict[str, str] = {}
+        self.side_stages: dict[str, dict[str, Histogram]] = {}
         self.status = ServiceStatuses()  # per service, summed over its incarnations (restarts)
         self.quality: dict[str, tuple[Quality, QualityMeans]] = {}
         self.touch: dict[str, TouchGaps] = {}  # per hand: the tip-to-tip gaps while the PH tips touch
@@ -195,6 +202,9 @@ class SessionMetrics:
         self.contacts.add(state)
 
     def _take_info(self, info: MappingInfo) -> None:
+        if info.hand not in self.hand_sides:
+            self.hand_sides[info.hand] = self.load_hand(info.primary_hand or self.primary).config.side
+            self.side_stages.setdefault(self.hand_sides[info.hand], {s: Histogram() for s in STAGES})
         self.collisions[info.hand].add_info(info)
         if self._unscored(info):
             self._join(info.hand, info=info)
@@ -213,10 +223,14 @@ class SessionMetrics:
     def _receipts(self, state: HandState, tips: bool = True) -> None:
         if tips and state.hand in self.touch:
             self.touch[state.hand].add_state(state)
+        side = self.hand_sides.get(state.hand)
+        by_side = None if side is None else self.side_stages[side]
         for r in state.receipts:
             values = stage_latencies_ns(r)
             for stage, v in values.items():
                 self.stages[stage].add(v)
+                if by_side is not None:
+                    by_side[stage].add(v)
             if self.on_receipt is not None:
                 self.on_receipt(state.hand, r.lineage.source_stamp_ns, values)
 
@@ -305,6 +319,8 @@ class SessionMetrics:
             "collisions": {hand: figures.summary() for hand, figures in sorted(self.collisions.items())},
             "files": files or {},
         }
+        if sides := self._sides(rates):
+            out["sides"] = sides
         if self.robots:
             out["robot"] = {hand: robot.summary() for hand, robot in sorted(self.robots.items())}
         keypoints = self.streams.get("ph/keypoints")
@@ -323,6 +339,29 @@ class SessionMetrics:
     def _requested_for(self, name: str) -> float | None:
         if name.startswith("status/"):
             return 1.0
-        if name.endswith(("/command", "/mapping")):
+        if name.endswith(("/command", "/mapping")) or name == "ph/left/joints":  # (both sides tick together)
             return self.requested.get("ph/joints")
         return None
+
+    def _sides(self, rates: dict[str, dict]) -> dict[str, dict]:
+        """Per PH side of a session with a left PH (none for the right alone: its figures are the top-level ones):
+        its frames' stream and rate, the hands that followed it, and the stage latencies of their commands."""
+        if not any((ph_side(name) or ("",))[0] == "left" for name in rates):
+            return {}
+        out = {}
+        for side in SIDES:
+            stream = ph(side, "joints")
+            hands = sorted(h for h, s in self.hand_sides.items() if s == side)
+            if stream not in rates and not hands:
+                continue
+            r = rates.get(stream, {})
+            stages = self.side_stages.get(side, {})
+            out[side] = {
+                "stream": stream,
+                "frames": r.get("messages", 0),
+                "requested_hz": r.get("requested"),
+                "achieved_hz": r.get("achieved", 0.0),
+                "hands": hands,
+                "latency_us": {s: h.percentiles_us() for s, h in stages.items() if h.count},
+            }
+        return out
