@@ -136,6 +136,8 @@ services:
       HANDMAP_REQUESTED_RATE: ${HANDMAP_REQUESTED_RATE:-}
       HANDMAP_HANDS: ${HANDMAP_HANDS:-allegro}
       HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
+      HANDMAP_SIDES: ${HANDMAP_SIDES:-right}
+      HANDMAP_HAND_SIDES: ${HANDMAP_HAND_SIDES:-}
       HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     volumes: ["./recordings:/app/recordings", "cache:/cache"]
     depends_on: [router]

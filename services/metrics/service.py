@@ -11,6 +11,9 @@ from pathlib import Path
 
 from shared.core.errors import HandmapError
 from shared.core.hand_rates import hand_rates_from
+from shared.core.sides import hand_sides_from, sides_of
+from shared.models.hands import load_hand
+from shared.models.hands.registry import primary_for_side
 from shared.nodes.metrics import SCORE_RATE_HZ, VIEW_RATE_HZ, MetricsNode
 from shared.runtime.observer import QueuedObserver
 from shared.runtime.service import ServiceContext
@@ -51,6 +54,9 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         nonlocal rrd
         if args.no_viewer:
             return
+        # Each side's PH (the graph's sides, HANDMAP_SIDES: the right alone unless a hand follows the left).
+        sides = sides_of(os.environ.get("HANDMAP_SIDES") or "right")
+        primaries = [primary_for_side(load_hand(args.primary), side).name for side in sorted(sides, reverse=True)]
         from shared.apps.viewer.sinks import open_session_viewer
 
         sink = argparse.Namespace(
@@ -61,10 +67,11 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
             viewer, rrd = open_session_viewer(
                 sink,
                 out / "session.rrd",
-                [args.primary, *args.hands],
+                [*primaries, *args.hands],
                 spawn=args.spawn,
                 flush_period_s=LIVE_VIEW_FLUSH_S if live else FILE_VIEW_FLUSH_S,
                 flush_rows=VIEW_FLUSH_ROWS,
+                hand_sides=hand_sides_from(os.environ),
             )
         except Exception as exc:  # e.g. a Rerun sink that cannot open: the service stops with this error
             raise HandmapError(f"cannot open the Rerun views: {exc}") from None

@@ -14,7 +14,8 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.core.sides import SIDES
+from shared.core.errors import ParameterError
+from shared.core.sides import sides_of
 from shared.runtime.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "source"
@@ -66,10 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def parse_sides(value: str) -> tuple[str, ...]:
     """`right`, `left` or both, comma-separated, as a tuple in the order left, right; `argparse`'s error for
     anything else."""
-    items = {item.strip() for item in value.split(",") if item.strip()}
-    if not items or not items <= set(SIDES):
-        raise argparse.ArgumentTypeError(f"{value!r}: expected right, left or left,right")
-    return tuple(side for side in SIDES if side in items)
+    try:
+        return sides_of(value)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:

@@ -89,3 +89,12 @@ def per_side(value: str, what: str, default: str) -> dict[str, str]:
         if given.setdefault(side, name) != name:
             raise ParameterError(f"{what} {value!r}: the {side} side is given twice")
     return {side: given.get(side, both if both is not None else default) for side in SIDES}
+
+
+def sides_of(value: str) -> tuple[str, ...]:
+    """`right`, `left` or both, comma-separated (HANDMAP_SIDES, the source's `--sides`), as a tuple in the order
+    left, right; `ParameterError` for anything else."""
+    items = {item.strip() for item in value.split(",") if item.strip()}
+    if not items or not items <= set(SIDES):
+        raise ParameterError(f"{value!r}: expected right, left or left,right")
+    return tuple(side for side in SIDES if side in items)

@@ -67,7 +67,7 @@ class MetricsNode:
         # A `shared.apps.viewer` SessionViewer (a layer above this one: duck-typed here), or None.
         self.viewer: Any = None
         self._last_rates_ns: int | None = None
-        self._scenario: str | None = None  # the scenario whose object the viewer shows
+        self._scenario: dict[str, str] = {}  # per PH side: the scenario whose object the viewer shows
         self.mode = mode
 
     def attach_viewer(self, viewer) -> None:
@@ -138,8 +138,8 @@ class MetricsNode:
         if isinstance(message, KeypointFit):
             self._show_fit(message)
             return
-        if isinstance(message, HandJoints) and message.scenario != self._scenario:
-            self._show_objects(message.scenario, message.header.stamp_ns)
+        if isinstance(message, HandJoints) and message.scenario != self._scenario.get(message.side or "right"):
+            self._show_objects(message.side or "right", message.scenario, message.header.stamp_ns)
         if getattr(message, "hand", None) not in viewer.hand_names:
             return
         kind = type(message).__name__
@@ -165,14 +165,15 @@ class MetricsNode:
             targets = np.array([[f.target.x, f.target.y, f.target.z] for f in message.fingers])
             viewer.log_targets(message.hand, t, targets, k)
 
-    def _show_objects(self, scenario: str, t_ns: int) -> None:
-        """The scenario's object where each target hand's simulator places it (`SimNode.place`, the same
-        `grasp_object`), from the first primary frame of the scenario on. The first placement of a scenario costs
-        up to a second (then cached); a hand the placement fails for shows none."""
+    def _show_objects(self, side: str, scenario: str, t_ns: int) -> None:
+        """The scenario of the `side` PH's frames: its object where each target hand that follows that side has its
+        simulator place it (`SimNode.place`, the same `grasp_object`), from the first primary frame of the scenario
+        on. The first placement of a scenario costs up to a second (then cached); a hand the placement fails for
+        shows none."""
 
-        self._scenario = scenario
+        self._scenario[side] = scenario
         for hand in self.viewer.hand_names:
-            if hand == self.viewer.primary:
+            if hand in self.viewer.primaries or self.viewer.side_of(hand) != side:
                 continue
             try:
                 obj = grasp_object(scenario, hand, mode=self.mode)

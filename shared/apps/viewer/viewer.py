@@ -44,6 +44,11 @@ TOUCH_STEP = 0.7  # [lane] how far a finger's touching line steps up from its la
 END_TO_END = "end_to_end"  # the stage whose percentiles are drawn (the last stage when a row has no such one)
 
 
+# [m] where the left side's first hand (its PH) sits along x: beyond the keypoints' place (`keypoints.py`,
+# -0.25 m), so that a keypoint view of either side has room beside the right PH.
+LEFT_START_X = -0.5
+
+
 class ViewerStats(NamedTuple):
     """Counts since the viewer was created."""
 
@@ -116,9 +121,13 @@ class _LatencyPlan:
 class HandViewer:
     """Logs a handmap session to one Rerun recording: hands side by side, animated, and the session's metrics.
 
-    `hands`: the primary hand (role "primary" in its hand.toml; the first hand if none says so) and the target
-    hands, each placed with its hand frame aligned to the world axes, `spacing` [m] apart along x, in the order
-    given. `keypoints`: frame the keypoint views too from the start (else the view is re-framed at the first
+    `hands`: the primary hands (role "primary" in their hand.toml: the right and, in a two-side session, the left;
+    the first hand if none says so) and the target hands, each placed with its hand frame aligned to the world
+    axes, `spacing` [m] apart along x, in the order given: the right side's from x = 0 on, the left side's, where
+    there are any, from one spacing beyond the keypoints' place (x < 0) the other way, so that a person's two hands
+    and their robot hands stand apart as the person's hands do. `hand_sides`: the PH side each target hand follows
+    (its objects are its side's scenario's; a hand not in it: its own side).
+    `keypoints`: frame the keypoint views too from the start (else the view is re-framed at the first
     keypoints). `blueprint`: send the default blueprint planned for these hands (`shared.apps.viewer.blueprint`).
     `session_start_ns` [ns]: the message stamp at 0 s of the `session` timeline; None: the first stamp logged.
 
@@ -137,6 +146,7 @@ class HandViewer:
         keypoints: bool = False,
         blueprint: bool = True,
         session_start_ns: int | None = None,
+        hand_sides: dict[str, str] | None = None,
     ):
         if not hands:
             raise ParameterError("HandViewer needs at least one hand")
@@ -159,16 +169,22 @@ class HandViewer:
 
         primaries = [h for h in hands if h.config.role == "primary"]
         self.primary: str = (primaries[0] if primaries else hands[0]).name
+        self.primaries = {h.name for h in primaries} | {self.primary}
+        self._sides = {h.name: (hand_sides or {}).get(h.name, h.config.side) for h in hands}
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._hands: dict[str, _HandState] = {}
         target_index = 0
-        for i, kin in enumerate(hands):
-            if kin.name == self.primary:
+        placed = {"right": 0, "left": 0}  # hands placed on each side so far
+        for kin in hands:
+            if kin.name in self.primaries:
                 color = PRIMARY_COLOR
             else:
                 color = TARGET_COLORS[target_index % len(TARGET_COLORS)]
                 target_index += 1
-            model = HandModel(kin, rec, offset_x=i * spacing, color=color)
+            side = kin.config.side
+            i, placed[side] = placed[side], placed[side] + 1
+            offset_x = i * spacing if side == "right" else LEFT_START_X - i * spacing
+            model = HandModel(kin, rec, offset_x=offset_x, color=color)
             scene.log_hand_statics(rec, kin.name)
             self._hands[kin.name] = _HandState(model, self._period_ns)
 
@@ -189,6 +205,10 @@ class HandViewer:
     def hand_names(self) -> tuple[str, ...]:
         return tuple(self._hands)
 
+    def side_of(self, hand: str) -> str:
+        """The PH side a hand of the view follows (a primary hand: its own)."""
+        return self._sides[hand]
+
     def layout(self, with_keypoints: bool = False) -> SceneLayout:
         """The hands' names and where they are: what the default blueprint frames."""
         models = [h.model for h in self._hands.values()]
@@ -197,7 +217,7 @@ class HandViewer:
             bounds = bounds.union(m.bounds())
         if with_keypoints:
             bounds = bounds.union(keypoints.bounds())
-        targets = tuple(n for n in self._hands if n != self.primary)
+        targets = tuple(n for n in self._hands if n not in self.primaries)
         fingers = max((len(self._hands[n].fingers) for n in targets), default=5)
         return SceneLayout(self.primary, targets, bounds, with_keypoints, fingers)
 
