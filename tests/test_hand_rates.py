@@ -133,7 +133,7 @@ def test_hand_rate_options_are_checked_against_the_hands_and_keyed_by_name() -> 
 
 def _mapper_args(**given) -> argparse.Namespace:
     return argparse.Namespace(**{"param": [], "mode": None, "hand": "allegro", "primary": "paradigmatic",
-                                 "stale_after": 50.0, "max_rate": None, **given})  # fmt: skip
+                                 "stale_after": 50.0, "max_rate": None, "side": None, **given})  # fmt: skip
 
 
 def test_the_mapper_service_takes_its_hands_rate_from_the_graph_unless_given() -> None:
