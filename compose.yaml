@@ -26,8 +26,9 @@
 # stopped), HANDMAP_REQUESTED_RATE (the rate the metrics judge the PH stream by, 0: none; else HANDMAP_RATE),
 # HANDMAP_MODE (joint, cartesian, distance, workspace), HANDMAP_ROUTER_PORT,
 # HANDMAP_HAND_RATES (hands mapped below the source's rate, e.g. dlr_hit2=250,ubhand4=250);
-# keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
-# HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
+# keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, left=A.npz;right=B.npz, VIDEO,
+# camera:N, zenoh), HANDMAP_INPUT_SIDE (left, right; default: the PH side of a one-hand session),
+# HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
 # path the source can read: in a container, mount it), HANDMAP_PINCH_CALIBRATION (a keypoint file of the person
 # pinching each finger once).
 
@@ -99,7 +100,7 @@ services:
       HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
       HANDMAP_PLAY_SECONDS: ${HANDMAP_PLAY_SECONDS:-}
       HANDMAP_INPUT: ${HANDMAP_INPUT:-}
-      HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-right}
+      HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-}
       HANDMAP_INPUT_RATE: ${HANDMAP_INPUT_RATE:-}
       HANDMAP_INPUT_FILTER: ${HANDMAP_INPUT_FILTER:-}
       HANDMAP_HAND_MODEL: ${HANDMAP_HAND_MODEL:-}

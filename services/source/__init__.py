@@ -6,7 +6,9 @@ stays where it is, as a human's would on a real object.
 
 With `--input FILE.npy|FILE.npz|VIDEO|camera:N`, the source plays the keypoints (publishing them on ph/keypoints),
 fits each frame to the PH and publishes the fit on ph/joints and ph/fit; with `--input zenoh` it fits the
-HandKeypoints any other process publishes on ph/keypoints.
+HandKeypoints any other process publishes on ph/keypoints. With `--sides left,right` each of the person's hands
+drives the PH of its side (the left's keys are ph/left/<kind>): from a two-hand keypoint file, a file per side
+(`--input "left=A.npz;right=B.npz"`), a video or camera with both hands, or zenoh on both sides' keys.
 """
 
 from __future__ import annotations
@@ -80,15 +82,17 @@ def add_input_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--input",
         default=env("HANDMAP_INPUT") or None,
-        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh",
-        help="fit a person's hand keypoints from a file, a video or a camera (MediaPipe), or from HandKeypoints "
-        "that other processes publish on ph/keypoints (zenoh) [env HANDMAP_INPUT]",
+        metavar="FILE.npy|FILE.npz|SIDE=FILE;SIDE=FILE|VIDEO|camera:N|zenoh",
+        help="fit a person's hand keypoints from a file (one hand, or both with their sides), a file per side "
+        "(left=A.npz;right=B.npz), a video or a camera (MediaPipe), or from HandKeypoints that other processes "
+        "publish on ph/keypoints and ph/left/keypoints (zenoh) [env HANDMAP_INPUT]",
     )
     group.add_argument(
         "--input-side",
         choices=("left", "right"),
-        default=env("HANDMAP_INPUT_SIDE") or "right",
-        help="the person's hand; a left one drives the PH mirrored [env HANDMAP_INPUT_SIDE, %(default)s]",
+        default=env("HANDMAP_INPUT_SIDE") or None,
+        help="the person's hand of a one-hand session, when it is not the PH's side (--sides): a left hand drives "
+        "the right PH mirrored [env HANDMAP_INPUT_SIDE; the PH's side]",
     )
     group.add_argument(
         "--input-rate",

@@ -6,7 +6,12 @@ hand (PH), and turned into the PH frame to publish, with how it was fitted.
   and give nothing to publish.
 - A frame with no hand (`no_hand`) is counted and gives nothing either: the last fit holds, and after
   `--stale-after` the mapper's stale rule holds its command.
-- A left hand drives the (right) PH mirrored (the fitter's `side`).
+- The node fits one of the person's hands (`side`) and drives one PH (`ph_side`), on that PH's keys
+  (`keys.ph(ph_side, kind)`: ph/<kind> the right PH's, ph/left/<kind> the left's), its frames of hand
+  `paradigmatic` or `paradigmatic_left` with HandJoints.side and KeypointFit.side = `ph_side`. Both PHs have the
+  same joints, so the fit is of the right PH whichever the side: a left hand is mirrored into it (the fitter's
+  `side`), and its angles drive the left PH as they are. A left hand driving the right PH (`--input-side left`
+  in a one-hand session) is that same mirror. Two hands are two nodes.
 - Lineage: the PH frame's `lineage` names the keypoints frame (its seq; its `capture_stamp_ns`, else its header
   stamp), which the mapper carries into the command, so end to end runs from when the keypoints were taken.
   The frame time the filter and the fit see is that same stamp [s].
@@ -26,20 +31,22 @@ from shared.algorithms.fitting.filters import OneEuroFilter
 from shared.algorithms.fitting.fit import KeypointFitter
 from shared.algorithms.fitting.pinch import DEFAULT_CONTACT
 from shared.core.errors import MessageError, ParameterError
+from shared.models.hands.registry import PRIMARY_BY_SIDE
 from shared.models.human.keypoint_checks import check_points, check_side, check_time
 from shared.models.human.layouts import LAYOUTS, MEDIAPIPE21, point_count
 from shared.models.human.palm import mirror, to_palm
 from shared.nodes.base import Envelope, Rejections
 from shared.nodes.figures.keypoint_input import FitFigures
 from shared.wire.messages import Control, HandJoints, HandKeypoints, KeypointFit
-from shared.wire.transport.keys import CONTROL, PH_FIT, PH_JOINTS, PH_KEYPOINTS
+from shared.wire.transport.keys import CONTROL, ph
 
-PRIMARY = "paradigmatic"
+PRIMARY = PRIMARY_BY_SIDE["right"]
 
 
 @dataclass(frozen=True)
 class KeypointConfig:
-    """side: the person's hand when a frame does not say ("left" is mirrored onto the right PH); input: what
+    """side: the person's hand when a frame does not say (a left one is fitted mirrored); ph_side: the PH it
+    drives (its keys and hand); input: what
     feeds the source ("file", "video", "camera", "zenoh"), for the records; filter: One-Euro filter the points
     before the fit, with min_cutoff [Hz], beta [s/m], d_cutoff [Hz]; contact_distance [m]: a person's
     thumb–finger tip distance at or below this is a touch (`shared.algorithms.fitting.pinch`), one for every finger
@@ -47,6 +54,7 @@ class KeypointConfig:
     until a START control message."""
 
     side: str = "right"
+    ph_side: str = "right"
     input: str = "zenoh"
     filter: bool = False
     min_cutoff: float = 1.0
@@ -57,6 +65,7 @@ class KeypointConfig:
 
     def __post_init__(self) -> None:
         check_side(self.side)
+        check_side(self.ph_side)
         contact = np.asarray(self.contact_distance, dtype=float)
         if contact.shape not in ((), (4,)) or not (np.isfinite(contact).all() and (contact > 0).all()):
             raise ParameterError(f"contact distance {self.contact_distance} m: expected > 0, one or four values")
@@ -64,8 +73,8 @@ class KeypointConfig:
 
 
 class KeypointOutput(NamedTuple):
-    joints: HandJoints  # the PH frame to publish on ph/joints (unstamped)
-    fit: KeypointFit  # how it was fitted, for ph/fit (unstamped), published after the frame
+    joints: HandJoints  # the PH frame to publish on its side's ph/joints (unstamped)
+    fit: KeypointFit  # how it was fitted, for its side's ph/fit (unstamped), published after the frame
 
 
 def keypoints_message(
@@ -106,6 +115,12 @@ class KeypointNode:
         self.frames = 0  # HandKeypoints frames received while running
         self.no_hand = 0
         self._t0: float | None = None
+        self.primary = PRIMARY_BY_SIDE[config.ph_side]
+        self.keypoints_stream = ph(config.ph_side, "keypoints")
+        self.joints_stream, self.fit_stream = ph(config.ph_side, "joints"), ph(config.ph_side, "fit")
+        self.subscribes = (self.keypoints_stream, CONTROL)
+        # How the log names this node's frames: "keypoints" (the right PH's), "left keypoints".
+        self.what = "keypoints" if config.ph_side == "right" else f"{config.ph_side} keypoints"
 
     def on_control(self, msg: Control) -> None:
         """START: fit from now on, from a fresh start (filter and time); STOP: fit nothing."""
@@ -122,19 +137,17 @@ class KeypointNode:
         self.fitter.last_time = None
         self._t0 = None
 
-    subscribes = (PH_KEYPOINTS, CONTROL)
-
     def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
-        """Controls applied and each keypoint frame fitted in order: the PH frame (`ph/joints`), then how it was
-        fitted (`ph/fit`), so that the command path's message goes out first."""
+        """Controls applied and each keypoint frame of its PH fitted in order: the PH frame (`ph/joints` or
+        `ph/left/joints`), then how it was fitted (its `fit`), so that the command path's message goes out first."""
         for envelope in inputs:
             if envelope.stream == CONTROL:
                 self.on_control(envelope.message)
-            elif envelope.stream == PH_KEYPOINTS:
+            elif envelope.stream == self.keypoints_stream:
                 out = self.on_keypoints(envelope.message, now_ns)
                 if out is not None:
-                    yield Envelope(PH_JOINTS, out.joints)
-                    yield Envelope(PH_FIT, out.fit)
+                    yield Envelope(self.joints_stream, out.joints)
+                    yield Envelope(self.fit_stream, out.fit)
 
     def on_keypoints(self, msg: HandKeypoints, now_ns: int) -> KeypointOutput | None:
         """Check, filter and fit one frame received at `now_ns` [ns] (not used by the fit: the frame's own time is)."""
@@ -147,7 +160,7 @@ class KeypointNode:
         try:
             points = self._points(msg)
         except MessageError as exc:
-            self.rejections.reject(exc, "keypoints")
+            self.rejections.reject(exc, self.what)
             return None
         t = origin_stamp_ns(msg) / 1e9
         saved = copy.deepcopy(self.filter)
@@ -157,12 +170,14 @@ class KeypointNode:
             result = self.fitter.fit(smooth, t)
         except MessageError as exc:
             self.filter = saved  # a rejected frame leaves no trace in the filter
-            self.rejections.reject(exc, "keypoints")
+            self.rejections.reject(exc, self.what)
             return None
         if self._t0 is None:
             self._t0 = t
         self.figures.add(result.fit_us, result.residual, result.human_distance, result.ph_distance)
-        joints = HandJoints(hand=PRIMARY, positions=result.q.tolist(), scenario="keypoints")
+        joints = HandJoints(
+            hand=self.primary, positions=result.q.tolist(), scenario="keypoints", side=self.config.ph_side
+        )
         joints.scenario_time_s = t - self._t0  # [s] since the stream's first fitted frame
         lineage = joints.lineage
         lineage.source_seq = msg.header.seq
@@ -177,7 +192,9 @@ class KeypointNode:
         side = msg.side or self.config.side
         if side != self.config.side:
             raise MessageError(
-                "wrong_side", f"keypoints of the {side} hand, this source fits the {self.config.side} (--input-side)"
+                "wrong_side",
+                f"keypoints of the {side} hand on {self.keypoints_stream}, which carries the {self.config.side} "
+                f"hand's (the {self.config.ph_side} PH's; --sides, --input-side)",
             )
         n = point_count(layout)
         values = msg.positions_m
@@ -188,7 +205,8 @@ class KeypointNode:
         return check_points(np.array(values).reshape(n, 3), layout)
 
     def _fit_message(self, points: np.ndarray, result, joints: HandJoints) -> KeypointFit:
-        """The fit in the palm frame (a left hand mirrored, as the fit saw it)."""
+        """The fit in the palm frame (a left hand mirrored, as the fit saw it: the right PH's palm frame, on
+        either PH)."""
         left = self.config.side == "left"
         seen = mirror(points) if left else points
         fitted = mirror(result.fitted) if left else result.fitted
@@ -202,6 +220,7 @@ class KeypointNode:
             human_distance_m=result.human_distance.tolist(),
             ph_distance_m=result.ph_distance.tolist(),
             calibrating=result.calibrating,
+            side=self.config.ph_side,
         )
         fit.lineage.CopyFrom(joints.lineage)
         return fit

@@ -1,7 +1,11 @@
 """The keypoint-input options of `handmap run` and `handmap up`: the source's `--input` family, checked here up
 front (a missing file, no mediapipe, no hand model fail before any process starts) and handed to the source as
 compose variables (HANDMAP_INPUT, HANDMAP_INPUT_SIDE, HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER,
-HANDMAP_HAND_MODEL, HANDMAP_PINCH_CALIBRATION)."""
+HANDMAP_HAND_MODEL, HANDMAP_PINCH_CALIBRATION).
+
+`--input` may be given once per hand with its side (`--input left=A.npz --input right=B.npz`, keypoint files):
+`check_input_options` joins them into the one value the source takes (`left=A.npz;right=B.npz`), so that
+`args.input` stays one string for what follows."""
 
 from __future__ import annotations
 
@@ -17,13 +21,17 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("keypoint input", "a person's hand instead of the glove emulator")
     group.add_argument(
         "--input",
-        metavar="FILE.npy|FILE.npz|VIDEO|camera:N|zenoh|ros2:TOPIC",
-        help="fit a person's hand keypoints from a file, a video or a camera (MediaPipe: pip install -e "
-        '".[video]"), or from HandKeypoints other processes publish on ph/keypoints (zenoh); or take the PH\'s '
-        "joints from a glove or tracker on ROS 2 (ros2:TOPIC, sensor_msgs/JointState: the ros2 service "
-        "republishes them as ph/joints, no source runs)",
+        action="append",
+        metavar="FILE.npy|FILE.npz|SIDE=FILE|VIDEO|camera:N|zenoh|ros2:TOPIC",
+        help="fit a person's hand keypoints from a file (one hand, or both: points (T, 2, 21, 3) with sides), a "
+        "file per hand (--input left=A.npz --input right=B.npz), a video or a camera (MediaPipe: pip install -e "
+        '".[video]"; two hands when both sides are driven), or from HandKeypoints other processes publish on '
+        "ph/keypoints and ph/left/keypoints (zenoh); or take the PH's joints from a glove or tracker on ROS 2 "
+        "(ros2:TOPIC, sensor_msgs/JointState: the ros2 service republishes them as ph/joints, no source runs)",
     )
-    group.add_argument("--input-side", choices=("left", "right"), help="the person's hand [right]")
+    group.add_argument(
+        "--input-side", choices=("left", "right"), help="the person's hand of a one-hand session [the PH's side]"
+    )
     group.add_argument("--input-rate", type=float, metavar="HZ", help="rate of a keypoint file without fps [Hz]")
     group.add_argument("--hand-model", metavar="PATH", help="MediaPipe hand_landmarker.task [env HANDMAP_HAND_MODEL]")
     group.add_argument(
@@ -41,8 +49,10 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
 def check_input_options(args: argparse.Namespace):
     """The parsed `--input` (an `InputSpec`, None without one), checked; paths made absolute, since the services
     run in the compose file's folder."""
-    from shared.models.human.input_sources import check_input, parse_input
+    from shared.models.human.input_sources import check_input, join_inputs, parse_input
 
+    if isinstance(args.input, list):
+        args.input = join_inputs(args.input)
     keypoint_options = ("input_side", "input_rate", "hand_model", "filter", "pinch_calibration")
     if not args.input:
         for option in keypoint_options:
@@ -59,7 +69,11 @@ def check_input_options(args: argparse.Namespace):
         topic = args.input.removeprefix(ROS2_PREFIX)
         return InputSpec("ros2", check_topic(topic, f"--input {args.input}: the topic"))
     spec = parse_input(args.input)
-    if spec.kind in ("file", "video"):
+    files = spec.files
+    if None not in files and files:  # one file per side
+        args.input = ";".join(f"{side}={Path(path).resolve()}" for side, path in files.items())
+        spec = parse_input(args.input)
+    elif spec.kind in ("file", "video"):
         args.input = str(Path(spec.path).resolve())
         spec = parse_input(args.input)
     if args.hand_model:

@@ -72,6 +72,18 @@ def check_chirality(palm_points: np.ndarray, side: str) -> None:
         )
 
 
+def geometric_side(points: np.ndarray) -> tuple[str | None, float]:
+    """The side a hand's (21, 3) mediapipe21 points [m] have by their shape, and by how much: ("right" or
+    "left", |chirality| [m]), or (None, |chirality|) when the fingers lie too near the palm plane to tell (within
+    `-WRONG_SIDE_BELOW`, e.g. a flat hand). A tracker's handedness label can swap; the geometry cannot (a mirror
+    image is no rotation of a hand)."""
+    origin, rotation = palm_frame(points)
+    score = chirality(to_palm(points, origin, rotation))
+    if abs(score) < -WRONG_SIDE_BELOW:
+        return None, abs(score)
+    return ("right" if score > 0 else "left"), abs(score)
+
+
 def check_time(t: float, previous: float | None) -> None:
     """`MessageError("time_backwards")` when the frame time `t` [s] is not after the previous frame's."""
     if previous is not None and not t > previous:

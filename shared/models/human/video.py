@@ -13,6 +13,14 @@ Handedness: the Tasks API documents its labels as the subject's hands for non-mi
 as they come for video files and raw camera frames, and swapped with `mirrored_input=True` for images that are
 already mirrored. A source that knows the side (`--input-side`) should prefer it. The world landmarks are the
 real hand's geometry either way ([m], camera-aligned axes, origin near the hand's centre).
+
+Two hands (`num_hands=2`): the labels are documented as the subject's hands for non-mirrored images, but they
+are reported swapped in some versions and views (google-ai-edge/mediapipe#4803; the legacy solution above), and a
+tracker can flip one hand's label between frames. So `assign_sides` checks each label against the hand's shape
+(`keypoint_checks.geometric_side`: fingers flex towards the palm, a mirror image is no rotation of a hand) and
+takes the shape's side where it is clear, the label where the hand is too flat to tell; two hands never get the
+same side. Measured on the test video beside its mirror image (mediapipe 1.5.0): labels and shape agree on every
+hand, the shape clear by 19–40 mm (its threshold 6 mm).
 """
 
 from __future__ import annotations
@@ -28,6 +36,8 @@ import numpy as np
 
 from shared.core.cache import cache_dir
 from shared.core.errors import HandmapError
+from shared.core.sides import other_side
+from shared.models.human.keypoint_checks import geometric_side
 
 MODEL_ENV = "HANDMAP_HAND_MODEL"
 MODEL_NAME = "hand_landmarker.task"
@@ -85,12 +95,14 @@ def _mediapipe():
 
 
 class HandTracker:
-    """MediaPipe `HandLandmarker` in VIDEO mode on RGB frames; one hand (the most confident)."""
+    """MediaPipe `HandLandmarker` in VIDEO mode on RGB frames: `detect` the most confident hand, `detect_hands`
+    up to `num_hands`."""
 
     def __init__(
         self,
         model: str | Path | None = None,
         *,
+        num_hands: int = 1,
         mirrored_input: bool = False,
         min_detection_confidence: float = 0.5,
         min_presence_confidence: float = 0.5,
@@ -101,7 +113,7 @@ class HandTracker:
         options = vision.HandLandmarkerOptions(
             base_options=base_options(model_asset_path=str(self.model_path)),
             running_mode=vision.RunningMode.VIDEO,
-            num_hands=1,
+            num_hands=num_hands,
             min_hand_detection_confidence=min_detection_confidence,
             min_hand_presence_confidence=min_presence_confidence,
             min_tracking_confidence=min_tracking_confidence,
@@ -115,19 +127,27 @@ class HandTracker:
 
     def detect(self, rgb: np.ndarray, t: float) -> TrackedHand | None:
         """The hand in one (H, W, 3) uint8 RGB frame at time `t` [s] (increasing), or None."""
+        hands = self.detect_hands(rgb, t)
+        return hands[0] if hands else None
+
+    def detect_hands(self, rgb: np.ndarray, t: float) -> list[TrackedHand]:
+        """Every hand (at most `num_hands`, MediaPipe's order) in one RGB frame at time `t` [s] (increasing),
+        each with its tracker label (see `assign_sides` for the side to trust)."""
         ms = max(round(t * 1000), self._last_ms + 1)  # VIDEO mode needs strictly increasing integer ms
         self._last_ms = ms
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
         result = self._landmarker.detect_for_video(image, ms)
-        if not result.hand_world_landmarks:
-            return None
-        world = np.array([[p.x, p.y, p.z] for p in result.hand_world_landmarks[0]], dtype=float)
-        img = np.array([[p.x, p.y, p.z] for p in result.hand_landmarks[0]], dtype=float)
-        category = result.handedness[0][0]
-        label = category.category_name.lower()
-        if self.mirrored_input:
-            label = "right" if label == "left" else "left"
-        return TrackedHand(world, img, label, float(category.score))
+        hands = []
+        for world_marks, image_marks, categories in zip(
+            result.hand_world_landmarks, result.hand_landmarks, result.handedness
+        ):
+            world = np.array([[p.x, p.y, p.z] for p in world_marks], dtype=float)
+            img = np.array([[p.x, p.y, p.z] for p in image_marks], dtype=float)
+            label = categories[0].category_name.lower()
+            if self.mirrored_input:
+                label = other_side(label)
+            hands.append(TrackedHand(world, img, label, float(categories[0].score)))
+        return hands
 
     def close(self) -> None:
         self._landmarker.close()
@@ -137,6 +157,25 @@ class HandTracker:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def assign_sides(hands: list[TrackedHand]) -> tuple[dict[str, TrackedHand], int]:
+    """Each tracked hand under its side, and how many labels the hands' shape overrode.
+
+    A hand's side is its shape's (`geometric_side`) where that is clear, else its label. Two hands on one side:
+    the one with the weaker case (a label alone, or the flatter shape) takes the other side. More than two hands
+    (a tracker asked for more): the two most confident."""
+    ranked = sorted(hands, key=lambda h: -h.score)[:2]
+    claims = []  # (side, evidence [m]: the shape's margin, 0 for a label alone, hand)
+    for hand in ranked:
+        shape, margin = geometric_side(hand.points)
+        claims.append((shape or hand.side, margin if shape else 0.0, hand))
+    if len(claims) == 2 and claims[0][0] == claims[1][0]:
+        weak = 0 if claims[0][1] < claims[1][1] else 1
+        side, _, hand = claims[weak]
+        claims[weak] = (other_side(side), 0.0, hand)
+    by_side = {side: hand for side, _, hand in claims}
+    return by_side, sum(hand.side != side for side, hand in by_side.items())
 
 
 def _open_capture(source: str):
