@@ -41,7 +41,7 @@ from shared.models.human.input_sources import (
 )
 from shared.models.human.keypoint_files import load_hands, load_keypoints
 from shared.nodes.base import Envelope
-from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
+from shared.nodes.keypoints import KeypointConfig, KeypointNode, hand_frames
 from shared.runtime.service import ServiceContext
 from shared.wire.messages import Control, HandKeypoints
 from shared.wire.transport.channels import Outlet
@@ -288,10 +288,7 @@ def play(
         detect_ms += detection.detect_ms
         with lock:
             hands.relabelled += detection.relabelled
-            for ph_side, hand in fed.items():
-                if hand not in detection.hands:  # no frame of this hand at this time (per-side files)
-                    continue
-                msg = keypoints_message(detection.hands[hand], hand, capture_ns)
+            for ph_side, msg in hand_frames(detection.hands, fed, capture_ns):
                 keypoints[ph_side].put(msg)
                 hands.fit(ph_side, msg, time.time_ns())
         frames += 1

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import copy
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -91,6 +91,18 @@ def keypoints_message(
     if confidence is not None:
         msg.confidence.extend(np.asarray(confidence, dtype=float).ravel().tolist())
     return msg
+
+
+def hand_frames(
+    hands: Mapping[str, np.ndarray | None], fed: Mapping[str, str], capture_stamp_ns: int
+) -> Iterator[tuple[str, HandKeypoints]]:
+    """(PH side, HandKeypoints frame) of one input frame's hands ({the person's side: (21, 3) points [m] or None,
+    no hand}) for each PH (`fed`: PH side -> the person's hand that drives it) whose hand the frame has: a hand
+    that is None gives a `no_hand` frame (its PH holds), a hand absent from `hands` nothing (no frame of it at
+    this time)."""
+    for ph_side, hand in fed.items():
+        if hand in hands:
+            yield ph_side, keypoints_message(hands[hand], hand, capture_stamp_ns)
 
 
 def origin_stamp_ns(msg: HandKeypoints) -> int:
