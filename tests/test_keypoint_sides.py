@@ -239,3 +239,52 @@ def test_tracker_labels_are_checked_against_the_hands_shape(right) -> None:
     assert relabelled == 1 and by_side["right"].points is real and by_side["left"].points is flat
     by_side, _ = assign_sides([_tracked(real, "right")])
     assert list(by_side) == ["right"]
+
+
+def test_two_hands_in_a_real_video_each_drive_their_side_and_one_leaves_the_view(tmp_path) -> None:
+    """MediaPipe with two hands on the real video beside its mirror image: the left hand is the real right hand
+    mirrored (the image flipped left to right). The mirrored half is blanked for frames 10–19: the left hand
+    leaves the view and comes back, while the right one goes on."""
+    pytest.importorskip("mediapipe", reason="video input needs the video extra")
+    import cv2
+
+    from shared.models.human.input_sources import VideoInput
+
+    human = DATA.parent
+    source = cv2.VideoCapture(str(human / "human_hand_video.mp4"))
+    clip, frames, gone = tmp_path / "two.mp4", 30, range(10, 20)
+    writer = None
+    for k in range(frames):
+        ok, bgr = source.read()
+        assert ok
+        other = np.full_like(bgr, 128) if k in gone else bgr[:, ::-1]
+        two = np.concatenate([bgr, other], axis=1)
+        writer = writer or cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, two.shape[1::-1])
+        writer.write(two)
+    writer.release()
+    source.release()
+    video = VideoInput(parse_input(str(clip)), str(human / "hand_landmarker.task"), hands=("left", "right"))
+    sides, relabelled, seen = Sides(filter=True), 0, {"left": [], "right": []}
+    try:
+        for frame in video.frames():
+            detection = video.detect(frame)
+            relabelled += detection.relabelled
+            for side, points in detection.hands.items():
+                seen[side].append(points)
+            sides.feed(detection.hands)
+    finally:
+        video.close()
+    left_node, right_node = sides.nodes["left"], sides.nodes["right"]
+    assert [k for k, p in enumerate(seen["left"]) if p is None] == list(gone)
+    assert all(p is not None for p in seen["right"]) and relabelled == 0
+    assert left_node.no_hand == len(gone) and right_node.no_hand == 0
+    assert left_node.figures.frames == frames - len(gone) and right_node.figures.frames == frames
+    assert left_node.rejections.total == right_node.rejections.total == 0
+    # Each hand is where its side says: the right PH's keypoints are the real hand's (the legacy extraction of the
+    # same frames, within a few mm), the left PH's its mirror image.
+    with np.load(DATA) as z:
+        legacy = z["world_landmarks_m"][:frames]
+    right_points, shown = np.array(seen["right"]), [k for k in range(frames) if k not in gone]
+    assert np.median(np.linalg.norm(right_points - legacy, axis=2)) < 0.005
+    left_points = np.array([seen["left"][k] for k in shown])
+    assert np.median(np.linalg.norm(left_points - mirror(legacy[shown]), axis=2)) < 0.01

@@ -153,7 +153,9 @@ class Hands:
     def report(self) -> str:
         if len(self.nodes) == 1:
             return next(iter(self.nodes.values())).report()
-        return "; ".join(f"{side} PH: {node.report()}" for side, node in self.nodes.items())
+        rejected = dict(next(iter(self.nodes.values())).rejections.counts) or "none"  # (one Rejections: the service's)
+        per_side = "; ".join(f"{side} PH: {node.report(False)}" for side, node in self.nodes.items())
+        return f"{per_side}; rejected {rejected}"
 
 
 def _counter(owner: object, name: str) -> Callable[[], int]:

@@ -237,13 +237,14 @@ class KeypointNode:
         fit.lineage.CopyFrom(joints.lineage)
         return fit
 
-    def report(self) -> str:
-        """One line of what was fitted, for the service's last log line."""
+    def report(self, rejected: bool = True) -> str:
+        """One line of what was fitted, for the service's last log line (`rejected`: with the rejections, which
+        nodes that share theirs leave to one line)."""
         f = self.figures.figures()
         fit, res = f["fit_us"], f["residual_mm"]
         fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        rejections = f", rejected {dict(self.rejections.counts) or 'none'}" if rejected else ""
         return (
-            f"{self.frames} keypoint frames, {self.figures.frames} fitted, {self.no_hand} without a hand, "
-            f"rejected {dict(self.rejections.counts) or 'none'}; fit median {fmt(fit['median'], '.0f')} µs, "
-            f"residual median {fmt(res['median'], '.1f')} mm"
+            f"{self.frames} keypoint frames, {self.figures.frames} fitted, {self.no_hand} without a hand"
+            f"{rejections}; fit median {fmt(fit['median'], '.0f')} µs, residual median {fmt(res['median'], '.1f')} mm"
         )
