@@ -47,3 +47,32 @@ def test_video_without_a_model_says_where_to_get_one(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"hand_landmarker\.task.*--hand-model.*never downloads"):
         check_input(parse_input(str(HUMAN / "human_hand_video.mp4")), hand_model=str(tmp_path / "none.task"))
     check_input(parse_input(str(HUMAN / "human_hand_video.mp4")), hand_model=str(HUMAN / "hand_landmarker.task"))
+
+
+def test_run_and_up_take_one_input_per_side_and_pass_one_value_on(tmp_path: Path, monkeypatch) -> None:
+    """`--input left=A --input right=B` (relative paths) becomes one source value of absolute paths; the source
+    reads it back as the same two files."""
+    import argparse
+
+    import numpy as np
+
+    from shared.apps.cli.input_options import add_input_options, check_input_options, input_settings
+
+    with np.load(HUMAN / "keypoints_mediapipe.npz") as z:
+        points = z["world_landmarks_m"][:10]
+    np.savez(tmp_path / "a.npz", keypoints=points * [-1.0, 1.0, 1.0], fps=30.0)  # a left hand: the right mirrored
+    np.savez(tmp_path / "b.npz", keypoints=points, fps=30.0)
+    monkeypatch.chdir(tmp_path)
+    parser = argparse.ArgumentParser()
+    add_input_options(parser)
+    args = parser.parse_args(["--input", "left=a.npz", "--input", "right=b.npz"])
+    spec = check_input_options(args)
+    assert args.input == f"left={tmp_path / 'a.npz'};right={tmp_path / 'b.npz'}"
+    assert input_settings(args)["HANDMAP_INPUT"] == args.input
+    assert spec.files == {"left": str(tmp_path / "a.npz"), "right": str(tmp_path / "b.npz")}
+    assert input_rate(spec) == 30.0 and input_duration(spec) == pytest.approx(10 / 30)
+    args = parser.parse_args(["--input", "a.npz", "--input", "b.npz"])
+    with pytest.raises(InputError, match=r"--input given 2 times .*--input left=A\.npz --input right=B\.npz"):
+        check_input_options(args)
+    args = parser.parse_args(["--input", "b.npz"])  # one hand, as before
+    assert check_input_options(args).files == {None: str(tmp_path / "b.npz")} and args.input == str(tmp_path / "b.npz")

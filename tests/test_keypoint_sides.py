@@ -288,3 +288,32 @@ def test_two_hands_in_a_real_video_each_drive_their_side_and_one_leaves_the_view
     assert np.median(np.linalg.norm(right_points - legacy, axis=2)) < 0.005
     left_points = np.array([seen["left"][k] for k in shown])
     assert np.median(np.linalg.norm(left_points - mirror(legacy[shown]), axis=2)) < 0.01
+
+
+def test_which_hand_drives_which_ph_and_each_sides_pinch_calibration(tmp_path, left, right) -> None:
+    """Both sides: each hand its own PH (and `--input-side` is refused); one side: the `--input-side` hand, by
+    default the PH's own. A two-hand calibration file calibrates each hand from its own keypoints (the left: the
+    real right hand mirrored)."""
+    import argparse
+
+    from services.source.keypoint_input import contact_distance, hands_by_ph
+    from shared.core.errors import ParameterError
+
+    def args(sides, input_side=None, calibration=None):
+        return argparse.Namespace(sides=sides, input_side=input_side, pinch_calibration=calibration, contact_mm=10.0)
+
+    assert hands_by_ph(args(("left", "right"))) == {"left": "left", "right": "right"}
+    assert hands_by_ph(args(("left",))) == {"left": "left"}
+    assert hands_by_ph(args(("right",), "left")) == {"right": "left"}  # a left hand mirrored into the right PH
+    with pytest.raises(ParameterError, match="--input-side left with --sides left,right"):
+        hands_by_ph(args(("left", "right"), "left"))
+    with np.load(DATA) as z:
+        clip = z["world_landmarks_m"]  # the whole clip: the person touches the thumb to each finger
+    one, both = tmp_path / "one.npz", tmp_path / "both.npz"
+    np.savez(one, keypoints=clip, fps=30.0)
+    np.savez(both, keypoints=np.stack([mirror(clip), clip], axis=1), sides=["left", "right"], fps=30.0)
+    alone = contact_distance(args(("right",), calibration=str(one)), "right")
+    per_side = {side: contact_distance(args(("left", "right"), calibration=str(both)), side, True) for side in BOTH}
+    assert per_side["right"] == per_side["left"] == alone and alone != (0.01,) * 4  # the mirror: the same hand
+    with pytest.raises(ParameterError, match="one hand's keypoints, and this source fits both hands"):
+        contact_distance(args(("left", "right"), calibration=str(one)), "left", True)
