@@ -29,8 +29,9 @@
 # HANDMAP_SIDES (the primary hands the source drives: right, left or left,right), HANDMAP_HAND_SIDES (the primary
 # hand's side each hand follows, e.g. allegro=right,shadow_left=left; a hand not in it: its own side), and
 # HANDMAP_SCENARIO per side (right=tip_to_tip,left=open_close);
-# keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, VIDEO, camera:N, zenoh),
-# HANDMAP_INPUT_SIDE (left, right), HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
+# keypoint input (instead of the glove emulator): HANDMAP_INPUT (FILE.npy, FILE.npz, left=A.npz;right=B.npz, VIDEO,
+# camera:N, zenoh), HANDMAP_INPUT_SIDE (left, right; default: the PH side of a one-hand session),
+# HANDMAP_INPUT_RATE, HANDMAP_INPUT_FILTER (on, off), HANDMAP_HAND_MODEL (a
 # path the source can read: in a container, mount it), HANDMAP_PINCH_CALIBRATION (a keypoint file of the person
 # pinching each finger once).
 
@@ -106,7 +107,7 @@ services:
       HANDMAP_PAUSED: ${HANDMAP_PAUSED:-0}
       HANDMAP_PLAY_SECONDS: ${HANDMAP_PLAY_SECONDS:-}
       HANDMAP_INPUT: ${HANDMAP_INPUT:-}
-      HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-right}
+      HANDMAP_INPUT_SIDE: ${HANDMAP_INPUT_SIDE:-}
       HANDMAP_INPUT_RATE: ${HANDMAP_INPUT_RATE:-}
       HANDMAP_INPUT_FILTER: ${HANDMAP_INPUT_FILTER:-}
       HANDMAP_HAND_MODEL: ${HANDMAP_HAND_MODEL:-}

@@ -14,7 +14,8 @@ from shared.wire.transport.keys import ph
 class PHOut:
     """`put(frame)` publishes a PH frame (reliable: the recorder and the metrics see every one), then, at most
     50 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped
-    rather than queued, so a congested viewer's link can never hold the frames' loop in a put)."""
+    rather than queued, so a congested viewer's link can never hold the frames' loop in a put). `side`: the PH's
+    (its keys, `keys.ph`)."""
 
     def __init__(self, ctx: ServiceContext, hand: HandKinematics, side: str = "right"):
         self.frames = Outlet(ctx.session, ctx.keys.key(ph(side, "joints")), ctx.name, latest_value=False)
