@@ -40,6 +40,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_cpu_latency_argument(parser)
     add_stale_argument(parser, "PH frame")
+    parser.add_argument(
+        "--ros2-keys",
+        action=argparse.BooleanOptionalAction,
+        default=(env("HANDMAP_ROS2_KEYS") or "off") == "on",
+        help="also put each command as a ROS 2 sensor_msgs/JointState on rmw_zenoh's key expression, with its "
+        "liveliness tokens, for ROS 2 nodes on rmw_zenoh (domain ROS_DOMAIN_ID) [env HANDMAP_ROS2_KEYS=on|off; off]",
+    )
+    parser.add_argument(
+        "--ros2-keys-topic",
+        default=env("HANDMAP_ROS2_KEYS_TOPIC") or None,
+        metavar="TOPIC",
+        help="the ROS 2 topic of --ros2-keys [env HANDMAP_ROS2_KEYS_TOPIC; /handmap/<hand>/joint_command]",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

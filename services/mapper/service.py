@@ -7,6 +7,7 @@ import os
 import threading
 import time
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import zenoh
 
@@ -16,15 +17,29 @@ from shared.models.hands.registry import load_config
 from shared.nodes.base import Envelope
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
 from shared.runtime.service import ServiceContext
-from shared.wire.messages import Control, HandJoints, decode
+from shared.wire.messages import Control, HandJoints, JointCommand, decode
 from shared.wire.transport.channels import Newest, Outlet
 from shared.wire.transport.keys import PH_JOINTS
+
+if TYPE_CHECKING:
+    from services.mapper.ros2_keys import Ros2Keys
 
 # PH frames waiting to be mapped, at most, mapped oldest first unless outdated (`MapperNode.outdated`); a frame
 # pushed out of them is superseded (skipped, counted). Keeping only the newest left 3-5 % of a 1 kHz session's
 # frames unmapped: a source tick that wakes late sends two frames back to back (its schedule is absolute), and a
 # mapper thread that the two cores left waiting for a millisecond finds two or three.
 FRAME_BACKLOG = 4
+
+
+class RosToo:
+    """The command outlet with `--ros2-keys`: each command on handmap's key first, then on rmw_zenoh's."""
+
+    def __init__(self, commands: Outlet, ros2: Ros2Keys):
+        self.commands, self.ros2 = commands, ros2
+
+    def put(self, message: JointCommand) -> None:
+        self.commands.put(message)
+        self.ros2.put(message)
 
 
 def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.environ) -> MapperConfig:
@@ -59,7 +74,14 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.counters["decimated_frames"] = lambda: node.decimated  # PH frames --max-rate left unmapped
     ctx.counters["commands_published"] = lambda: commands.stamper.seq
     ctx.counters["mapping_published"] = lambda: infos.stamper.seq
-    outlets = {ctx.keys.stream(commands.key): commands, ctx.keys.stream(infos.key): infos}
+    outlets: dict[str, Outlet | RosToo] = {ctx.keys.stream(commands.key): commands, ctx.keys.stream(infos.key): infos}
+    if args.ros2_keys:  # (imported only then: a mapper without the option loads nothing of it)
+        from services.mapper.ros2_keys import Ros2Keys
+
+        ros2 = Ros2Keys(ctx.session, args, ctx.rejections)
+        outlets[ctx.keys.stream(commands.key)] = RosToo(commands, ros2)
+        ctx.counters["ros2_keys_published"] = lambda: ros2.publisher.seq
+        ctx.log.info("commands also on rmw_zenoh's %s (ROS 2 topic %s)", ros2.publisher.key, ros2.publisher.spec.topic)
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
     def map_frames(frames: Newest) -> None:

@@ -1,0 +1,144 @@
+"""rmw_zenoh's formats (shared/wire/transport/rmw_zenoh.py) against the literal examples of ros2/rmw_zenoh's
+docs/design.md, and sensor_msgs/JointState's type name and hash against what rclpy reports."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+
+from shared.core.errors import ParameterError
+from shared.wire.transport.rmw_zenoh import (
+    ATTACHMENT,
+    JOINT_STATE_HASH,
+    JOINT_STATE_TYPE,
+    PUBLISHER,
+    SUBSCRIPTION,
+    QoS,
+    attachment,
+    dds_type_name,
+    entity_gid,
+    entity_token,
+    mangle,
+    node_token,
+    parse_attachment,
+    topic_key,
+)
+
+# docs/design.md, "Topic and Service name mapping to Zenoh key expressions" and "Graph Cache" (demo_nodes_cpp)
+STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+ADD_TWO_INTS_HASH = "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
+STRING = "std_msgs::msg::dds_::String_"
+ADD_TWO_INTS = "example_interfaces::srv::dds_::AddTwoInts_"
+
+
+def test_topic_keys_are_the_documents_examples() -> None:
+    assert topic_key(0, "/chatter", STRING, STRING_HASH) == f"0/chatter/{STRING}/{STRING_HASH}"
+    assert topic_key(0, "/robot1/chatter", STRING, STRING_HASH) == f"0/robot1/chatter/{STRING}/{STRING_HASH}"
+    assert (
+        topic_key(2, "/add_two_ints", ADD_TWO_INTS, ADD_TWO_INTS_HASH)
+        == "2/add_two_ints/example_interfaces::srv::dds_::AddTwoInts_/"
+        "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
+    )
+
+
+def test_type_names_as_dds_names_them() -> None:
+    assert dds_type_name("std_msgs/msg/String") == STRING
+    assert dds_type_name("example_interfaces/srv/AddTwoInts") == ADD_TWO_INTS
+    assert dds_type_name("sensor_msgs/msg/JointState") == JOINT_STATE_TYPE == "sensor_msgs::msg::dds_::JointState_"
+    with pytest.raises(ParameterError, match="expected PACKAGE/msg/TYPE"):
+        dds_type_name("sensor_msgs/JointState")
+
+
+def test_node_token_is_the_documents_example() -> None:
+    token = node_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "/", "listener")
+    assert token == "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+
+
+def test_entity_tokens_are_the_documents_examples() -> None:
+    subscription = entity_token(
+        SUBSCRIPTION, 2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, 10, "/", "listener", "/chatter", STRING, STRING_HASH,
+        QoS(depth=10),
+    )  # fmt: skip
+    assert subscription == (
+        "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/std_msgs::msg::dds_::String_/"
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,10:,:,:,,"
+    )
+    publisher = entity_token(
+        PUBLISHER, 2, "8b20917502ee955ac4476e0266340d5c", 0, 10, "/", "talker", "/chatter", STRING, STRING_HASH,
+        QoS(depth=7),
+    )  # fmt: skip
+    assert publisher == (
+        "@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/"
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,7:,:,:,,"
+    )
+    server = entity_token(
+        "SS", 2, "f9980ee0495eaafb3e38f0d19e2eae12", 0, 10, "/", "add_two_ints_server", "/add_two_ints", ADD_TWO_INTS,
+        ADD_TWO_INTS_HASH, QoS(depth=10),
+    )  # fmt: skip
+    assert server == (
+        "@ros2_lv/2/f9980ee0495eaafb3e38f0d19e2eae12/0/10/SS/%/%/add_two_ints_server/%add_two_ints/"
+        "example_interfaces::srv::dds_::AddTwoInts_/"
+        "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a/::,10:,:,:,,"
+    )
+
+
+def test_names_are_mangled_and_qos_fields_other_than_the_defaults_written() -> None:
+    assert mangle("/handmap/allegro/joint_command") == "%handmap%allegro%joint_command"
+    token = entity_token(
+        PUBLISHER, 0, "ab", 1, 2, "/robots/left", "mapper", "/robots/left/cmd", STRING, STRING_HASH,
+        QoS(reliability=2, durability=1, history=2, depth=42), enclave="/secure",
+    )  # fmt: skip
+    assert token == f"@ros2_lv/0/ab/1/2/MP/%secure/%robots%left/mapper/%robots%left%cmd/{STRING}/{STRING_HASH}/2:1:2,:,:,:,,"
+    assert QoS().key() == "::,:,:,:,,"  # rmw_zenoh's defaults: reliable, volatile, keep last 42
+    with pytest.raises(ParameterError, match="namespace: empty"):
+        node_token(0, "ab", 0, "", "mapper")
+    with pytest.raises(ParameterError, match="entity kind 'NN'"):
+        entity_token("NN", 0, "ab", 0, 1, "/", "n", "/t", STRING, STRING_HASH, QoS())
+
+
+def test_attachment_is_the_documents_layout() -> None:
+    gid = bytes(range(16))
+    data = attachment(7, 1_700_000_000_123_456_789, gid)
+    # 8 bytes sequence number (int64 LE), 8 bytes timestamp (int64 LE), 1 byte GID length (16), 16 bytes GID
+    expected = (7).to_bytes(8, "little") + (1_700_000_000_123_456_789).to_bytes(8, "little") + b"\x10" + gid
+    assert data == expected and len(data) == ATTACHMENT.size == 33
+    back = parse_attachment(data)
+    assert (back.sequence_number, back.source_timestamp_ns, back.gid) == (7, 1_700_000_000_123_456_789, gid)
+    with pytest.raises(ParameterError, match="GID of 15 bytes"):
+        attachment(1, 0, gid[:15])
+    with pytest.raises(ParameterError, match="attachment of 32 bytes"):
+        parse_attachment(data[:32])
+    with pytest.raises(ParameterError, match="GID length 15"):
+        parse_attachment(data[:16] + b"\x0f" + gid)
+
+
+def test_gid_is_xxh3_128_of_the_token_low_half_first() -> None:
+    # XXH3-128 of the empty input is 0x99aa06d3014798d8_6001c324468d497f (xxHash's reference value): rmw_zenoh
+    # copies the low 64 bits, then the high 64, each in the machine's (little-endian) order.
+    expected = struct.pack("<QQ", 0x6001C324468D497F, 0x99AA06D3014798D8)
+    assert entity_gid("") == expected
+    token = "@ros2_lv/0/ab/0/1/MP/%/%/n/%t/" + f"{STRING}/{STRING_HASH}/::,:,:,:,,"
+    assert len(entity_gid(token)) == 16 and entity_gid(token) != entity_gid(token.replace("MP", "MS"))
+
+
+def test_joint_state_hash_is_what_rclpy_reports(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The type hash a Kilted rclpy publisher of sensor_msgs/JointState declares (its endpoint info)."""
+    import os
+
+    rclpy = pytest.importorskip("rclpy")
+    from sensor_msgs.msg import JointState
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("type_hash_probe", context=context)
+        node.create_publisher(JointState, "/handmap/probe/joint_command", 10)
+        (info,) = node.get_publishers_info_by_topic("/handmap/probe/joint_command")
+        assert info.topic_type == "sensor_msgs/msg/JointState"
+        assert str(info.topic_type_hash) == JOINT_STATE_HASH
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
