@@ -52,6 +52,8 @@ x-mapper: &mapper
     <<: *peer-env
     HANDMAP_MODE: ${HANDMAP_MODE:-workspace}
     HANDMAP_HAND_RATES: ${HANDMAP_HAND_RATES:-}
+    HANDMAP_ROS2_KEYS: ${HANDMAP_ROS2_KEYS:-off}
+    ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always

@@ -89,7 +89,8 @@ def test_names_are_mangled_and_qos_fields_other_than_the_defaults_written() -> N
         PUBLISHER, 0, "ab", 1, 2, "/robots/left", "mapper", "/robots/left/cmd", STRING, STRING_HASH,
         QoS(reliability=2, durability=1, history=2, depth=42), enclave="/secure",
     )  # fmt: skip
-    assert token == f"@ros2_lv/0/ab/1/2/MP/%secure/%robots%left/mapper/%robots%left%cmd/{STRING}/{STRING_HASH}/2:1:2,:,:,:,,"
+    prefix = "@ros2_lv/0/ab/1/2/MP/%secure/%robots%left/mapper/%robots%left%cmd"
+    assert token == f"{prefix}/{STRING}/{STRING_HASH}/2:1:2,:,:,:,,"
     assert QoS().key() == "::,:,:,:,,"  # rmw_zenoh's defaults: reliable, volatile, keep last 42
     with pytest.raises(ParameterError, match="namespace: empty"):
         node_token(0, "ab", 0, "", "mapper")

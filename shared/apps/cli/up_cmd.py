@@ -65,6 +65,12 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
         "starts [0]",
     )
     group.add_argument(
+        "--ros2-keys",
+        action="store_true",
+        help="the mappers also put each command as sensor_msgs/JointState on rmw_zenoh's key expressions, for ROS 2 "
+        "nodes on rmw_zenoh on the same Zenoh network (no ros2 service needed; ROS_DOMAIN_ID applies)",
+    )
+    group.add_argument(
         "--robot",
         action="append",
         default=[],
@@ -82,10 +88,11 @@ def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
 
     given = args.ros2_command_type or args.ros2_topic or args.ros2_wait is not None
     robots = robot_topics(args.robot, args.hand)
+    keys = {"HANDMAP_ROS2_KEYS": "on"} if args.ros2_keys else {}  # the mappers' option: no ros2 service needed
     if not args.ros2 and not robots:
         if given:
             raise HandmapError("--ros2-command-type, --ros2-topic and --ros2-wait need --ros2")
-        return [], {}
+        return [], keys
     for item in args.ros2_command_type:
         kind = item.rpartition("=")[2]
         if "=" not in item or kind not in COMMAND_TYPES:
@@ -95,6 +102,7 @@ def ros2_settings(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
     settings = {
         "HANDMAP_ROS2_COMMAND_TYPES": ",".join(args.ros2_command_type),
         "HANDMAP_ROS2_TOPICS": ",".join(args.ros2_topic),
+        **keys,
     }
     if args.ros2_wait is not None:
         settings["HANDMAP_ROS2_WAIT_SUBSCRIBERS"] = str(args.ros2_wait)
