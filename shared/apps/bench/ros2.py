@@ -248,13 +248,28 @@ def measure_end_to_end(rate: float, seconds: float, mode: str = E2E_MODE) -> dic
     }
 
 
-def run(rates: list[float], seconds: float, progress=None, end_to_end: bool = False) -> dict:
-    """The hop at each rate; with `end_to_end`, a session's end to end to ROS and to the simulator too."""
-    results, sessions = [], []
-    for rate in rates:
+def run(
+    rates: list[float],
+    seconds: float,
+    progress=None,
+    end_to_end: bool = False,
+    rmw_zenoh: bool = False,
+    bridge: bool = True,
+) -> dict:
+    """The hop at each rate (unless not `bridge`); with `end_to_end`, a session's end to end to ROS and to the
+    simulator too; with `rmw_zenoh`, the path without a bridge (the mapper's --ros2-keys, shared/apps/bench/
+    rmw_zenoh.py)."""
+    results, sessions, direct = [], [], []
+    for rate in rates if bridge else []:
         if progress:
             progress(f"bench ros2: {rate:g} Hz for {seconds:g} s ...")
         results.append(measure(rate, seconds))
+    for rate in rates if rmw_zenoh else []:
+        from shared.apps.bench import rmw_zenoh as rmw_zenoh_path
+
+        if progress:
+            progress(f"bench ros2: rmw_zenoh's keys at {rate:g} Hz for {seconds:g} s, with and without --ros2-keys ...")
+        direct.append(rmw_zenoh_path.measure(rate, seconds))
     for rate in rates if end_to_end else []:
         if progress:
             progress(f"bench ros2: a session at {rate:g} Hz for {seconds:g} s, end to end to ROS and to the sim ...")
@@ -262,4 +277,6 @@ def run(rates: list[float], seconds: float, progress=None, end_to_end: bool = Fa
     out: dict = {"hand": HAND, "runs": results}
     if end_to_end:
         out["end_to_end"] = sessions
+    if rmw_zenoh:
+        out["rmw_zenoh"] = direct
     return out

@@ -104,6 +104,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also a session per rate (source, mapper, simulator, ros2 service): end to end from the PH frame to "
         "the ROS 2 subscriber, beside the same frames' end to end to the simulator",
     )
+    p.add_argument(
+        "--rmw-zenoh",
+        action="store_true",
+        help="also the path without a bridge: the mapper's --ros2-keys → a Zenoh process standing in for an "
+        "rmw_zenoh node, decoding the CDR (latency, losses, the mapper's CPU with and without)",
+    )
+    p.add_argument("--no-bridge", action="store_true", help="leave out the ros2 service's hop")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_ros2)
 
@@ -117,19 +124,38 @@ def cmd_ros2(args: argparse.Namespace) -> int:
     if not all(0 < r <= 2000 for r in rates) or not args.seconds > 0:
         raise SystemExit("handmap bench ros2: expected 0 < --rate ≤ 2000 and --seconds > 0")
     out = run(
-        rates, args.seconds, progress=lambda line: print(line, file=sys.stderr, flush=True), end_to_end=args.end_to_end
+        rates,
+        args.seconds,
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+        end_to_end=args.end_to_end,
+        rmw_zenoh=args.rmw_zenoh,
+        bridge=not args.no_bridge,
     )
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"ros2 hop ({out['hand']} commands: Zenoh publish → ros2 service → ROS 2 subscriber callback)")
-    print("  rate [Hz]   p50 [µs]   p99 [µs]   max [µs]   published   lost   ros2 CPU [% of a core]")
+    if out["runs"]:
+        print(f"ros2 hop ({out['hand']} commands: Zenoh publish → ros2 service → ROS 2 subscriber callback)")
+        print("  rate [Hz]   p50 [µs]   p99 [µs]   max [µs]   published   lost   ros2 CPU [% of a core]")
     for r in out["runs"]:
         lat = r["latency_us"]
         print(
             f"  {r['rate_hz']:9g} {lat['p50']:10.0f} {lat['p99']:10.0f} {lat['max']:10.0f} {r['published']:11d} "
             f"{r['lost']:6d}   {r['ros2_cpu_percent']:.1f}"
         )
+    if out.get("rmw_zenoh"):
+        print(
+            "rmw_zenoh's keys, no bridge (the mapper's --ros2-keys put → a Zenoh process standing in for an rmw_zenoh "
+            "node, after rclpy's CDR decode)"
+        )
+        print("  rate [Hz]  p50 [µs]  p99 [µs]  max [µs]  received  lost  mapper CPU with / without [%] (commands/s)")
+        for r in out["rmw_zenoh"]:
+            lat = r["latency_us"]
+            print(
+                f"  {r['rate_hz']:9g} {lat['p50']:9.0f} {lat['p99']:9.0f} {lat['max']:9.0f} {r['received']:9d} "
+                f"{r['lost']:5d}  {r['mapper_cpu_percent']:.1f} / {r['mapper_cpu_percent_without']:.1f} "
+                f"({r['commands_hz']:.0f} / {r['commands_hz_without']:.0f})"
+            )
     if out.get("end_to_end"):
         print("end to end from the PH frame [µs]   to ROS p50 / p99        to the simulator p50 / p99")
         for e in out["end_to_end"]:
