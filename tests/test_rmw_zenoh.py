@@ -143,3 +143,30 @@ def test_joint_state_hash_is_what_rclpy_reports(monkeypatch: pytest.MonkeyPatch)
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize("command", ["run", "up"])
+def test_run_and_up_pass_ros2_keys_on_to_the_mappers(command: str) -> None:
+    import argparse
+
+    from services.mapper import add_arguments
+    from shared.apps.cli.main import build_parser
+    from shared.apps.cli.up_cmd import ros2_settings
+
+    def settings(*argv: str) -> tuple[list[str], dict[str, str]]:
+        return ros2_settings(build_parser().parse_args([command, "--hand", "allegro", *argv]))
+
+    assert settings("--ros2-keys") == ([], {"HANDMAP_ROS2_KEYS": "on"})  # no ros2 service needed
+    profiles, with_service = settings("--ros2-keys", "--ros2")
+    assert profiles == ["ros2"] and with_service["HANDMAP_ROS2_KEYS"] == "on"
+    assert "HANDMAP_ROS2_KEYS" not in settings()[1]
+    # ... which the mapper reads as its option (compose.yaml hands it to every mapper)
+    for value in ("on", "off", None):
+        parser = argparse.ArgumentParser()
+        with pytest.MonkeyPatch.context() as patch:
+            patch.delenv("HANDMAP_ROS2_KEYS", raising=False)
+            if value is not None:
+                patch.setenv("HANDMAP_ROS2_KEYS", value)
+            add_arguments(parser)
+        assert parser.parse_args(["--hand", "allegro"]).ros2_keys is (value == "on")
+    assert parser.parse_args(["--hand", "allegro", "--ros2-keys"]).ros2_keys is True
