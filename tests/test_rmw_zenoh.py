@@ -170,3 +170,28 @@ def test_run_and_up_pass_ros2_keys_on_to_the_mappers(command: str) -> None:
             add_arguments(parser)
         assert parser.parse_args(["--hand", "allegro"]).ros2_keys is (value == "on")
     assert parser.parse_args(["--hand", "allegro", "--ros2-keys"]).ros2_keys is True
+
+
+def test_a_mapper_without_the_option_imports_none_of_it() -> None:
+    import subprocess
+    import sys
+
+    from tests.support import ROOT
+
+    code = (
+        "import sys, services.mapper, services.mapper.service; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'xxhash', 'rosbags', 'sensor_msgs') "
+        "or m in ('shared.wire.transport.rmw_zenoh', 'shared.nodes.ros2_bridge', 'services.mapper.ros2_keys')))"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert run.stdout.strip() == "[]", run.stdout
+
+
+def test_the_ros_domain_is_read_as_ros_reads_it() -> None:
+    from services.mapper.ros2_keys import domain_id_from, node_name
+
+    assert domain_id_from({}) == 0 and domain_id_from({"ROS_DOMAIN_ID": " 42 "}) == 42
+    for bad in ("-1", "233", "x"):
+        with pytest.raises(ParameterError, match=rf"ROS_DOMAIN_ID='{bad}': expected an integer 0..232"):
+            domain_id_from({"ROS_DOMAIN_ID": bad})
+    assert node_name("dlr_hit2") == "handmap_mapper_dlr_hit2" and node_name("my-hand") == "handmap_mapper_my_hand"
