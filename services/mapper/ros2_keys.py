@@ -54,11 +54,12 @@ class Ros2Keys:
         self,
         session: zenoh.Session,
         args: argparse.Namespace,
+        primary: str,
         rejections: Rejections,
         environ: Mapping[str, str] = os.environ,
     ):
         output = HandOutput(args.hand, "joint_state", args.ros2_keys_topic)
-        config = Ros2BridgeConfig((output,), args.primary, ph_topic=None, descriptions=False)
+        config = Ros2BridgeConfig((output,), primary, ph_topic=None, descriptions=False)
         self.bridge = Ros2Bridge(config, rejections)
         ((name, hand),) = self.bridge.hands.items()
         self.cdr = JointStateCdr(hand.names)

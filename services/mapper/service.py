@@ -84,7 +84,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     if args.ros2_keys:  # (imported only then: a mapper without the option loads nothing of it)
         from services.mapper.ros2_keys import Ros2Keys
 
-        ros2 = Ros2Keys(ctx.session, args, ctx.rejections)
+        ros2 = Ros2Keys(ctx.session, args, node.config.primary, ctx.rejections)
         outlets[ctx.keys.stream(commands.key)] = RosToo(commands, ros2)
         ctx.counters["ros2_keys_published"] = lambda: ros2.publisher.seq
         ctx.log.info("commands also on rmw_zenoh's %s (ROS 2 topic %s)", ros2.publisher.key, ros2.publisher.spec.topic)
