@@ -55,6 +55,9 @@ x-mapper: &mapper
   volumes: ["cache:/cache"]
   depends_on: [router]
   restart: always
+  # `handmap up/run` keep a second mapper process per hand started and idle, which takes over at once when the
+  # live one dies (docs/graph.md, "Faults"); HANDMAP_STANDBY=0 saves its memory (about 150 MB) on a small machine.
+  x-handmap-standby: ${HANDMAP_STANDBY:-1}
 
 x-sim: &sim
   <<: *image

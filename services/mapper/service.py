@@ -16,7 +16,7 @@ from shared.models.hands.registry import load_config
 from shared.nodes.base import Envelope
 from shared.nodes.mapper import MapperConfig, MapperNode, parse_overrides
 from shared.runtime.service import ServiceContext
-from shared.wire.messages import Control, HandJoints, decode
+from shared.wire.messages import Control, HandJoints, JointCommand, decode
 from shared.wire.transport.channels import Newest, Outlet
 from shared.wire.transport.keys import PH_JOINTS
 
@@ -51,14 +51,30 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         "" if cached is None else f" (workspace {'cached' if cached else 'built'})",
         "" if node.rate is None else f", at most {node.config.max_rate_hz:g} frames/s",
     )
-    commands = Outlet(ctx.session, ctx.keys.command(node.hand.name), ctx.name, latest_value=True)
+    command_key = ctx.keys.command(node.hand.name)
+    commands = Outlet(ctx.session, command_key, ctx.name, latest_value=True)
     infos = Outlet(ctx.session, ctx.keys.mapping(node.hand.name), ctx.name, latest_value=False)
+    frames = Newest(ctx.session, ctx.keys.ph_joints, FRAME_BACKLOG)
+    # A standby keeps the live mapper's newest command (in Zenoh's ring: no Python per command) to go on from it.
+    predecessor = Newest(ctx.session, command_key) if ctx.standby is not None else None
+    if not ctx.take_over():
+        return
+    if predecessor is not None:
+        last = predecessor.newest()
+        predecessor.undeclare()
+        try:
+            resumed = last is not None and node.resume_from(decode(last, JointCommand))
+        except MessageError as exc:  # (not the live mapper's: someone else's bytes on its key)
+            ctx.rejections.reject(exc, "predecessor command")
+            resumed = False
+        ctx.log.info("going on from %s", "the predecessor's last command" if resumed else "no command (none came)")
     ctx.counters["stale_holds"] = lambda: node.stale_holds
     ctx.counters["other_publishers"] = lambda: node.other_publishers
     ctx.counters["superseded_frames"] = lambda: node.check.sequence.gaps  # PH frames a newer one replaced
     ctx.counters["decimated_frames"] = lambda: node.decimated  # PH frames --max-rate left unmapped
     ctx.counters["commands_published"] = lambda: commands.stamper.seq
     ctx.counters["mapping_published"] = lambda: infos.stamper.seq
+    ctx.counters["predecessor_frames"] = lambda: node.predecessor_mapped  # PH frames its predecessor had mapped
     outlets = {ctx.keys.stream(commands.key): commands, ctx.keys.stream(infos.key): infos}
     lock = threading.Lock()  # the mapping thread and the stale watchdog both drive the node
 
@@ -96,9 +112,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
                     return
 
     ctx.subscribe(ctx.keys.control, Control, lambda msg, _: node.on_control(msg), "control")
-    worker = threading.Thread(
-        target=map_frames, args=(Newest(ctx.session, ctx.keys.ph_joints, FRAME_BACKLOG),), name="mapper"
-    )
+    worker = threading.Thread(target=map_frames, args=(frames,), name="mapper")
     worker.start()
     threading.Thread(target=watch_staleness, name="stale-watchdog", daemon=True).start()
     ctx.ready()

@@ -10,6 +10,8 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+import numpy as np
+
 from shared.algorithms.mapping import build_mapper
 from shared.algorithms.mapping.mapper import Mapper, MappingResult, MappingSession
 from shared.core.errors import HandmapError, MessageError
@@ -104,6 +106,24 @@ class MapperNode:
         self.decimated = 0  # checked frames left unmapped by `max_rate_hz` (not superseded: chosen, not lost)
         self.frame_period_ns = 0.0  # [ns] the frames' period, measured (0 until two frames)
         self._previous_header: tuple[int, int] | None = None  # (seq, stamp_ns) of the last checked frame
+        self.resumed_stamp_ns: int | None = None  # [ns] the source stamp of the command `resume_from` went on from
+        self.predecessor_mapped = 0  # frames skipped as the predecessor's (stamped at or before that command's)
+
+    def resume_from(self, command: JointCommand) -> bool:
+        """Go on from the last command of the process this one takes over from (a standby, when the live mapper
+        died): the next frame is warm-started and velocity-limited against that command, as the predecessor would
+        have mapped it, so the hand moves on from where it was instead of jumping; frames the predecessor had
+        mapped (stamped at or before that command's frame) are skipped. A command that is not this hand's, or not
+        a command this node could have sent (length, finite, limits), is ignored: False."""
+        hand = self.hand
+        q = np.asarray(command.positions, dtype=float)
+        if command.hand != hand.name or q.shape != (hand.nq,) or not ((q >= hand.lower) & (q <= hand.upper)).all():
+            self.log.warning("the predecessor's last command does not fit %s: starting afresh", hand.name)
+            return False
+        stamp_ns = command.lineage.source_stamp_ns
+        self.session.resume(q, stamp_ns)
+        self.resumed_stamp_ns = stamp_ns
+        return True
 
     def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
         """The frames among `inputs` mapped oldest first, each yielded as command then mapping info (the info built
@@ -194,6 +214,9 @@ class MapperNode:
         origin = frame.lineage if frame.HasField("lineage") else None
         source_seq = frame.header.seq if origin is None else origin.source_seq
         source_stamp_ns = frame.header.stamp_ns if origin is None else origin.source_stamp_ns
+        if self.resumed_stamp_ns is not None and source_stamp_ns <= self.resumed_stamp_ns:
+            self.predecessor_mapped += 1  # (mapped by the process this one took over from)
+            return None
         if self.rate is not None and not self.rate.due(source_stamp_ns):
             self.decimated += 1
             self._frames_arrive(now_ns)  # (not mapped, but the input is not stale)

@@ -5,6 +5,10 @@ A service is a module with `NAME`, `add_arguments(parser)` and `serve(ctx, args)
 subscribes to, calls `ctx.ready()` (which declares its liveliness token), runs until `ctx.stop` is set (SIGINT or
 SIGTERM) and returns. `run_service` wraps it so that the process exits 0 on those
 signals, with its session closed and its liveliness token gone.
+
+Started as the launcher's warm standby (shared/runtime/standby.py), a service that supports it loads everything,
+then calls `ctx.take_over()` before it publishes anything: that blocks until the launcher hands it the service.
+Its statuses begin there, so that an idle standby is never counted as an incarnation of the service.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from shared.core.errors import HandmapError, MessageError
 from shared.nodes.base import Rejections
 from shared.runtime import cpu_latency, heap
 from shared.runtime.signals import stop_on_signals
+from shared.runtime.standby import Standby, is_standby, standby_name
 from shared.wire.messages import M, ServiceStatus, decode
 from shared.wire.transport import config as zconfig
 from shared.wire.transport.channels import Outlet, flush_observer_copies
@@ -50,14 +55,32 @@ class ServiceContext:
     counters: dict[str, Callable[[], int]] = field(default_factory=dict)
 
     token: zenoh.LivelinessToken | None = None
+    standby: Standby | None = None  # started as a warm standby: set until `take_over` returns
+    status: StatusPublisher | None = None  # from the start, or in a standby from the take-over
 
     def __post_init__(self) -> None:
         self.rejections = Rejections(self.log)
 
+    def take_over(self) -> bool:
+        """In a warm standby: announce it (`<name>.standby`), block until the launcher hands it the service, then
+        begin the statuses; True to go on serving, False if it is to stop instead. In a live process: True."""
+        standby = self.standby
+        if standby is None:
+            return True
+        token = self.session.liveliness().declare_token(self.keys.alive(standby_name(self.name)))
+        self.log.info("standby: loaded and idle, ready to take over")
+        taken = standby.wait()
+        token.undeclare()
+        self.standby = None
+        if taken:
+            self.log.info("took over")
+            self.status = StatusPublisher(self, time.monotonic())
+        return taken
+
     def ready(self) -> None:
         """Announce the service (its liveliness token) once its subscriptions are declared: whoever waits for the
-        token may then publish to it without losing the first messages."""
-        if self.token is None:
+        token may then publish to it without losing the first messages. (A standby takes over first.)"""
+        if self.token is None and self.take_over():
             self.token = self.session.liveliness().declare_token(self.keys.alive(self.name))
             self.log.info("ready")
 
@@ -88,9 +111,9 @@ class StatusPublisher:
     PERIOD_S = 1.0
 
     def __init__(self, ctx: ServiceContext, started: float):
-
+        """`started` [s, time.monotonic()]: when the incarnation began serving (a standby: its take-over)."""
         self.ctx, self.started, self.kind = ctx, started, ServiceStatus
-        # This process's start on the wall clock [ns], in every status: it tells a restarted service's statuses
+        # This incarnation's start on the wall clock [ns], in every status: it tells a restarted service's statuses
         # from its predecessor's, so that the session's figures add up both (shared/wire/messages/status.py).
         self.started_ns = time.time_ns() - int((time.monotonic() - started) * 1e9)
         self.outlet = Outlet(ctx.session, ctx.keys.status(ctx.name), ctx.name, latest_value=False)
@@ -224,7 +247,10 @@ def run_service(
     try:
         with zenoh.open(settings.build()) as session:
             ctx = ServiceContext(name=name, keys=keys, session=session, log=logger, stop=stop)
-            status = StatusPublisher(ctx, started)
+            if is_standby():
+                ctx.standby = Standby(stop)
+            else:
+                ctx.status = StatusPublisher(ctx, started)
             try:
                 serve(ctx, args)
             finally:
@@ -236,7 +262,8 @@ def run_service(
                 guard.start()
                 with contextlib.suppress(zenoh.ZError):
                     flush_observer_copies()  # the last messages' batches, before the observers stop
-                status.stop()
+                if ctx.status is not None:  # (a standby that never took over has sent none)
+                    ctx.status.stop()
                 if ctx.token is not None:
                     ctx.token.undeclare()
         guard.cancel()

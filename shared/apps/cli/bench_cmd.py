@@ -10,7 +10,7 @@ from shared.runtime import cpu_latency
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit, ros2, collisions")
+    bench = sub.add_parser("bench", help="benchmarks: mapper, pipeline, soak, fit, ros2, collisions, restart")
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     p = bsub.add_parser("mapper", help="map the tip-to-tip motion onto a hand: compute time and accuracy")
     p.add_argument("--hand", required=True, help="target hand name or folder")
@@ -106,6 +106,51 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_ros2)
+
+    p = bsub.add_parser(
+        "restart",
+        help="SIGKILL the live mapper (or ros2 service) of a running graph N times: the kill to the first command "
+        "of the new process, p50/max, and where the time went",
+    )
+    p.add_argument("--service", choices=("mapper", "ros2"), default="mapper", help="what to kill (default mapper)")
+    p.add_argument("--repeats", type=int, default=5, help="kills (default 5)")
+    p.add_argument("--hand", default="allegro", help="target hand (default allegro)")
+    p.add_argument("--rate", type=float, default=500.0, help="source rate [Hz] (default 500)")
+    p.add_argument("--mode", choices=MODES, default="workspace")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_restart)
+
+
+def cmd_restart(args: argparse.Namespace) -> int:
+    import sys
+
+    from shared.apps.bench.restart import run
+
+    if args.repeats < 1 or not 0 < args.rate <= 2000:
+        raise SystemExit("handmap bench restart: expected --repeats ≥ 1 and 0 < --rate ≤ 2000")
+    out = run(
+        args.service,
+        args.repeats,
+        args.hand,
+        args.rate,
+        args.mode,
+        progress=lambda line: print(f"bench restart: {line}", file=sys.stderr, flush=True),
+    )
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    g = out["gap_ms"]
+    print(f"{out['target']} SIGKILLed {out['repeats']}× at {out['rate_hz']:g} Hz ({out['mode']})", end="")
+    print(f", load average {out['load_avg']}")
+    print(f"  kill → first command of the new process ({out['where']}) [ms]: p50 {g['p50']:.0f}  max {g['max']:.0f}")
+    print("  phase [ms after the kill]   p50      max")
+    for phase, v in out["phases_ms"].items():
+        print(f"    {phase:<22} {v['p50']:8.0f} {v['max']:8.0f}")
+    if out["standby"]:
+        cpu, uss, rss = (out["standby"][k] for k in ("cpu_percent", "uss_mb", "rss_mb"))
+        print(f"  idle standby: CPU {cpu['p50']:.1f} % of a core, memory {uss['p50']:.0f} MB of its own", end="")
+        print(f" ({rss['p50']:.0f} MB resident)")
+    return 0
 
 
 def cmd_ros2(args: argparse.Namespace) -> int:

@@ -25,6 +25,8 @@ from shared.models.hands.registry import _hand_folders, find_hand
 HAND_LABEL = "org.handmap.hand"
 # The per-hand services (a mapper and a simulator), once, with placeholders: compose.yaml's comments say more.
 TEMPLATE_KEY = "x-handmap-hand-services"
+# A service field (compose ignores `x-` fields): the launcher keeps a warm standby process of the service.
+STANDBY_KEY = "x-handmap-standby"
 RESTART_POLICIES = ("no", "always", "on-failure", "unless-stopped")
 _VAR = re.compile(r"\$\$|\$\{([A-Za-z_][A-Za-z0-9_]*)(?:(:?[-?])([^}]*))?\}|\$([A-Za-z_][A-Za-z0-9_]*)")
 _ENDPOINT_HOST = re.compile(r"^(?P<proto>[a-z]+)/(?P<host>[^:/\[\]]+):(?P<port>\d+)$")
@@ -44,6 +46,8 @@ class ServiceSpec:
     max_restarts: int | None = None  # on-failure:N
     profiles: list[str] = field(default_factory=list)
     hand: str | None = None
+    # The launcher keeps a warm standby of the service (`x-handmap-standby`; shared/apps/launch/standby.py).
+    standby: bool = False
 
     def command(self) -> list[str]:
         """The local process: this interpreter (no PATH lookup, same venv) running the service's module, or the
@@ -237,7 +241,18 @@ def _spec(name: str, body: dict, names: set[str], env: Mapping[str, str], where:
         max_restarts=max_restarts,
         profiles=list(body.get("profiles") or []),
         hand=_labels(body).get(HAND_LABEL),
+        standby=_flag(body.get(STANDBY_KEY, "0"), env, f"{where}.{STANDBY_KEY}"),
     )
+
+
+def _flag(value: object, env: Mapping[str, str], where: str) -> bool:
+    """A yes/no field of a service (compose's booleans, or a `${VAR:-default}` that interpolates to one)."""
+    text = interpolate(str(value), env, where).strip().lower()
+    if text in ("1", "true", "yes", "on"):
+        return True
+    if text in ("0", "false", "no", "off", ""):
+        return False
+    raise ComposeError(f"{where}: {value!r}; expected true or false (1/0)")
 
 
 def select(

@@ -2,6 +2,12 @@
 
 Dependencies are waited for by their liveliness tokens (the router: by its TCP port accepting connections), so
 `start` returns when every service has announced itself, not after a guessed delay.
+
+A child's death is noticed at once: a thread per process blocks in its `wait` (waitpid) and wakes the watcher,
+which restarts it. A service whose spec asks for it (`ServiceSpec.standby`) has a warm standby besides: a second
+process, started `STANDBY_DELAY_S` after the live one came up, that sits imported and loaded but idle
+(shared/runtime/standby.py) until the launcher writes `TAKE_OVER` to its stdin when the live one dies; a new
+standby follows. Where the standby is gone or not wanted, a death is a cold restart, as before.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from pathlib import Path
 from shared.apps.launch.compose import ServiceSpec
 from shared.core.errors import HandmapError
 from shared.runtime.entry import STACKS_SIGNAL
+from shared.runtime.standby import STANDBY_ENV, TAKE_OVER
 
 log = logging.getLogger("handmap.launch")
 # Restarts closer together than this count as a crash loop and back off (at most CRASH_BACKOFF_S).
@@ -32,6 +39,9 @@ CRASH_BACKOFF_S = 2.0
 STARTUP_POLL_S = 0.1  # [s] how often a start-up wait looks whether the child has exited
 STACKS_WAIT_S = 1.0  # [s] a hung child's stack dump gets this long to reach the log before its SIGKILL
 LAST_LINES = 8  # a service's last output lines, shown when it fails to start
+# [s] a standby starts this long after its service came up or took over: its start-up (a second or more of CPU)
+# never competes with the process that has just begun to serve.
+STANDBY_DELAY_S = 2.0
 
 
 @dataclass
@@ -45,6 +55,9 @@ class Child:
     stopping: bool = False
     up: bool = False  # came up once: from then on, an exit is a crash for the restart policy
     last_lines: deque[str] = field(default_factory=lambda: deque(maxlen=LAST_LINES))
+    standby: subprocess.Popen | None = None  # the warm standby (`spec.standby`), started and idle
+    standby_due: float | None = None  # [s, time.monotonic()] when the next standby is to start
+    takeovers: int = 0  # restarts that a standby took
 
 
 def _die_with_parent() -> None:
@@ -122,6 +135,7 @@ class Supervisor:
         self._watch_ended = threading.Event()  # the watcher polls and restarts no more
         self._stopped = threading.Event()  # every child has exited: the watcher thread may end
         self._watcher: threading.Thread | None = None
+        self._wake = threading.Event()  # a child exited (or the stop began): the watcher looks at once
         self.restart_log: list[tuple[str, float, int]] = []  # (service, time.monotonic(), exit code)
 
     # --- lifecycle -----------------------------------------------------------------------------------------
@@ -134,6 +148,8 @@ class Supervisor:
             self._spawn(child)
         for child in self.children.values():
             self._wait_up(child, alive, timeout)
+            if child.spec.standby:
+                child.standby_due = time.monotonic() + STANDBY_DELAY_S
         self._watcher = threading.Thread(target=self._watch, name="supervisor", daemon=True)
         self._watcher.start()
 
@@ -163,12 +179,14 @@ class Supervisor:
             raise HandmapError(f"service {child.spec.name} did not come up within {timeout:.0f} s (running, silent)")
         child.up = True
 
-    def _spawn(self, child: Child) -> None:
+    def _spawn(self, child: Child, standby: bool = False) -> None:
+        """Start the child's process, or its standby (told so by its environment; its stdin a pipe that the
+        launcher writes `TAKE_OVER` to, and whose end, the launcher's death, stops it)."""
         proc = subprocess.Popen(
             child.spec.command(),
-            env=child.env,
+            env={**child.env, STANDBY_ENV: "1"} if standby else child.env,
             cwd=self.cwd,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.PIPE if standby else subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -176,15 +194,27 @@ class Supervisor:
             start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the children in order
             preexec_fn=_die_with_parent if sys.platform == "linux" else None,
         )
-        child.process = proc
-        threading.Thread(target=self._pump, args=(child.spec.name, proc), daemon=True).start()
+        if standby:
+            child.standby = proc
+        else:
+            child.process = proc
+        threading.Thread(target=self._pump, args=(child, proc), daemon=True).start()
+        threading.Thread(target=self._await_exit, args=(proc,), daemon=True).start()
 
-    def _pump(self, name: str, proc: subprocess.Popen) -> None:
-        child = self.children[name]
+    def _await_exit(self, proc: subprocess.Popen) -> None:
+        """Block in the process's waitpid; wake the watcher the moment it exits (no polling delay)."""
+        proc.wait()
+        self._wake.set()
+
+    def _pump(self, child: Child, proc: subprocess.Popen) -> None:
+        name = child.spec.name
         assert proc.stdout is not None  # (started with stdout=PIPE)
         for line in proc.stdout:
             line = line.rstrip("\n")
             if child.stopping and SHUTDOWN_NOISE in line:
+                continue
+            if proc is child.standby:  # (a standby that took over is the child's process: its lines are the child's)
+                self.output(f"{name} (standby)", line)
                 continue
             child.last_lines.append(line)
             self.output(name, line)
@@ -199,20 +229,40 @@ class Supervisor:
         self._stopped.wait()
 
     def _poll_and_restart(self) -> None:
-        while not self._stopping.wait(0.02):
+        while not self._stopping.is_set():
+            self._wake.wait(self._next_due())
+            self._wake.clear()  # (before the look: an exit from now on wakes the next wait)
+            if self._stopping.is_set():
+                return
             for child in self.children.values():
-                proc = child.process
-                if proc is None or child.stopping or not child.up:  # (start-up failures: `_wait_up` reports them)
+                if child.stopping or not child.up:  # (start-up failures: `_wait_up` reports them)
                     continue
-                code = proc.poll()
-                if code is None:
-                    continue
-                child.exit_codes.append(code)
-                if self._should_restart(child, code):
-                    self._restart(child, code)
-                else:
-                    self.output(child.spec.name, f"exited with code {code}; restart policy {child.spec.restart}")
-                    child.process = None
+                self._look_at(child)
+
+    def _next_due(self) -> float | None:
+        """[s] until the next standby is due to start (None: nothing is due, only an exit wakes the watcher)."""
+        due = [c.standby_due for c in self.children.values() if c.standby_due is not None]
+        return None if not due else max(0.0, min(due) - time.monotonic())
+
+    def _look_at(self, child: Child) -> None:
+        standby = child.standby
+        if standby is not None and standby.poll() is not None:
+            self.output(child.spec.name, f"its standby exited with code {standby.returncode}; another follows")
+            child.standby, child.standby_due = None, time.monotonic() + STANDBY_DELAY_S
+        proc = child.process
+        if proc is not None and (code := proc.poll()) is not None:
+            child.exit_codes.append(code)
+            if self._should_restart(child, code):
+                self._restart(child, code)
+            else:
+                self.output(child.spec.name, f"exited with code {code}; restart policy {child.spec.restart}")
+                child.process = None
+        due = child.standby_due
+        if due is not None and time.monotonic() >= due and child.process is not None and child.standby is None:
+            child.standby_due = None
+            with self._lock:
+                if not self._stopping.is_set():
+                    self._spawn(child, standby=True)
 
     def _should_restart(self, child: Child, code: int) -> bool:
         policy = child.spec.restart
@@ -226,8 +276,10 @@ class Supervisor:
         now = time.monotonic()
         child.recent = [t for t in child.recent if now - t < CRASH_WINDOW_S] + [now]
         delay = 0.0 if len(child.recent) <= CRASH_LOOP_RESTARTS else CRASH_BACKOFF_S
-        self.output(child.spec.name, f"exited with code {code}; restarting (policy {child.spec.restart})")
         self.restart_log.append((child.spec.name, now, code))
+        if self._take_over(child, code, delay):
+            return
+        self.output(child.spec.name, f"exited with code {code}; restarting (policy {child.spec.restart})")
         if delay and self._stopping.wait(delay):
             return
         child.restarts += 1
@@ -235,10 +287,32 @@ class Supervisor:
             if not self._stopping.is_set():
                 self._spawn(child)
 
+    def _take_over(self, child: Child, code: int, delay: float) -> bool:
+        """Hand the dead process's place to the child's standby, if it has one that is running: True if it did.
+        The next standby starts `STANDBY_DELAY_S` later (a crash loop's backoff later still)."""
+        standby = child.standby
+        if standby is None or standby.poll() is not None or standby.stdin is None:
+            return False
+        child.process, child.standby = standby, None  # (first: its lines from now on are the service's)
+        try:
+            standby.stdin.write(TAKE_OVER)
+            standby.stdin.flush()
+        except OSError:  # it died this very moment: a cold restart
+            return False
+        child.standby_due = time.monotonic() + STANDBY_DELAY_S + delay
+        child.restarts += 1
+        child.takeovers += 1
+        self.output(
+            child.spec.name,
+            f"exited with code {code}; its standby (pid {standby.pid}) took over (policy {child.spec.restart})",
+        )
+        return True
+
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
         """SIGTERM the children in tiers, dependents first, each tier once the one before has exited; SIGKILL what
         is still running `timeout` after its SIGTERM. Exit codes."""
         self._stopping.set()
+        self._wake.set()
         if self._watcher is not None:
             self._watch_ended.wait()  # its round finishes first, a restart in progress included
         try:
@@ -257,6 +331,7 @@ class Supervisor:
         with self._lock:
             for child in remaining:
                 child.stopping = True
+            self._stop_standbys(timeout)
             while remaining:
                 needed = {dep for child in remaining for dep in child.spec.depends_on}
                 tier = [c for c in remaining if c.spec.name not in needed] or remaining  # (compose refuses cycles)
@@ -268,6 +343,19 @@ class Supervisor:
                     codes[child.spec.name] = self._wait_or_kill(child, deadline)
                 remaining = [c for c in remaining if c not in tier]
         return {name: codes[name] for name in reversed(self.children)}
+
+    def _stop_standbys(self, timeout: float) -> None:
+        """The idle standbys go first: they serve nothing, and their exit codes are not the services'."""
+        standbys = [c.standby for c in self.children.values() if c.standby is not None]
+        for proc in standbys:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        for proc in standbys:
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
     def _wait_or_kill(self, child: Child, deadline: float) -> int | None:
         proc = child.process
@@ -287,6 +375,11 @@ class Supervisor:
     def pid(self, name: str) -> int | None:
         proc = self.children[name].process
         return proc.pid if proc is not None else None
+
+    def standby_pid(self, name: str) -> int | None:
+        """The pid of the service's standby, while it has one."""
+        proc = self.children[name].standby
+        return proc.pid if proc is not None and proc.poll() is None else None
 
     def running(self) -> dict[str, bool]:
         return {n: c.process is not None and c.process.poll() is None for n, c in self.children.items()}

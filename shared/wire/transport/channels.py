@@ -182,6 +182,17 @@ class Newest:
     def __init__(self, session: zenoh.Session, key: str, depth: int = 1):
         self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(depth))
 
+    def newest(self) -> bytes | None:
+        """The newest payload waiting, without blocking (None if none); the older ones are dropped."""
+        payload = None
+        while (sample := self._sub.try_recv()) is not None:
+            payload = sample.payload.to_bytes()
+        return payload
+
+    def undeclare(self) -> None:
+        """(Only while no thread blocks in `batches`.)"""
+        self._sub.undeclare()
+
     def batches(self) -> Iterator[list[bytes]]:
         """The payloads waiting, oldest first: blocks for one, then takes every other one there is."""
         while True:
