@@ -64,6 +64,19 @@ def tf_cdr(record: TransformsOut) -> bytes:
     return bytes(store.serialize_cdr(message, "tf2_msgs/msg/TFMessage"))
 
 
+def tf_message_type() -> type | None:
+    """A class of `tf2_msgs/msg/TFMessage` whose type support rclpy's publishers take, or None."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    return TFMessage
+
+
+def tf_publishable() -> bool:
+    return tf_message_type() is not None
+
+
 class RosNode:
     """One rclpy node in a context of its own, with ROS's signal handlers left out (the service's own stop the
     process, `shared/runtime/signals.py`), and reliable publishers made ahead of the first message so that
@@ -103,25 +116,17 @@ class RosNode:
         }
         self._point = JointTrajectoryPoint
         self._publishers: dict[str, Any] = {}  # topic -> rclpy Publisher (of a message type known at run time)
-        self.tf_type = self._tf_message_type()
         self._subscriptions: list[Any] = []
         self.executor: Any = None  # an rclpy executor, once `spin` runs one
         self._spinner: threading.Thread | None = None
         self._stopping = threading.Event()
 
-    def _tf_message_type(self) -> type | None:
-        try:
-            from tf2_msgs.msg import TFMessage
-        except ImportError:
-            return None
-        return TFMessage
-
     def advertise(self, record_kind: type, topic: str) -> None:
         """A publisher for records of `record_kind` on `topic` (a robot_description is latched)."""
         if record_kind is TransformsOut:
-            if self.tf_type is None:
-                raise HandmapError("no tf2_msgs")
-            msg_type = self.tf_type
+            msg_type = tf_message_type()
+            if msg_type is None:
+                raise HandmapError("/tf needs tf2_msgs/TFMessage's type support: tf2_msgs does not import")
         else:
             msg_type = self._types[record_kind]
         qos = self.latched if record_kind is DescriptionOut else self.reliable

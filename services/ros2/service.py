@@ -1,5 +1,5 @@
-"""The ros2 service: `Ros2Bridge` (shared/nodes/ros2_bridge.py) between Zenoh and one rclpy node; its options
-are in __init__.py."""
+"""The ros2 service: `Ros2Node` (shared/nodes/ros2_bridge.py) between Zenoh and one rclpy node, which only move
+its messages; its options are in __init__.py."""
 
 from __future__ import annotations
 
@@ -11,29 +11,16 @@ import time
 from collections.abc import Mapping
 
 import zenoh
-from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from services.ros2.ros import RosNode
-from shared.core.errors import MessageError, ParameterError
+from services.ros2.ros import RosNode, tf_publishable
+from shared.core.errors import ParameterError
 from shared.core.hand_rates import checked_rate, hand_rates_from
 from shared.models.hands.registry import load_config
-from shared.nodes.ros2_bridge import (
-    ArrayOut,
-    DescriptionOut,
-    HandOutput,
-    JointStateOut,
-    Ros2Bridge,
-    Ros2BridgeConfig,
-    TrajectoryOut,
-    TransformsOut,
-    check_topic,
-)
-from shared.nodes.ros2_inputs import JointStateIn, PhJointsInput, RobotStateNode
+from shared.nodes.base import Envelope
+from shared.nodes.ros2_bridge import HandOutput, Ros2BridgeConfig, Ros2Node, ros_topic
+from shared.nodes.ros2_inputs import JointStateIn
 from shared.runtime.service import ServiceContext
-from shared.wire.messages import HandJoints, JointCommand
 from shared.wire.transport.channels import Outlet
-
-RECORD_OF_TYPE = {"joint_state": JointStateOut, "array": ArrayOut, "trajectory": TrajectoryOut}
 
 
 def per_hand(items: list[str], option: str, hands: list[str]) -> dict[str, str]:
@@ -65,7 +52,17 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
         rate = rates.get(name, args.rate)
         outputs.append(HandOutput(hand, types.get(name, "joint_state"), topics.get(name), round(1e9 / rate)))
     ph_topic = None if args.ph_topic.lower() == "none" else args.ph_topic
-    return Ros2BridgeConfig(tuple(outputs), args.primary, ph_topic)
+    if not args.robot_stale_after > 0:
+        raise ParameterError(f"--robot-stale-after {args.robot_stale_after:g}: expected > 0 s")
+    return Ros2BridgeConfig(
+        tuple(outputs),
+        args.primary,
+        ph_topic,
+        tf=args.tf and tf_publishable(),
+        robots=tuple(per_hand(args.robot_state, "--robot-state", args.hands).items()),
+        robot_stale_after_ns=round(args.robot_stale_after * 1e9),
+        input_topic=args.input_topic,
+    )
 
 
 SUBSCRIBER_POLL_S = 0.01  # [s] how often the wait for subscribers looks at the publishers' matches
@@ -84,160 +81,88 @@ def wait_for_subscribers(ctx: ServiceContext, ros: RosNode, topics: list[str], t
         ctx.log.warning("no ROS subscriber on %s after %.1f s; going on", ", ".join(waiting), timeout_s)
 
 
-def robots_from(args: argparse.Namespace, bridge: Ros2Bridge, ctx: ServiceContext) -> dict[str, RobotStateNode]:
-    """{hand name: its robot state node} of `--robot-state HAND=TOPIC`; each hand one whose commands go out."""
-    if not args.robot_stale_after > 0:
-        raise ParameterError(f"--robot-stale-after {args.robot_stale_after:g}: expected > 0 s")
-    robots = {}
-    for name, topic in per_hand(args.robot_state, "--robot-state", args.hands).items():
-        robots[name] = RobotStateNode(
-            bridge.hands[name].output.hand,
-            round(args.robot_stale_after * 1e9),
-            check_topic(topic, f"--robot-state topic for {name}"),
-            ctx.rejections,
-            ctx.log,
-        )
-    return robots
+class Stepper:
+    """The node stepped under one lock, from Zenoh's threads (the session's messages), the ROS executor's (the
+    robots' and the glove's JointStates) and the watchdog's (the clock alone); what it yields goes to rclpy or to
+    the stream's Outlet. A ROS failure at one message (an rmw error, a shutdown racing it) is counted, the first
+    few logged; a put on Zenoh from the ROS executor's thread, which outlives the session by a moment at the stop,
+    is dropped."""
 
+    def __init__(self, ctx: ServiceContext, node: Ros2Node, ros: RosNode):
+        self.ctx, self.node, self.ros = ctx, node, ros
+        self.lock = threading.Lock()
+        self.outlets = {s: Outlet(ctx.session, ctx.keys.key(s), ctx.name, latest_value=False) for s in node.publishes}
+        self.failures = 0
 
-class LockedOutlet:
-    """An Outlet put from more than one thread (its header's sequence is one counter), and from the ROS
-    executor's thread, which outlives the Zenoh session by a moment at the stop: a put then is dropped."""
-
-    def __init__(self, outlet: Outlet, stop: threading.Event):
-        self.outlet, self.lock, self.stop = outlet, threading.Lock(), stop
-
-    def put(self, message) -> None:
+    def __call__(self, inputs: list[Envelope]) -> None:
         with self.lock:
-            try:
-                self.outlet.put(message)
-            except zenoh.ZError:
-                if not self.stop.is_set():
-                    raise
+            for out in self.node.step(inputs, time.time_ns()):
+                topic = ros_topic(out.stream)
+                if topic is None:
+                    self._put(out)
+                    continue
+                try:
+                    self.ros.publish(out.message)
+                except Exception as exc:
+                    self.failures += 1
+                    if self.failures <= 5:
+                        self.ctx.log.warning("ROS publish on %s failed: %s", topic, exc)
+
+    def _put(self, out: Envelope) -> None:
+        try:
+            self.outlets[out.stream].put(out.message)
+        except zenoh.ZError:
+            if not self.ctx.stop.is_set():
+                raise
 
 
-WATCHDOG_S = 0.05  # [s] how often the robots' states are looked at for staleness
-
-
-def serve_inputs(ctx: ServiceContext, args: argparse.Namespace, bridge: Ros2Bridge, ros: RosNode) -> dict:
-    """The ROS 2 inputs: each robot's JointState as th/<hand>/state (a watchdog thread flags a silent one), and
-    `--input-topic`'s as ph/joints. Returns the robots' nodes by hand name (commands' receipts go to them)."""
-    robots = robots_from(args, bridge, ctx)
-    outlets = {}
-    for name, robot in robots.items():
-        outlet = Outlet(ctx.session, ctx.keys.state(name), ctx.name, latest_value=False)
-        outlets[name] = out = LockedOutlet(outlet, ctx.stop)
-
-        def on_state(msg: JointStateIn, robot=robot, out=out) -> None:
-            state = robot.on_joint_state(msg, time.time_ns())
-            if state is not None:
-                out.put(state)
-
-        ros.subscribe_joint_states(robot.topic, on_state)
-        ctx.counters[f"robot_states_{name}"] = functools.partial(getattr, robot, "states")
-        ctx.counters[f"robot_stale_states_{name}"] = functools.partial(getattr, robot, "stale_states")
-    if robots:
-
-        def watchdog() -> None:
-            while not ctx.stop.wait(WATCHDOG_S):
-                for name, robot in robots.items():
-                    state = robot.tick(time.time_ns())
-                    if state is not None:
-                        outlets[name].put(state)
-
-        threading.Thread(target=watchdog, name="robot-watchdog", daemon=True).start()
-    if args.input_topic:
-        ph = PhJointsInput(args.primary, ctx.rejections)
-        frames = LockedOutlet(Outlet(ctx.session, ctx.keys.ph_joints, ctx.name, latest_value=False), ctx.stop)
-
-        def on_ph(msg: JointStateIn) -> None:
-            frame = ph.on_joint_state(msg)
-            if frame is not None:
-                frames.put(frame)
-
-        taken = {bridge.config.ph_topic, *(h.topic for h in bridge.hands.values())}
-        if args.input_topic in taken:
-            raise ParameterError(f"--input-topic {args.input_topic}: the service publishes on it itself")
-        ros.subscribe_joint_states(check_topic(args.input_topic, "--input-topic"), on_ph)
-        ctx.counters["frames_published"] = lambda: ph.frames
-    if robots or args.input_topic:
-        ros.spin()
-    return robots
+WATCHDOG_S = 0.01  # [s] the node's clock without input: a silent robot's stale repeats (`STALE_REPEAT_NS`)
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
-    bridge = Ros2Bridge(config_from(args), ctx.rejections)
+    config = config_from(args)
+    node = Ros2Node(config, ctx.rejections, ctx.log)
+    if args.tf and not config.tf:
+        ctx.log.warning("tf2_msgs is not importable (no wheel exists; a sourced ROS 2 has it): /tf is not published")
     ros = RosNode(args.node_name, ctx.log)
     ctx.on_close.append(ros.close)
-    robots = serve_inputs(ctx, args, bridge, ros)
-    published = {"ph": 0, "tf": 0}
-    failures = {"n": 0}
+    for topic, kind in node.ros_publishers.items():
+        ros.advertise(kind, topic)
+    step = Stepper(ctx, node, ros)
+    for name in node.counters():
+        ctx.counters[name] = functools.partial(lambda name: node.counters()[name], name)
+    ctx.counters["ros_publish_failures"] = lambda: step.failures
 
-    def publish(record) -> None:
-        try:
-            ros.publish(record)
-        except Exception as exc:  # a ROS failure at one message (rmw error, a shutdown racing it) must not kill the
-            failures["n"] += 1  # Zenoh thread it runs on: counted, the first few logged
-            if failures["n"] <= 5:
-                ctx.log.warning("ROS publish on %s failed: %s", record.topic, exc)
+    def on_sample(stream: str, sample: zenoh.Sample) -> None:
+        step([Envelope(stream, sample.payload.to_bytes())])
 
-    for name, hand in bridge.hands.items():
-        ros.advertise(RECORD_OF_TYPE[hand.output.command_type], hand.topic)
-        ctx.counters[f"ros_commands_{name}"] = functools.partial(bridge.published.__getitem__, name)
-    for description in bridge.descriptions():
-        ros.advertise(DescriptionOut, description.topic)
-        ros.publish(description)  # once: transient local keeps it for late subscribers
-    if bridge.config.ph_topic is not None:
-        ros.advertise(JointStateOut, bridge.config.ph_topic)
-    tf = args.tf and ros.tf_type is not None
-    if args.tf and not tf:
-        ctx.log.warning("tf2_msgs is not importable (no wheel exists; a sourced ROS 2 has it): /tf is not published")
-    if tf:
-        ros.advertise(TransformsOut, "/tf")
-    ctx.counters["ros_ph_joint_states"] = lambda: published["ph"]
-    ctx.counters["ros_tf_messages"] = lambda: published["tf"]
-    ctx.counters["ros_publish_failures"] = lambda: failures["n"]
+    def on_joint_state(stream: str, msg: JointStateIn) -> None:
+        step([Envelope(stream, msg)])
 
-    def on_command(command: JointCommand, received_ns: int) -> None:
-        record = bridge.on_command(command)
-        if record is not None:
-            publish(record)
-            robot = robots.get(command.hand)
-            if robot is not None:
-                robot.on_command(command, received_ns)
+    for stream in node.subscribes:
+        ros_in = ros_topic(stream)
+        if ros_in is None:
+            ctx.session.declare_subscriber(ctx.keys.key(stream), functools.partial(on_sample, stream))
+        else:
+            ros.subscribe_joint_states(ros_in, functools.partial(on_joint_state, stream))
+    if node.ros_subscriptions:
+        ros.spin()
+    if node.robots:
 
-    def on_ph_frame(frame: HandJoints, _received_ns: int) -> None:
-        record = bridge.on_ph_frame(frame)
-        if record is not None:
-            publish(record)
-            published["ph"] += 1
+        def watchdog() -> None:
+            while not ctx.stop.wait(WATCHDOG_S):
+                step([])
 
-    def on_transforms(sample) -> None:
-        try:
-            message = FrameTransforms.FromString(sample.payload.to_bytes())
-        except Exception as exc:  # protobuf's DecodeError, or bytes of another type
-            ctx.rejections.reject(MessageError("undecodable", f"FrameTransforms does not parse ({exc})"), "transforms")
-            return
-        record = bridge.on_transforms(message)
-        if record is not None and record.transforms:
-            publish(record)
-            published["tf"] += 1
-
-    for name in bridge.hands:
-        ctx.subscribe(ctx.keys.command(name), JointCommand, on_command, f"{name} command")
-        if tf:
-            ctx.session.declare_subscriber(ctx.keys.tf(name), on_transforms)
-    if bridge.config.ph_topic is not None:
-        ctx.subscribe(ctx.keys.ph_joints, HandJoints, on_ph_frame, "ph frame")
-    if tf:
-        ctx.session.declare_subscriber(ctx.keys.ph_tf, on_transforms)
+        threading.Thread(target=watchdog, name="robot-watchdog", daemon=True).start()
+    step([])  # the first step: the hands' URDFs, latched (transient local keeps them for late subscribers)
+    bridge = node.bridge
     ctx.log.info(
         "ROS 2 node %r (domain %s): %s; PH joints %s; /tf %s",
         args.node_name,
         os.environ.get("ROS_DOMAIN_ID", "0"),
         ", ".join(f"{n} {h.output.command_type} on {h.topic}" for n, h in bridge.hands.items()),
-        bridge.config.ph_topic or "off",
-        "on" if tf else "off",
+        config.ph_topic or "off",
+        "on" if config.tf else "off",
     )
     wait_for_subscribers(ctx, ros, [h.topic for h in bridge.hands.values()], args.wait_for_subscribers)
     ctx.ready()
@@ -245,7 +170,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.log.info(
         "published %s commands, %d PH joint states, %d TF messages; rejected %s",
         dict(bridge.published),
-        published["ph"],
-        published["tf"],
+        node.ph_joint_states,
+        node.tf_messages,
         dict(ctx.rejections.counts) or "none",
     )

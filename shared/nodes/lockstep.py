@@ -12,6 +12,8 @@ from collections import defaultdict
 from collections.abc import Mapping
 from typing import Any
 
+from google.protobuf.message import Message
+
 from shared.nodes.base import Envelope, Node
 from shared.wire.messages import Stamper, has_header
 from shared.wire.transport.keys import stream_matches
@@ -47,7 +49,8 @@ class LockStep:
             inputs, self._inbox[name] = self._inbox[name], []
             for envelope in node.step(inputs, now_ns):
                 message = envelope.message
-                if not isinstance(message, bytes) and has_header(type(message)):  # type: ignore[arg-type]  # (hashable)
+                # (a node may pass bytes, or records of its own such as the ros2 node's ROS side: not stamped)
+                if isinstance(message, Message) and has_header(type(message)):  # type: ignore[arg-type]  # (hashable)
                     stamper = self._stampers.get((name, envelope.stream))
                     if stamper is None:
                         stamper = self._stampers[(name, envelope.stream)] = Stamper(name)

@@ -1,7 +1,9 @@
 """The ros2 service's logic: decoded handmap messages turned into plain records of what to publish on ROS 2.
 
-No rclpy here (and no Zenoh): the service (services/ros2/) turns each record into its ROS message, so this runs
-and is tested in process without ROS installed. Per target hand, a command becomes one of
+No rclpy here (and no Zenoh): `Ros2Node` is the service's node on the one protocol (`step`), its ROS side on
+streams of their own (`ros_stream`: `ros2/<topic>`), and the service (services/ros2/) turns each record into its ROS
+message, so this runs and is tested in process, in lock-step too, without ROS installed.
+Per target hand, a command becomes one of
 
 - `sensor_msgs/JointState` (`JointStateOut`), the default: what LEAP's, Allegro's and Shadow's drivers take;
 - `std_msgs/Float64MultiArray` (`ArrayOut`), for a ros2_control `forward_command_controller`;
@@ -15,17 +17,24 @@ the recording (`foxglove.FrameTransforms`) `/tf` transforms, and each hand's URD
 
 from __future__ import annotations
 
+import functools
+import logging
 import math
-from collections.abc import Mapping
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from shared.core.errors import MessageError, ParameterError
 from shared.models.hands import HandKinematics, load_hand
-from shared.nodes.base import Rejections
-from shared.wire.messages import HandJoints, JointCommand
+from shared.models.hands.registry import load_config
+from shared.nodes.base import Envelope, Rejections
+from shared.nodes.ros2_inputs import JointStateIn, PhJointsInput, RobotStateNode
+from shared.wire.messages import HandJoints, JointCommand, M, decode
 from shared.wire.messages.checks import CommandCheck, FrameCheck
+from shared.wire.transport.keys import PH_JOINTS, PH_TF, th
 
 COMMAND_TYPES = ("joint_state", "array", "trajectory")
 DEFAULT_COMMAND_TYPE = "joint_state"
@@ -126,14 +135,26 @@ class HandOutput:
 
 @dataclass(frozen=True)
 class Ros2BridgeConfig:
+    """What the ros2 service publishes on ROS 2, and (`robots`, `input_topic`) what it takes in from there."""
+
     hands: tuple[HandOutput, ...]
     primary: str = "paradigmatic"
     ph_topic: str | None = PH_JOINT_STATES_TOPIC  # None: the PH's joints are not published
     descriptions: bool = True  # each hand's URDF on /handmap/<hand>/robot_description
+    tf: bool = True  # the PH's and the hands' link poses on /tf
+    robots: tuple[tuple[str, str], ...] = ()  # (hand name, topic): a robot's measured joints as th/<hand>/state
+    robot_stale_after_ns: int = 250_000_000  # [ns] no robot state for this long flags the robot stale
+    input_topic: str | None = None  # a glove's or tracker's PH joints as ph/joints
 
     def __post_init__(self) -> None:
         if self.ph_topic is not None:
             check_topic(self.ph_topic, "PH joint-state topic")
+        for hand, topic in self.robots:
+            check_topic(topic, f"--robot-state topic for {hand}")
+        if self.input_topic is not None:
+            check_topic(self.input_topic, "--input-topic")
+        if self.robot_stale_after_ns <= 0:
+            raise ParameterError(f"robot stale timeout {self.robot_stale_after_ns} ns: expected > 0")
 
 
 def check_topic(topic: str, what: str) -> str:
@@ -227,13 +248,13 @@ class Ros2Bridge:
             raise MessageError("unknown_hand", f"command for {command.hand!r}; this bridge serves {list(self.hands)}")
         return hand
 
-    def on_ph_frame(self, frame: HandJoints) -> JointStateOut | None:
+    def on_ph_frame(self, frame: HandJoints, now_ns: int | None = None) -> JointStateOut | None:
         """The PH's joints as a JointState stamped with the frame's capture time, or None (rejected, or the PH's
-        topic turned off)."""
+        topic turned off). `now_ns` [ns]: the clock the frame's age is checked on (None: the wall clock)."""
         if self.config.ph_topic is None:
             return None
         try:
-            q = self.ph_check.check(frame)
+            q = self.ph_check.check(frame, now_ns)
         except MessageError as exc:
             self.rejections.reject(exc, "ph frame")
             return None
@@ -267,5 +288,176 @@ class Ros2Bridge:
             )
         return TransformsOut(TF_TOPIC, tuple(transforms))
 
-    def counters(self) -> Mapping[str, int]:
-        return {f"commands_{name}": n for name, n in self.published.items()}
+
+ROS_STREAMS = "ros2"  # the streams of the ROS 2 side: ros2<topic>, e.g. ros2/joint_states (`ros_stream`)
+STALE_REPEAT_NS = 50_000_000  # [ns] a stale robot's last state is repeated this often
+
+
+def ros_stream(topic: str) -> str:
+    """The node's stream of a ROS 2 topic: what it publishes there (a record above) or takes from there (a
+    `JointStateIn`), beside the session's streams."""
+    return ROS_STREAMS + topic
+
+
+def ros_topic(stream: str) -> str | None:
+    """The ROS 2 topic of a `ros_stream`, else None (a stream of the session)."""
+    return stream[len(ROS_STREAMS) :] if stream.startswith(ROS_STREAMS + "/") else None
+
+
+RosRecord = JointStateOut | ArrayOut | TrajectoryOut | TransformsOut | DescriptionOut
+RECORD_OF_TYPE: dict[str, type[CommandOut]] = {
+    "joint_state": JointStateOut,
+    "array": ArrayOut,
+    "trajectory": TrajectoryOut,
+}
+
+
+class Ros2Node:
+    """The ros2 service's node: the session's commands, PH frames and link transforms in, their ROS records out on
+    `ros_stream`s; a robot's and a glove's JointStates (`JointStateIn` on their topics' `ros_stream`s) in, the
+    robot's `th/<hand>/state` and the glove's `ph/joints` out. Its first step yields the hands' URDFs (latched on
+    the ROS side); every step looks at the robots' states: one silent for the stale timeout has its last state
+    repeated, flagged stale, every `STALE_REPEAT_NS` (a service steps with no input at least that often).
+
+    Session messages arrive decoded (lock-step) or as their payloads' bytes (the service): what does not decode is
+    rejected like any bad input."""
+
+    def __init__(self, config: Ros2BridgeConfig, rejections: Rejections, log: logging.Logger | None = None):
+        self.config = config
+        self.rejections = rejections
+        self.bridge = Ros2Bridge(config, rejections)
+        log = log or logging.getLogger("handmap.ros2")
+        self.robots: dict[str, RobotStateNode] = {}
+        for name, topic in config.robots:
+            hand = self.bridge.hands.get(load_config(name).name)
+            if hand is None:
+                raise ParameterError(
+                    f"--robot-state {name}={topic}: {name} is not one of the hands {list(self.bridge.hands)}"
+                )
+            if hand.kin.name in self.robots:
+                raise ParameterError(f"--robot-state: hand {hand.kin.name!r} is given twice")
+            self.robots[hand.kin.name] = RobotStateNode(
+                hand.output.hand, config.robot_stale_after_ns, topic, rejections, log
+            )
+        self._repeated_ns = dict.fromkeys(self.robots, 0)  # [ns] when each robot's stale state was last repeated
+        self.glove = None if config.input_topic is None else PhJointsInput(config.primary, rejections)
+        if config.input_topic is not None and config.input_topic in self.ros_publishers:
+            raise ParameterError(f"--input-topic {config.input_topic}: the service publishes on it itself")
+        self._takers: dict[str, list[Callable[[JointStateIn, int], Envelope | None]]] = defaultdict(list)
+        for name, robot in self.robots.items():
+            self._takers[robot.topic].append(functools.partial(self._robot_state, name, robot))
+        if config.input_topic is not None:
+            self._takers[config.input_topic].append(self._glove_frame)
+        streams = [th(name, "command") for name in self.bridge.hands]
+        if config.ph_topic is not None:
+            streams.append(PH_JOINTS)
+        if config.tf:
+            streams += [PH_TF, *(th(name, "tf") for name in self.bridge.hands)]
+        self.subscribes = (*streams, *(ros_stream(topic) for topic in self._takers))
+        self._started = False
+        self.ph_joint_states = 0  # PH frames turned into JointStates
+        self.tf_messages = 0  # TF trees turned into TFMessages
+
+    @property
+    def ros_publishers(self) -> dict[str, type[RosRecord]]:
+        """{ROS topic: the kind of record published there}, for the service's publishers made ahead of the first
+        message (so that subscribers discover them before it is ready)."""
+        out: dict[str, type[RosRecord]] = {
+            h.topic: RECORD_OF_TYPE[h.output.command_type] for h in self.bridge.hands.values()
+        }
+        if self.config.descriptions:
+            out.update({description_topic(name): DescriptionOut for name in self.bridge.hands})
+        if self.config.ph_topic is not None:
+            out[self.config.ph_topic] = JointStateOut
+        if self.config.tf:
+            out[TF_TOPIC] = TransformsOut
+        return out
+
+    @property
+    def ros_subscriptions(self) -> tuple[str, ...]:
+        """The ROS topics whose JointStates the node takes."""
+        return tuple(self._takers)
+
+    @property
+    def publishes(self) -> tuple[str, ...]:
+        """The session's streams the node publishes on."""
+        return (*(th(name, "state") for name in self.robots), *((PH_JOINTS,) if self.glove is not None else ()))
+
+    def counters(self) -> dict[str, int]:
+        """The service's status counters of what the node made."""
+        out = {f"ros_commands_{name}": n for name, n in self.bridge.published.items()}
+        out["ros_ph_joint_states"], out["ros_tf_messages"] = self.ph_joint_states, self.tf_messages
+        for name, robot in self.robots.items():
+            out[f"robot_states_{name}"], out[f"robot_stale_states_{name}"] = robot.states, robot.stale_states
+        if self.glove is not None:
+            out["frames_published"] = self.glove.frames
+        return out
+
+    def step(self, inputs: Sequence[Envelope], now_ns: int) -> Iterator[Envelope]:
+        if not self._started:
+            self._started = True
+            for description in self.bridge.descriptions():
+                yield Envelope(ros_stream(description.topic), description)
+        for envelope in inputs:
+            yield from self._take(envelope, now_ns)
+        for name, robot in self.robots.items():
+            if now_ns - self._repeated_ns[name] >= STALE_REPEAT_NS and (state := robot.tick(now_ns)) is not None:
+                self._repeated_ns[name] = now_ns
+                yield Envelope(th(name, "state"), state)
+
+    def _take(self, envelope: Envelope, now_ns: int) -> Iterator[Envelope]:
+        stream, message = envelope
+        topic = ros_topic(stream)
+        if topic is not None:  # each robot (or the glove) on the topic checks it: the others' joints are rejected
+            for take in self._takers.get(topic, ()):
+                if (out := take(message, now_ns)) is not None:
+                    yield out
+            return
+        if stream == PH_JOINTS:
+            frame = self._decoded(message, HandJoints, "ph frame")
+            record: RosRecord | None = None if frame is None else self.bridge.on_ph_frame(frame, now_ns)
+            self.ph_joint_states += record is not None
+        elif stream.endswith("/tf"):
+            record = None
+            tree = self._tree(message)
+            if tree is not None and (record := self.bridge.on_transforms(tree)) is not None and not record.transforms:
+                record = None
+            self.tf_messages += record is not None
+        else:  # th/<hand>/command
+            command = self._decoded(message, JointCommand, "command")
+            record = None if command is None else self.bridge.on_command(command)
+            robot = None if command is None or record is None else self.robots.get(command.hand)
+            if robot is not None and command is not None:
+                robot.on_command(command, now_ns)  # a command the robot is sent: its receipt goes with the next state
+        if record is not None:
+            yield Envelope(ros_stream(record.topic), record)
+
+    def _decoded(self, message: Any, kind: type[M], what: str) -> M | None:
+        if not isinstance(message, bytes):
+            return message
+        try:
+            return decode(message, kind)
+        except MessageError as exc:
+            self.rejections.reject(exc, what)
+            return None
+
+    def _tree(self, message: Any) -> FrameTransforms | None:
+        if not isinstance(message, bytes):
+            return message
+        try:
+            return FrameTransforms.FromString(message)
+        except Exception as exc:  # protobuf's DecodeError, or bytes of another type
+            self.rejections.reject(MessageError("undecodable", f"FrameTransforms does not parse ({exc})"), "transforms")
+            return None
+
+    def _robot_state(self, name: str, robot: RobotStateNode, msg: JointStateIn, now_ns: int) -> Envelope | None:
+        state = robot.on_joint_state(msg, now_ns)
+        if state is None:
+            return None
+        self._repeated_ns[name] = 0  # back: a later silence repeats at once
+        return Envelope(th(name, "state"), state)
+
+    def _glove_frame(self, msg: JointStateIn, _now_ns: int) -> Envelope | None:
+        assert self.glove is not None  # (a taker only with a glove)
+        frame = self.glove.on_joint_state(msg)
+        return None if frame is None else Envelope(PH_JOINTS, frame)
