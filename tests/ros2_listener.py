@@ -6,7 +6,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from shared.apps.bench.ros2_listener import main
+from shared.apps.bench.ros2_listener import TYPES, main
 
 if __name__ == "__main__":
+    if any(spec.startswith("tf:") for spec in sys.argv[1:]):
+        from services.ros2.tf2_type import tf_message_class
+
+        TYPES["tf"] = tf_message_class()  # decoded by rclpy's own deserializer, as any ROS node's
     sys.exit(main(sys.argv[1:]))

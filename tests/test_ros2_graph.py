@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
+from services.ros2.tf2_type import build
 from shared.models.hands import builtin_hands_dir, load_hand
 from shared.wire.messages import JointCommand
 from shared.wire.recording.reader import iter_recorded
@@ -95,5 +98,43 @@ def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, lea
         log = (out / "services.log").read_text()
         (summary,) = [line for line in log.splitlines() if "handmap.ros2: published" in line]
         assert summary.endswith("rejected none"), summary
+    finally:
+        assert listener.stop() == 0, listener.popen.stderr.read()[-2000:]
+
+
+def test_link_transforms_reach_ros_as_tf_messages(tmp_path: Path) -> None:
+    """/tf as tf2_msgs/TFMessage without a tf2_msgs package: a ROS subscriber of the type (rclpy decoding it with
+    the type support services/ros2/tf2_type.py builds) receives the PH's and the hand's links as recorded. The
+    build (10-30 s, once per cache) is made first: the service publishes /tf only once it has it."""
+    build(Path(sys.prefix))
+    env = {**os.environ, **ros_environment(1), **graph_settings("ros2tf"), "PYTHONPATH": str(ROOT)}
+    listener = Listener(["joint_state:/handmap/allegro/joint_command", "tf:/tf"], env)
+    out = tmp_path / "run"
+    try:
+        result = handmap(
+            "run", "--hand", "allegro", "--mode", "joint", "--rate", "100", "--seconds", "2", "--out", str(out),
+            "--ros2", "--ros2-wait", str(GIVE_UP_S), env=env,
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr[-3000:]
+        recorded = {}
+        for r in iter_recorded(out / "session.mcap"):
+            if r.topic.endswith("/tf"):
+                for t in FrameTransforms.FromString(r.data).transforms:
+                    stamp = t.timestamp.seconds * 1_000_000_000 + t.timestamp.nanos
+                    recorded[(t.child_frame_id, stamp)] = [t.translation.x, t.translation.y, t.translation.z]
+        log = (out / "services.log").read_text()
+        (summary,) = [line for line in log.splitlines() if "handmap.ros2: published" in line]
+        published = int(summary.split(" PH joint states, ")[1].split(" TF messages")[0])
+        assert published > 0, summary
+        messages = listener.wait_count("/tf", published)
+        assert messages and "/tf is not published" not in log
+        matched = {"ph": 0, "allegro": 0}
+        for message in messages:
+            for t in message["transforms"]:
+                key = (t["child"], t["stamp_ns"])
+                if key in recorded:
+                    assert t["translation"] == recorded[key], key
+                    matched[t["child"].split("/")[0]] += 1
+        assert matched["ph"] > 0 and matched["allegro"] > 0, matched
     finally:
         assert listener.stop() == 0, listener.popen.stderr.read()[-2000:]

@@ -66,7 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--tf",
         action=argparse.BooleanOptionalAction,
         default=(env("HANDMAP_ROS2_TF") or "on") != "off",
-        help="the PH's and the hands' link poses on /tf (needs tf2_msgs importable: a system ROS 2) "
+        help="the PH's and the hands' link poses on /tf (tf2_msgs/TFMessage: a system ROS 2's, else its type "
+        "support built once with the wheels' rosidl generators and a C compiler) "
         "[env HANDMAP_ROS2_TF=on|off; on]",
     )
     parser.add_argument(

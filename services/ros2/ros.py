@@ -12,6 +12,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from services.ros2.tf2_type import tf_message_class
 from shared.core.errors import HandmapError
 from shared.nodes.ros2_bridge import (
     ArrayOut,
@@ -64,19 +65,6 @@ def tf_cdr(record: TransformsOut) -> bytes:
     return bytes(store.serialize_cdr(message, "tf2_msgs/msg/TFMessage"))
 
 
-def tf_message_type() -> type | None:
-    """A class of `tf2_msgs/msg/TFMessage` whose type support rclpy's publishers take, or None."""
-    try:
-        from tf2_msgs.msg import TFMessage
-    except ImportError:
-        return None
-    return TFMessage
-
-
-def tf_publishable() -> bool:
-    return tf_message_type() is not None
-
-
 class RosNode:
     """One rclpy node in a context of its own, with ROS's signal handlers left out (the service's own stop the
     process, `shared/runtime/signals.py`), and reliable publishers made ahead of the first message so that
@@ -123,14 +111,13 @@ class RosNode:
 
     def advertise(self, record_kind: type, topic: str) -> None:
         """A publisher for records of `record_kind` on `topic` (a robot_description is latched)."""
-        if record_kind is TransformsOut:
-            msg_type = tf_message_type()
-            if msg_type is None:
-                raise HandmapError("/tf needs tf2_msgs/TFMessage's type support: tf2_msgs does not import")
-        else:
-            msg_type = self._types[record_kind]
+        # (TFMessage's class: the service has made sure it can be had)
+        msg_type = tf_message_class() if record_kind is TransformsOut else self._types[record_kind]
         qos = self.latched if record_kind is DescriptionOut else self.reliable
         self._publishers[topic] = self.node.create_publisher(msg_type, topic, qos)
+
+    def advertised(self, topic: str) -> bool:
+        return topic in self._publishers
 
     def publish(self, record: JointStateOut | ArrayOut | TrajectoryOut | DescriptionOut | TransformsOut) -> None:
         publisher = self._publishers[record.topic]

@@ -6,18 +6,20 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import subprocess
 import threading
 import time
 from collections.abc import Mapping
 
 import zenoh
 
-from services.ros2.ros import RosNode, tf_publishable
+from services.ros2.ros import RosNode
+from services.ros2.tf2_type import TypeSupportError, tf_message_class
 from shared.core.errors import ParameterError
 from shared.core.hand_rates import checked_rate, hand_rates_from
 from shared.models.hands.registry import load_config
 from shared.nodes.base import Envelope
-from shared.nodes.ros2_bridge import HandOutput, Ros2BridgeConfig, Ros2Node, ros_topic
+from shared.nodes.ros2_bridge import TF_TOPIC, HandOutput, Ros2BridgeConfig, Ros2Node, TransformsOut, ros_topic
 from shared.nodes.ros2_inputs import JointStateIn
 from shared.runtime.service import ServiceContext
 from shared.wire.transport.channels import Outlet
@@ -58,7 +60,7 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
         tuple(outputs),
         args.primary,
         ph_topic,
-        tf=args.tf and tf_publishable(),
+        tf=args.tf,
         robots=tuple(per_hand(args.robot_state, "--robot-state", args.hands).items()),
         robot_stale_after_ns=round(args.robot_stale_after * 1e9),
         input_topic=args.input_topic,
@@ -93,6 +95,7 @@ class Stepper:
         self.lock = threading.Lock()
         self.outlets = {s: Outlet(ctx.session, ctx.keys.key(s), ctx.name, latest_value=False) for s in node.publishes}
         self.failures = 0
+        self.unadvertised = 0  # ROS records for a topic without its publisher yet (/tf: `advertise_tf`)
 
     def __call__(self, inputs: list[Envelope]) -> None:
         with self.lock:
@@ -100,6 +103,9 @@ class Stepper:
                 topic = ros_topic(out.stream)
                 if topic is None:
                     self._put(out)
+                    continue
+                if not self.ros.advertised(topic):
+                    self.unadvertised += 1
                     continue
                 try:
                     self.ros.publish(out.message)
@@ -116,22 +122,38 @@ class Stepper:
                 raise
 
 
+def advertise_tf(ctx: ServiceContext, step: Stepper) -> None:
+    """/tf's publisher, once TFMessage's type support is had: at once where it is cached or tf2_msgs imports,
+    else after its build (tf2_type.py, 10-30 s once), which must not hold up the commands; till then the TF
+    records are counted as `ros_unadvertised`."""
+    try:
+        tf_message_class()
+    except (TypeSupportError, ImportError, OSError, subprocess.TimeoutExpired) as exc:
+        ctx.log.warning("/tf is not published: no type support for tf2_msgs/TFMessage here (%s)", exc)
+        return
+    with step.lock:
+        step.ros.advertise(TransformsOut, TF_TOPIC)
+    ctx.log.info("/tf publisher made (tf2_msgs/TFMessage)")
+
+
 WATCHDOG_S = 0.01  # [s] the node's clock without input: a silent robot's stale repeats (`STALE_REPEAT_NS`)
 
 
 def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     config = config_from(args)
     node = Ros2Node(config, ctx.rejections, ctx.log)
-    if args.tf and not config.tf:
-        ctx.log.warning("tf2_msgs is not importable (no wheel exists; a sourced ROS 2 has it): /tf is not published")
     ros = RosNode(args.node_name, ctx.log)
     ctx.on_close.append(ros.close)
     for topic, kind in node.ros_publishers.items():
-        ros.advertise(kind, topic)
+        if kind is not TransformsOut:  # (/tf's publisher once its type support is had: `advertise_tf`)
+            ros.advertise(kind, topic)
     step = Stepper(ctx, node, ros)
+    if config.tf:
+        threading.Thread(target=advertise_tf, args=(ctx, step), name="tf-type-support", daemon=True).start()
     for name in node.counters():
         ctx.counters[name] = functools.partial(lambda name: node.counters()[name], name)
     ctx.counters["ros_publish_failures"] = lambda: step.failures
+    ctx.counters["ros_unadvertised"] = lambda: step.unadvertised
 
     def on_sample(stream: str, sample: zenoh.Sample) -> None:
         step([Envelope(stream, sample.payload.to_bytes())])
@@ -168,9 +190,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     ctx.ready()
     ctx.wait_for_stop()
     ctx.log.info(
-        "published %s commands, %d PH joint states, %d TF messages; rejected %s",
+        "published %s commands, %d PH joint states, %d TF messages (%d before /tf's publisher); rejected %s",
         dict(bridge.published),
         node.ph_joint_states,
-        node.tf_messages,
+        node.tf_messages - step.unadvertised,
+        step.unadvertised,
         dict(ctx.rejections.counts) or "none",
     )

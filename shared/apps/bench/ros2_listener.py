@@ -11,7 +11,8 @@ topic, and exits 0 on SIGTERM or SIGINT.
   message costs the callback its encoding and, once the reader falls behind, a blocking write into a full pipe:
   the subscription's queue then grows (hundreds of ms at 1 kHz) and the bench measured its own listener.
 
-TYPE is joint_state, array, trajectory or string.
+TYPE is joint_state, array, trajectory or string, or tf (tf2_msgs/TFMessage) where the caller has put its class
+in `TYPES` (tests/ros2_listener.py: the ros2 service's build of it, services/ros2/tf2_type.py).
 """
 
 from __future__ import annotations
@@ -59,6 +60,18 @@ def fields(kind: str, msg) -> dict:
             "names": list(msg.joint_names),
             "positions": list(point.positions),
             "time_from_start_ns": stamp_ns(point.time_from_start),
+        }
+    if kind == "tf":
+        return {
+            "transforms": [
+                {
+                    "stamp_ns": stamp_ns(t.header.stamp),
+                    "parent": t.header.frame_id,
+                    "child": t.child_frame_id,
+                    "translation": [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z],
+                }
+                for t in msg.transforms
+            ]
         }
     return {"data": msg.data}
 
