@@ -24,6 +24,7 @@ from shared.algorithms.figures.stats import Histogram
 from shared.apps.launch.graph import Graph
 from shared.apps.launch.supervisor import free_port
 from shared.wire.messages import HandState, ServiceStatus, decode
+from shared.wire.recording.reader import iter_recorded
 
 WARMUP_S = 20.0  # imports, caches and allocator pools settle before the first memory reading
 COMMAND_STREAMS = ("/command",)  # latest-value by design: a superseded command is not a loss
@@ -59,6 +60,31 @@ class Windows:
         }
         self.rows.append(row)
         return row
+
+
+def recorded_sequences(mcap: Path) -> dict[str, dict[str, int]]:
+    """Per stream of the recording (its key below the session), from the messages' sequence numbers in arrival
+    order: `messages`, `missing` (numbers never recorded between the first and the last), `duplicates` and
+    `out_of_order` (a number below the one before). The recorder's view of the same streams the metrics logger's
+    `drops_by_stream` counts, so that a loss in one observer's view only is told from a loss on the way."""
+    seen: dict[str, set[int]] = defaultdict(set)
+    out: dict[str, dict[str, int]] = defaultdict(lambda: {"messages": 0, "duplicates": 0, "out_of_order": 0})
+    last: dict[str, int] = {}
+    for record in iter_recorded(mcap):
+        if not record.sequence:  # foxglove messages carry none
+            continue
+        stream = record.topic.split("/", 2)[2]
+        row, seq = out[stream], record.sequence
+        row["messages"] += 1
+        if seq in seen[stream]:
+            row["duplicates"] += 1
+        seen[stream].add(seq)
+        if seq < last.get(stream, 0):
+            row["out_of_order"] += 1
+        last[stream] = seq
+    for stream, seqs in seen.items():
+        out[stream]["missing"] = max(seqs) - min(seqs) + 1 - len(seqs)
+    return dict(out)
 
 
 def rss_mb(processes: dict[str, psutil.Process]) -> dict[str, float]:
@@ -129,7 +155,11 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
             sub.undeclare()
         codes = graph.close()
         summary = json.loads((Path(scratch.name) / "summary.json").read_text())
+        recorded = recorded_sequences(Path(scratch.name) / "session.mcap")
     reliable = {s: n for s, n in summary["drops_by_stream"].items() if not s.endswith(COMMAND_STREAMS)}
+    recorded_reliable = {
+        s: row for s, row in recorded.items() if not s.endswith(COMMAND_STREAMS) and not s.startswith("status/")
+    }
     source = status.get("source")
     report = overload_report(
         summary["rates_hz"],
@@ -144,8 +174,12 @@ def run(hands: list[str], minutes: float, rate: float, mode: str, window_s: floa
         "rate_hz": rate,
         "minutes": minutes,
         "windows": windows.rows,
+        # The metrics logger's view (its summary's sequence gaps), and the recorder's of the same reliable streams:
+        # a frame missing from one only was lost to that observer, not on the command path.
         "drops_reliable": int(sum(reliable.values())),
         "drops_by_stream": summary["drops_by_stream"],
+        "drops_reliable_in_recording": int(sum(row["missing"] for row in recorded_reliable.values())),
+        "recorded_by_stream": recorded_reliable,
         "rejected": summary["rejected"],
         "latency_us": summary["latency_us"],
         "rates_hz": {k: v for k, v in summary["rates_hz"].items() if not k.startswith("status/")},
