@@ -12,6 +12,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from services.ros2.tf2_type import tf_message_class
 from shared.core.errors import HandmapError
 from shared.nodes.ros2_bridge import (
     ArrayOut,
@@ -103,29 +104,20 @@ class RosNode:
         }
         self._point = JointTrajectoryPoint
         self._publishers: dict[str, Any] = {}  # topic -> rclpy Publisher (of a message type known at run time)
-        self.tf_type = self._tf_message_type()
         self._subscriptions: list[Any] = []
         self.executor: Any = None  # an rclpy executor, once `spin` runs one
         self._spinner: threading.Thread | None = None
         self._stopping = threading.Event()
 
-    def _tf_message_type(self) -> type | None:
-        try:
-            from tf2_msgs.msg import TFMessage
-        except ImportError:
-            return None
-        return TFMessage
-
     def advertise(self, record_kind: type, topic: str) -> None:
         """A publisher for records of `record_kind` on `topic` (a robot_description is latched)."""
-        if record_kind is TransformsOut:
-            if self.tf_type is None:
-                raise HandmapError("no tf2_msgs")
-            msg_type = self.tf_type
-        else:
-            msg_type = self._types[record_kind]
+        # (TFMessage's class: the service has made sure it can be had)
+        msg_type = tf_message_class() if record_kind is TransformsOut else self._types[record_kind]
         qos = self.latched if record_kind is DescriptionOut else self.reliable
         self._publishers[topic] = self.node.create_publisher(msg_type, topic, qos)
+
+    def advertised(self, topic: str) -> bool:
+        return topic in self._publishers
 
     def publish(self, record: JointStateOut | ArrayOut | TrajectoryOut | DescriptionOut | TransformsOut) -> None:
         publisher = self._publishers[record.topic]
