@@ -59,8 +59,8 @@ def test_distance_kernels_against_brute_force() -> None:
         kind, joint = np.zeros(2, dtype=np.int64), np.zeros(2, dtype=np.int64)
         rot, half = np.stack([eye, eye]), np.zeros((2, 3))
         o_rot, o_pos = eye[None].copy(), np.zeros((1, 3))
-        pa, pb, n, work = np.empty(3), np.empty(3), np.empty(3), np.empty((12, 3))
-        d = ck.pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, 0, 1, pa, pb, n, work)
+        pa, pb, n = np.empty(3), np.empty(3), np.empty(3)
+        d = ck.pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, 0, 1, pa, pb, n)
         a_pts, b_pts = _segment_points(*seg[0], 801), _segment_points(*seg[1], 801)
         brute = np.sqrt(((a_pts[:, None] - b_pts[None]) ** 2).sum(-1)).min() - radius.sum()
         assert d == pytest.approx(brute, abs=1e-4)
@@ -73,7 +73,7 @@ def test_distance_kernels_against_brute_force() -> None:
         kind2 = np.array([ck.BOX, ck.CAPSULE], dtype=np.int64)
         rot2, half2 = np.stack([q, eye]), np.stack([box_half, np.zeros(3)])
         radius2 = np.array([0.0, radius[1]])
-        d = ck.pair_distance(kind2, joint, seg2, radius2, rot2, half2, o_rot, o_pos, 0, 1, pa, pb, n, work)
+        d = ck.pair_distance(kind2, joint, seg2, radius2, rot2, half2, o_rot, o_pos, 0, 1, pa, pb, n)
         local = (b_pts - centre) @ q
         excess = np.abs(local) - box_half
         outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)

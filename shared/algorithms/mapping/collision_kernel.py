@@ -19,7 +19,7 @@ import math
 
 from numba import njit
 
-from shared.models.hands.collision_kernel import bounds_apart, pair_distance
+from shared.models.hands.collision_kernel import bounds_apart, pair_distance, shape_bounds
 from shared.models.hands.tree_kernel import JIT, add_point_rate, forward
 
 CLEAR_TOLERANCE = 1e-6  # [m] after a correction, a pair this far inside the margin counts as at it
@@ -73,12 +73,14 @@ def _hildreth(rows, rhs, m, lo, hi, lam, x):
 @njit(**JIT)
 def _constraints(parent, rotation, position, axis, source, mult, offset,
                  kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                 k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, build):  # fmt: skip
+                 k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, build):  # fmt: skip
     """The closest checked pair's distance [m] at q, and (with `build`) the constraints of the pairs within
     margin + band in rows, rhs, their distances at q in dist (their count returned second)."""
     nq = len(q)
-    pa, pb, n = work[12], work[13], work[14]
+    pa, pb, n = work[0], work[1], work[2]
     forward(parent, rotation, position, axis, source, mult, offset, q, o_rot, o_pos)
+    shape_bounds(kind, joint, seg, radius, rot, half, bound_c, o_rot, o_pos, bounds)
+    reach = margin + band
     m = 0
     worst = math.inf
     for p in range(len(pairs)):
@@ -86,11 +88,11 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
         if f >= 0 and k[f] > 0.0:
             continue
         a, b = pairs[p, 0], pairs[p, 1]
-        if bounds_apart(joint, bound_c, bound_r, o_rot, o_pos, a, b) >= margin + band:
+        if bounds_apart(bound_r, bounds, a, b, reach) >= reach:
             continue
-        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, work, margin + band)
+        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
         worst = min(worst, d)
-        if build and d < margin + band and m < len(rows):
+        if build and d < reach and m < len(rows):
             rows[m, :] = 0.0
             add_point_rate(parent, axis, source, mult, joint[b], o_rot, o_pos, pb, n, 1.0, rows[m])
             add_point_rate(parent, axis, source, mult, joint[a], o_rot, o_pos, pa, n, -1.0, rows[m])
@@ -106,12 +108,12 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
 @njit(**JIT)
 def closest_distance(parent, rotation, position, axis, source, mult, offset,
                      kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                     k, q, reach, o_rot, o_pos, rows, rhs, dist, work):  # fmt: skip
+                     k, q, reach, o_rot, o_pos, bounds, rows, rhs, dist, work):  # fmt: skip
     """The closest checked pair's signed distance [m] at q (a pinch's pair not checked where its finger's k > 0);
     +inf where none is within `reach` [m] (the broad phase skips the others)."""
     worst, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                              kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                             k, q, q, 0.0, reach, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
+                             k, q, q, 0.0, reach, o_rot, o_pos, bounds, rows, rhs, dist, work, False)  # fmt: skip
     return worst
 
 
@@ -146,19 +148,21 @@ def _cached_at(q, k, cache_q, cache_k, cache_m):
 @njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                k, q_in, lower, upper, weight, margin, band, rounds, q_safe, has_safe,
-                q_out, o_rot, o_pos, rows, rhs, lam, x, lo, hi, scale, work,
+                finger_of_joint, pinch_weight,
+                k, q_in, lower, upper, margin, band, rounds, q_safe, has_safe,
+                q_out, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
-    [lower, upper], the change measured with the joint weights `weight` (nq,) [-] > 0. Returns the rounds it took
+    [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f = finger_of_joint
+    (nq,), the finger each joint moves: a pinching finger gives way least). Returns the rounds it took
     (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
     by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
     the last round's on the way from `q_safe` (with `has_safe`: the previous command, inside the bounds); −3 if
     shorter and `q_safe` is not clear either, or absent (q_out the last round's: the next frame goes on from it).
     A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
-    that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), rows (R, nq), rhs
-    (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (15, 3); at most R constraints a round (R bounds a frame's
-    cost; pairs beyond it wait for the next round). dist (R,) the constraints' distances.
+    that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), bounds (S, 9),
+    rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (3, 3); at most R constraints a round
+    (R bounds a frame's cost; pairs beyond it wait for the next round). dist (R,) the constraints' distances.
 
     The cache (cache_rows (R, nq), cache_dist (R,), cache_q (nq,), cache_k (F,), cache_m (1,) int64, −1: empty)
     keeps the constraints of the last pass of the last call, at the command it returned: the next frame's first
@@ -166,18 +170,19 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     bit for bit (the same constraints a pass would build: one pass fewer a corrected frame, the same result)."""
     nq = len(q_in)
     q = q_out
-    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
     for c in range(nq):
         q[c] = q_in[c]
-        scale[c] = math.sqrt(weight[c])
-        lo[c] = (min(lower[c], q_in[c]) - q_in[c]) * scale[c]
-        hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
     worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
+                            k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     if worst >= margin:
         _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
         return 0
+    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
+    for c in range(nq):
+        scale[c] = math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
+        lo[c] = (min(lower[c], q_in[c]) - q_in[c]) * scale[c]
+        hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
     cached = has_safe and _cached_at(q_safe, k, cache_q, cache_k, cache_m)
     # The first linearization at the previous command where there is one: it is clear, its pairs' normals say on
     # which side each link was, so a frame's correction continues the last one's instead of jumping to another
@@ -197,7 +202,8 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         else:
             worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
                                     kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                                    k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
+                                    k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work,
+                                    True)  # fmt: skip
         if r > 1 and worst >= margin - CLEAR_TOLERANCE:
             _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
             return r - 1
@@ -209,7 +215,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             q[c] = q_in[c] + x[c] / scale[c]
     worst, m = _constraints(parent, rotation, position, axis, source, mult, offset,
                             kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                            k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, True)  # fmt: skip
+                            k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
     if worst >= margin - CLEAR_TOLERANCE:
         return rounds
@@ -223,7 +229,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         q[c] = q_safe[c]
     w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                          kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                         k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
+                         k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, False)  # fmt: skip
     if w < margin - SHORT:  # the previous command is not clear either (a pinch's pair checked again): no fall-back
         for c in range(nq):
             q[c] = x[c]
@@ -238,7 +244,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             q[c] = q_safe[c] + s * (x[c] - q_safe[c])
         w, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                              kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                             k, q, q_in, margin, band, o_rot, o_pos, rows, rhs, dist, work, False)  # fmt: skip
+                             k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, False)  # fmt: skip
         if w >= margin - SHORT:
             s_clear = s
         else:

@@ -32,12 +32,16 @@ class CollisionStep:
         self.model = build_collision_model(hand) if model is None else model
         self.tree = kinematic_tree(hand)
         n_joints, nq = len(self.tree.joints.parent), hand.nq
-        self._finger_of_joint = np.zeros(nq, dtype=np.intp)  # the finger (hand order) each actuated joint moves
+        finger_of_joint = np.zeros(nq, dtype=np.int64)  # the finger (hand order) each actuated joint moves
         for f, name in enumerate(hand.fingers):
-            self._finger_of_joint[hand.finger_joint_index[name]] = f
+            finger_of_joint[hand.finger_joint_index[name]] = f
+        # what every call passes first, in one tuple (a Numba call's cost grows with its arguments: unpack once)
+        self._static = (*self.tree.joints, *self.model.arrays, finger_of_joint, PINCH_WEIGHT)
         self._buffers = (
+            np.empty(nq),  # the corrected command, before `__call__` clips it into a new array
             np.empty((n_joints, 3, 3)),
             np.empty((n_joints, 3)),
+            np.empty((len(self.model.shapes), 9)),
             np.empty((MAX_ROWS, nq)),
             np.empty(MAX_ROWS),
             np.empty(MAX_ROWS + 2 * nq),
@@ -45,7 +49,7 @@ class CollisionStep:
             np.empty(nq),
             np.empty(nq),
             np.empty(nq),
-            np.empty((15, 3)),
+            np.empty((3, 3)),
         )
         n_fingers = len(hand.fingers)
         # the constraints' distances, and the kernel's cache of the last call's (see `clear_pairs`)
@@ -73,23 +77,17 @@ class CollisionStep:
         previous command (clear, inside the bounds), is the fall-back where the linearized rounds cannot clear a
         deep overlap: the command then stops on the way from it where the pairs are clear."""
         q = kernel_array(q)
-        out = np.empty_like(q)
-        has_previous = previous is not None
-        start = q if previous is None else kernel_array(previous)
         rounds = collision_kernel.clear_pairs(
-            *self.tree.joints,
-            *self.model.arrays,
+            *self._static,
             kernel_array(k),
             q,
             kernel_array(lower),
             kernel_array(upper),
-            1.0 + PINCH_WEIGHT * np.asarray(k, dtype=float)[self._finger_of_joint],
             self.margin,
             BAND,
             ROUNDS,
-            start,
-            has_previous,
-            out,
+            q if previous is None else kernel_array(previous),
+            previous is not None,
             *self._buffers,
             *self._cache,
         )
@@ -99,17 +97,17 @@ class CollisionStep:
             return q
         # Exactly inside the bounds: the rounds' projections can leave a rounding's worth outside (-1e-34 below a
         # limit of 0), which the node's last gate, an exact comparison, would reject.
-        np.clip(out, lower, upper, out=out)
+        out = np.clip(self._buffers[0], lower, upper)
         self.last_change = float(np.abs(out - q).max())
         return out
 
     def closest(self, q: np.ndarray, k: np.ndarray) -> float:
         """The closest approach [m] of the checked pairs at q (gains k (F,): a pinch's pair is not checked where its
         finger's k > 0), negative where they overlap; +inf where none is within CLOSEST_RANGE."""
-        o_rot, o_pos, rows, rhs = self._buffers[:4]
+        o_rot, o_pos, bounds, rows, rhs = self._buffers[1:6]
         return float(
             collision_kernel.closest_distance(
                 *self.tree.joints, *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
-                o_rot, o_pos, rows, rhs, self._cache[0], self._buffers[9],
+                o_rot, o_pos, bounds, rows, rhs, self._cache[0], self._buffers[11],
             )
         )  # fmt: skip
