@@ -11,7 +11,9 @@ holds each collision shape as a primitive the compiled kernels measure exactly a
   volume is smaller: palms are flat).
 
 Every primitive contains its source geometry (`CollisionShape.outside` 0: no vertex outside) and is larger by
-`CollisionShape.volume_ratio`; so a command that keeps the primitives apart keeps the URDF's shapes apart too.
+`CollisionShape.volume_ratio`; so a command that keeps the primitives apart keeps the URDF's shapes apart too. A
+primitive inside another of its link is left out (the Shadow hand's spheres at the ends of its middle phalanges'
+cylinders, whose capsules hold them): the other measures every pair it would, no farther.
 
 Pairs checked: links of different fingers, and a finger's links against the palm's, except neighbours in the
 kinematic tree (a link and the nearest link above it that has collision geometry: they touch at their joint) and
@@ -92,6 +94,7 @@ class CollisionModel:
     excluded: tuple[tuple[str, str, float], ...]  # (link a, link b, distance [m] at the zero pose) left out
     unread: tuple[str, ...]  # mesh files that could not be read: their links are not in the model
     arrays: CollisionArrays
+    contained: int = 0  # primitives left out because another of their link contains them
 
     def describe(self) -> dict:
         """What the model is made of, for `hands check` and the logs."""
@@ -103,6 +106,7 @@ class CollisionModel:
             "pairs": len(self.link_pairs),
             "pinch_pairs": sum(p[2] >= 0 for p in self.link_pairs),
             "excluded_at_zero_pose": [f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in self.excluded],
+            "contained_left_out": self.contained,
             "meshes_fitted": len(meshes),
             "mesh_volume_ratio_max": max((s.volume_ratio for s in meshes), default=None),
             "outside_mm_max": max((s.outside for s in self.shapes), default=0.0) * 1e3,
@@ -264,6 +268,7 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
     if unread and _first_time(tree.path, ("unread", *sorted(set(unread)))):
         log.warning("%s: collision mesh(es) %s cannot be read (OBJ and binary STL are): not in its collision model",
                     hand.name, sorted(set(unread)))  # fmt: skip
+    shapes, contained = _without_contained(shapes)
     has_shapes = {s.link for s in shapes}
 
     def geometric_parent(link: str) -> str | None:
@@ -324,7 +329,47 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
             ", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in excluded),
         )
     return CollisionModel(hand.name, tuple(shapes), tuple(kept), tuple(excluded), tuple(unread),
-                          _arrays(shapes, pairs, pinch_of))  # fmt: skip
+                          _arrays(shapes, pairs, pinch_of), contained)  # fmt: skip
+
+
+CONTAINED_TOLERANCE = 1e-12  # [m] a primitive this little outside another of its link still counts as inside it
+
+
+def _signed_distance(s: CollisionShape, points: np.ndarray) -> np.ndarray:
+    """(N,) [m] the signed distance of points (N, 3) (joint frame) to the primitive s."""
+    if s.kind == BOX:
+        excess = np.abs((points - s.ends[0]) @ s.rotation) - s.half
+        outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+        return np.where(outside > 0.0, outside, excess.max(axis=1))
+    d = s.ends[1] - s.ends[0]
+    length2 = float(d @ d)
+    t = np.clip((points - s.ends[0]) @ d / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(points))
+    return np.linalg.norm(points - (s.ends[0] + np.outer(t, d)), axis=1) - s.radius
+
+
+def _inside(a: CollisionShape, b: CollisionShape) -> bool:
+    """Whether primitive a lies inside b. Exact: the signed distance to b is convex, so over a box it is largest
+    at a corner, and over a capsule at an end of its axis, plus its radius."""
+    if a.kind == BOX:
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+        corners = a.ends[0] + (signs * a.half) @ a.rotation.T
+        return bool(_signed_distance(b, corners).max() <= CONTAINED_TOLERANCE)
+    return bool(_signed_distance(b, a.ends).max() + a.radius <= CONTAINED_TOLERANCE)
+
+
+def _without_contained(shapes: list[CollisionShape]) -> tuple[list[CollisionShape], int]:
+    """The shapes less those inside another primitive of their link (the Shadow hand's spheres at the ends of
+    its middle phalanges' cylinders: their capsules contain them), and how many were dropped. The link's
+    primitives cover the same space, and every pair they made is measured by the primitive that holds them, at
+    a distance no larger: the same constraints, fewer of them to measure a frame."""
+    kept: list[CollisionShape] = []
+    for i, s in enumerate(shapes):
+        # inside another that is not inside it in turn; of identical ones (each inside the other) the first stays
+        if not any(
+            j != i and o.link == s.link and _inside(s, o) and (j < i or not _inside(o, s)) for j, o in enumerate(shapes)
+        ):
+            kept.append(s)
+    return kept, len(shapes) - len(kept)
 
 
 def _first_time(urdf: Path, what: tuple) -> bool:
