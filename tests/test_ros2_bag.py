@@ -23,8 +23,9 @@ from shared.models.hands import load_hand
 from shared.nodes.recorder import RecorderNode
 from shared.wire.messages import HandJoints, HandState, JointCommand, Stamper
 from shared.wire.recording.reader import decode_recorded, iter_recorded, session_info
-from shared.wire.recording.ros2_bag import TYPESTORE, export_ros2_bag, ros_name_token
+from shared.wire.recording.ros2_bag import TYPESTORE, bag_topic, export_ros2_bag
 from shared.wire.transport.keys import Keys
+from shared.wire.transport.ros2_topics import ros_name_token
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example"
 T0 = 1_800_000_000_000_000_000  # [ns]
@@ -162,6 +163,10 @@ def test_ph_transforms_go_to_tf_and_a_hand_name_becomes_a_ros_token(tmp_path: Pa
     assert [log_ns for log_ns, _, _ in bag["/tf"]] == [T0 + 2000, T0 + 1_002_000, T0 + 2_002_000]
     assert list(bag["/handmap/ph/joint_states"][0][2].name) == list(load_hand("paradigmatic").joint_names)
     assert ros_name_token("9fingers") == "hand_9fingers" and ros_name_token("a__b") == "a_b"
+    # Each side's PH joints on their own topic, as the live bridge publishes them; both sides' trees on /tf.
+    assert bag_topic("handmap/s/ph/joints") == "/handmap/ph/joint_states"
+    assert bag_topic("handmap/s/ph/left/joints") == "/handmap/ph_left/joint_states"
+    assert bag_topic("handmap/s/ph/left/tf") == bag_topic("handmap/s/ph/tf") == "/tf"
 
 
 def test_a_recordings_joint_names_record_names_the_hand(tmp_path: Path) -> None:

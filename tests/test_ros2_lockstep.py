@@ -8,11 +8,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from shared.models.hands import load_hand
+from shared.models.hands.propose import propose, write_folder
 from shared.nodes.base import Envelope, Rejections
 from shared.nodes.lockstep import LockStep
 from shared.nodes.mapper import MapperConfig, MapperNode
@@ -37,6 +39,7 @@ MS = 1_000_000  # [ns]
 STALE_AFTER_NS = 100 * MS
 COMMANDS = ros_stream(default_command_topic(HAND))
 STATES = ros_stream("/joint_states")
+SHADOW_LEFT = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_left.urdf"
 
 
 class RobotStandIn:
@@ -164,3 +167,56 @@ def test_transforms_in_bytes_or_decoded_and_undecodable_ones_rejected() -> None:
     assert list(node.step([Envelope("ph/tf", empty), Envelope(f"th/{HAND}/command", b"\x01")], 30)) == []
     assert rejections.counts == {"undecodable": 2} and node.counters()["ros_tf_messages"] == 2
     assert JointCommand  # (the command's bytes above are no JointCommand: rejected as undecodable)
+
+
+def test_both_sides_on_their_own_topics_each_hand_on_its_own(tmp_path: Path) -> None:
+    """Both PHs and a hand per side in lock-step: each side's PH joints reach ROS on its own topic with that PH's
+    joint names (the left's topic carries the side, as its name does), each hand's commands on its own topic; a
+    frame of one side on the other's stream is rejected as `wrong_side`, never published."""
+    left_hand = str(write_folder(propose(SHADOW_LEFT), tmp_path / "shadow_left"))
+    left_name = load_hand(left_hand).name
+    rejections = Rejections()
+    node = Ros2Node(
+        Ros2BridgeConfig(
+            (HandOutput(HAND), HandOutput(left_hand)), tf=False, descriptions=False, sides=("left", "right")
+        ),
+        rejections,
+    )
+    assert {"ph/joints", "ph/left/joints"} <= set(node.subscribes)
+    source = SourceNode(
+        SourceConfig(scenario="right=tip_to_tip,left=open_close", rate_hz=RATE_HZ, sides=("left", "right"))
+    )
+    mode = {"mode": "distance"}
+    right = MapperNode(MapperConfig(HAND, overrides=mode))
+    left = MapperNode(MapperConfig(left_hand, "paradigmatic_left", overrides=mode, side="left"))
+    graph = LockStep({"source": source, "mapper-right": right, "mapper-left": left, "ros2": node}, RATE_HZ)
+    rounds = [graph.step() for _ in range(30)]
+
+    def out(stream: str) -> list:
+        return [m for r in rounds for m in r.get(stream, [])]
+
+    for side, stream, topic, ph_hand in [
+        ("right", "ph/joints", "/handmap/ph/joint_states", "paradigmatic"),
+        ("left", "ph/left/joints", "/handmap/ph_left/joint_states", "paradigmatic_left"),
+    ]:
+        frames, published = out(stream), out(ros_stream(topic))
+        assert len(frames) >= 25 and len(published) == len(frames), side  # the last round's frame: next round's
+        assert all(p.names == load_hand(ph_hand).config.ros2.names for p in published)
+        assert [list(p.positions) for p in published] == [list(f.positions) for f in frames[: len(published)]]
+        assert [p.stamp_ns for p in published] == [f.header.stamp_ns for f in frames[: len(published)]]
+    for hand in (HAND, left_name):
+        commands, sent = out(f"th/{hand}/command"), out(ros_stream(default_command_topic(hand)))
+        assert len(commands) >= 25 and [list(s.positions) for s in sent] == [
+            list(c.positions) for c in commands[: len(sent)]
+        ]
+    assert not rejections.counts and node.counters()["ros_ph_joint_states_left"] == len(
+        out(ros_stream("/handmap/ph_left/joint_states"))
+    )
+
+    # A left frame on the right's stream, and a side this node does not serve.
+    (left_frame, *_) = out("ph/left/joints")
+    assert node.bridge.on_ph_frame(left_frame, side="right") is None
+    assert rejections.counts == {"wrong_side": 1}
+    only_right = Ros2Node(Ros2BridgeConfig((HandOutput(HAND),), tf=False, descriptions=False), Rejections())
+    assert only_right.bridge.on_ph_frame(left_frame) is None
+    assert only_right.rejections.counts == {"wrong_side": 1}

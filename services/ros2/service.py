@@ -17,6 +17,7 @@ from services.ros2.ros import RosNode
 from services.ros2.tf2_type import TypeSupportError, tf_message_class
 from shared.core.errors import ParameterError
 from shared.core.hand_rates import checked_rate, hand_rates_from
+from shared.core.sides import sides_of
 from shared.models.hands.registry import load_config
 from shared.nodes.base import Envelope
 from shared.nodes.ros2_bridge import TF_TOPIC, HandOutput, Ros2BridgeConfig, Ros2Node, TransformsOut, ros_topic
@@ -64,6 +65,7 @@ def config_from(args: argparse.Namespace, environ: Mapping[str, str] = os.enviro
         robots=tuple(per_hand(args.robot_state, "--robot-state", args.hands).items()),
         robot_stale_after_ns=round(args.robot_stale_after * 1e9),
         input_topic=args.input_topic,
+        sides=sides_of(environ.get("HANDMAP_SIDES") or "right"),  # the graph's PH sides, as the source's --sides
     )
 
 
@@ -183,7 +185,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         args.node_name,
         os.environ.get("ROS_DOMAIN_ID", "0"),
         ", ".join(f"{n} {h.output.command_type} on {h.topic}" for n, h in bridge.hands.items()),
-        config.ph_topic or "off",
+        ", ".join(s.topic for s in bridge.ph_sides.values() if s.topic is not None) or "off",
         "on" if config.tf else "off",
     )
     wait_for_subscribers(ctx, ros, [h.topic for h in bridge.hands.values()], args.wait_for_subscribers)

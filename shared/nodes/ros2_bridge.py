@@ -11,8 +11,10 @@ Per target hand, a command becomes one of
 
 named and ordered as the hand's `[ros2]` table says (hand.toml; by default the URDF's names in canonical order)
 and stamped with the capture time of the PH frame it maps (the command's lineage `source_stamp_ns`), so that a
-ROS subscriber measures end to end from its own clock. The PH's joints become a JointState too, the link poses of
-the recording (`foxglove.FrameTransforms`) `/tf` transforms, and each hand's URDF a latched `robot_description`.
+ROS subscriber measures end to end from its own clock. The PH's joints become a JointState too, each side's on its
+own topic named with the side as the PH's name is (`/handmap/ph/joint_states`, `/handmap/ph_left/joint_states`:
+`side_topic`), the link poses of the recording (`foxglove.FrameTransforms`) `/tf` transforms, and each hand's URDF a
+latched `robot_description`.
 """
 
 from __future__ import annotations
@@ -28,17 +30,18 @@ from typing import Any
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from shared.core.errors import MessageError, ParameterError
+from shared.core.sides import check_side
 from shared.models.hands import HandKinematics, load_hand
-from shared.models.hands.registry import load_config
+from shared.models.hands.registry import load_config, primary_for_side
 from shared.nodes.base import Envelope, Rejections
 from shared.nodes.ros2_inputs import JointStateIn, PhJointsInput, RobotStateNode
 from shared.wire.messages import HandJoints, JointCommand, M, decode
 from shared.wire.messages.checks import CommandCheck, FrameCheck
-from shared.wire.transport.keys import PH_JOINTS, PH_TF, th
+from shared.wire.transport.keys import PH_JOINTS, ph, ph_side, th
+from shared.wire.transport.ros2_topics import PH_JOINT_STATES_TOPIC, side_topic
 
 COMMAND_TYPES = ("joint_state", "array", "trajectory")
 DEFAULT_COMMAND_TYPE = "joint_state"
-PH_JOINT_STATES_TOPIC = "/handmap/ph/joint_states"
 TF_TOPIC = "/tf"
 
 
@@ -145,10 +148,15 @@ class Ros2BridgeConfig:
     robots: tuple[tuple[str, str], ...] = ()  # (hand name, topic): a robot's measured joints as th/<hand>/state
     robot_stale_after_ns: int = 250_000_000  # [ns] no robot state for this long flags the robot stale
     input_topic: str | None = None  # a glove's or tracker's PH joints as ph/joints
+    sides: tuple[str, ...] = ("right",)  # the graph's PH sides (HANDMAP_SIDES): each one's frames and TF taken
 
     def __post_init__(self) -> None:
         if self.ph_topic is not None:
             check_topic(self.ph_topic, "PH joint-state topic")
+        if not self.sides or len(set(self.sides)) != len(self.sides):
+            raise ParameterError(f"PH sides {self.sides}: expected right, left or both, each once")
+        for side in self.sides:
+            check_side(side)
         for hand, topic in self.robots:
             check_topic(topic, f"--robot-state topic for {hand}")
         if self.input_topic is not None:
@@ -181,6 +189,16 @@ class _Hand:
     check: CommandCheck
 
 
+class _Side:
+    """One PH side's part of the bridge: its frames' check (its PH model), its ROS names and order, its topic."""
+
+    def __init__(self, kin: HandKinematics, ph_topic: str | None):
+        self.check = FrameCheck(kin)
+        self.names: tuple[str, ...] = kin.config.ros2.names
+        self.order: tuple[int, ...] = kin.config.ros2.order
+        self.topic = None if ph_topic is None else side_topic(ph_topic, kin.config.side)
+
+
 class Ros2Bridge:
     """Checks each handmap message and returns the ROS 2 record to publish for it; what fails a check is
     rejected (counted by reason) and produces nothing. Thread-safe as far as the service needs: each hand's
@@ -204,14 +222,13 @@ class Ros2Bridge:
                 ros2.order,
                 CommandCheck(kin),
             )
-        topics = [h.topic for h in self.hands.values()] + [config.ph_topic]
+        self.primary = load_hand(config.primary)
+        # Each side's PH (the primary hand of that side: `primary_for_side`), its frames checked against it.
+        self.ph_sides = {side: _Side(primary_for_side(self.primary, side), config.ph_topic) for side in config.sides}
+        topics = [h.topic for h in self.hands.values()] + [s.topic for s in self.ph_sides.values()]
         twice = sorted({t for t in topics if t is not None and topics.count(t) > 1})
         if twice:
             raise ParameterError(f"ROS topics {twice} are given to more than one stream")
-        self.primary = load_hand(config.primary)
-        self.ph_check = FrameCheck(self.primary)
-        self.ph_names = self.primary.config.ros2.names
-        self.ph_order = self.primary.config.ros2.order
         self.published = {name: 0 for name in self.hands}  # commands turned into records, per hand
 
     def command_topic(self, hand: str) -> str:
@@ -248,19 +265,35 @@ class Ros2Bridge:
             raise MessageError("unknown_hand", f"command for {command.hand!r}; this bridge serves {list(self.hands)}")
         return hand
 
-    def on_ph_frame(self, frame: HandJoints, now_ns: int | None = None) -> JointStateOut | None:
-        """The PH's joints as a JointState stamped with the frame's capture time, or None (rejected, or the PH's
-        topic turned off). `now_ns` [ns]: the clock the frame's age is checked on (None: the wall clock)."""
+    def on_ph_frame(
+        self, frame: HandJoints, now_ns: int | None = None, side: str | None = None
+    ) -> JointStateOut | None:
+        """A PH's joints as a JointState on its side's topic, stamped with the frame's capture time, or None
+        (rejected, or the PH's topic turned off). `side`: the side of the stream it came on (None: the frame's
+        own); a side the bridge does not serve, or a frame of the other side than its stream's, is rejected as
+        `wrong_side`. `now_ns` [ns]: the clock the frame's age is checked on (None: the wall clock)."""
         if self.config.ph_topic is None:
             return None
+        own = frame.side or "right"  # (a recording from before two sides leaves it empty: the right)
+        side = side or own
+        served = self.ph_sides.get(side)
+        if served is None or own != side:
+            detail = (
+                f"a {own} PH's frame on the {side} PH's stream"
+                if own != side
+                else f"a {side} PH's frame; this bridge serves {', '.join(self.ph_sides)}"
+            )
+            self.rejections.reject(MessageError("wrong_side", detail), "ph frame")
+            return None
         try:
-            q = self.ph_check.check(frame, now_ns)
+            q = served.check.check(frame, now_ns)
         except MessageError as exc:
             self.rejections.reject(exc, "ph frame")
             return None
         values = q.tolist()
         stamp_ns = frame.lineage.source_stamp_ns or frame.header.stamp_ns
-        return JointStateOut(self.config.ph_topic, stamp_ns, self.ph_names, tuple(values[i] for i in self.ph_order))
+        assert served.topic is not None  # (every side has its topic while the PH's topic is on)
+        return JointStateOut(served.topic, stamp_ns, served.names, tuple(values[i] for i in served.order))
 
     def on_transforms(self, message: FrameTransforms) -> TransformsOut | None:
         """A hand's TF tree (the sim's `th/<hand>/tf`, the source's `ph/tf`) as /tf transforms, frame ids kept
@@ -350,12 +383,13 @@ class Ros2Node:
             self._takers[config.input_topic].append(self._glove_frame)
         streams = [th(name, "command") for name in self.bridge.hands]
         if config.ph_topic is not None:
-            streams.append(PH_JOINTS)
+            streams += [ph(side, "joints") for side in config.sides]
         if config.tf:
-            streams += [PH_TF, *(th(name, "tf") for name in self.bridge.hands)]
+            streams += [*(ph(side, "tf") for side in config.sides), *(th(name, "tf") for name in self.bridge.hands)]
         self.subscribes = (*streams, *(ros_stream(topic) for topic in self._takers))
         self._started = False
-        self.ph_joint_states = 0  # PH frames turned into JointStates
+        self.ph_joint_states = 0  # PH frames turned into JointStates, both sides
+        self.ph_joint_states_by_side = dict.fromkeys(config.sides, 0)
         self.tf_messages = 0  # TF trees turned into TFMessages
 
     @property
@@ -367,8 +401,7 @@ class Ros2Node:
         }
         if self.config.descriptions:
             out.update({description_topic(name): DescriptionOut for name in self.bridge.hands})
-        if self.config.ph_topic is not None:
-            out[self.config.ph_topic] = JointStateOut
+        out.update({s.topic: JointStateOut for s in self.bridge.ph_sides.values() if s.topic is not None})
         if self.config.tf:
             out[TF_TOPIC] = TransformsOut
         return out
@@ -387,6 +420,8 @@ class Ros2Node:
         """The service's status counters of what the node made."""
         out = {f"ros_commands_{name}": n for name, n in self.bridge.published.items()}
         out["ros_ph_joint_states"], out["ros_tf_messages"] = self.ph_joint_states, self.tf_messages
+        if "left" in self.ph_joint_states_by_side:  # (the right's alone as before: its count is the total)
+            out["ros_ph_joint_states_left"] = self.ph_joint_states_by_side["left"]
         for name, robot in self.robots.items():
             out[f"robot_states_{name}"], out[f"robot_stale_states_{name}"] = robot.states, robot.stale_states
         if self.glove is not None:
@@ -413,10 +448,14 @@ class Ros2Node:
                 if (out := take(message, now_ns)) is not None:
                     yield out
             return
-        if stream == PH_JOINTS:
+        ph_stream = ph_side(stream)
+        if ph_stream is not None and ph_stream[1] == "joints":
+            side = ph_stream[0]
             frame = self._decoded(message, HandJoints, "ph frame")
-            record: RosRecord | None = None if frame is None else self.bridge.on_ph_frame(frame, now_ns)
+            record: RosRecord | None = None if frame is None else self.bridge.on_ph_frame(frame, now_ns, side)
             self.ph_joint_states += record is not None
+            if record is not None:
+                self.ph_joint_states_by_side[side] += 1
         elif stream.endswith("/tf"):
             record = None
             tree = self._tree(message)

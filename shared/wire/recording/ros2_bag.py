@@ -4,10 +4,11 @@ play`, rviz2, PlotJuggler, Foxglove's ROS views) that know `sensor_msgs` and `tf
 What goes in, each message once, with the recording's times:
 
     handmap/<s>/ph/joints          HandJoints        /handmap/ph/joint_states      sensor_msgs/msg/JointState
+    handmap/<s>/ph/left/joints     HandJoints        /handmap/ph_left/joint_states sensor_msgs/msg/JointState
     handmap/<s>/th/<hand>/command  JointCommand      /handmap/<hand>/joint_command sensor_msgs/msg/JointState
     handmap/<s>/th/<hand>/state    HandState         /handmap/<hand>/joint_states  sensor_msgs/msg/JointState
     handmap/<s>/th/<hand>/tf       FrameTransforms   /tf                           tf2_msgs/msg/TFMessage
-    handmap/<s>/ph/tf              FrameTransforms   /tf                           tf2_msgs/msg/TFMessage
+    handmap/<s>/ph/[left/]tf       FrameTransforms   /tf                           tf2_msgs/msg/TFMessage
 
 A message's `header.stamp` is its own time: a handmap message's header stamp (the MCAP publish time the recorder
 wrote), a transform's `timestamp`; the bag's log time of each message is its MCAP log time (when the recorder
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import re
 import shutil
 from collections import Counter
 from dataclasses import dataclass, field
@@ -44,7 +44,8 @@ from shared.models.hands import load_hand
 from shared.wire.messages import HandJoints, HandState, JointCommand
 from shared.wire.recording.reader import decode_recorded, iter_recorded, session_info
 from shared.wire.recording.writer import JOINT_NAMES_RECORD, RecordingError
-from shared.wire.transport.keys import ph_stream, th_stream
+from shared.wire.transport.keys import ph_key_side, th_stream
+from shared.wire.transport.ros2_topics import PH_JOINT_STATES_TOPIC, ros_name_token, side_topic
 
 # Kilted's message definitions; JointState, TFMessage and their parts are the same since Foxy (the type hashes in
 # the bag are Kilted's, which Jazzy and later check).
@@ -52,7 +53,6 @@ TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 BAG_VERSION: Literal[9] = 9  # the rosbag2 metadata version of Jazzy and later
 JOINT_STATE = "sensor_msgs/msg/JointState"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
-PH_JOINT_STATES = "/handmap/ph/joint_states"
 TF_TOPIC = "/tf"
 _JOINT_NAMES_PREFIX = JOINT_NAMES_RECORD.format(hand="")
 
@@ -90,18 +90,12 @@ class BagExport:
         }
 
 
-def ros_name_token(name: str) -> str:
-    """A hand name as one ROS 2 topic-name token: handmap allows '-' and '.', ROS only letters, digits and single
-    underscores, and no leading digit."""
-    token = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9_]", "_", name)).strip("_") or "hand"
-    return f"hand_{token}" if token[0].isdigit() else token
-
-
 def bag_topic(key: str) -> str | None:
     """The bag topic of a recorded stream's key (any session), or None for a stream the bag leaves out."""
-    ph = ph_stream(key)
+    ph = ph_key_side(key)
     if ph is not None:
-        return {"joints": PH_JOINT_STATES, "tf": TF_TOPIC}.get(ph)
+        side, kind = ph
+        return {"joints": side_topic(PH_JOINT_STATES_TOPIC, side), "tf": TF_TOPIC}.get(kind)
     th = th_stream(key)
     if th is None:
         return None
