@@ -173,6 +173,9 @@ services:
       ROS_AUTOMATIC_DISCOVERY_RANGE: ${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
     depends_on: [router]
     restart: always
+    # A second ros2 process kept idle with its ROS publishers matched, which takes over when the live one dies:
+    # a cold start spends seconds on DDS discovery before its commands reach a subscriber (HANDMAP_STANDBY=0: none).
+    x-handmap-standby: ${HANDMAP_STANDBY:-1}
     profiles: ["ros2"]
 
   mapper-allegro:

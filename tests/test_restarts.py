@@ -11,6 +11,7 @@ import time
 import pytest
 
 from shared.apps.launch.graph import Graph
+from shared.runtime.standby import standby_name
 from shared.wire.messages import JointCommand
 from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
 
@@ -34,6 +35,30 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(glove_graph, ser
         return mapped and (service != "sim-allegro" or g.states.wait_for(lambda s: s.header.stamp_ns > stamp, 0.5))
 
     assert until(maps_again, lambda: None), f"the graph does not map after {service} was restarted"
+
+
+def test_a_killed_mapper_is_replaced_by_its_warm_standby_and_a_new_standby_follows(glove_graph) -> None:
+    """The launcher keeps a second mapper process idle (compose's `x-handmap-standby`): at the live one's death
+    that process takes the service (no new start-up: the same pid), maps the next frame, and a fresh standby is
+    started beside it."""
+    g, mapper = glove_graph, "mapper-allegro"
+    assert g.alive.wait(standby_name(mapper), 120), g.lines.tail(15)
+    standby, live = g.supervisor.standby_pid(mapper), g.supervisor.pid(mapper)
+    assert standby is not None and standby != live
+    killed = time.monotonic()
+    os.kill(live, signal.SIGKILL)
+    assert g.alive.wait(mapper, 60, present=False) or g.supervisor.pid(mapper) == standby
+
+    def maps() -> bool:
+        stamp = glove_publish(g, glove_frame(g))
+        return g.commands.wait_for(lambda c: c.lineage.source_stamp_ns == stamp, timeout=0.2) is not None
+
+    assert until(maps, lambda: None), f"no command after {mapper}'s standby took over"
+    print(f"{mapper}'s standby mapping after {time.monotonic() - killed:.2f} s")
+    assert g.supervisor.pid(mapper) == standby  # the standby took it, not a cold start
+    # The next standby is started (STANDBY_DELAY_S after the take-over) and announces itself.
+    assert until(lambda: g.supervisor.standby_pid(mapper) not in (None, standby), lambda: time.sleep(0.05))
+    assert g.alive.wait(standby_name(mapper), 120), "the new standby never announced itself"
 
 
 def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) -> None:

@@ -1,5 +1,5 @@
-"""The ros2 service SIGKILLed in a running graph: the launcher's restart policy (compose `restart: always`)
-brings it back and the commands reach the ROS side again. The gap (the kill to the first command a ROS 2
+"""The ros2 service SIGKILLed in a running graph: its warm standby (compose's `x-handmap-standby`) takes the
+service and the commands reach the ROS side again. The gap (the kill to the first command a ROS 2
 subscriber in another process receives from the new process) is printed (`pytest -s`), never asserted: this
 test only waits, up to `GIVE_UP_S`, for the commands to flow again."""
 
@@ -14,6 +14,7 @@ import pytest
 
 from shared.apps.launch.graph import Graph
 from shared.models.hands import load_hand
+from shared.runtime.standby import standby_name
 from shared.wire.transport.channels import Outlet
 from tests.support import GIVE_UP_S, ROOT, Lines, glove_frame, graph_settings
 from tests.test_ros2_graph import Listener, ros_environment
@@ -50,13 +51,16 @@ def test_a_killed_ros2_service_is_restarted_and_commands_reach_ros_again(tmp_pat
             player = threading.Thread(target=play, daemon=True)
             player.start()
             assert listener.wait_count(topic, 1), lines.tail(15)
+            # The launcher's warm standby (compose's x-handmap-standby), its publishers matched while idle.
+            assert g.alive.wait(standby_name("ros2"), GIVE_UP_S), lines.tail(15)
+            standby = g.supervisor.standby_pid("ros2")
             pid = g.supervisor.pid("ros2")
             killed_ns, killed = time.time_ns(), time.monotonic()
             os.kill(pid, signal.SIGKILL)
             assert g.alive.wait("ros2", 60, present=False), "the ros2 service's liveliness token stayed"
             assert g.alive.wait("ros2", GIVE_UP_S), lines.tail(15)
             back = time.monotonic() - killed
-            assert g.supervisor.pid("ros2") != pid
+            assert g.supervisor.pid("ros2") == standby != pid  # the standby took the service: no cold start
 
             def after_kill() -> list[dict]:  # commands of PH frames taken after the kill: the new process's
                 return [m for m in listener.messages(topic) if m["stamp_ns"] > killed_ns]

@@ -152,25 +152,32 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     step = Stepper(ctx, node, ros)
     if config.tf:
         threading.Thread(target=advertise_tf, args=(ctx, step), name="tf-type-support", daemon=True).start()
-    for name in node.counters():
-        ctx.counters[name] = functools.partial(lambda name: node.counters()[name], name)
-    ctx.counters["ros_publish_failures"] = lambda: step.failures
-    ctx.counters["ros_unadvertised"] = lambda: step.unadvertised
+    serving = threading.Event()  # set once this process is the live service (a standby: at its take-over)
+
+    def on_joint_state(stream: str, msg: JointStateIn) -> None:
+        if serving.is_set():  # (a standby's subscriptions match ahead; what comes is the live process's to take)
+            step([Envelope(stream, msg)])
 
     def on_sample(stream: str, sample: zenoh.Sample) -> None:
         step([Envelope(stream, sample.payload.to_bytes())])
 
-    def on_joint_state(stream: str, msg: JointStateIn) -> None:
-        step([Envelope(stream, msg)])
-
-    for stream in node.subscribes:
-        ros_in = ros_topic(stream)
-        if ros_in is None:
-            ctx.session.declare_subscriber(ctx.keys.key(stream), functools.partial(on_sample, stream))
-        else:
-            ros.subscribe_joint_states(ros_in, functools.partial(on_joint_state, stream))
+    ros_streams = {stream: ros_in for stream in node.subscribes if (ros_in := ros_topic(stream)) is not None}
+    for stream, ros_in in ros_streams.items():
+        ros.subscribe_joint_states(ros_in, functools.partial(on_joint_state, stream))
     if node.ros_subscriptions:
         ros.spin()
+    # A warm standby stops here with its publishers and subscriptions made: DDS discovery and matching (seconds)
+    # is done while it idles, so that its first command after a take-over reaches subscribers already matched.
+    if not ctx.take_over():
+        return
+    serving.set()
+    for name in node.counters():
+        ctx.counters[name] = functools.partial(lambda name: node.counters()[name], name)
+    ctx.counters["ros_publish_failures"] = lambda: step.failures
+    ctx.counters["ros_unadvertised"] = lambda: step.unadvertised
+    for stream in node.subscribes:
+        if stream not in ros_streams:
+            ctx.session.declare_subscriber(ctx.keys.key(stream), functools.partial(on_sample, stream))
     if node.robots:
 
         def watchdog() -> None:
