@@ -14,10 +14,11 @@ from shared.models.hands import load_hand
 from shared.models.human.layouts import OPENXR26_TO_MEDIAPIPE21
 from shared.models.human.palm import mirror
 from shared.nodes.base import Envelope
+from shared.nodes.figures.keypoint_input import KeypointInputMetrics
 from shared.nodes.figures.session import SessionMetrics
 from shared.nodes.keypoints import KeypointConfig, KeypointNode, keypoints_message
 from shared.nodes.mapper import MapperConfig, MapperNode
-from shared.wire.messages import Control, HandState, JointCommand, Stamper
+from shared.wire.messages import Control, HandState, JointCommand, KeypointFit, Stamper
 from shared.wire.transport.keys import Keys
 
 DATA = Path(__file__).resolve().parent / "data" / "human" / "keypoints_mediapipe.npz"
@@ -247,3 +248,27 @@ def test_the_node_protocol_gives_each_frame_then_its_fit_and_takes_controls(real
     assert out[1].message.lineage == out[0].message.lineage
     stopped = [Envelope("control", Control(action=Control.STOP)), Envelope("ph/keypoints", tracker.frame(real[1]))]
     assert list(node.step(stopped, T0 + PERIOD)) == []
+
+
+def test_each_hands_pinch_is_judged_against_the_side_it_follows() -> None:
+    """Two sides fitted: each target hand's person and PH minima are those of the side it follows, and the block
+    has each side's own figures; one side alone has no `sides` block."""
+    follows = {"allegro": "right", "shadow_left": "left"}
+    figures = KeypointInputMetrics(side_of=follows.get)
+    for side, human_m in [("right", 0.020), ("left", 0.005), ("right", 0.030)]:
+        fit = KeypointFit(input="file", side=side, fit_us=40.0)
+        fit.human_distance_m.extend([human_m, human_m + 0.01, human_m + 0.02, human_m + 0.03])
+        fit.ph_distance_m.extend([human_m + 0.001] * 4)
+        figures.add(fit)
+    allegro = load_hand("allegro")
+    figures.add(JointCommand(hand="allegro", positions=allegro.mid_range().tolist()))
+    block = figures.summary(30.0, {})
+    assert block["pinch"]["allegro"]["index"]["human_min_mm"] == pytest.approx(20.0)  # the right hand's, not 5
+    assert block["pinch"]["allegro"]["middle"]["ph_min_mm"] == pytest.approx(21.0)
+    assert set(block["sides"]) == {"left", "right"}
+    assert block["sides"]["left"]["fitted"] == 1 and block["sides"]["right"]["fitted"] == 2
+    assert block["sides"]["left"]["pinch"]["ring"]["human_min_mm"] == pytest.approx(25.0)
+    assert block["sides"]["right"]["hands"] == ["allegro"] and block["sides"]["left"]["hands"] == []
+    one = KeypointInputMetrics()
+    one.add(KeypointFit(input="file", side="right", fit_us=40.0))
+    assert "sides" not in one.summary(30.0, {})

@@ -6,7 +6,11 @@
 - `pinch` {hand: {finger: ...}} per target hand and non-thumb finger: `human_min_mm`, the person's smallest
   thumb–finger tip distance (of the PH finger the TH finger maps from); `ph_min_mm`, the PH's after the fit;
   `th_command_min_mm`, the smallest TH thumb–finger tip distance of the commanded joints (forward kinematics of
-  each fresh command); `th_sim_min_mm`, the smallest of the simulator's reported tip positions (HandState).
+  each fresh command); `th_sim_min_mm`, the smallest of the simulator's reported tip positions (HandState). The
+  person's and the PH's minima are those of the side the hand follows: with both hands in view, a left robot
+  hand's pinch is judged against the person's left hand;
+- `sides` {side: ...} when more than one side was fitted: each side's frames fitted, fit time, residual and the
+  person's and the PH's thumb–finger minima per finger, and the hands that follow it.
 
 Constant memory (log-binned histograms, running minima): the logger of a long session keeps figures, not samples.
 `FitFigures` is also what a keypoint source keeps of its own fits.
@@ -96,13 +100,18 @@ class _TargetPinch:
 class KeypointInputMetrics:
     """Feeds on the session's messages once keypoints have been seen; `summary(...)` gives the `input` block."""
 
-    def __init__(self, load: Callable[[str], HandKinematics] = load_hand) -> None:
-        """`load`: a hand by the name its messages carry."""
+    def __init__(
+        self, load: Callable[[str], HandKinematics] = load_hand, side_of: Callable[[str], str | None] | None = None
+    ) -> None:
+        """`load`: a hand by the name its messages carry; `side_of`: the PH side a target hand follows (the
+        session's figures know it from the hand's mapping info), None where not known yet: the hand's own side."""
         self.load = load
+        self.side_of = side_of or (lambda _hand: None)
         self.frames = 0  # HandKeypoints frames
         self.no_hand = 0  # of which the tracker saw no hand
         self.kind = ""
-        self.fits = FitFigures()
+        self.fits = FitFigures()  # both sides together
+        self.side_fits: dict[str, FitFigures] = {}  # per PH side fitted
         self.targets: dict[str, _TargetPinch | None] = {}
 
     @property
@@ -115,7 +124,9 @@ class KeypointInputMetrics:
             self.no_hand += message.no_hand
         elif isinstance(message, KeypointFit):
             self.kind = message.input or self.kind
-            self.fits.add(message.fit_us, message.residual_m, message.human_distance_m, message.ph_distance_m)
+            fit = (message.fit_us, message.residual_m, message.human_distance_m, message.ph_distance_m)
+            self.fits.add(*fit)
+            self.side_fits.setdefault(message.side or "right", FitFigures()).add(*fit)
         elif not self.active:
             return
         elif isinstance(message, JointCommand):
@@ -142,12 +153,16 @@ class KeypointInputMetrics:
             if KEYPOINT_COUNTER in status.counters:
                 rejected.update(dict(status.rejected))
         fits = self.fits
-        human = dict(zip(FINGERS, fits.human_min.tolist()))
-        ph = dict(zip(FINGERS, fits.ph_min.tolist()))
         pinch = {}
+        hands_by_side: dict[str, list[str]] = {}
         for hand, target in sorted(self.targets.items()):
             if target is None:
                 continue
+            side = self.side_of(hand) or target.gaps.kin.config.side
+            hands_by_side.setdefault(side, []).append(hand)
+            side_fits = self.side_fits.get(side, FitFigures())  # (a side never fitted: no human or PH minima)
+            human = dict(zip(FINGERS, side_fits.human_min.tolist()))
+            ph = dict(zip(FINGERS, side_fits.ph_min.tolist()))
             pinch[hand] = {
                 finger: {
                     "human_min_mm": _mm(human.get(source, math.inf)),
@@ -159,7 +174,7 @@ class KeypointInputMetrics:
                     target.fingers, target.sources, target.command_min.tolist(), target.sim_min.tolist()
                 )
             }
-        return {
+        out = {
             "kind": self.kind or None,  # None: no frame was fitted
             "frames": self.frames,
             "fitted": fits.frames,
@@ -169,3 +184,17 @@ class KeypointInputMetrics:
             **fits.figures(),
             "pinch": pinch,
         }
+        if len(self.side_fits) > 1:
+            out["sides"] = {
+                side: {
+                    "fitted": f.frames,
+                    **f.figures(),
+                    "hands": hands_by_side.get(side, []),
+                    "pinch": {
+                        finger: {"human_min_mm": _mm(human), "ph_min_mm": _mm(ph)}
+                        for finger, human, ph in zip(FINGERS, f.human_min.tolist(), f.ph_min.tolist())
+                    },
+                }
+                for side, f in sorted(self.side_fits.items())
+            }
+        return out

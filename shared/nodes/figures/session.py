@@ -130,7 +130,9 @@ class SessionMetrics:
         self._pending_info: dict[str, dict[tuple, MappingInfo]] = defaultdict(dict)
         self._pending_cmd: dict[str, dict[tuple, JointCommand]] = defaultdict(dict)
         self.robots: dict[str, RobotFigures] = {}  # per robot hand (`--robot`): from its first measured state
-        self.input = KeypointInputMetrics(self.load_hand)  # the `input` block, for sessions driven by hand keypoints
+        self.input = KeypointInputMetrics(
+            self.load_hand, self.hand_sides.get
+        )  # the `input` block, for sessions driven by hand keypoints
         self.contacts = ObjectContacts(self.load_hand)  # the `object_contacts` block: what the hands grasp
         # What each message type adds beyond its stream's figures (`add_batch`).
         # (Each taker takes its own type's messages: `Any` stands for "the key's type".)
