@@ -35,6 +35,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     np.save(all_nan, np.full((30, 21, 3), np.nan))
     return {
         "all_nan": str(all_nan),
+        "right_hand": str(DATA / "human" / "keypoints_mediapipe.npz"),  # (one unnamed hand: the right's)
         "hand_model": str(Path(__file__).resolve().parent / "data" / "human" / "hand_landmarker.task"),
         "random_npz": str(random_npz),
         "truncated": str(truncated),
@@ -71,11 +72,11 @@ CASES = {
     "bench an unknown hand": (["bench", "mapper", "--hand", "nosuch"], "unknown hand 'nosuch'"),
     "bring up an unknown hand": (["up", "--hand", "nosuch"], "nosuch"),
     "run a left hand from a right hand's keypoints without --mirror": (
-        ["run", "--input", "{all_nan}", "--input-rate", "30", "--hand", "{left_hand}", "--seconds", "1"],
+        ["run", "--input", "{right_hand}", "--hand", "{left_hand}", "--seconds", "1"],
         "shadow_left is a left hand, and the input gives only the person's right hand",
     ),
     "bring up a left hand from a right hand's keypoints without --mirror": (
-        ["up", "--input", "{all_nan}", "--hand", "left={left_hand}"],
+        ["up", "--input", "{right_hand}", "--hand", "left={left_hand}"],
         "Give --mirror to run it so",
     ),
     "run a scenario per side that is none": (["run", "--scenario", "left=juggle"], "'juggle' (left) is not one of"),

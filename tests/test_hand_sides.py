@@ -96,3 +96,26 @@ def test_scenarios_for_both_sides_or_each() -> None:
         scenarios_by_side("left=sphere,left=cylinder")
     with pytest.raises(HandmapError, match=r"'middle=sphere': expected NAME or SIDE=NAME"):
         scenarios_by_side("middle=sphere")
+
+
+def test_the_sides_an_input_gives(tmp_path: Path) -> None:
+    """The emulator, a video, a camera and zenoh give both hands; a file its named sides (one unnamed hand: the
+    right, or `--input-side`); a file per side its sides; a glove's joints on ROS 2 the right PH."""
+    import numpy as np
+
+    from shared.apps.cli.input_options import input_sides
+    from shared.models.human.input_sources import InputSpec, parse_input
+
+    one, both, lefty = tmp_path / "one.npz", tmp_path / "both.npz", tmp_path / "lefty.npz"
+    hand = np.zeros((3, 21, 3))
+    np.savez(one, keypoints=hand, fps=30.0)
+    np.savez(both, keypoints=np.stack([hand, hand], axis=1), sides=["right", "left"], fps=30.0)
+    np.savez(lefty, keypoints=hand[:, None], sides=["left"], fps=30.0)
+    assert input_sides(None, None) == input_sides(parse_input("zenoh"), None) == ("left", "right")
+    assert input_sides(parse_input("camera:0"), None) == ("left", "right")
+    assert input_sides(parse_input(str(one)), None) == ("right",)
+    assert input_sides(parse_input(str(one)), "left") == ("left",)
+    assert input_sides(parse_input(str(both)), None) == ("left", "right")
+    assert input_sides(parse_input(str(lefty)), None) == ("left",)
+    assert input_sides(parse_input(f"right={one};left={one}"), None) == ("left", "right")
+    assert input_sides(InputSpec("ros2", "/glove"), None) == ("right",)

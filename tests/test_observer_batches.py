@@ -32,6 +32,7 @@ def test_the_command_rate_streams_are_batched_and_every_other_stream_observed_di
     assert not {f"{KEYS.prefix}/{s}" for s in BATCHED_STREAMS} & set(KEYS.observed), "a batched stream twice"
     assert set(KEYS.observed) - set(KEYS.observed_without_transforms) == {
         f"{KEYS.prefix}/ph/tf",
+        f"{KEYS.prefix}/ph/left/tf",  # (each PH side's tree)
         f"{KEYS.prefix}/th/*/tf",
     }
     assert KEYS.message_type(f"{KEYS.prefix}/batch/ph/joints") is None  # subscribers of everything skip batches

@@ -69,3 +69,55 @@ def test_both_sides_from_the_emulator_each_hand_from_its_side(tmp_path: Path) ->
     assert result["mismatches"] == 0
     assert {h: v["side"] for h, v in result["hands"].items()} == {"allegro": "right", "shadow_left": "left"}
     assert all(v["frames"] > 0 for v in result["hands"].values())
+
+
+def test_both_of_a_persons_hands_from_one_keypoint_file(tmp_path: Path) -> None:
+    """A keypoint file with both hands drives both PHs: the real right hand of tests/data/human (MediaPipe) and,
+    as the data has no left hand, its mirror image as the left. Each side is fitted, each hand maps its own side,
+    and the summary's input block judges each hand's pinch against its own side."""
+    import numpy as np
+
+    from shared.models.human.palm import mirror
+
+    real = np.load(Path(__file__).parent / "data" / "human" / "keypoints_mediapipe.npz")
+    right, seen = real["world_landmarks_m"][:60], real["detected"][:60]
+    both = tmp_path / "both.npz"
+    np.savez(
+        both,
+        keypoints=np.stack([mirror(right), right], axis=1),
+        sides=["left", "right"],
+        fps=30.0,
+        detected=np.stack([seen, seen], axis=1),
+    )
+    left = write_folder(propose(SHADOW_LEFT), tmp_path / "shadow_left")
+    out = tmp_path / "session"
+    proc = handmap(
+        "run",
+        "--hand",
+        "allegro",
+        "--hand",
+        str(left),
+        "--input",
+        str(both),
+        "--mode",
+        "distance",
+        "--out",
+        str(out),
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    summary = json.loads(proc.stdout)
+    assert summary["published"]["ph/joints"] == summary["published"]["ph/left/joints"] == int(seen.sum())
+    block = summary["input"]
+    assert {s: v["fitted"] for s, v in block["sides"].items()} == {"left": int(seen.sum()), "right": int(seen.sum())}
+    assert block["sides"]["left"]["hands"] == ["shadow_left"] and block["sides"]["right"]["hands"] == ["allegro"]
+    # The mirrored left hand fits as the right one does: the same thumb–finger distances.
+    for finger, figures in block["sides"]["left"]["pinch"].items():
+        assert figures["human_min_mm"] == pytest.approx(block["sides"]["right"]["pinch"][finger]["human_min_mm"])
+    assert set(block["pinch"]) == {"allegro", "shadow_left"}
+    primaries: dict[str, set[str]] = {"allegro": set(), "shadow_left": set()}
+    for record in iter_recorded(out / "session.mcap"):
+        if record.topic.endswith("/mapping"):
+            info = MappingInfo.FromString(record.data)
+            primaries[info.hand].add(info.primary_hand)
+    assert primaries == {"allegro": {"paradigmatic"}, "shadow_left": {"paradigmatic_left"}}

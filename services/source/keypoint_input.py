@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from services.source.ph_out import PHOut
+from services.source.ph_out import PHOut, published_counter
 from shared.algorithms.fitting.pinch import calibrate_contact
 from shared.core.errors import MessageError, ParameterError
 from shared.core.sides import SIDES
@@ -140,7 +140,8 @@ class Hands:
     def count(self, ctx: ServiceContext) -> None:
         """The status counters: the totals under the one-hand names; with two PHs, each side's too."""
         nodes = list(self.nodes.values())
-        ctx.counters["frames_published"] = lambda: sum(out.stamper.seq for out in self.joints.values())
+        for side, out in self.joints.items():  # (per PH, as the glove emulator's: each side's stream its count)
+            ctx.counters[published_counter(side)] = out.published
         ctx.counters["keypoint_frames"] = lambda: sum(node.frames for node in nodes)
         ctx.counters["no_hand_frames"] = lambda: sum(node.no_hand for node in nodes)
         if len(nodes) > 1:

@@ -11,6 +11,12 @@ from shared.wire.transport.channels import Outlet
 from shared.wire.transport.keys import ph
 
 
+def published_counter(side: str) -> str:
+    """The status counter of a side's PH frames published: `frames_published` for the right PH (the name it had
+    before there were two sides), `frames_published_left` for the left."""
+    return "frames_published" if side == "right" else f"frames_published_{side}"
+
+
 class PHOut:
     """`put(frame)` publishes a PH frame (reliable: the recorder and the metrics see every one), then, at most
     50 times a second, the PH's link transforms (`PHTransforms`; latest value, as the simulators' trees: dropped

@@ -10,7 +10,7 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
-from services.source.ph_out import PHOut
+from services.source.ph_out import PHOut, published_counter
 from shared.core.errors import ParameterError
 from shared.core.pacing import Ticker
 from shared.core.sides import SIDES, hand_sides_from
@@ -47,8 +47,7 @@ def side_outlets(ctx: ServiceContext, hand: HandKinematics, sides: tuple[str, ..
     for side in sides:
         out = PHOut(ctx, primary_for_side(given, side), side)
         outlets[ph(side, "joints")] = out
-        suffix = "" if side == "right" else f"_{side}"
-        ctx.counters[f"frames_published{suffix}"] = out.published
+        ctx.counters[published_counter(side)] = out.published
     return outlets
 
 

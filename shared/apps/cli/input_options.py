@@ -87,6 +87,27 @@ def check_input_options(args: argparse.Namespace):
     return spec
 
 
+def input_sides(spec, input_side: str | None, input_rate: float | None = None) -> tuple[str, ...]:
+    """The person's hands an input gives, as the PH sides they can drive (left, right order): both for the glove
+    emulator (no input), a video, a camera and `zenoh` (MediaPipe and outside trackers report a hand per side);
+    a keypoint file's named sides, or the sides of a file per side; for a file of one unnamed hand, `--input-side`
+    (default right: the hand MediaPipe's one-hand files and the recordings before two sides hold); the right PH
+    alone for a glove's joints on ROS 2 (republished as ph/joints)."""
+    from shared.core.sides import SIDES
+
+    if spec is None or spec.kind in ("video", "camera", "zenoh"):
+        return SIDES
+    if spec.kind == "ros2":
+        return ("right",)
+    files = spec.files
+    if None not in files:  # a file per side
+        return tuple(side for side in SIDES if side in files)
+    from shared.models.human.keypoint_files import load_hands
+
+    named = load_hands(files[None], input_rate).sides
+    return tuple(side for side in SIDES if side in named) if named else (input_side or "right",)
+
+
 def ros2_input_services(spec) -> tuple[list[str], list[str]]:
     """(compose profiles to add, services to leave out) of an `--input ros2:TOPIC` (the ros2 service publishes the
     PH frames; no source runs); nothing for the other inputs."""

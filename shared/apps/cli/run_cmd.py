@@ -38,11 +38,11 @@ from shared.apps.cli.input_options import (
     add_input_options,
     check_input_options,
     input_settings,
+    input_sides,
     ros2_input_services,
     zenoh_hint,
 )
 from shared.apps.cli.up_cmd import (
-    KEYPOINT_INPUT_SIDES,
     add_graph_arguments,
     add_hand_rate_argument,
     add_ros2_arguments,
@@ -55,7 +55,6 @@ from shared.apps.cli.up_cmd import (
 )
 from shared.core.errors import HandmapError
 from shared.core.hand_rates import hand_rates_from
-from shared.core.sides import SIDES
 from shared.wire.recording.folders import RUN_FILE
 
 DEFAULT_HAND = "allegro"
@@ -247,14 +246,14 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.transport.channels import Outlet
 
     args.hand, own = check_hand_sides(args.hand or [DEFAULT_HAND])
-    args.hand_sides = follow_sides(own, args.mirror, SIDES if args.input is None else KEYPOINT_INPUT_SIDES)
+    spec = check_input_options(args)
+    args.hand_sides = follow_sides(own, args.mirror, input_sides(spec, args.input_side, args.input_rate))
     args.sides = session_sides(args.hand_sides)
     if mirrored := sorted(h for h, side in args.hand_sides.items() if side != own[h]):
         followed = ", ".join(sorted({args.hand_sides[h] for h in mirrored}))
         print(f"handmap run: --mirror: {', '.join(mirrored)} follow the {followed} hand mirrored", file=sys.stderr)
     args.scenario = scenario_option(args.scenario) or "tip_to_tip"
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
-    spec = check_input_options(args)
     rates = hand_rate_settings(args.hand_rate, args.hand)
     ros2_profiles, ros2 = ros2_settings(args)
     input_profiles, input_left_out = ros2_input_services(spec)

@@ -20,13 +20,11 @@ from shared.apps.cli.input_options import (
     add_input_options,
     check_input_options,
     input_settings,
+    input_sides,
     ros2_input_services,
     zenoh_hint,
 )
-from shared.core.sides import HAND_SIDES_ENV, SIDES, format_hand_sides
-
-# The PH sides a keypoint input gives: the right PH (a person's left hand drives it mirrored, `--input-side`).
-KEYPOINT_INPUT_SIDES = ("right",)
+from shared.core.sides import HAND_SIDES_ENV, format_hand_sides
 
 
 def add_graph_arguments(
@@ -263,10 +261,10 @@ def run(args: argparse.Namespace) -> int:
     from shared.wire.recording.folders import session_folder
 
     args.hand, own = check_hand_sides(args.hand)
-    follows = follow_sides(own, args.mirror, SIDES if args.input is None else KEYPOINT_INPUT_SIDES)
+    spec = check_input_options(args)
+    follows = follow_sides(own, args.mirror, input_sides(spec, args.input_side, args.input_rate))
     args.scenario = scenario_option(args.scenario)
     check_graph_options(args.hand, args.mode, args.scenario, args.rate, args.seconds)
-    spec = check_input_options(args)
     input_profiles, input_left_out = ros2_input_services(spec)
     settings = graph_settings(args, scenario=args.scenario, rate=args.rate, mode=args.mode)
     settings.update(input_settings(args))
