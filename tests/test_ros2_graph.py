@@ -83,7 +83,9 @@ def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, lea
             recorded = recorded_commands(out / "session.mcap", hand)
             assert recorded, hand  # (how many depends on how the machine kept up: every one must reach ROS)
             received[hand] = listener.wait_count(topics[hand], len(recorded))
-            assert len(received[hand]) == len(recorded), hand  # every command, none twice
+            got_stamps = {m.get("stamp_ns") for m in received[hand]}  # (an array has no stamp: all missing)
+            missing = [(c.header.seq, c.stale) for c in recorded if c.lineage.source_stamp_ns not in got_stamps]
+            assert len(received[hand]) == len(recorded), (hand, "missing (seq, stale):", missing, len(recorded))
             kin = load_hand(leap_like if hand == "leap_like" else hand)
             for got, sent in zip(received[hand], recorded, strict=True):
                 assert got["positions"] == [sent.positions[i] for i in kin.config.ros2.order], hand

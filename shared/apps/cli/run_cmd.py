@@ -349,6 +349,8 @@ def run(args: argparse.Namespace) -> int:
             # The publishers' counts after their last message (a status round is 1 s): what the recording must hold.
             frames_from = "ros2" if input_left_out else "source"
             publishers = [frames_from, *(f"mapper-{hand_id(load_config(h).name)}" for h in args.hand)]
+            if "ros2" in ros2_profiles and frames_from != "ros2":  # (its round: it has had the time to forward)
+                publishers.append("ros2")
             progress.wait_for_round(publishers, stopped + DRAIN_S / 2, STATUS_ROUND_S)
             progress.close()
     except KeyboardInterrupt:
