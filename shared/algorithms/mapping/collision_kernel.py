@@ -146,21 +146,56 @@ def _cached_at(q, k, cache_q, cache_k, cache_m):
 
 
 @njit(**JIT)
+def _box(q_in, lower, upper, trust, q_safe, has_safe, box):
+    """box (2, nq) := [lower, upper] and, with `has_safe`, within `trust` [rad] of q_safe or no further from it
+    than q_in. The comparisons are numpy's `maximum` and `minimum` (the first operand where equal), so the box is
+    the one the same arithmetic in numpy gives, bit for bit."""
+    for c in range(len(q_in)):
+        lw, up = lower[c], upper[c]
+        if has_safe:
+            a = q_safe[c] - trust
+            a = q_in[c] if q_in[c] <= a else a
+            lw = lw if lw >= a else a
+            b = q_safe[c] + trust
+            b = q_in[c] if q_in[c] >= b else b
+            up = up if up <= b else b
+        box[0, c], box[1, c] = lw, up
+
+
+@njit(**JIT)
+def _clipped(q, q_in, box, out):
+    """out := q clipped into box (as `numpy.clip`: the bound where q equals it); returns max |out − q_in| [rad]."""
+    change = 0.0
+    for c in range(len(q)):
+        v = q[c] if q[c] > box[0, c] else box[0, c]
+        v = v if v < box[1, c] else box[1, c]
+        out[c] = v
+        d = abs(v - q_in[c])
+        if d > change:
+            change = d
+    return change
+
+
+@njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                 finger_of_joint, pinch_weight,
-                k, q_in, lower, upper, margin, band, rounds, q_safe, has_safe,
-                q_out, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
+                k, q_in, lower, upper, trust, margin, band, rounds, q_safe, has_safe,
+                q_out, out, box, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
-    [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f = finger_of_joint
-    (nq,), the finger each joint moves: a pinching finger gives way least). Returns the rounds it took
-    (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
+    the box [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f =
+    finger_of_joint (nq,), the finger each joint moves: a pinching finger gives way least); with `has_safe` the
+    box also keeps every joint within `trust` [rad] of q_safe, or no further from it than q_in is. Into out
+    (nq,) q_out clipped exactly into that box (the rounds' projections can leave a rounding's worth outside).
+    Returns (rounds, the largest |out − q_in| [rad]), rounds the rounds it took (0: no pair within the margin,
+    q_out, out and box untouched, the change 0); −1 if the rounds left the closest pair short of the margin
     by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
     the last round's on the way from `q_safe` (with `has_safe`: the previous command, inside the bounds); −3 if
     shorter and `q_safe` is not clear either, or absent (q_out the last round's: the next frame goes on from it).
     A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
-    that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), bounds (S, 9),
+    that clearing one does not push a near one in). Buffers: box (2, nq) the box's bounds, o_rot (J, 3, 3),
+    o_pos (J, 3), bounds (S, 9),
     rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (3, 3); at most R constraints a round
     (R bounds a frame's cost; pairs beyond it wait for the next round). dist (R,) the constraints' distances.
 
@@ -177,12 +212,13 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                             k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     if worst >= margin:
         _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
-        return 0
+        return 0, 0.0
+    _box(q_in, lower, upper, trust, q_safe, has_safe, box)
     # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
     for c in range(nq):
         scale[c] = math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
-        lo[c] = (min(lower[c], q_in[c]) - q_in[c]) * scale[c]
-        hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
+        lo[c] = (min(box[0, c], q_in[c]) - q_in[c]) * scale[c]
+        hi[c] = (max(box[1, c], q_in[c]) - q_in[c]) * scale[c]
     cached = has_safe and _cached_at(q_safe, k, cache_q, cache_k, cache_m)
     # The first linearization at the previous command where there is one: it is clear, its pairs' normals say on
     # which side each link was, so a frame's correction continues the last one's instead of jumping to another
@@ -206,7 +242,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                                     True)  # fmt: skip
         if r > 1 and worst >= margin - CLEAR_TOLERANCE:
             _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
-            return r - 1
+            return r - 1, _clipped(q, q_in, box, out)
         for i in range(m):
             for c in range(nq):
                 rows[i, c] /= scale[c]
@@ -218,11 +254,11 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                             k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
     if worst >= margin - CLEAR_TOLERANCE:
-        return rounds
+        return rounds, _clipped(q, q_in, box, out)
     if worst >= margin - SHORT:
-        return -1
+        return -1, _clipped(q, q_in, box, out)
     if not has_safe:
-        return -3
+        return -3, _clipped(q, q_in, box, out)
     cache_m[0] = -1  # the command returned below is not where the last pass ran
     for c in range(nq):
         x[c] = q[c]  # the last round's
@@ -233,7 +269,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     if w < margin - SHORT:  # the previous command is not clear either (a pinch's pair checked again): no fall-back
         for c in range(nq):
             q[c] = x[c]
-        return -3
+        return -3, _clipped(q, q_in, box, out)
     # Linearized from deep inside, the rounds can fail to clear a pair (a link that went through another in one
     # frame): the point clear of every pair nearest the last round's, on the segment from the previous command,
     # by bisection (the previous command is clear: the segment's start is).
@@ -251,4 +287,4 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             s_short = s
     for c in range(nq):
         q[c] = q_safe[c] + s_clear * (x[c] - q_safe[c])
-    return -2
+    return -2, _clipped(q, q_in, box, out)

@@ -8,6 +8,8 @@ gain k > 0) the thumb's and the finger's distal links are no constraint: they ar
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from shared.algorithms.mapping import collision_kernel
@@ -38,7 +40,8 @@ class CollisionStep:
         # what every call passes first, in one tuple (a Numba call's cost grows with its arguments: unpack once)
         self._static = (*self.tree.joints, *self.model.arrays, finger_of_joint, PINCH_WEIGHT)
         self._buffers = (
-            np.empty(nq),  # the corrected command, before `__call__` clips it into a new array
+            np.empty(nq),  # the corrected command, before the kernel clips it into the call's new array
+            np.empty((2, nq)),  # the box the command is kept in
             np.empty((n_joints, 3, 3)),
             np.empty((n_joints, 3)),
             np.empty((len(self.model.shapes), 9)),
@@ -71,43 +74,45 @@ class CollisionStep:
         lower: np.ndarray,
         upper: np.ndarray,
         previous: np.ndarray | None = None,
+        trust: float = math.inf,
     ) -> np.ndarray:
         """q (nq,) [rad] cleared of the checked pairs within [lower, upper] (k (F,) the gains: a finger with k > 0
         may touch the thumb with its distal link); `q` itself where no pair is within the margin. `previous`, the
         previous command (clear, inside the bounds), is the fall-back where the linearized rounds cannot clear a
-        deep overlap: the command then stops on the way from it where the pairs are clear."""
+        deep overlap: the command then stops on the way from it where the pairs are clear; with it, no joint
+        moves further than `trust` [rad] from it, or than q already is (the box the kernel builds: not numpy's
+        four passes over the joints in every frame, where most frames need no box)."""
         q = kernel_array(q)
-        rounds = collision_kernel.clear_pairs(
+        out = np.empty(len(q))
+        rounds, change = collision_kernel.clear_pairs(
             *self._static,
             kernel_array(k),
             q,
             kernel_array(lower),
             kernel_array(upper),
+            float(trust),
             self.margin,
             BAND,
             ROUNDS,
             q if previous is None else kernel_array(previous),
             previous is not None,
-            *self._buffers,
+            self._buffers[0],
+            out,  # exactly inside the box: a rounding's worth outside (-1e-34 below a limit of 0) is what the
+            # node's last gate, an exact comparison, would reject
+            *self._buffers[1:],
             *self._cache,
         )
         self.last_rounds = rounds
-        if rounds == 0:
-            self.last_change = 0.0
-            return q
-        # Exactly inside the bounds: the rounds' projections can leave a rounding's worth outside (-1e-34 below a
-        # limit of 0), which the node's last gate, an exact comparison, would reject.
-        out = np.clip(self._buffers[0], lower, upper)
-        self.last_change = float(np.abs(out - q).max())
-        return out
+        self.last_change = change
+        return q if rounds == 0 else out
 
     def closest(self, q: np.ndarray, k: np.ndarray) -> float:
         """The closest approach [m] of the checked pairs at q (gains k (F,): a pinch's pair is not checked where its
         finger's k > 0), negative where they overlap; +inf where none is within CLOSEST_RANGE."""
-        o_rot, o_pos, bounds, rows, rhs = self._buffers[1:6]
+        o_rot, o_pos, bounds, rows, rhs = self._buffers[2:7]
         return float(
             collision_kernel.closest_distance(
                 *self.tree.joints, *self.model.arrays, kernel_array(k), kernel_array(q), CLOSEST_RANGE,
-                o_rot, o_pos, bounds, rows, rhs, self._cache[0], self._buffers[11],
+                o_rot, o_pos, bounds, rows, rhs, self._cache[0], self._buffers[12],
             )
         )  # fmt: skip

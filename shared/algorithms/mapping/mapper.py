@@ -136,14 +136,10 @@ class Mapper:
             if self.collisions is not None:
                 lower, upper = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)
         if self.collisions is not None:
-            if warm_start is not None:
-                # No joint moved further from the previous command than the IK's trust region, or than the input
-                # already is: the correction continues the last frame's instead of jumping, and the previous
-                # command (clear, inside this box) is its fall-back where a deep overlap cannot be cleared.
-                reach = self.params.ik_frame_step
-                lower = np.maximum(lower, np.minimum(q, warm_start - reach))
-                upper = np.minimum(upper, np.maximum(q, warm_start + reach))
-            cleared = self.collisions(q, result.k, lower, upper, warm_start)
+            # From a warm start, no joint moved further from the previous command than the IK's trust region, or
+            # than the input already is: the correction continues the last frame's instead of jumping, and the
+            # previous command (clear, inside this box) is its fall-back where a deep overlap cannot be cleared.
+            cleared = self.collisions(q, result.k, lower, upper, warm_start, self.params.ik_frame_step)
             if cleared is not q:
                 q = cleared
                 result = self._residuals_at(result, q)
