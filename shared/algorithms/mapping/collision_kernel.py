@@ -19,7 +19,7 @@ import math
 
 from numba import njit
 
-from shared.models.hands.collision_kernel import bounds_apart, pair_distance, shape_bounds
+from shared.models.hands.collision_kernel import CAPSULE, bounds_apart, box_distance, capsule_distance, shape_bounds
 from shared.models.hands.tree_kernel import JIT, add_point_rate, forward
 
 CLEAR_TOLERANCE = 1e-6  # [m] after a correction, a pair this far inside the margin counts as at it
@@ -90,7 +90,10 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
         a, b = pairs[p, 0], pairs[p, 1]
         if bounds_apart(bound_r, bounds, a, b, reach) >= reach:
             continue
-        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
+        if kind[a] == CAPSULE:
+            d = capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, n)
+        else:
+            d = box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
         worst = min(worst, d)
         if build and d < reach and m < len(rows):
             rows[m, :] = 0.0

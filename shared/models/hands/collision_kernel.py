@@ -135,7 +135,7 @@ def _any_normal(d0, d1, d2):
 
 
 @njit(**JIT)
-def _capsules(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, normal):
+def capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, normal):
     """`pair_distance` of two capsules."""
     a00, a01, a02 = _world(o_rot, o_pos, joint[a], seg[a, 0, 0], seg[a, 0, 1], seg[a, 0, 2])
     a10, a11, a12 = _world(o_rot, o_pos, joint[a], seg[a, 1, 0], seg[a, 1, 1], seg[a, 1, 2])
@@ -162,10 +162,18 @@ def pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, p
     box's on its surface), normal (3,) unit from a towards b, root link's frame. The kernel allocates nothing and
     works in scalars (an allocation or an array view costs as much as a pair's arithmetic). A box pair farther
     than `cutoff` [m] may return a lower bound above it instead, witnesses unset (the search along the axis is
-    the costly part, and the box's bounding sphere rarely rules a palm's pair out)."""
+    the costly part, and the box's bounding sphere rarely rules a palm's pair out). A loop over many pairs calls
+    `capsule_distance` and `box_distance` itself: called through this one, a capsule pair costs 3× (0.29 µs
+    against 0.1 on the Shadow hand's pairs; the compiler does not inline it)."""
     if kind[a] == CAPSULE:
-        return _capsules(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, normal)
-    # box a: b's axis in the box frame (box axes in the root frame: r = o_rot[joint] · rot)
+        return capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, normal)
+    return box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, normal, cutoff)
+
+
+@njit(**JIT)
+def box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, normal, cutoff):
+    """`pair_distance` of box a and capsule b (the box first, as there)."""
+    # b's axis in the box frame (box axes in the root frame: r = o_rot[joint] · rot)
     ja = joint[a]
     r00, r01, r02 = _world_axis(o_rot, ja, rot, a, 0)
     r10, r11, r12 = _world_axis(o_rot, ja, rot, a, 1)
