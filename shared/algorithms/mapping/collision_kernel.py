@@ -6,11 +6,15 @@ The smallest change x of the command q_in in joint space that keeps every checke
                               lo ≤ q_in + x ≤ hi,
 
 W a diagonal of joint weights (the mapper weighs a pinching finger's joints up, so that the fingers in its way
-give way rather than the pinch), the distances d_i linearized at the current iterate q (g_i = n_i · (J_b p_b −
-J_a p_a), `tree_kernel.add_point_rate`) and solved again from each new iterate (a few rounds: the linearization
-of a turning link undershoots). Each round's quadratic program is solved in its dual by Hildreth's method
-(coordinate ascent over the constraints, the joint limits among them): a few constraints over ≤ 30 joints,
-solved exactly enough in a few dozen sweeps, allocation-free and the same operations in every process.
+give way rather than the pinch); while a finger pinches (its k > 0), W plus the cost of what the change opens of
+the pinch, k μ ‖D x‖² with D the rate of its tip relative to the thumb's (`_pinch_metric`): a finger jammed
+against its neighbour at its joint limit must give way, and then the thumb follows it instead of the pinch
+opening (dlr_hit2's little pinch: 1.7 mm opened with W alone). The distances d_i linearized at the current
+iterate q (g_i = n_i · (J_b p_b − J_a p_a), `tree_kernel.add_point_rate`) and solved again from each new iterate
+(a few rounds: the linearization of a turning link undershoots). Each round's quadratic program is solved in
+its dual by Hildreth's method (coordinate ascent over the constraints, the joint limits among them): a few
+constraints over ≤ 30 joints, solved exactly enough in a few dozen sweeps, allocation-free and the same
+operations in every process.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ SHORT = 1e-4  # [m] a pair the rounds leave this close to the margin is accepted
 # where many near-parallel ones are active, a thumb along a finger); shorter, the command falls back
 BISECTIONS = 16  # steps of the fall-back's search along the way from the previous command (2^-16 of it)
 SWEEPS = 200  # Hildreth sweeps per round at most
+METRIC_SWEEPS = 200  # sweeps per round at most in a pinch's metric (`_metric_solve`)
+RELAXATION = 1.7  # [-] over-relaxation of those sweeps: the metric's bounds are dense rows, which plain Hildreth
+# (1.0) converges on in ~10× the sweeps (dlr_hit2's little pinch: 2000 to clear what 200 at 1.7 clear)
 SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
 
 
@@ -149,6 +156,112 @@ def _cached_at(q, k, cache_q, cache_k, cache_m):
 
 
 @njit(**JIT)
+def _pinch_metric(parent, axis, source, mult, o_rot, o_pos, tip_joint, tip_pos, thumb, k, weight, tip_weight,
+                  metric, work):  # fmt: skip
+    """metric[1] := L⁻¹ for H = L Lᵀ, H = diag(weight) + tip_weight Σ_f k_f D_fᵀ D_f [-, 1/m² · m²/rad²], D_f
+    (3, nq) [m/rad] the rate of finger f's tip relative to the thumb's at the joint frames (o_rot, o_pos), over
+    the fingers with k > 0: the change's cost counts what it opens of a pinch, not only how far its joints move
+    (so the thumb follows a finger that has to give way, rather than the pinch opening). metric[0] is work."""
+    nq = len(weight)
+    h, inv = metric[0], metric[1]
+    for a in range(nq):
+        for c in range(nq):
+            h[a, c] = 0.0
+        h[a, a] = weight[a]
+    point, e = work[1], work[2]
+    row = inv[0]  # the row of D_f along e: scratch, until inv is filled below
+    for f in range(len(k)):
+        if f == thumb or k[f] <= 0.0:
+            continue
+        for i in range(3):
+            e[0] = e[1] = e[2] = 0.0
+            e[i] = 1.0
+            for c in range(nq):
+                row[c] = 0.0
+            for end, sign in ((f, 1.0), (thumb, -1.0)):
+                j = tip_joint[end]
+                for c in range(3):
+                    point[c] = (o_pos[j, c] + o_rot[j, c, 0] * tip_pos[end, 0] + o_rot[j, c, 1] * tip_pos[end, 1]
+                                + o_rot[j, c, 2] * tip_pos[end, 2])  # fmt: skip
+                add_point_rate(parent, axis, source, mult, j, o_rot, o_pos, point, e, sign, row)
+            w = tip_weight * k[f]
+            for a in range(nq):
+                for c in range(nq):
+                    h[a, c] += w * row[a] * row[c]
+    # Cholesky, in place in h's lower triangle, then L⁻¹ by forward substitution
+    for a in range(nq):
+        for c in range(a + 1):
+            v = h[a, c]
+            for t in range(c):
+                v -= h[a, t] * h[c, t]
+            h[a, c] = math.sqrt(v) if a == c else v / h[c, c]
+    for c in range(nq):
+        for a in range(nq):
+            if a < c:
+                inv[a, c] = 0.0
+                continue
+            v = 1.0 if a == c else 0.0
+            for t in range(c, a):
+                v -= h[a, t] * inv[t, c]
+            inv[a, c] = v / h[a, a]
+
+
+@njit(**JIT)
+def _hildreth_rows(rows, rhs, m, lam, y):
+    """min ½‖y‖² s.t. rows[i] · y ≥ rhs[i] (i < m): Hildreth's method over-relaxed (`RELAXATION`), as
+    `_hildreth` without the bounds."""
+    nq = len(y)
+    y[:] = 0.0
+    lam[:m] = 0.0
+    for _ in range(METRIC_SWEEPS):
+        change = 0.0
+        for i in range(m):
+            gg, gy = 0.0, 0.0
+            for c in range(nq):
+                gg += rows[i, c] * rows[i, c]
+                gy += rows[i, c] * y[c]
+            if gg < 1e-18:
+                continue
+            new = max(0.0, lam[i] + RELAXATION * (rhs[i] - gy) / gg)
+            dl = new - lam[i]
+            if dl != 0.0:
+                lam[i] = new
+                for c in range(nq):
+                    y[c] += dl * rows[i, c]
+                change = max(change, abs(dl) * math.sqrt(gg))
+        if change < SWEEP_TOLERANCE:
+            break
+
+
+@njit(**JIT)
+def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, lam, x, y):
+    """min ½ xᵀ H x s.t. rows[i] · x ≥ rhs[i] (i < m), lo ≤ x ≤ hi, with inv = L⁻¹ (H = L Lᵀ): in y = Lᵀ x the
+    plain problem, every constraint (the bounds too) a row of `general` (m + 2 nq, nq): g → L⁻¹ g."""
+    nq = len(x)
+    n = 0
+    for i in range(m):
+        for a in range(nq):
+            v = 0.0
+            for c in range(a + 1):
+                v += inv[a, c] * rows[i, c]
+            general[n, a] = v
+        general_rhs[n] = rhs[i]
+        n += 1
+    for c in range(nq):  # x_c = Σ_a inv[a, c] y_a
+        for a in range(nq):
+            general[n, a] = inv[a, c]
+            general[n + 1, a] = -inv[a, c]
+        general_rhs[n], general_rhs[n + 1] = lo[c], -hi[c]
+        n += 2
+    _hildreth_rows(general, general_rhs, n, lam, y)
+    for c in range(nq):
+        v = 0.0
+        for a in range(c, nq):
+            v += inv[a, c] * y[a]
+        x[c] = min(max(v, lo[c]), hi[c])
+
+
+@njit(**JIT)
 def _box(q_in, lower, upper, trust, q_safe, has_safe, box):
     """box (2, nq) := [lower, upper] and, with `has_safe`, within `trust` [rad] of q_safe or no further from it
     than q_in. The comparisons are numpy's `maximum` and `minimum` (the first operand where equal), so the box is
@@ -182,9 +295,10 @@ def _clipped(q, q_in, box, out):
 @njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                finger_of_joint, pinch_weight,
+                finger_of_joint, pinch_weight, tip_joint, tip_pos, thumb, tip_weight,
                 k, q_in, lower, upper, trust, margin, band, rounds, q_safe, has_safe,
                 q_out, out, box, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
+                metric, general, general_rhs, y,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
     the box [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f =
@@ -217,9 +331,19 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
         return 0, 0.0
     _box(q_in, lower, upper, trust, q_safe, has_safe, box)
-    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
+    pinching = False
+    for f in range(len(k)):
+        if f != thumb and k[f] > 0.0:
+            pinching = True
+    if pinching:  # the metric with the pinches' opening in it, at q_in (the frames forward just computed)
+        for c in range(nq):
+            scale[c] = 1.0 + pinch_weight * k[finger_of_joint[c]]
+        _pinch_metric(parent, axis, source, mult, o_rot, o_pos, tip_joint, tip_pos, thumb, k, scale, tip_weight,
+                      metric, work)  # fmt: skip
+    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi) (with a pinch, the
+    # metric's L⁻¹ does it, in `_metric_solve`).
     for c in range(nq):
-        scale[c] = math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
+        scale[c] = 1.0 if pinching else math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
         lo[c] = (min(box[0, c], q_in[c]) - q_in[c]) * scale[c]
         hi[c] = (max(box[1, c], q_in[c]) - q_in[c]) * scale[c]
     cached = has_safe and _cached_at(q_safe, k, cache_q, cache_k, cache_m)
@@ -246,6 +370,11 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
         if r > 1 and worst >= margin - CLEAR_TOLERANCE:
             _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
             return r - 1, _clipped(q, q_in, box, out)
+        if pinching:
+            _metric_solve(rows, rhs, m, metric[1], lo, hi, general, general_rhs, lam, x, y)
+            for c in range(nq):
+                q[c] = q_in[c] + x[c]
+            continue
         for i in range(m):
             for c in range(nq):
                 rows[i, c] /= scale[c]

@@ -22,6 +22,9 @@ ROUNDS = 6  # linearize-and-solve rounds per frame at most (a frame's overlap cl
 MAX_ROWS = 32  # constraints per round at most: bounds a frame's cost
 PINCH_WEIGHT = 100.0  # [-] a finger's joints weigh 1 + this × its gain k in the change: at a pinch the fingers
 # in the way of the pinching pair give way (10× as far), the pinch stays
+PINCH_TIP_WEIGHT = 1e5  # [1/m²] with a pinch (a finger's k > 0), the change also costs k × this × the square of
+# how far it moves the finger's tip relative to the thumb's: 1 mm of a pinch opened as much as a free joint's
+# 1 rad, so the thumb follows a pinching finger that has to give way, and the pinch stays closed
 CLOSEST_RANGE = 0.01  # [m] `closest` measures the pairs this close at most: what a session's figures need to see
 
 
@@ -38,7 +41,9 @@ class CollisionStep:
         for f, name in enumerate(hand.fingers):
             finger_of_joint[hand.finger_joint_index[name]] = f
         # what every call passes first, in one tuple (a Numba call's cost grows with its arguments: unpack once)
-        self._static = (*self.tree.joints, *self.model.arrays, finger_of_joint, PINCH_WEIGHT)
+        self._static = (*self.tree.joints, *self.model.arrays, finger_of_joint, PINCH_WEIGHT,
+                        self.tree.tips.joint, self.tree.tips.position, hand.fingers.index("thumb"),
+                        PINCH_TIP_WEIGHT)  # fmt: skip
         self._buffers = (
             np.empty(nq),  # the corrected command, before the kernel clips it into the call's new array
             np.empty((2, nq)),  # the box the command is kept in
@@ -53,6 +58,10 @@ class CollisionStep:
             np.empty(nq),
             np.empty(nq),
             np.empty((3, 3)),
+            np.empty((2, nq, nq)),  # with a pinch: its metric's Cholesky factor and inverse
+            np.empty((MAX_ROWS + 2 * nq, nq)),  # with a pinch: the constraints, the bounds too, in its metric
+            np.empty(MAX_ROWS + 2 * nq),
+            np.empty(nq),
         )
         n_fingers = len(hand.fingers)
         # the constraints' distances, and the kernel's cache of the last call's (see `clear_pairs`)
