@@ -152,3 +152,18 @@ def test_bad_frame_step_is_rejected() -> None:
 
     with pytest.raises(ParameterError, match="ik_frame_step must be > 0"):
         resolve_parameters({}, {"ik_frame_step": 0.0})
+
+
+PINCH_KEPT_MM = 0.5  # [mm] the step may open a pinch's tip gap by at most this (issue 32)
+
+
+def test_collision_step_keeps_the_jammed_pinch() -> None:
+    """dlr_hit2's little pinch: its ring finger is jammed at its abduction limit, so the little itself must give way
+    to clear their bases; the step's pinch metric then moves the thumb with it, and the gap while the PH tips touch
+    (`bench mapper`'s figure) stays within PINCH_KEPT_MM of the one without the step (it opened 0.57 mm with the
+    joint weights alone)."""
+    from shared.apps.bench.mapper import run
+
+    gaps = {on: run("dlr_hit2", "workspace", 5000, collision_step=on)["contact_gap_mm"] for on in (True, False)}
+    for finger, without in gaps[False].items():
+        assert gaps[True][finger] <= without + PINCH_KEPT_MM, (finger, gaps)
