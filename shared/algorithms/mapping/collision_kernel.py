@@ -207,34 +207,39 @@ def _pinch_metric(parent, axis, source, mult, o_rot, o_pos, tip_joint, tip_pos, 
 
 
 @njit(**JIT)
-def _hildreth_rows(rows, rhs, m, lam, y):
+def _hildreth_rows(rows, rhs, m, lam, y, norm):
     """min ½‖y‖² s.t. rows[i] · y ≥ rhs[i] (i < m): Hildreth's method over-relaxed (`RELAXATION`), as
-    `_hildreth` without the bounds."""
+    `_hildreth` without the bounds. norm (2, ≥ m) holds each row's ‖g‖² and ‖g‖, computed once, not each sweep."""
     nq = len(y)
     y[:] = 0.0
     lam[:m] = 0.0
+    for i in range(m):
+        gg = 0.0
+        for c in range(nq):
+            gg += rows[i, c] * rows[i, c]
+        norm[0, i], norm[1, i] = gg, math.sqrt(gg)
     for _ in range(METRIC_SWEEPS):
         change = 0.0
         for i in range(m):
-            gg, gy = 0.0, 0.0
-            for c in range(nq):
-                gg += rows[i, c] * rows[i, c]
-                gy += rows[i, c] * y[c]
+            gg = norm[0, i]
             if gg < 1e-18:
                 continue
+            gy = 0.0
+            for c in range(nq):
+                gy += rows[i, c] * y[c]
             new = max(0.0, lam[i] + RELAXATION * (rhs[i] - gy) / gg)
             dl = new - lam[i]
             if dl != 0.0:
                 lam[i] = new
                 for c in range(nq):
                     y[c] += dl * rows[i, c]
-                change = max(change, abs(dl) * math.sqrt(gg))
+                change = max(change, abs(dl) * norm[1, i])
         if change < SWEEP_TOLERANCE:
             break
 
 
 @njit(**JIT)
-def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, lam, x, y):
+def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, general_norm, lam, x, y):
     """min ½ xᵀ H x s.t. rows[i] · x ≥ rhs[i] (i < m), lo ≤ x ≤ hi, with inv = L⁻¹ (H = L Lᵀ): in y = Lᵀ x the
     plain problem, every constraint (the bounds too) a row of `general` (m + 2 nq, nq): g → L⁻¹ g."""
     nq = len(x)
@@ -253,7 +258,7 @@ def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, lam, x, y):
             general[n + 1, a] = -inv[a, c]
         general_rhs[n], general_rhs[n + 1] = lo[c], -hi[c]
         n += 2
-    _hildreth_rows(general, general_rhs, n, lam, y)
+    _hildreth_rows(general, general_rhs, n, lam, y, general_norm)
     for c in range(nq):
         v = 0.0
         for a in range(c, nq):
@@ -298,7 +303,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 finger_of_joint, pinch_weight, tip_joint, tip_pos, thumb, tip_weight,
                 k, q_in, lower, upper, trust, margin, band, rounds, q_safe, has_safe,
                 q_out, out, box, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
-                metric, general, general_rhs, y,
+                metric, general, general_rhs, general_norm, y,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
     the box [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f =
@@ -371,7 +376,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
             return r - 1, _clipped(q, q_in, box, out)
         if pinching:
-            _metric_solve(rows, rhs, m, metric[1], lo, hi, general, general_rhs, lam, x, y)
+            _metric_solve(rows, rhs, m, metric[1], lo, hi, general, general_rhs, general_norm, lam, x, y)
             for c in range(nq):
                 q[c] = q_in[c] + x[c]
             continue

@@ -61,6 +61,7 @@ class CollisionStep:
             np.empty((2, nq, nq)),  # with a pinch: its metric's Cholesky factor and inverse
             np.empty((MAX_ROWS + 2 * nq, nq)),  # with a pinch: the constraints, the bounds too, in its metric
             np.empty(MAX_ROWS + 2 * nq),
+            np.empty((2, MAX_ROWS + 2 * nq)),
             np.empty(nq),
         )
         n_fingers = len(hand.fingers)
