@@ -6,11 +6,15 @@ The smallest change x of the command q_in in joint space that keeps every checke
                               lo ≤ q_in + x ≤ hi,
 
 W a diagonal of joint weights (the mapper weighs a pinching finger's joints up, so that the fingers in its way
-give way rather than the pinch), the distances d_i linearized at the current iterate q (g_i = n_i · (J_b p_b −
-J_a p_a), `tree_kernel.add_point_rate`) and solved again from each new iterate (a few rounds: the linearization
-of a turning link undershoots). Each round's quadratic program is solved in its dual by Hildreth's method
-(coordinate ascent over the constraints, the joint limits among them): a few constraints over ≤ 30 joints,
-solved exactly enough in a few dozen sweeps, allocation-free and the same operations in every process.
+give way rather than the pinch); while a finger pinches (its k > 0), W plus the cost of what the change opens of
+the pinch, k μ ‖D x‖² with D the rate of its tip relative to the thumb's (`_pinch_metric`): a finger jammed
+against its neighbour at its joint limit must give way, and then the thumb follows it instead of the pinch
+opening (dlr_hit2's little pinch: 1.7 mm opened with W alone). The distances d_i linearized at the current
+iterate q (g_i = n_i · (J_b p_b − J_a p_a), `tree_kernel.add_point_rate`) and solved again from each new iterate
+(a few rounds: the linearization of a turning link undershoots). Each round's quadratic program is solved in
+its dual by Hildreth's method (coordinate ascent over the constraints, the joint limits among them): a few
+constraints over ≤ 30 joints, solved exactly enough in a few dozen sweeps, allocation-free and the same
+operations in every process.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import math
 
 from numba import njit
 
-from shared.models.hands.collision_kernel import bounds_apart, pair_distance, shape_bounds
+from shared.models.hands.collision_kernel import CAPSULE, bounds_apart, box_distance, capsule_distance, shape_bounds
 from shared.models.hands.tree_kernel import JIT, add_point_rate, forward
 
 CLEAR_TOLERANCE = 1e-6  # [m] after a correction, a pair this far inside the margin counts as at it
@@ -27,6 +31,9 @@ SHORT = 1e-4  # [m] a pair the rounds leave this close to the margin is accepted
 # where many near-parallel ones are active, a thumb along a finger); shorter, the command falls back
 BISECTIONS = 16  # steps of the fall-back's search along the way from the previous command (2^-16 of it)
 SWEEPS = 200  # Hildreth sweeps per round at most
+METRIC_SWEEPS = 200  # sweeps per round at most in a pinch's metric (`_metric_solve`)
+RELAXATION = 1.7  # [-] over-relaxation of those sweeps: the metric's bounds are dense rows, which plain Hildreth
+# (1.0) converges on in ~10× the sweeps (dlr_hit2's little pinch: 2000 to clear what 200 at 1.7 clear)
 SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
 
 
@@ -90,7 +97,10 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
         a, b = pairs[p, 0], pairs[p, 1]
         if bounds_apart(bound_r, bounds, a, b, reach) >= reach:
             continue
-        d = pair_distance(kind, joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
+        if kind[a] == CAPSULE:
+            d = capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, n)
+        else:
+            d = box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
         worst = min(worst, d)
         if build and d < reach and m < len(rows):
             rows[m, :] = 0.0
@@ -146,21 +156,168 @@ def _cached_at(q, k, cache_q, cache_k, cache_m):
 
 
 @njit(**JIT)
+def _pinch_metric(parent, axis, source, mult, o_rot, o_pos, tip_joint, tip_pos, thumb, k, weight, tip_weight,
+                  metric, work):  # fmt: skip
+    """metric[1] := L⁻¹ for H = L Lᵀ, H = diag(weight) + tip_weight Σ_f k_f D_fᵀ D_f [-, 1/m² · m²/rad²], D_f
+    (3, nq) [m/rad] the rate of finger f's tip relative to the thumb's at the joint frames (o_rot, o_pos), over
+    the fingers with k > 0: the change's cost counts what it opens of a pinch, not only how far its joints move
+    (so the thumb follows a finger that has to give way, rather than the pinch opening). metric[0] is work."""
+    nq = len(weight)
+    h, inv = metric[0], metric[1]
+    for a in range(nq):
+        for c in range(nq):
+            h[a, c] = 0.0
+        h[a, a] = weight[a]
+    point, e = work[1], work[2]
+    row = inv[0]  # the row of D_f along e: scratch, until inv is filled below
+    for f in range(len(k)):
+        if f == thumb or k[f] <= 0.0:
+            continue
+        for i in range(3):
+            e[0] = e[1] = e[2] = 0.0
+            e[i] = 1.0
+            for c in range(nq):
+                row[c] = 0.0
+            for end, sign in ((f, 1.0), (thumb, -1.0)):
+                j = tip_joint[end]
+                for c in range(3):
+                    point[c] = (o_pos[j, c] + o_rot[j, c, 0] * tip_pos[end, 0] + o_rot[j, c, 1] * tip_pos[end, 1]
+                                + o_rot[j, c, 2] * tip_pos[end, 2])  # fmt: skip
+                add_point_rate(parent, axis, source, mult, j, o_rot, o_pos, point, e, sign, row)
+            w = tip_weight * k[f]
+            for a in range(nq):
+                for c in range(nq):
+                    h[a, c] += w * row[a] * row[c]
+    # Cholesky, in place in h's lower triangle, then L⁻¹ by forward substitution
+    for a in range(nq):
+        for c in range(a + 1):
+            v = h[a, c]
+            for t in range(c):
+                v -= h[a, t] * h[c, t]
+            h[a, c] = math.sqrt(v) if a == c else v / h[c, c]
+    for c in range(nq):
+        for a in range(nq):
+            if a < c:
+                inv[a, c] = 0.0
+                continue
+            v = 1.0 if a == c else 0.0
+            for t in range(c, a):
+                v -= h[a, t] * inv[t, c]
+            inv[a, c] = v / h[a, a]
+
+
+@njit(**JIT)
+def _hildreth_rows(rows, rhs, m, lam, y, norm):
+    """min ½‖y‖² s.t. rows[i] · y ≥ rhs[i] (i < m): Hildreth's method over-relaxed (`RELAXATION`), as
+    `_hildreth` without the bounds. norm (2, ≥ m) holds each row's ‖g‖² and ‖g‖, computed once, not each sweep."""
+    nq = len(y)
+    y[:] = 0.0
+    lam[:m] = 0.0
+    for i in range(m):
+        gg = 0.0
+        for c in range(nq):
+            gg += rows[i, c] * rows[i, c]
+        norm[0, i], norm[1, i] = gg, math.sqrt(gg)
+    for _ in range(METRIC_SWEEPS):
+        change = 0.0
+        for i in range(m):
+            gg = norm[0, i]
+            if gg < 1e-18:
+                continue
+            gy = 0.0
+            for c in range(nq):
+                gy += rows[i, c] * y[c]
+            new = max(0.0, lam[i] + RELAXATION * (rhs[i] - gy) / gg)
+            dl = new - lam[i]
+            if dl != 0.0:
+                lam[i] = new
+                for c in range(nq):
+                    y[c] += dl * rows[i, c]
+                change = max(change, abs(dl) * norm[1, i])
+        if change < SWEEP_TOLERANCE:
+            break
+
+
+@njit(**JIT)
+def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, general_norm, lam, x, y):
+    """min ½ xᵀ H x s.t. rows[i] · x ≥ rhs[i] (i < m), lo ≤ x ≤ hi, with inv = L⁻¹ (H = L Lᵀ): in y = Lᵀ x the
+    plain problem, every constraint (the bounds too) a row of `general` (m + 2 nq, nq): g → L⁻¹ g."""
+    nq = len(x)
+    n = 0
+    for i in range(m):
+        for a in range(nq):
+            v = 0.0
+            for c in range(a + 1):
+                v += inv[a, c] * rows[i, c]
+            general[n, a] = v
+        general_rhs[n] = rhs[i]
+        n += 1
+    for c in range(nq):  # x_c = Σ_a inv[a, c] y_a
+        for a in range(nq):
+            general[n, a] = inv[a, c]
+            general[n + 1, a] = -inv[a, c]
+        general_rhs[n], general_rhs[n + 1] = lo[c], -hi[c]
+        n += 2
+    _hildreth_rows(general, general_rhs, n, lam, y, general_norm)
+    for c in range(nq):
+        v = 0.0
+        for a in range(c, nq):
+            v += inv[a, c] * y[a]
+        x[c] = min(max(v, lo[c]), hi[c])
+
+
+@njit(**JIT)
+def _box(q_in, lower, upper, trust, q_safe, has_safe, box):
+    """box (2, nq) := [lower, upper] and, with `has_safe`, within `trust` [rad] of q_safe or no further from it
+    than q_in. The comparisons are numpy's `maximum` and `minimum` (the first operand where equal), so the box is
+    the one the same arithmetic in numpy gives, bit for bit."""
+    for c in range(len(q_in)):
+        lw, up = lower[c], upper[c]
+        if has_safe:
+            a = q_safe[c] - trust
+            a = q_in[c] if q_in[c] <= a else a
+            lw = lw if lw >= a else a
+            b = q_safe[c] + trust
+            b = q_in[c] if q_in[c] >= b else b
+            up = up if up <= b else b
+        box[0, c], box[1, c] = lw, up
+
+
+@njit(**JIT)
+def _clipped(q, q_in, box, out):
+    """out := q clipped into box (as `numpy.clip`: the bound where q equals it); returns max |out − q_in| [rad]."""
+    change = 0.0
+    for c in range(len(q)):
+        v = q[c] if q[c] > box[0, c] else box[0, c]
+        v = v if v < box[1, c] else box[1, c]
+        out[c] = v
+        d = abs(v - q_in[c])
+        if d > change:
+            change = d
+    return change
+
+
+@njit(**JIT)
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
-                finger_of_joint, pinch_weight,
-                k, q_in, lower, upper, margin, band, rounds, q_safe, has_safe,
-                q_out, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
+                finger_of_joint, pinch_weight, tip_joint, tip_pos, thumb, tip_weight,
+                k, q_in, lower, upper, trust, margin, band, rounds, q_safe, has_safe,
+                q_out, out, box, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
+                metric, general, general_rhs, general_norm, y,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
-    [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f = finger_of_joint
-    (nq,), the finger each joint moves: a pinching finger gives way least). Returns the rounds it took
-    (0: no pair within the margin, q_out untouched); −1 if the rounds left the closest pair short of the margin
+    the box [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f =
+    finger_of_joint (nq,), the finger each joint moves: a pinching finger gives way least); with `has_safe` the
+    box also keeps every joint within `trust` [rad] of q_safe, or no further from it than q_in is. Into out
+    (nq,) q_out clipped exactly into that box (the rounds' projections can leave a rounding's worth outside).
+    Returns (rounds, the largest |out − q_in| [rad]), rounds the rounds it took (0: no pair within the margin,
+    q_out, out and box untouched, the change 0); −1 if the rounds left the closest pair short of the margin
     by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
     the last round's on the way from `q_safe` (with `has_safe`: the previous command, inside the bounds); −3 if
     shorter and `q_safe` is not clear either, or absent (q_out the last round's: the next frame goes on from it).
     A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
-    that clearing one does not push a near one in). Buffers: o_rot (J, 3, 3), o_pos (J, 3), bounds (S, 9),
+    that clearing one does not push a near one in). Buffers: box (2, nq) the box's bounds, o_rot (J, 3, 3),
+    o_pos (J, 3), bounds (S, 9),
     rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (3, 3); at most R constraints a round
     (R bounds a frame's cost; pairs beyond it wait for the next round). dist (R,) the constraints' distances.
 
@@ -177,12 +334,23 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                             k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     if worst >= margin:
         _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
-        return 0
-    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi).
+        return 0, 0.0
+    _box(q_in, lower, upper, trust, q_safe, has_safe, box)
+    pinching = False
+    for f in range(len(k)):
+        if f != thumb and k[f] > 0.0:
+            pinching = True
+    if pinching:  # the metric with the pinches' opening in it, at q_in (the frames forward just computed)
+        for c in range(nq):
+            scale[c] = 1.0 + pinch_weight * k[finger_of_joint[c]]
+        _pinch_metric(parent, axis, source, mult, o_rot, o_pos, tip_joint, tip_pos, thumb, k, scale, tip_weight,
+                      metric, work)  # fmt: skip
+    # In y = √w x the weighted problem is the plain one: rows g/√w, bounds √w (lo, hi) (with a pinch, the
+    # metric's L⁻¹ does it, in `_metric_solve`).
     for c in range(nq):
-        scale[c] = math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
-        lo[c] = (min(lower[c], q_in[c]) - q_in[c]) * scale[c]
-        hi[c] = (max(upper[c], q_in[c]) - q_in[c]) * scale[c]
+        scale[c] = 1.0 if pinching else math.sqrt(1.0 + pinch_weight * k[finger_of_joint[c]])
+        lo[c] = (min(box[0, c], q_in[c]) - q_in[c]) * scale[c]
+        hi[c] = (max(box[1, c], q_in[c]) - q_in[c]) * scale[c]
     cached = has_safe and _cached_at(q_safe, k, cache_q, cache_k, cache_m)
     # The first linearization at the previous command where there is one: it is clear, its pairs' normals say on
     # which side each link was, so a frame's correction continues the last one's instead of jumping to another
@@ -206,7 +374,12 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                                     True)  # fmt: skip
         if r > 1 and worst >= margin - CLEAR_TOLERANCE:
             _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
-            return r - 1
+            return r - 1, _clipped(q, q_in, box, out)
+        if pinching:
+            _metric_solve(rows, rhs, m, metric[1], lo, hi, general, general_rhs, general_norm, lam, x, y)
+            for c in range(nq):
+                q[c] = q_in[c] + x[c]
+            continue
         for i in range(m):
             for c in range(nq):
                 rows[i, c] /= scale[c]
@@ -218,11 +391,11 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                             k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, True)  # fmt: skip
     _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
     if worst >= margin - CLEAR_TOLERANCE:
-        return rounds
+        return rounds, _clipped(q, q_in, box, out)
     if worst >= margin - SHORT:
-        return -1
+        return -1, _clipped(q, q_in, box, out)
     if not has_safe:
-        return -3
+        return -3, _clipped(q, q_in, box, out)
     cache_m[0] = -1  # the command returned below is not where the last pass ran
     for c in range(nq):
         x[c] = q[c]  # the last round's
@@ -233,7 +406,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     if w < margin - SHORT:  # the previous command is not clear either (a pinch's pair checked again): no fall-back
         for c in range(nq):
             q[c] = x[c]
-        return -3
+        return -3, _clipped(q, q_in, box, out)
     # Linearized from deep inside, the rounds can fail to clear a pair (a link that went through another in one
     # frame): the point clear of every pair nearest the last round's, on the segment from the previous command,
     # by bisection (the previous command is clear: the segment's start is).
@@ -251,4 +424,4 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
             s_short = s
     for c in range(nq):
         q[c] = q_safe[c] + s_clear * (x[c] - q_safe[c])
-    return -2
+    return -2, _clipped(q, q_in, box, out)
