@@ -1,6 +1,10 @@
 """The hybrid mapping's IK inputs for one frame (eqs. 6-8 and the warm start; `mapper.py` documents them),
 compiled: about forty small numpy operations a frame in Python, a few hundred floating-point operations here.
 No fast-math, as in the other kernels: replays are exact.
+
+`hybrid_ik` lowers those inputs into the IK's terms and solves it in the same compiled call: handed back to Python
+in between, the six input arrays were boxed, wrapped in the terms' named tuples, checked, converted to plain tuples
+and unboxed again, a second dispatch, ~7 µs an IK frame for no arithmetic.
 """
 
 from __future__ import annotations
@@ -10,6 +14,19 @@ import math
 import numpy as np
 from numba import njit
 
+from shared.algorithms.mapping import ik_kernel
+from shared.algorithms.mapping.ik_terms import (
+    FingerJoints,
+    FingertipOrientations,
+    FingertipPositions,
+    HandFrame,
+    IKProblem,
+    IKSettings,
+    JointLimits,
+    PostureTask,
+    ThumbCoupling,
+)
+from shared.models.hands.tree import Joints, KinematicTree, TipFrames
 from shared.models.hands.tree_kernel import JIT
 
 SMALL_ANGLE = 1e-8  # [rad] below this the rotation log is its first-order term
@@ -120,3 +137,32 @@ def hybrid_inputs(q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets,
     for f in range(n_f):
         task_weight[f] = 1.0 if f == thumb else max(nearest / dist[f], weight_min)
     return q0, base, coupling, rotation, pw, task_weight
+
+
+@njit(**JIT)
+def hybrid_ik(q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets, sources, thumb, ph_thumb, warm, has_warm,
+              posture_weight, weight_eps, weight_min, hand, frame_step, orientation_weight, settings):  # fmt: skip
+    """One frame's IK from the hybrid mapping's inputs: `hybrid_inputs` (arguments as there), lowered into the
+    terms of `ik_terms.IKProblem` (active fingers k > 0, the posture pull towards q_q) and solved by
+    `ik_kernel.solve`. `hand`: the IK's fixed part as plain tuples (`FingertipIK.plain_hand`); `frame_step` [rad],
+    `orientation_weight` [-]; `settings` an `IKSettings` as a plain tuple. Returns (q, target, position_error,
+    orientation_error, iterations, converged) as `FingertipIK.solve`, then the orientation input (F, 3, 3)."""
+    (joints, tips), fingers, frame, lower, upper = hand
+    cols, start = fingers
+    q0, base, coupling, rotation, pw, task_weight = hybrid_inputs(
+        q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets, sources, thumb, ph_thumb, warm, has_warm,
+        cols, start, posture_weight, weight_eps, weight_min,
+    )  # fmt: skip
+    problem = IKProblem(
+        KinematicTree(Joints(*joints), TipFrames(*tips)),
+        FingerJoints(cols, start),
+        HandFrame(*frame),
+        JointLimits(lower, upper, frame_step),
+        q0,
+        FingertipPositions(k > 0.0, base, task_weight),
+        ThumbCoupling(coupling, thumb),
+        FingertipOrientations(rotation, orientation_weight),
+        PostureTask(q_q, pw),
+    )
+    q, target, pos_err, rot_err, iterations, converged = ik_kernel.solve(problem, IKSettings(*settings))
+    return q, target, pos_err, rot_err, iterations, converged, rotation

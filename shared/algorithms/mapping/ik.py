@@ -102,6 +102,15 @@ class FingertipIK:
         # Writable copies: the kernels' one compiled signature (`tree.kernel_array`).
         self.lower, self.upper = np.array(hand.lower), np.array(hand.upper)
         self.thumb = hand.fingers.index("thumb")
+        # The fixed part of every frame's problem as compiled callers take it (`hybrid_kernel.hybrid_ik`): plain
+        # tuples, which Numba's dispatcher types in C (named ones it types in Python).
+        self.plain_hand = (
+            (tuple(self.tree.joints), tuple(self.tree.tips)),
+            tuple(self.fingers),
+            tuple(self.frame),
+            self.lower,
+            self.upper,
+        )
 
     def solve(
         self,

@@ -32,7 +32,6 @@ from shared.algorithms.mapping import hybrid_kernel
 from shared.algorithms.mapping.collisions import CollisionStep
 from shared.algorithms.mapping.distance import DistanceCartesian
 from shared.algorithms.mapping.ik import FingertipIK, IKResult, ik_settings
-from shared.algorithms.mapping.ik_terms import FingertipOrientations, FingertipPositions, PostureTask
 from shared.algorithms.mapping.joint_map import JointMap
 from shared.algorithms.mapping.parameters import MappingParameters
 from shared.algorithms.mapping.workspace import WorkspaceCartesian
@@ -92,7 +91,10 @@ class Mapper:
         self.ph_tips = TipKinematics(seen)  # the per-frame path's compiled forward kinematics, one per hand
         self.th_tips = TipKinematics(target)
         self.ik = FingertipIK(target, self.th_tips)
-        self._ik_settings = ik_settings(params.ik_damping, params.ik_tolerance, params.ik_max_iterations)
+        # The IK's settings, frame step [rad] and orientation weight [-] as its compiled signature takes them.
+        self._ik_settings = tuple(ik_settings(params.ik_damping, params.ik_tolerance, params.ik_max_iterations))
+        self._ik_frame_step = float(params.ik_frame_step)
+        self._orientation_weight = float(params.orientation_weight)
         self.collisions = CollisionStep(target, params.collision_margin) if params.collision_avoidance else None
         self._orientation_input = np.tile(np.eye(3), (len(self.fingers), 1, 1))  # the last IK frame's
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
@@ -200,16 +202,17 @@ class Mapper:
     ) -> IKResult:
         """The IK of a frame with some k > 0, from the joint map q_q, the PH tips and the realization's targets."""
         th_pos, th_rot = self.th_tips.poses(q_q)
-        # The IK's inputs (compiled, `hybrid_kernel`): position input (1 − k) p_Q + k p_C, the thumb coupled to
-        # no one; o_input o_Q blended geodesically towards o_map by k; the warm start the previous command for the
-        # active fingers (so that no joint moves more than ik_frame_step in a frame), the posture pull towards
+        # The IK's inputs and the IK itself, one compiled call (`hybrid_kernel.hybrid_ik`): position input
+        # (1 − k) p_Q + k p_C, the thumb coupled to no one; o_input o_Q blended geodesically towards o_map by k; the
+        # warm start the previous command for the active fingers (so that no joint moves more than ik_frame_step in
+        # a frame), the posture pull towards
         # q_Q at weight POSTURE_WEIGHT (1 − k), to which the input tends as k → 0, so leaving the Cartesian phase
         # converges to the joint map continuously. Each finger's position task weighs by how near its PH finger is
         # to the PH thumb, relative to the nearest (1 for the nearest, down to TASK_WEIGHT_MIN): when several
         # fingers follow the thumb at once (the Cartesian baseline, a grasp), the thumb goes to the finger it is
         # meeting instead of a compromise between all.
         has_warm = warm_start is not None
-        q0, base, coupling, rotation, posture_weight, task_weight = hybrid_kernel.hybrid_inputs(
+        q, target, position_error, orientation_error, iterations, converged, rotation = hybrid_kernel.hybrid_ik(
             q_q,
             th_pos,
             th_rot,
@@ -223,22 +226,16 @@ class Mapper:
             self._ph_thumb,
             kernel_array(warm_start) if warm_start is not None else q_q,  # (has_warm)
             has_warm,
-            *self.ik.fingers,
             POSTURE_WEIGHT,
             TASK_WEIGHT_EPS,
             TASK_WEIGHT_MIN,
+            self.ik.plain_hand,
+            self._ik_frame_step,
+            self._orientation_weight,
+            self._ik_settings,
         )
         self._orientation_input = rotation  # (F, 3, 3) hand frame: the residuals after the collision step
-        p = self.params
-        return self.ik.solve(
-            q0,
-            FingertipPositions(k > 0.0, base, task_weight),
-            coupling,
-            FingertipOrientations(rotation, p.orientation_weight),
-            self._ik_settings,
-            frame_step=p.ik_frame_step,
-            posture=PostureTask(q_q, posture_weight),
-        )
+        return IKResult(q, target, position_error, orientation_error, int(iterations), bool(converged))
 
     def _warm_up(self) -> None:
         """Compile the per-frame kernels now (or load them from Numba's cache), with the argument types of every
