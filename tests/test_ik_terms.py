@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from shared.algorithms.mapping import ik_kernel
+from shared.algorithms.mapping import Mapper, hybrid_kernel, ik_kernel, resolve_parameters
 from shared.algorithms.mapping.ik import ACTIVE_SET_PASSES, STALL, THUMB_WEIGHT, FingertipIK, ik_settings
 from shared.algorithms.mapping.ik_terms import (
     FingertipOrientations,
@@ -18,8 +18,10 @@ from shared.algorithms.mapping.ik_terms import (
     lower,
     no_posture,
 )
+from shared.algorithms.mapping.mapper import POSTURE_WEIGHT, TASK_WEIGHT_EPS, TASK_WEIGHT_MIN
 from shared.models.hands import load_hand
 from shared.models.hands.tree import KinematicTree
+from shared.models.human.motions import tip_to_tip
 
 
 def _is_kernel_array(a: np.ndarray) -> bool:
@@ -130,3 +132,44 @@ def test_a_frame_with_and_without_posture_solves_through_one_signature() -> None
         assert np.all(np.abs(r.q - q0) <= 0.05 + 1e-12) and np.all(r.q >= hand.lower) and np.all(r.q <= hand.upper)
         np.testing.assert_array_equal(r.q[still], q0[still])  # an inactive finger keeps q0 exactly
     assert not np.array_equal(without.q, with_posture.q)  # the posture took part
+
+
+def test_the_mappers_compiled_lowering_solves_the_terms_as_lowered_in_python() -> None:
+    """`hybrid_kernel.hybrid_ik` (the mapper's per-frame IK: inputs, terms and solve in one compiled call) returns
+    what `FingertipIK.solve` returns for the same inputs wrapped in the terms in Python, bit for bit, over a
+    tip-to-tip motion, with and without a warm start, through one compiled signature."""
+    ph, th = load_hand("paradigmatic"), load_hand("allegro")
+    mapper = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "distance"}))
+    motion = tip_to_tip(ph, ("index", "middle", "ring"))
+    ik, fingers = mapper.ik, mapper.ik.fingers
+    settings = ik_settings(mapper.params.ik_damping, mapper.params.ik_tolerance, mapper.params.ik_max_iterations)
+    warm, solved = None, 0
+    for t in np.linspace(0.0, motion.duration, 120):
+        q_ph = motion(float(t))
+        q_q = mapper.joint_map(q_ph)
+        ph_pos, ph_rot = mapper.ph_tips.poses(q_ph)
+        k = mapper.gains(ph_pos)
+        if not (k > 0.0).any():
+            continue
+        thumb_target, offsets = mapper.targets(ph_pos, k)
+        compiled = mapper._ik(q_q, ph_pos, ph_rot, k, thumb_target, offsets, warm)
+        th_pos, th_rot = mapper.th_tips.poses(q_q)
+        q0, base, coupling, rotation, posture_weight, task_weight = hybrid_kernel.hybrid_inputs(
+            q_q, th_pos, th_rot, ph_pos, ph_rot, k, np.asarray(thumb_target, dtype=float), offsets,
+            mapper._sources, mapper._thumb, mapper._ph_thumb, q_q if warm is None else warm, warm is not None,
+            *fingers, POSTURE_WEIGHT, TASK_WEIGHT_EPS, TASK_WEIGHT_MIN,
+        )  # fmt: skip
+        python = ik.solve(
+            q0,
+            FingertipPositions(k > 0.0, base, task_weight),
+            coupling,
+            FingertipOrientations(rotation, mapper.params.orientation_weight),
+            settings,
+            frame_step=mapper.params.ik_frame_step,
+            posture=PostureTask(q_q, posture_weight),
+        )
+        for a, b in zip(compiled, python):
+            np.testing.assert_array_equal(a, b)
+        warm, solved = compiled.q, solved + 1
+    assert solved > 20
+    assert len(hybrid_kernel.hybrid_ik.signatures) == 1
