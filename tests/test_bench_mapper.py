@@ -39,6 +39,8 @@ def test_bench_mapper_json_has_every_field(tmp_path) -> None:
         "mode",
         "frames",
         "compute_us",
+        "ik_frames",
+        "ik_compute_us",
         "contact_gap_mm",
         "joint_phase_error_max_rad",
         "max_joint_step_rad",
@@ -46,5 +48,8 @@ def test_bench_mapper_json_has_every_field(tmp_path) -> None:
     assert data["hand"] == "allegro" and data["mode"] == "distance" and data["frames"] == 300
     assert set(data["compute_us"]) == {"median", "p99", "max"}
     assert 0 < data["compute_us"]["median"] <= data["compute_us"]["p99"] <= data["compute_us"]["max"]
+    assert 0 < data["ik_frames"] <= 300
+    assert set(data["ik_compute_us"]) == {"median", "p99", "max"}
+    assert 0 < data["ik_compute_us"]["median"] <= data["ik_compute_us"]["p99"] <= data["ik_compute_us"]["max"]
     assert set(data["contact_gap_mm"]) == {"index", "middle", "ring"}
     assert data["joint_phase_error_max_rad"] == 0.0

@@ -30,6 +30,7 @@ def run(
         frames = max(2, round(motion.duration * rate))
     times = np.linspace(0.0, motion.duration, frames)
     compute = np.empty(frames)
+    solved = np.zeros(frames, dtype=bool)  # the frames with some k > 0: those that ran the IK
     gap = {f: np.inf for f in th.fingers if f != "thumb"}
     phase_error = 0.0
     max_step = 0.0
@@ -40,6 +41,7 @@ def run(
         q_ph = motion(float(t))
         result = session.step(q_ph, round(t * 1e9) if rate else None)
         compute[i] = result.compute_ns / 1e3
+        solved[i] = bool((result.k > 0.0).any())
         ph_tips = ph.tip_positions(q_ph)
         th_tips = th.tip_positions(result.q)
         for f, src in sources.items():
@@ -59,13 +61,17 @@ def run(
         "collision_step": collision_step,
         "frames": frames,
         "rate_hz": rate,
-        "compute_us": {
-            "median": float(np.median(compute)),
-            "p99": float(np.percentile(compute, 99)),
-            "max": float(compute.max()),
-        },
+        "compute_us": _summary(compute),
+        # The IK frames alone: in workspace mode most frames are joint-phase ones, whose cost the median shows.
+        "ik_frames": int(solved.sum()),
+        "ik_compute_us": _summary(compute[solved]) if solved.any() else None,
         "contact_gap_mm": {f: (round(v * 1e3, 4) if np.isfinite(v) else None) for f, v in gap.items()},
         "joint_phase_error_max_rad": phase_error,
         "max_joint_step_rad": max_step,
         "workspace_from_cache": mapper.workspace_from_cache,
     }
+
+
+def _summary(us: np.ndarray) -> dict:
+    """Median, p99 and max of per-frame times [µs]."""
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}

@@ -283,6 +283,10 @@ def cmd_mapper(args: argparse.Namespace) -> int:
     step = "" if out["collision_step"] else " (no collision step)"
     print(f"{out['hand']} / {out['mode']}: {out['frames']} frames{step}")
     print(f"  compute per frame [µs]: median {c['median']:.1f}  p99 {c['p99']:.1f}  max {c['max']:.1f}")
+    ik = out["ik_compute_us"]
+    if ik is not None:
+        n = out["ik_frames"]
+        print(f"  the {n} IK frames [µs]: median {ik['median']:.1f}  p99 {ik['p99']:.1f}  max {ik['max']:.1f}")
     print(f"  contact gap while PH tips touch [mm]: {out['contact_gap_mm']}")
     print(f"  joint phase error max [rad]: {out['joint_phase_error_max_rad']:.3g}")
     print(f"  largest joint step between frames [rad]: {out['max_joint_step_rad']:.4f}")
