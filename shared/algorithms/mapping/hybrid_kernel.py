@@ -27,7 +27,7 @@ from shared.algorithms.mapping.ik_terms import (
     ThumbCoupling,
 )
 from shared.models.hands.tree import Joints, KinematicTree, TipFrames
-from shared.models.hands.tree_kernel import JIT
+from shared.models.hands.tree_kernel import JIT, hand_tip_poses
 
 SMALL_ANGLE = 1e-8  # [rad] below this the rotation log is its first-order term
 NEAR_HALF_TURN = 1e-6  # [-] sin θ below this near θ = π: the axis comes from the rotation's symmetric part
@@ -140,23 +140,31 @@ def hybrid_inputs(q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets,
 
 
 @njit(**JIT)
-def hybrid_ik(q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets, sources, thumb, ph_thumb, warm, has_warm,
-              posture_weight, weight_eps, weight_min, hand, frame_step, orientation_weight, settings):  # fmt: skip
-    """One frame's IK from the hybrid mapping's inputs: `hybrid_inputs` (arguments as there), lowered into the
-    terms of `ik_terms.IKProblem` (active fingers k > 0, the posture pull towards q_q) and solved by
-    `ik_kernel.solve`. `hand`: the IK's fixed part as plain tuples (`FingertipIK.plain_hand`); `frame_step` [rad],
+def hybrid_ik(q_q, ph_pos, ph_rot, k, thumb_target, offsets, sources, thumb, ph_thumb, warm, has_warm, posture_weight,
+              weight_eps, weight_min, hand, frame_step, orientation_weight, settings):  # fmt: skip
+    """One frame's IK from the hybrid mapping's inputs: the TH tips at the joint map q_q (`hand_tip_poses`, as
+    `TipKinematics.poses`), `hybrid_inputs` (the other arguments as there), lowered into the terms of
+    `ik_terms.IKProblem` (active fingers k > 0, the posture pull towards q_q) and solved by `ik_kernel.solve`.
+    `hand`: the IK's fixed part as plain tuples (`FingertipIK.plain_hand`); `frame_step` [rad],
     `orientation_weight` [-]; `settings` an `IKSettings` as a plain tuple. Returns (q, target, position_error,
     orientation_error, iterations, converged) as `FingertipIK.solve`, then the orientation input (F, 3, 3)."""
     (joints, tips), fingers, frame, lower, upper = hand
     cols, start = fingers
+    tree, hand_frame = KinematicTree(Joints(*joints), TipFrames(*tips)), HandFrame(*frame)
+    n_joints, n_tips = len(tree.joints.parent), len(tree.tips.joint)
+    th_pos, th_rot = np.empty((n_tips, 3)), np.empty((n_tips, 3, 3))
+    o_rot, o_pos = np.empty((n_joints, 3, 3)), np.empty((n_joints, 3))
+    j, t = tree.joints, tree.tips
+    hand_tip_poses(j.parent, j.rotation, j.position, j.axis, j.source, j.mult, j.offset, t.joint, t.rotation,
+                   t.position, hand_frame.rotation, hand_frame.origin, q_q, o_rot, o_pos, th_rot, th_pos)  # fmt: skip
     q0, base, coupling, rotation, pw, task_weight = hybrid_inputs(
         q_q, th_pos, th_rot, ph_pos, ph_rot, k, thumb_target, offsets, sources, thumb, ph_thumb, warm, has_warm,
         cols, start, posture_weight, weight_eps, weight_min,
     )  # fmt: skip
     problem = IKProblem(
-        KinematicTree(Joints(*joints), TipFrames(*tips)),
+        tree,
         FingerJoints(cols, start),
-        HandFrame(*frame),
+        hand_frame,
         JointLimits(lower, upper, frame_step),
         q0,
         FingertipPositions(k > 0.0, base, task_weight),

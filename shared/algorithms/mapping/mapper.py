@@ -201,21 +201,17 @@ class Mapper:
         warm_start: np.ndarray | None,
     ) -> IKResult:
         """The IK of a frame with some k > 0, from the joint map q_q, the PH tips and the realization's targets."""
-        th_pos, th_rot = self.th_tips.poses(q_q)
-        # The IK's inputs and the IK itself, one compiled call (`hybrid_kernel.hybrid_ik`): position input
-        # (1 − k) p_Q + k p_C, the thumb coupled to no one; o_input o_Q blended geodesically towards o_map by k; the
-        # warm start the previous command for the active fingers (so that no joint moves more than ik_frame_step in
-        # a frame), the posture pull towards
-        # q_Q at weight POSTURE_WEIGHT (1 − k), to which the input tends as k → 0, so leaving the Cartesian phase
-        # converges to the joint map continuously. Each finger's position task weighs by how near its PH finger is
-        # to the PH thumb, relative to the nearest (1 for the nearest, down to TASK_WEIGHT_MIN): when several
-        # fingers follow the thumb at once (the Cartesian baseline, a grasp), the thumb goes to the finger it is
-        # meeting instead of a compromise between all.
+        # The TH tips at q_Q, the IK's inputs and the IK itself, one compiled call (`hybrid_kernel.hybrid_ik`):
+        # position input (1 − k) p_Q + k p_C, the thumb coupled to no one; o_input o_Q blended geodesically towards
+        # o_map by k; the warm start the previous command for the active fingers (so that no joint moves more than
+        # ik_frame_step in a frame), the posture pull towards q_Q at weight POSTURE_WEIGHT (1 − k), to which the
+        # input tends as k → 0, so leaving the Cartesian phase converges to the joint map continuously. Each
+        # finger's position task weighs by how near its PH finger is to the PH thumb, relative to the nearest (1 for
+        # the nearest, down to TASK_WEIGHT_MIN): when several fingers follow the thumb at once (the Cartesian
+        # baseline, a grasp), the thumb goes to the finger it is meeting instead of a compromise between all.
         has_warm = warm_start is not None
         q, target, position_error, orientation_error, iterations, converged, rotation = hybrid_kernel.hybrid_ik(
             q_q,
-            th_pos,
-            th_rot,
             ph_pos,
             ph_rot,
             k,
