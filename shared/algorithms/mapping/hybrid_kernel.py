@@ -2,9 +2,10 @@
 compiled: about forty small numpy operations a frame in Python, a few hundred floating-point operations here.
 No fast-math, as in the other kernels: replays are exact.
 
-`hybrid_ik` lowers those inputs into the IK's terms and solves it in the same compiled call: handed back to Python
-in between, the six input arrays were boxed, wrapped in the terms' named tuples, checked, converted to plain tuples
-and unboxed again, a second dispatch, ~7 µs an IK frame for no arithmetic.
+`hybrid_ik` computes them from the TH tips at the joint map, lowers them into the IK's terms and solves the IK,
+all in one compiled call: handed back to Python in between, the tips and the six input arrays were boxed, wrapped
+in the terms' named tuples, checked, converted to plain tuples and unboxed again, with three dispatches instead of
+one: ~16 µs an IK frame for no arithmetic (mapping README).
 """
 
 from __future__ import annotations
