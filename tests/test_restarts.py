@@ -24,9 +24,10 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(glove_graph, ser
     pid = g.supervisor.pid(service)
     killed = time.monotonic()
     os.kill(pid, signal.SIGKILL)
-    assert g.alive.wait(service, 60, present=False), f"{service}'s liveliness token stayed"
+    # (A mapper's warm standby takes over within milliseconds, too fast for a watch of its token's absence: the
+    # launcher's record of the pid says it was replaced.)
+    assert until(lambda: g.supervisor.pid(service) not in (pid, None), lambda: time.sleep(0.05), 120), g.lines.tail(15)
     assert g.alive.wait(service, 120), g.lines.tail(15)
-    assert g.supervisor.pid(service) != pid
     print(f"{service} back after {time.monotonic() - killed:.2f} s")
 
     def maps_again() -> bool:  # peers reconnect by themselves: publish until a frame goes all the way through
@@ -47,7 +48,6 @@ def test_a_killed_mapper_is_replaced_by_its_warm_standby_and_a_new_standby_follo
     assert standby is not None and standby != live
     killed = time.monotonic()
     os.kill(live, signal.SIGKILL)
-    assert g.alive.wait(mapper, 60, present=False) or g.supervisor.pid(mapper) == standby
 
     def maps() -> bool:
         stamp = glove_publish(g, glove_frame(g))

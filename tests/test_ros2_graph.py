@@ -1,8 +1,9 @@
-"""The ros2 service in a real graph: a ROS 2 subscriber in another process receives every command of a session,
-equal to the recording's, for each of the three command types, named as each hand's [ros2] table says."""
+"""The ros2 service in a real graph: a ROS 2 subscriber in another process receives every command the service
+took, each equal to the recording's, for each of the three command types, named as each hand's [ros2] table says."""
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import sys
@@ -78,28 +79,42 @@ def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, lea
             env=env,
         )  # fmt: skip
         assert result.returncode == 0, result.stderr[-3000:]
-        received = {}
-        for hand in hands:
-            recorded = recorded_commands(out / "session.mcap", hand)
-            assert recorded, hand  # (how many depends on how the machine kept up: every one must reach ROS)
-            received[hand] = listener.wait_count(topics[hand], len(recorded))
-            got_stamps = {m.get("stamp_ns") for m in received[hand]}  # (an array has no stamp: all missing)
-            missing = [(c.header.seq, c.stale) for c in recorded if c.lineage.source_stamp_ns not in got_stamps]
-            assert len(received[hand]) == len(recorded), (hand, "missing (seq, stale):", missing, len(recorded))
-            kin = load_hand(leap_like if hand == "leap_like" else hand)
-            for got, sent in zip(received[hand], recorded, strict=True):
-                assert got["positions"] == [sent.positions[i] for i in kin.config.ros2.order], hand
-                if hands[hand] != "array":
-                    assert got["names"] == list(kin.config.ros2.names)
-                    assert got["stamp_ns"] == sent.lineage.source_stamp_ns
-                if hands[hand] == "trajectory":
-                    assert got["time_from_start_ns"] == round(1e9 / rate)
-        assert received["leap_like"][0]["names"] == LEAP_ORDER
-        (description,) = listener.messages("/handmap/leap_like/robot_description")
-        assert description["data"] == (leap_like / "hand.urdf").read_text()
         log = (out / "services.log").read_text()
         (summary,) = [line for line in log.splitlines() if "handmap.ros2: published" in line]
         assert summary.endswith("rejected none"), summary
+        # What the service took from Zenoh: the mappers publish commands latest-value (a robot wants the newest, and
+        # a late one is superseded rather than queued), so on a starved machine it can get fewer than were recorded
+        # (the recorder's come in reliable batches). Every one it took must reach ROS, once, in order, exact.
+        forwarded = ast.literal_eval(summary.split("published ", 1)[1].split(" commands", 1)[0])
+        received = {}
+        for hand in hands:
+            recorded = recorded_commands(out / "session.mcap", hand)
+            assert recorded and 0 < forwarded[hand] <= len(recorded), (hand, forwarded, len(recorded))
+            received[hand] = listener.wait_count(topics[hand], forwarded[hand])
+            assert len(received[hand]) == forwarded[hand], hand  # every command it forwarded, none twice
+            kin = load_hand(leap_like if hand == "leap_like" else hand)
+            sent = iter(recorded)
+            for got in received[hand]:
+                # The recorded command it is: the next one in the recording with its values (and stamp).
+                match = next(
+                    (
+                        c
+                        for c in sent
+                        if got["positions"] == [c.positions[i] for i in kin.config.ros2.order]
+                        and got.get("stamp_ns", c.lineage.source_stamp_ns) == c.lineage.source_stamp_ns
+                    ),
+                    None,
+                )
+                assert match is not None, (hand, got)
+                if hands[hand] != "array":
+                    assert got["names"] == list(kin.config.ros2.names)
+                if hands[hand] == "trajectory":
+                    assert got["time_from_start_ns"] == round(1e9 / rate)
+            if forwarded[hand] < len(recorded):
+                print(f"{hand}: {len(recorded) - forwarded[hand]} of {len(recorded)} superseded before the service")
+        assert received["leap_like"][0]["names"] == LEAP_ORDER
+        (description,) = listener.messages("/handmap/leap_like/robot_description")
+        assert description["data"] == (leap_like / "hand.urdf").read_text()
     finally:
         assert listener.stop() == 0, listener.popen.stderr.read()[-2000:]
 
