@@ -14,8 +14,6 @@ from shared.algorithms.fitting.fit_kernel import _limited_flexions, _projected_s
 from shared.algorithms.fitting.pinch import (
     FINGERS,
     PinchCalibration,
-    _gram,
-    _solve_pair,
     calibrate_contact,
     pinch_weight,
 )
@@ -247,27 +245,33 @@ def test_pinch_distance_is_linear_between_contact_and_far(ph, geometry, finger):
     assert checked >= 3
 
 
-def test_pinch_stage_array_and_float_entries_agree(ph, geometry):
+def test_pinch_stage_alone_reproduces_the_fitter(ph, geometry):
+    """The stage called on the fit's angles gives the fitter's joints and distances bit for bit (it keeps no
+    state), and the moved fingers are those the person brings nearer than `far`."""
     fitter, results = pinch_sweep(ph, geometry, "index", 1.0, steps=20)
+    moved = 0
     for r in results:
+        if not r.pinch_active.any():
+            continue
         out = fitter.pinch_stage.apply(r.q_fit, r.human_distance)
         np.testing.assert_array_equal(out.q, r.q)
-        np.testing.assert_allclose(out.ph_distance, r.ph_distance, atol=1e-15)
+        np.testing.assert_array_equal(out.ph_distance, r.ph_distance)
+        np.testing.assert_array_equal(out.active, r.human_distance < fitter.pinch_stage.far)
+        moved += 1
+    assert moved >= 5
 
 
-def test_pinch_two_finger_block_solve_matches_the_full_dual_system():
-    """The two-finger step's 3×3-block (Schur) solve equals the 6×6 dual system's, also with a rank-1 finger."""
-    rng = np.random.default_rng(5)
-    stage = KeypointFitter(load_hand("paradigmatic")).pinch_stage
-    for k in range(300):
-        jt, j1 = (rng.normal(size=(3, 4)) * 0.05).tolist(), (rng.normal(size=(3, 4)) * 0.05).tolist()
-        j2 = rng.normal(size=(3, 4)) * 0.05
-        if k % 3 == 0:
-            j2 = np.outer([1.0, 0.3, 0.2], j2[0])  # a straight finger: its Gram matrix is singular
-        err = (rng.normal(size=6) * 0.01).tolist()
-        pair = _solve_pair(_gram(jt), _gram(j1), _gram(j2.tolist()), stage.damping, err)
-        full = stage._solve_dual(_gram(jt), [(None, j1), (None, j2.tolist())], err)
-        np.testing.assert_allclose(pair, full, rtol=1e-9, atol=1e-9 * np.abs(full).max())
+def test_pinch_stage_distances_are_the_ph_models(ph, geometry):
+    """The stage's distances, before and after, are those of the PH's own model (Pinocchio) at its joints."""
+    fitter, results = pinch_sweep(ph, geometry, "little", 1.0, steps=20)
+    checked = 0
+    for r in results:
+        out = fitter.pinch_stage.apply(r.q_fit, r.human_distance)
+        for q, distance in ((r.q_fit, out.natural_distance), (out.q, out.ph_distance)):
+            tips = ph.forward(q).tip_position
+            np.testing.assert_allclose(distance, np.linalg.norm(tips[1:] - tips[0], axis=1), rtol=0, atol=1e-15)
+        checked += out.active.any()
+    assert checked >= 5
 
 
 def test_finger_limited_step_matches_the_general_projected_step():

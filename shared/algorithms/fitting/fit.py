@@ -27,6 +27,7 @@ from shared.algorithms.fitting.fit_kernel import clamp_start, fit_finger, fit_th
 from shared.algorithms.fitting.pinch import DEFAULT_CONTACT, DEFAULT_FAR, FINGERS, PinchStage
 from shared.core.errors import ParameterError
 from shared.models.hands import HandKinematics, load_hand
+from shared.models.hands.tree import TipKinematics
 from shared.models.human.chains import ph_geometry
 from shared.models.human.geometry import LengthCalibration, link_lengths
 from shared.models.human.keypoint_checks import (
@@ -116,7 +117,7 @@ class KeypointFitter:
         self.ph_geometry = ph_geometry(self.ph)
         poses = np.array([contact_pose(self.ph.name, finger) for finger in FINGERS])
         self.pinch_stage = PinchStage(
-            self.ph_geometry, self.ph.lower, self.ph.upper, poses, contact_distance, far_distance
+            TipKinematics(self.ph), self.ph.lower, self.ph.upper, poses, contact_distance, far_distance
         )
         self.calibration = LengthCalibration(calibration_frames)
         self._previous: list[float] = self.ph.neutral().tolist()
@@ -236,8 +237,8 @@ class KeypointFitter:
         ph_distance: np.ndarray
         active: np.ndarray
         if self.pinch and min(human) < stage.far:
-            q_pinched, ph_distance_floats, active_floats = stage.apply_floats(q, human, ph_tips)
-            q_out, ph_distance, active = np.array(q_pinched), np.array(ph_distance_floats), np.array(active_floats)
+            pinched = stage.apply(q_fit, np.array(human))
+            q_out, ph_distance, active = pinched.q, pinched.ph_distance, pinched.active
         else:
             q_out, active = q_fit, np.zeros(4, dtype=bool)
             ph_distance = np.array([math.dist(ph_tips[0], tip) for tip in ph_tips[1:]])

@@ -476,7 +476,7 @@ def fit_thumb(
 
 
 def digit_tip(q: list[float], base: Point, lengths: Point, thumb: bool) -> Vec:
-    """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`; the tip of `tip_and_jacobian`)."""
+    """The digit's tip [m] at joints `q` [rad] (the last point of `digit_points`)."""
     a, t1, t2, t3 = q
     l1, l2, l3 = lengths
     bx, by, bz = base
@@ -492,42 +492,3 @@ def digit_tip(q: list[float], base: Point, lengths: Point, thumb: bool) -> Vec:
     r2, h2 = r1 + l3 * math.cos(f3), h1 + l3 * math.sin(f3)
     return (bx + r2 * sa, by + r2 * ca, bz + h2)
 
-
-def tip_and_jacobian(
-    q: list[float], base: Point, lengths: Point, thumb: bool, jacobian: bool = True
-) -> tuple[Vec, list[list[float]]]:
-    """The digit's tip [m] and, if `jacobian`, its 3×4 Jacobian [m/rad] (rows x, y, z; columns the joints)."""
-    a, t1, t2, t3 = q
-    sa, ca = math.sin(a), math.cos(a)
-    l1, l2, l3 = lengths
-    f2 = t1 + t2
-    c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(f2), math.sin(f2)
-    r0, h0 = l1 * c1, l1 * s1
-    r1, h1 = r0 + l2 * c2, h0 + l2 * s2
-    if thumb:
-        ci, si = math.cos(t3), math.sin(t3)
-        e, side = l3 * ci, l3 * si
-        r2, h2 = r1 + e * c2, h1 + e * s2
-    else:
-        f3 = f2 + t3
-        side = 0.0
-        r2, h2 = r1 + l3 * math.cos(f3), h1 + l3 * math.sin(f3)
-    bx, by, bz = base
-    tip = (bx + r2 * sa + side * ca, by + r2 * ca - side * sa, bz + h2)
-    if not jacobian:
-        return tip, []
-    # ∂/∂a = r2·w − side·u; ∂/∂t_j = −(h2 − h_pivot)·u + (r2 − r_pivot)·z, pivots: base, point 0, point 1
-    # (the thumb's third joint turns the tip sideways instead); u = (sin a, cos a, 0), w = (cos a, −sin a, 0).
-    ja = (r2 * ca - side * sa, -r2 * sa - side * ca)
-    d1, d2 = -h2, -(h2 - h0)
-    if thumb:
-        pu, pw, pz = -l3 * si * c2, l3 * ci, -l3 * si * s2
-        jx3, jy3, jz3 = pu * sa + pw * ca, pu * ca - pw * sa, pz
-    else:
-        d3 = -(h2 - h1)
-        jx3, jy3, jz3 = d3 * sa, d3 * ca, r2 - r1
-    return tip, [
-        [ja[0], d1 * sa, d2 * sa, jx3],
-        [ja[1], d1 * ca, d2 * ca, jy3],
-        [0.0, r2, r2 - r0, jz3],
-    ]

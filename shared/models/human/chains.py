@@ -1,6 +1,7 @@
 """The paradigmatic hand's joint structure: five digit chains, their bases and link lengths.
 
-The fit and the pinch stage evaluate these chains per frame in plain floats (`shared.algorithms.fitting.fit_kernel`);
+The fit evaluates these chains per frame in plain floats (`shared.algorithms.fitting.fit_kernel`); the pinch stage
+runs on the PH's own kinematic tree instead (`pinch_kernel`), which these chains match to ~3e-8 m;
 `tests/reference/chains.py` has the same kinematics in numpy, which the tests hold both the kernel and Pinocchio to.
 
 Every digit of the PH (thumb, index, middle, ring, little; `HandKinematics` order) is the same chain: a base
@@ -11,7 +12,7 @@ joint (IP) turns the distal link sideways, out of the flexion plane — as SynGr
 README). With azimuth a and cumulative flexion Φ the link direction is cos Φ·u + sin Φ·z, u = (sin a, cos a, 0);
 the thumb's distal link is cos q_ip·d_2 + sin q_ip·h, h = (cos a, −sin a, 0).
 
-A `ChainGeometry` holds the bases and link lengths: the PH's own (from its URDF) for the pinch stage, a
+A `ChainGeometry` holds the bases and link lengths: the PH's own (from its URDF) for the fit's PH tips, a
 person's (measured from keypoints) for the fit. Coordinates are a hand/palm frame: x from little towards index,
 y from wrist towards fingers, z = x × y.
 """
