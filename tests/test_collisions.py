@@ -11,6 +11,7 @@ The pinch with the step on is `tests/test_mapper_contact.py` (every built-in han
 
 from __future__ import annotations
 
+import json
 import logging
 import shutil
 import xml.etree.ElementTree as ET
@@ -223,3 +224,26 @@ def test_bench_collisions_measures_the_urdf_with_and_without_the_step() -> None:
     assert row["step"]["deeper_percent"]["any"] == 0.0
     assert 0.0 < row["step"]["changed_percent"] < 100.0
     assert out["hands"]["allegro"]["model"]["pairs"] > 0
+
+
+def test_a_pinch_past_a_finger_in_the_way_is_cleared_not_held_at_the_previous_command(tmp_path: Path) -> None:
+    """A person's thumb–little pinch on the Shadow hand with the ring in the way (frame 466 of the keypoint
+    recording): the rounds' metric solves, whose bounds are dense rows, need more than 200 sweeps to clear it;
+    cut short there, every round missed the margin and the command stayed at the previous one, the pinch 96 mm
+    open, frame after frame."""
+    hand = HandKinematics(load_hand_config(write_folder(propose(SHADOW), tmp_path / "shadow")))
+    frame = json.loads(
+        (Path(__file__).parent / "data" / "collisions" / "shadow_little_pinch_frame466.json").read_text()
+    )
+    q, k, lo, hi, prev = (np.array(frame[n]) for n in ("q", "k", "lo", "hi", "prev"))
+    step = CollisionStep(hand, MARGIN)
+    out = step(q, k, lo, hi, prev, frame["trust"])
+    assert step.last_rounds > 0
+    assert checked_distances(step, out, k).min() >= MARGIN - 1e-6
+    little, thumb = hand.fingers.index("little"), hand.fingers.index("thumb")
+
+    def gap(x: np.ndarray) -> float:
+        tips = hand.tip_positions(x)
+        return float(np.linalg.norm(tips[little] - tips[thumb]))
+
+    assert gap(out) < gap(prev) - 0.01  # the pinch closes towards the IK's command (14 mm of its 17 this frame)

@@ -31,7 +31,9 @@ SHORT = 1e-4  # [m] a pair the rounds leave this close to the margin is accepted
 # where many near-parallel ones are active, a thumb along a finger); shorter, the command falls back
 BISECTIONS = 16  # steps of the fall-back's search along the way from the previous command (2^-16 of it)
 SWEEPS = 200  # Hildreth sweeps per round at most
-METRIC_SWEEPS = 200  # sweeps per round at most in a pinch's metric (`_metric_solve`)
+METRIC_SWEEPS = 2000  # sweeps per round at most in a pinch's metric (`_metric_solve`): most rounds converge in
+# far fewer; at 200 the Shadow hand's thumb–little pinch past the ring (a person's keypoints) stopped short of the
+# margin every round, the command held at the previous one (the pinch 96 mm open), where ~1000-2000 clear it
 RELAXATION = 1.7  # [-] over-relaxation of those sweeps: the metric's bounds are dense rows, which plain Hildreth
 # (1.0) converges on in ~10× the sweeps (dlr_hit2's little pinch: 2000 to clear what 200 at 1.7 clear)
 SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
