@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.algorithms.mapping import Mapper, resolve_parameters
+from shared.algorithms.mapping import Mapper, collision_kernel, resolve_parameters
 from shared.algorithms.mapping.collisions import CollisionStep
 from shared.models.hands import HandKinematics, builtin_hands_dir, load_hand, load_hand_config
 from shared.models.hands import collision_kernel as ck
@@ -28,6 +28,7 @@ from shared.models.hands.collision import build_collision_model
 from shared.models.hands.propose import propose, write_folder
 from shared.models.hands.tree_kernel import forward
 from shared.models.hands.urdf_tree import geometry_points, read_tree
+from shared.models.human.motions import contact_pose
 
 SHADOW = Path(__file__).parent / "data" / "hands" / "shadow_hand" / "shadow_hand_right.urdf"
 TARGETS = ["three_finger", "allegro", "dlr_hit2", "ubhand4"]
@@ -247,3 +248,37 @@ def test_a_pinch_past_a_finger_in_the_way_is_cleared_not_held_at_the_previous_co
         return float(np.linalg.norm(tips[little] - tips[thumb]))
 
     assert gap(out) < gap(prev) - 0.01  # the pinch closes towards the IK's command (14 mm of its 17 this frame)
+
+
+def test_a_pinch_pair_is_cleared_as_its_gain_fades_not_left_to_the_frame_it_reaches_zero() -> None:
+    """ubhand4's thumb–index pinch held: the distal links overlap where the tips meet, which is allowed at k = 1;
+    at a k that has all but faded (1e-4: the joint map's thumb went 13 mm into the index while the random motion's
+    k was that small) the pair is a constraint again, cleared to the margin less its k's small allowance."""
+    ph, th = load_hand("paradigmatic"), load_hand("ubhand4")
+    mapper = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "workspace", "collision_avoidance": False}))
+    pose = np.array(contact_pose("paradigmatic", "index"))
+    q = mapper.solve(pose).q
+    for _ in range(40):  # the IK's trust region: a few dozen frames to the tips' contact
+        q = mapper.solve(pose, q).q
+    step = CollisionStep(th, MARGIN)
+    pinch = step.model.arrays.pair_pinch == th.fingers.index("index")
+    assert _all_distances(step, q)[pinch].min() < 0.0, "the held pinch's distal links do not overlap"
+    k = np.zeros(len(th.fingers))
+    k[[th.fingers.index("thumb"), th.fingers.index("index")]] = 1.0
+    assert checked_distances(step, q, k).min() >= MARGIN  # nothing else in contact
+    assert step(q, k, th.lower, th.upper) is q
+    k[k > 0] = 1e-4
+    cleared = step(q, k, th.lower, th.upper)
+    allowed = collision_kernel.PINCH_OVERLAP * 1e-4 / collision_kernel.RELEASE_K
+    assert step.last_rounds > 0
+    assert _all_distances(step, cleared)[pinch].min() >= MARGIN - allowed - 1e-6
+
+
+def _all_distances(step: CollisionStep, q: np.ndarray) -> np.ndarray:
+    """(P,) [m] the signed distance of every pair of the model at q, a pinch's included."""
+    joints, arrays = step.tree.joints, step.model.arrays
+    o_rot, o_pos = np.empty((len(joints.parent), 3, 3)), np.empty((len(joints.parent), 3))
+    forward(*joints, np.ascontiguousarray(q, dtype=float), o_rot, o_pos)
+    d = np.empty(len(arrays.pairs))
+    ck.pair_distances(*arrays[:6], arrays.pairs, o_rot, o_pos, d)
+    return d

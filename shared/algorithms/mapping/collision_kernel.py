@@ -37,6 +37,12 @@ METRIC_SWEEPS = 2000  # sweeps per round at most in a pinch's metric (`_metric_s
 RELAXATION = 1.7  # [-] over-relaxation of those sweeps: the metric's bounds are dense rows, which plain Hildreth
 # (1.0) converges on in ~10× the sweeps (dlr_hit2's little pinch: 2000 to clear what 200 at 1.7 clear)
 SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
+RELEASE_K = 0.5  # [-] a pinch's pair (its finger's and the thumb's distal links) is no constraint from this gain
+# on; below it the pair may overlap by PINCH_OVERLAP × k / RELEASE_K, down to none at k = 0: a pinch released
+# (k falling to 0) is cleared on the way, not in the one frame where its pair is checked again (ubhand4's index:
+# 13 mm deep while k was 1e-4, 3.4 mm left after that frame's correction)
+PINCH_OVERLAP = 0.03  # [m] the overlap allowed at RELEASE_K: more than two distal links' with their tips meeting
+# (dlr_hit2's 10 mm radii: 20 mm)
 
 
 @njit(**JIT)
@@ -84,7 +90,8 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
                  kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                  k, q, q_in, margin, band, o_rot, o_pos, bounds, rows, rhs, dist, work, build):  # fmt: skip
     """The closest checked pair's distance [m] at q, and (with `build`) the constraints of the pairs within
-    margin + band in rows, rhs, their distances at q in dist (their count returned second)."""
+    margin + band in rows, rhs, their distances at q in dist (their count returned second). A pinch's pair counts
+    from its finger's k < RELEASE_K on, its distance plus the overlap its k still allows."""
     nq = len(q)
     pa, pb, n = work[0], work[1], work[2]
     forward(parent, rotation, position, axis, source, mult, offset, q, o_rot, o_pos)
@@ -94,15 +101,18 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
     worst = math.inf
     for p in range(len(pairs)):
         f = pair_pinch[p]
+        overlap = 0.0  # [m] how far the pair may go into each other: a pinch's, fading out with its k
         if f >= 0 and k[f] > 0.0:
-            continue
+            if k[f] >= RELEASE_K:
+                continue
+            overlap = PINCH_OVERLAP * k[f] / RELEASE_K
         a, b = pairs[p, 0], pairs[p, 1]
-        if bounds_apart(bound_r, bounds, a, b, reach) >= reach:
+        if bounds_apart(bound_r, bounds, a, b, reach + overlap) >= reach + overlap:
             continue
         if kind[a] == CAPSULE:
-            d = capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, n)
+            d = capsule_distance(joint, seg, radius, o_rot, o_pos, a, b, pa, pb, n) + overlap
         else:
-            d = box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach)
+            d = box_distance(joint, seg, radius, rot, half, o_rot, o_pos, a, b, pa, pb, n, reach + overlap) + overlap
         worst = min(worst, d)
         if build and d < reach and m < len(rows):
             rows[m, :] = 0.0
@@ -121,7 +131,8 @@ def _constraints(parent, rotation, position, axis, source, mult, offset,
 def closest_distance(parent, rotation, position, axis, source, mult, offset,
                      kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                      k, q, reach, o_rot, o_pos, bounds, rows, rhs, dist, work):  # fmt: skip
-    """The closest checked pair's signed distance [m] at q (a pinch's pair not checked where its finger's k > 0);
+    """The closest checked pair's signed distance [m] at q (a pinch's pair not checked where its finger's
+    k ≥ RELEASE_K, below it plus the overlap its k allows);
     +inf where none is within `reach` [m] (the broad phase skips the others)."""
     worst, _m = _constraints(parent, rotation, position, axis, source, mult, offset,
                              kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
@@ -317,7 +328,8 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     by less than `SHORT` (q_out the last round's); −2 if they left it shorter, q_out then the clear point nearest
     the last round's on the way from `q_safe` (with `has_safe`: the previous command, inside the bounds); −3 if
     shorter and `q_safe` is not clear either, or absent (q_out the last round's: the next frame goes on from it).
-    A pair whose pinch finger has k > 0 is not checked; pairs closer than margin + band [m] are constraints (so
+    A pair whose pinch finger has k ≥ RELEASE_K is not checked, with 0 < k < RELEASE_K it may overlap by
+    PINCH_OVERLAP k / RELEASE_K; pairs closer than margin + band [m] are constraints (so
     that clearing one does not push a near one in). Buffers: box (2, nq) the box's bounds, o_rot (J, 3, 3),
     o_pos (J, 3), bounds (S, 9),
     rows (R, nq), rhs (R,), lam (R + 2 nq,), x, lo, hi, scale (nq,), work (3, 3); at most R constraints a round

@@ -3,7 +3,8 @@ keeps them `collision_margin` apart (`collision_kernel.clear_pairs`), the pinch 
 
 A command that comes within the margin of nothing is returned as it came, the same array: the step then costs
 one forward-kinematics pass and a broad phase over the pairs. Where a finger is meant to meet the thumb (its
-gain k > 0) the thumb's and the finger's distal links are no constraint: they are to touch.
+gain k ≥ `collision_kernel.RELEASE_K`) the thumb's and the finger's distal links are no constraint: they are to
+touch; below it they may overlap less the smaller k is, none at k = 0 (a released pinch cleared as k fades).
 """
 
 from __future__ import annotations
@@ -118,7 +119,8 @@ class CollisionStep:
 
     def closest(self, q: np.ndarray, k: np.ndarray) -> float:
         """The closest approach [m] of the checked pairs at q (gains k (F,): a pinch's pair is not checked where its
-        finger's k > 0), negative where they overlap; +inf where none is within CLOSEST_RANGE."""
+        finger's k ≥ RELEASE_K, below it less its allowed overlap), negative where they overlap; +inf where none is
+        within CLOSEST_RANGE."""
         o_rot, o_pos, bounds, rows, rhs = self._buffers[2:7]
         return float(
             collision_kernel.closest_distance(
