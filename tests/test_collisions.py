@@ -252,8 +252,9 @@ def test_a_pinch_past_a_finger_in_the_way_is_cleared_not_held_at_the_previous_co
 
 def test_a_pinch_pair_is_cleared_as_its_gain_fades_not_left_to_the_frame_it_reaches_zero() -> None:
     """ubhand4's thumb–index pinch held: the distal links overlap where the tips meet, which is allowed at k = 1;
-    at a k that has all but faded (1e-4: the joint map's thumb went 13 mm into the index while the random motion's
-    k was that small) the pair is a constraint again, cleared to the margin less its k's small allowance."""
+    at a k that has all but faded (1e-4 here; the random motion's k rose to ~1e-7 and fell back while the joint
+    map's thumb went 13 mm into the index) the pair is a constraint again, cleared to the margin less its k's small
+    allowance."""
     ph, th = load_hand("paradigmatic"), load_hand("ubhand4")
     mapper = Mapper(ph, th, resolve_parameters(th.config.mapping, {"mode": "workspace", "collision_avoidance": False}))
     pose = np.array(contact_pose("paradigmatic", "index"))
