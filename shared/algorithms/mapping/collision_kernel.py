@@ -31,9 +31,14 @@ SHORT = 1e-4  # [m] a pair the rounds leave this close to the margin is accepted
 # where many near-parallel ones are active, a thumb along a finger); shorter, the command falls back
 BISECTIONS = 16  # steps of the fall-back's search along the way from the previous command (2^-16 of it)
 SWEEPS = 200  # Hildreth sweeps per round at most
-METRIC_SWEEPS = 2000  # sweeps per round at most in a pinch's metric (`_metric_solve`): most rounds converge in
-# far fewer; at 200 the Shadow hand's thumb–little pinch past the ring (a person's keypoints) stopped short of the
-# margin every round, the command held at the previous one (the pinch 96 mm open), where ~1000-2000 clear it
+METRIC_SWEEPS = 2000  # sweeps per round at most in a pinch's metric (`_metric_solve`): at 200 the Shadow hand's
+# thumb–little pinch past the ring (a person's keypoints) stopped 3.9 mm short of its constraints every round, the
+# command held at the previous one (the pinch 96 mm open), where ~1000-2000 clear it
+METRIC_SWEEPS_FEASIBLE = 200  # from this sweep on a solve also ends where every constraint holds (within
+# FEASIBLE_TOLERANCE), checked every FEASIBLE_EVERY sweeps: the rounds that converged slowly but were feasible
+# at 200 sweeps end there, as before, rather than run on to 2000 for the last digits (dlr_hit2's p99 1.6 ms)
+FEASIBLE_EVERY = 20
+FEASIBLE_TOLERANCE = 1e-7  # [m, rad] a constraint (a pair's distance, a joint's bound) violated by this much holds
 RELAXATION = 1.7  # [-] over-relaxation of those sweeps: the metric's bounds are dense rows, which plain Hildreth
 # (1.0) converges on in ~10× the sweeps (dlr_hit2's little pinch: 2000 to clear what 200 at 1.7 clear)
 SWEEP_TOLERANCE = 1e-12  # [rad] a sweep that moves the solution less than this ends the round's solve
@@ -231,7 +236,7 @@ def _hildreth_rows(rows, rhs, m, lam, y, norm):
         for c in range(nq):
             gg += rows[i, c] * rows[i, c]
         norm[0, i], norm[1, i] = gg, math.sqrt(gg)
-    for _ in range(METRIC_SWEEPS):
+    for sweep in range(1, METRIC_SWEEPS + 1):
         change = 0.0
         for i in range(m):
             gg = norm[0, i]
@@ -249,6 +254,15 @@ def _hildreth_rows(rows, rhs, m, lam, y, norm):
                 change = max(change, abs(dl) * norm[1, i])
         if change < SWEEP_TOLERANCE:
             break
+        if sweep >= METRIC_SWEEPS_FEASIBLE and sweep % FEASIBLE_EVERY == 0:
+            short = 0.0  # the constraints' largest violation [m or rad]
+            for i in range(m):
+                gy = 0.0
+                for c in range(nq):
+                    gy += rows[i, c] * y[c]
+                short = max(short, rhs[i] - gy)
+            if short <= FEASIBLE_TOLERANCE:
+                break
 
 
 @njit(**JIT)
