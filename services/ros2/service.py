@@ -166,8 +166,10 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         ros.subscribe_joint_states(ros_in, functools.partial(on_joint_state, stream))
     if node.ros_subscriptions:
         ros.spin()
-    # A warm standby stops here with its publishers and subscriptions made: DDS discovery and matching (seconds)
-    # is done while it idles, so that its first command after a take-over reaches subscribers already matched.
+    # The wait for subscribers (`--wait-for-subscribers`) before anything is published; a warm standby makes it
+    # before it announces itself and idles, so that its first command after a take-over reaches subscribers
+    # already matched (DDS discovery and matching take seconds).
+    wait_for_subscribers(ctx, ros, [h.topic for h in node.bridge.hands.values()], args.wait_for_subscribers)
     if not ctx.take_over():
         return
     serving.set()
@@ -195,7 +197,6 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
         ", ".join(s.topic for s in bridge.ph_sides.values() if s.topic is not None) or "off",
         "on" if config.tf else "off",
     )
-    wait_for_subscribers(ctx, ros, [h.topic for h in bridge.hands.values()], args.wait_for_subscribers)
     ctx.ready()
     ctx.wait_for_stop()
     ctx.log.info(
