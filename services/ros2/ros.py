@@ -22,6 +22,7 @@ from shared.nodes.ros2_bridge import (
     TransformsOut,
 )
 from shared.nodes.ros2_inputs import JointStateIn
+from shared.wire.messages.ros2_cdr import JointStateCdr
 
 # [messages] a reliable publisher's history. Fast DDS's KEEP_LAST drops the oldest sample once the history is
 # full, acknowledged or not: with 10, a subscriber whose receive thread stalled 10 ms at 1 kHz (a loaded host)
@@ -104,6 +105,7 @@ class RosNode:
         }
         self._point = JointTrajectoryPoint
         self._publishers: dict[str, Any] = {}  # topic -> rclpy Publisher (of a message type known at run time)
+        self._joint_states: dict[str, JointStateCdr] = {}  # topic -> the CDR writer of its JointStates' names
         self._subscriptions: list[Any] = []
         self.executor: Any = None  # an rclpy executor, once `spin` runs one
         self._spinner: threading.Thread | None = None
@@ -124,12 +126,17 @@ class RosNode:
         if isinstance(record, TransformsOut):
             publisher.publish(tf_cdr(record))  # raw CDR: rclpy takes serialized bytes for an importable type
             return
-        msg = self._types[type(record)]()
         if isinstance(record, JointStateOut):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(record.stamp_ns)
-            msg.name = list(record.names)
-            msg.position = list(record.positions)
-        elif isinstance(record, ArrayOut):
+            # Raw CDR, laid out once per topic and names (shared/wire/messages/ros2_cdr.py, as rmw_zenoh's keys
+            # carry it): one struct.pack a command, where a JointState built in Python and converted by rclpy
+            # costs tens of µs at up to 1 kHz a hand. Subscribers decode the same message (tests/test_ros2_cdr.py).
+            encoder = self._joint_states.get(record.topic)
+            if encoder is None or encoder.names != tuple(record.names):
+                encoder = self._joint_states[record.topic] = JointStateCdr(record.names)
+            publisher.publish(encoder.encode(record.stamp_ns, record.positions))
+            return
+        msg = self._types[type(record)]()
+        if isinstance(record, ArrayOut):
             msg.data = list(record.positions)
         elif isinstance(record, TrajectoryOut):
             msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(record.stamp_ns)
