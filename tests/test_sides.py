@@ -23,10 +23,13 @@ MIRROR = np.array([-1.0, 1.0, 1.0])  # x -> -x, hand frame
 FRAMES = 600  # tip-to-tip frames mapped: every finger's approach, contact and release
 # Without the collision step the two pairs differ by the IK's convergence alone (the Shadow hand's two URDFs are
 # mirrors to 1e-12 m): measured 7e-6 rad, so 1e-4. The collision step reads the URDFs' collision shapes, which
-# dex-urdf did not mirror exactly (palm shapes placed up to 4 mm apart in z, the right hand's meshes on the left):
-# measured 2.5e-3 rad in workspace mode, so 1e-2 (0.6 deg) there.
+# dex-urdf did not mirror exactly (palm shapes placed up to 4 mm apart in z, the right hand's meshes on the left),
+# so the two collision models are not mirror images, nor are the pairs left out for touching at the zero pose
+# (ffknuckle–mfknuckle, 0.2 mm, on the right only): with the collision step converged on the pinch's metric, the
+# twins measured up to 0.049 rad apart on two frames of 600 (2.5e-3 before), so 0.1 (a side's sign
+# or offset wrong is a radian off).
 IK_TOLERANCE = 1e-4  # [rad]
-COLLISION_TOLERANCE = 1e-2  # [rad]
+COLLISION_TOLERANCE = 1e-1  # [rad]
 
 
 @pytest.fixture(scope="module")
