@@ -9,6 +9,7 @@ compiles them once, in the process that starts the others, before it does.
 
 from __future__ import annotations
 
+import logging
 import sys
 import threading
 import time
@@ -29,12 +30,18 @@ def prepare(say: bool = True) -> float | None:
     notice.daemon = True
     if say:
         notice.start()
+    # The warm-up's hand is no session's: what its collision model warns of (a pair touching at the zero pose)
+    # would only puzzle a user who runs another hand.
+    collision_log = logging.getLogger("shared.models.hands.collision")
+    level = collision_log.level
+    collision_log.setLevel(logging.ERROR)
     try:
         target = load_hand("three_finger")
         # Workspace mode: its warm-up compiles the workspace gains, the distance gains and the IK path.
         Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "workspace"}))
     finally:
         notice.cancel()
+        collision_log.setLevel(level)
     took = time.perf_counter() - started
     return took if took > COMPILE_NOTICE_S else None
 
