@@ -244,3 +244,16 @@ class JsonLinesProcess:
         code = self.popen.wait(30)
         self._reader.join(5)
         return code
+
+
+def wait_replaced(graph, service: str, since: int, timeout: float = GIVE_UP_S) -> bool:
+    """Whether the launcher replaced `service` after line `since` of `graph.lines` (a SIGKILL's aftermath): its
+    warm standby took over (the launcher's line says so, milliseconds after the death: too fast for a watch of
+    the token's absence), or a cold start's new process declared the token again once the old one's had gone."""
+    lines = graph.lines
+    if not lines.wait_for(f"{service}| exited with code", since, timeout):
+        return False
+    prefix = f"{service}| "
+    if any(line.startswith(prefix) and "standby" in line and "took over" in line for line in lines[since:]):
+        return True
+    return graph.alive.wait(service, timeout, present=False) and graph.alive.wait(service, timeout)

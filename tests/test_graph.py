@@ -17,7 +17,7 @@ import pytest
 from shared.apps.launch.graph import Graph
 from shared.wire.messages import Control, HandJoints, HandState, JointCommand
 from shared.wire.transport.channels import Outlet
-from tests.support import Inbox, Lines, graph_settings, until
+from tests.support import Inbox, Lines, graph_settings, wait_replaced
 
 pytestmark = pytest.mark.graph
 
@@ -120,16 +120,14 @@ def test_a_killed_mapper_is_restarted_and_commands_resume(graph) -> None:
     )  # (the source plays, whatever ran before)
     pid = graph.supervisor.pid(name)
     assert graph.commands.wait_for(lambda c: c.header.publisher == name) is not None
-    killed_at = time.time_ns()
+    killed_at, mark = time.time_ns(), len(graph.lines)
     os.kill(pid, signal.SIGKILL)
-    # The launcher's replacement (its warm standby, or a cold start where none was up yet): a standby takes over
-    # within milliseconds, too fast for a watch of the token's absence, so the launcher's record of the pid says it.
-    replaced = until(lambda: graph.supervisor.pid(name) not in (pid, None), lambda: time.sleep(0.05), 120)
-    assert replaced, "the mapper was not restarted:\n" + graph.lines.tail()
-    assert graph.alive.wait(name, 120), "the new mapper never declared its token:\n" + graph.lines.tail()
+    # The launcher's replacement: its warm standby, or a cold start where none was up yet.
+    assert wait_replaced(graph, name, mark), "the mapper was not restarted:\n" + graph.lines.tail()
     resumed = graph.commands.wait_for(lambda c: c.header.stamp_ns > killed_at)
     assert resumed is not None, "no command after the restart"
     assert resumed.header.seq < 10_000  # a new process: its sequence started again
+    assert graph.supervisor.pid(name) != pid
 
 
 def router_goes_last(lines: list[str], names: list[str]) -> None:

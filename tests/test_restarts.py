@@ -13,7 +13,7 @@ import pytest
 from shared.apps.launch.graph import Graph
 from shared.runtime.standby import standby_name
 from shared.wire.messages import JointCommand
-from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until
+from tests.support import Inbox, Lines, glove_frame, glove_publish, graph_settings, until, wait_replaced
 
 pytestmark = pytest.mark.graph
 
@@ -23,11 +23,9 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(glove_graph, ser
     g = glove_graph
     pid = g.supervisor.pid(service)
     killed = time.monotonic()
+    mark = len(g.lines)
     os.kill(pid, signal.SIGKILL)
-    # (A mapper's warm standby takes over within milliseconds, too fast for a watch of its token's absence: the
-    # launcher's record of the pid says it was replaced.)
-    assert until(lambda: g.supervisor.pid(service) not in (pid, None), lambda: time.sleep(0.05), 120), g.lines.tail(15)
-    assert g.alive.wait(service, 120), g.lines.tail(15)
+    assert wait_replaced(g, service, mark), g.lines.tail(15)
     print(f"{service} back after {time.monotonic() - killed:.2f} s")
 
     def maps_again() -> bool:  # peers reconnect by themselves: publish until a frame goes all the way through
@@ -36,6 +34,7 @@ def test_a_killed_service_is_restarted_and_the_graph_maps_again(glove_graph, ser
         return mapped and (service != "sim-allegro" or g.states.wait_for(lambda s: s.header.stamp_ns > stamp, 0.5))
 
     assert until(maps_again, lambda: None), f"the graph does not map after {service} was restarted"
+    assert g.supervisor.pid(service) != pid
 
 
 def test_a_killed_mapper_is_replaced_by_its_warm_standby_and_a_new_standby_follows(glove_graph) -> None:
@@ -46,7 +45,7 @@ def test_a_killed_mapper_is_replaced_by_its_warm_standby_and_a_new_standby_follo
     assert g.alive.wait(standby_name(mapper), 120), g.lines.tail(15)
     standby, live = g.supervisor.standby_pid(mapper), g.supervisor.pid(mapper)
     assert standby is not None and standby != live
-    killed = time.monotonic()
+    killed, mark = time.monotonic(), len(g.lines)
     os.kill(live, signal.SIGKILL)
 
     def maps() -> bool:
@@ -57,8 +56,9 @@ def test_a_killed_mapper_is_replaced_by_its_warm_standby_and_a_new_standby_follo
     print(f"{mapper}'s standby mapping after {time.monotonic() - killed:.2f} s")
     assert g.supervisor.pid(mapper) == standby  # the standby took it, not a cold start
     # The next standby is started (STANDBY_DELAY_S after the take-over) and announces itself.
-    assert until(lambda: g.supervisor.standby_pid(mapper) not in (None, standby), lambda: time.sleep(0.05))
-    assert g.alive.wait(standby_name(mapper), 120), "the new standby never announced itself"
+    assert g.lines.wait_for("ready to take over", mark, 120), "no new standby:\n" + g.lines.tail(15)
+    assert g.alive.wait(standby_name(mapper), 120), "the new standby never declared its token"
+    assert g.supervisor.standby_pid(mapper) not in (None, standby, live)
 
 
 def test_a_killed_source_is_restarted_and_its_frames_are_mapped_again(tmp_path) -> None:
