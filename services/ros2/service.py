@@ -98,9 +98,18 @@ class Stepper:
         self.outlets = {s: Outlet(ctx.session, ctx.keys.key(s), ctx.name, latest_value=False) for s in node.publishes}
         self.failures = 0
         self.unadvertised = 0  # ROS records for a topic without its publisher yet (/tf: `advertise_tf`)
+        self.closed = False
+
+    def close(self) -> None:
+        """No step after this returns: Zenoh's and ROS's callbacks go on until the session closes, and what the
+        service reports it published must be all it published."""
+        with self.lock:
+            self.closed = True
 
     def __call__(self, inputs: list[Envelope]) -> None:
         with self.lock:
+            if self.closed:
+                return
             for out in self.node.step(inputs, time.time_ns()):
                 topic = ros_topic(out.stream)
                 if topic is None:
@@ -199,6 +208,7 @@ def serve(ctx: ServiceContext, args: argparse.Namespace) -> None:
     )
     ctx.ready()
     ctx.wait_for_stop()
+    step.close()
     ctx.log.info(
         "published %s commands, %d PH joint states, %d TF messages (%d before /tf's publisher); rejected %s",
         dict(bridge.published),
