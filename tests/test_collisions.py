@@ -4,7 +4,8 @@
 - a pose that puts two fingers through each other is cleared to the margin and no further; a pose that collides
   with nothing comes back as the same array, and the mapper's command with the step is the command without it;
 - a URDF whose collision shapes are meshes alone (the Shadow hand's, stripped of its primitives) gets a model
-  whose shapes contain every vertex; a hand with links touching at the zero pose warns once and leaves them out.
+  whose shapes contain every vertex; a hand with links touching at the zero pose warns once and leaves them out,
+  and so does one with links two apart that one joint between them brings into contact.
 
 The pinch with the step on is `tests/test_mapper_contact.py` (every built-in hand, the mapper's defaults).
 """
@@ -24,7 +25,7 @@ from shared.algorithms.mapping import Mapper, collision_kernel, resolve_paramete
 from shared.algorithms.mapping.collisions import CollisionStep
 from shared.models.hands import HandKinematics, builtin_hands_dir, load_hand, load_hand_config
 from shared.models.hands import collision_kernel as ck
-from shared.models.hands.collision import build_collision_model
+from shared.models.hands.collision import ZERO_POSE_CONTACT, build_collision_model
 from shared.models.hands.propose import propose, write_folder
 from shared.models.hands.tree_kernel import forward
 from shared.models.hands.urdf_tree import geometry_points, read_tree
@@ -212,6 +213,43 @@ def test_a_pair_touching_at_the_zero_pose_is_left_out_with_one_warning(
     for model in (first, second):
         assert [(a, b) for a, b, _ in model.excluded] == [("index_link1", "middle_link1")]
         assert ("index_link1", "middle_link1") not in {(a, b) for a, b, _ in model.link_pairs}
+
+
+def test_a_pair_two_links_apart_that_one_joint_brings_into_contact_is_left_out_with_one_warning(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The Shadow hand's little knuckle sits on the metacarpal that LFJ5 turns in the palm: the model's palm boxes
+    and knuckle capsule meet (−0.3 mm) halfway through LFJ5's range, the rest of the hand at the zero pose. Kept,
+    that pair is a wall the correction never crosses (the little finger did not cup towards the thumb: a person's
+    thumb–little pinch 12 mm open, 1 mm without the step)."""
+    hand = HandKinematics(load_hand_config(write_folder(propose(SHADOW), tmp_path / "shadow")))
+    with caplog.at_level(logging.WARNING, logger="shared.models.hands.collision"):
+        first = build_collision_model(hand)
+        second = build_collision_model(hand)
+    said = [r.getMessage() for r in caplog.records if "two links apart" in r.getMessage()]
+    assert len(said) == 1 and "palm–lfknuckle (LFJ5" in said[0], said
+    for model in (first, second):
+        assert [(a, b, j) for a, b, j, _ in model.excluded_by_joint] == [("palm", "lfknuckle", "LFJ5")]
+        assert model.excluded_by_joint[0][3] < ZERO_POSE_CONTACT
+        assert ("palm", "lfknuckle") not in {(a, b) for a, b, _ in first.link_pairs}
+    assert first.describe()["excluded_by_joint"] == ["palm–lfknuckle (LFJ5: -0.3 mm)"]
+    # the metacarpal now moves through its range, the rest of the hand at the zero pose, uncorrected
+    step = CollisionStep(hand, MARGIN, first)
+    lfj5 = hand.joint_names.index("LFJ5")
+    k = np.zeros(len(hand.fingers))
+    for value in np.linspace(hand.lower[lfj5], hand.upper[lfj5], 17):
+        q = hand.neutral().copy()
+        q[lfj5] = value
+        assert step(q, k, hand.lower, hand.upper) is q
+
+
+def test_a_pair_two_links_apart_kept_where_no_joint_between_them_brings_it_into_contact() -> None:
+    """The rule is a joint's own range bringing the pair into contact, not the pair being two links apart:
+    allegro's palm–finger pairs two links apart (the middle phalanges, over the proximal ones) stay in its model."""
+    model = build_collision_model(load_hand("allegro"))
+    assert model.excluded_by_joint == ()
+    kept = {(a, b) for a, b, _ in model.link_pairs}
+    assert {("palm", "index_link3"), ("palm", "middle_link3"), ("palm", "ring_link3")} <= kept
 
 
 @pytest.mark.slow

@@ -19,7 +19,12 @@ Pairs checked: links of different fingers, and a finger's links against the palm
 kinematic tree (a link and the nearest link above it that has collision geometry: they touch at their joint) and
 links that move as one body. The thumb's and a finger's distal links (those on the last joint) are a pinch's pair:
 the mapper drops it where the finger is meant to meet the thumb. A pair closer than `ZERO_POSE_CONTACT` at the
-zero pose is a model's overlap, not a command's: it is left out, with one warning for the hand.
+zero pose is a model's overlap, not a command's: it is left out, with one warning for the hand. So is a pair two
+links apart (one link between them, a neighbour of both) that one of the joints between them brings that close
+within its range, the rest of the hand at the zero pose: the two move relative to each other only by that
+link's joints, the mechanism is built for their range, and the primitives, larger than the parts, lack the
+clearance it has (the Shadow hand's little knuckle against the palm, −0.3 mm at half of the metacarpal joint
+LFJ5's range: kept, it is a wall no correction crosses, and the little finger never cups towards the thumb).
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ import pinocchio as pin
 
 from shared.models.hands import collision_kernel, tree_kernel
 from shared.models.hands.collision_kernel import BOX, CAPSULE
-from shared.models.hands.tree import kinematic_tree
+from shared.models.hands.tree import KinematicTree, kinematic_tree
 from shared.models.hands.urdf_tree import Geometry, geometry_points, read_tree
 
 if TYPE_CHECKING:
@@ -43,6 +48,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 ZERO_POSE_CONTACT = 1e-3  # [m] a pair closer than this at the zero pose is left out (the default margin)
+SWEEP_SAMPLES = 33  # [-] values of a joint's range a pair two links apart is measured at (see the docstring)
 _warned: set[tuple[str, tuple]] = set()  # (URDF, what was said): a process says each once, however many mappers
 CAPSULE_RADII = (1.0, 1.05, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0)  # × the largest distance off the axis: tried for a fit
 
@@ -95,6 +101,9 @@ class CollisionModel:
     unread: tuple[str, ...]  # mesh files that could not be read: their links are not in the model
     arrays: CollisionArrays
     contained: int = 0  # primitives left out because another of their link contains them
+    # (link a, link b, the joint, the least distance [m] it gives) left out: two links apart, one joint between
+    # them brings them into contact within its range
+    excluded_by_joint: tuple[tuple[str, str, str, float], ...] = ()
 
     def describe(self) -> dict:
         """What the model is made of, for `hands check` and the logs."""
@@ -106,6 +115,7 @@ class CollisionModel:
             "pairs": len(self.link_pairs),
             "pinch_pairs": sum(p[2] >= 0 for p in self.link_pairs),
             "excluded_at_zero_pose": [f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in self.excluded],
+            "excluded_by_joint": [f"{a}–{b} ({j}: {d * 1e3:.1f} mm)" for a, b, j, d in self.excluded_by_joint],
             "contained_left_out": self.contained,
             "meshes_fitted": len(meshes),
             "mesh_volume_ratio_max": max((s.volume_ratio for s in meshes), default=None),
@@ -306,6 +316,7 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
     pinch_of: list[int] = []
     kept: list[tuple[str, str, int]] = []
     excluded: list[tuple[str, str, float]] = []
+    by_joint: list[tuple[str, str, str, float]] = []
     for a, b, pinch in candidate:
         shape_pairs = []
         for sa in by_link[a]:
@@ -318,6 +329,11 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
         if dist.min() < ZERO_POSE_CONTACT:
             excluded.append((a, b, float(dist.min())))
             continue
+        if parent_of.get(parent_of[a] or "") == b or parent_of.get(parent_of[b] or "") == a:
+            joint_name, swept = _closest_by_one_joint(hand, kin, arrays, rows, link_joint[a], link_joint[b])
+            if swept < ZERO_POSE_CONTACT:
+                by_joint.append((a, b, joint_name, swept))
+                continue
         kept.append((a, b, pinch))
         pairs += shape_pairs
         pinch_of += [pinch] * len(shape_pairs)
@@ -328,8 +344,43 @@ def build_collision_model(hand: HandKinematics) -> CollisionModel:
             hand.name,
             ", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in excluded),
         )
+    if by_joint and _first_time(tree.path, ("by_joint", *by_joint)):
+        log.warning(
+            "%s: link pair(s) %s, two links apart, come into contact by one joint between them within its range in "
+            "the collision model: left out of it (the mechanism's clearance, which the primitives lack)",
+            hand.name,
+            ", ".join(f"{a}–{b} ({j}: {d * 1e3:.1f} mm)" for a, b, j, d in by_joint),
+        )
     return CollisionModel(hand.name, tuple(shapes), tuple(kept), tuple(excluded), tuple(unread),
-                          _arrays(shapes, pairs, pinch_of), contained)  # fmt: skip
+                          _arrays(shapes, pairs, pinch_of), contained, tuple(by_joint))  # fmt: skip
+
+
+def _closest_by_one_joint(
+    hand: HandKinematics, kin: KinematicTree, arrays: CollisionArrays, rows: np.ndarray, joint_a: int, joint_b: int
+) -> tuple[str, float]:
+    """(the joint, the least distance [m]) of the shape pairs `rows` as each actuated joint on the tree's path
+    between the joints joint_a and joint_b (their links' parent joints) moves alone over SWEEP_SAMPLES values of
+    its range, the rest of the hand at the zero pose."""
+    parent, source = kin.joints.parent, kin.joints.source
+    between: list[int] = []  # the actuated joints (q indices) on the path
+    for start, stop in ((joint_a, joint_b), (joint_b, joint_a)):
+        j = start
+        while j > 0 and j != stop:
+            if source[j] >= 0 and int(source[j]) not in between:
+                between.append(int(source[j]))
+            j = parent[j]
+    o_rot, o_pos = np.empty((len(parent), 3, 3)), np.empty((len(parent), 3))
+    dist = np.empty(len(rows))
+    best_name, best = "", np.inf
+    for c in between:
+        for value in np.linspace(hand.lower[c], hand.upper[c], SWEEP_SAMPLES):
+            q = np.ascontiguousarray(hand.neutral(), dtype=float)
+            q[c] = value
+            tree_kernel.forward(*kin.joints, q, o_rot, o_pos)
+            collision_kernel.pair_distances(*arrays[:6], rows, o_rot, o_pos, dist)
+            if dist.min() < best:
+                best_name, best = hand.joint_names[c], float(dist.min())
+    return best_name, best
 
 
 CONTAINED_TOLERANCE = 1e-12  # [m] a primitive this little outside another of its link still counts as inside it
