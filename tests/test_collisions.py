@@ -5,7 +5,8 @@
   with nothing comes back as the same array, and the mapper's command with the step is the command without it;
 - a URDF whose collision shapes are meshes alone (the Shadow hand's, stripped of its primitives) gets a model
   whose shapes contain every vertex; a hand with links touching at the zero pose warns once and leaves them out,
-  and so does one with links two apart that one joint between them brings into contact.
+  and so does one with links two apart that one joint between them brings into contact;
+- a joint-mapped finger pushed aside by another gives way as far as the velocity box lets it.
 
 The pinch with the step on is `tests/test_mapper_contact.py` (every built-in hand, the mapper's defaults).
 """
@@ -250,6 +251,32 @@ def test_a_pair_two_links_apart_kept_where_no_joint_between_them_brings_it_into_
     assert model.excluded_by_joint == ()
     kept = {(a, b) for a, b, _ in model.link_pairs}
     assert {("palm", "index_link3"), ("palm", "middle_link3"), ("palm", "ring_link3")} <= kept
+
+
+def test_a_joint_mapped_finger_pushed_aside_gives_way_past_the_iks_trust_region() -> None:
+    """Two joint-mapped fingers (k = 0), the previous command 2 mm apart, the input 13 mm through each other: with
+    the joint-mapped joints held to the IK's trust region on the far side (1 mrad here), the finger pushed aside
+    cannot give way and the other is held back; with the velocity box alone (`mapped_trust` inf, what the mapper
+    passes where frames carry time) the change is the smallest one again."""
+    hand = load_hand("allegro")
+    step = CollisionStep(hand, MARGIN)
+    k = np.zeros(len(hand.fingers))
+    crossed, zero = _crossed_pose(hand, step), hand.neutral()
+    previous, q = zero + 0.4 * (crossed - zero), zero + 0.5 * (crossed - zero)
+    assert checked_distances(step, previous, k).min() >= MARGIN and checked_distances(step, q, k).min() < -0.01
+    trust = 1e-3
+    free = step(q, k, hand.lower, hand.upper)
+    held = step(q, k, hand.lower, hand.upper, previous, trust, trust)
+    given = step(q, k, hand.lower, hand.upper, previous, trust, np.inf)
+    for out in (held, given):
+        assert step.last_rounds != 0 and checked_distances(step, out, k).min() >= MARGIN - 1e-6
+
+    def beyond_trust(out: np.ndarray) -> float:
+        """[rad] how far a joint went past the box of the trust region (or of the input, where it is further)"""
+        return float(np.maximum(out - np.maximum(q, previous + trust), np.minimum(q, previous - trust) - out).max())
+
+    assert beyond_trust(held) <= 0.0 < 0.01 < beyond_trust(given)
+    assert np.abs(given - free).max() < 0.5 * np.abs(held - free).max()
 
 
 @pytest.mark.slow

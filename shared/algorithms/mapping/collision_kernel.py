@@ -294,17 +294,19 @@ def _metric_solve(rows, rhs, m, inv, lo, hi, general, general_rhs, general_norm,
 
 
 @njit(**JIT)
-def _box(q_in, lower, upper, trust, q_safe, has_safe, box):
-    """box (2, nq) := [lower, upper] and, with `has_safe`, within `trust` [rad] of q_safe or no further from it
-    than q_in. The comparisons are numpy's `maximum` and `minimum` (the first operand where equal), so the box is
+def _box(q_in, lower, upper, trust, mapped_trust, q_safe, has_safe, k, finger_of_joint, box):
+    """box (2, nq) := [lower, upper] and, with `has_safe`, within t [rad] of q_safe or no further from it than
+    q_in, t = `trust` for the joints of the fingers in the IK (k > 0), `mapped_trust` for the joint-mapped ones
+    (k = 0). The comparisons are numpy's `maximum` and `minimum` (the first operand where equal), so the box is
     the one the same arithmetic in numpy gives, bit for bit."""
     for c in range(len(q_in)):
         lw, up = lower[c], upper[c]
         if has_safe:
-            a = q_safe[c] - trust
+            t = trust if k[finger_of_joint[c]] > 0.0 else mapped_trust
+            a = q_safe[c] - t
             a = q_in[c] if q_in[c] <= a else a
             lw = lw if lw >= a else a
-            b = q_safe[c] + trust
+            b = q_safe[c] + t
             b = q_in[c] if q_in[c] >= b else b
             up = up if up <= b else b
         box[0, c], box[1, c] = lw, up
@@ -328,14 +330,15 @@ def _clipped(q, q_in, box, out):
 def clear_pairs(parent, rotation, position, axis, source, mult, offset,
                 kind, joint, seg, radius, rot, half, bound_c, bound_r, pairs, pair_pinch,
                 finger_of_joint, pinch_weight, tip_joint, tip_pos, thumb, tip_weight,
-                k, q_in, lower, upper, trust, margin, band, rounds, q_safe, has_safe,
+                k, q_in, lower, upper, trust, mapped_trust, margin, band, rounds, q_safe, has_safe,
                 q_out, out, box, o_rot, o_pos, bounds, rows, rhs, lam, x, lo, hi, scale, work,
                 metric, general, general_rhs, general_norm, y,
                 dist, cache_rows, cache_dist, cache_q, cache_k, cache_m):  # fmt: skip
     """Write into q_out (nq,) [rad] q_in changed as little as keeps every pair `margin` [m] apart within
     the box [lower, upper], the change measured with the joint weights 1 + pinch_weight k_f [-] (f =
     finger_of_joint (nq,), the finger each joint moves: a pinching finger gives way least); with `has_safe` the
-    box also keeps every joint within `trust` [rad] of q_safe, or no further from it than q_in is. Into out
+    box also keeps every joint within `trust` [rad] of q_safe (`mapped_trust` for the joints of fingers with
+    k = 0), or no further from it than q_in is (`_box`). Into out
     (nq,) q_out clipped exactly into that box (the rounds' projections can leave a rounding's worth outside).
     Returns (rounds, the largest |out − q_in| [rad]), rounds the rounds it took (0: no pair within the margin,
     q_out, out and box untouched, the change 0); −1 if the rounds left the closest pair short of the margin
@@ -363,7 +366,7 @@ def clear_pairs(parent, rotation, position, axis, source, mult, offset,
     if worst >= margin:
         _keep(q, k, rows, dist, m, cache_rows, cache_dist, cache_q, cache_k, cache_m)
         return 0, 0.0
-    _box(q_in, lower, upper, trust, q_safe, has_safe, box)
+    _box(q_in, lower, upper, trust, mapped_trust, q_safe, has_safe, k, finger_of_joint, box)
     pinching = False
     for f in range(len(k)):
         if f != thumb and k[f] > 0.0:

@@ -86,13 +86,15 @@ class CollisionStep:
         upper: np.ndarray,
         previous: np.ndarray | None = None,
         trust: float = math.inf,
+        mapped_trust: float | None = None,
     ) -> np.ndarray:
         """q (nq,) [rad] cleared of the checked pairs within [lower, upper] (k (F,) the gains: a finger with k > 0
         may touch the thumb with its distal link); `q` itself where no pair is within the margin. `previous`, the
         previous command (clear, inside the bounds), is the fall-back where the linearized rounds cannot clear a
         deep overlap: the command then stops on the way from it where the pairs are clear; with it, no joint
         moves further than `trust` [rad] from it, or than q already is (the box the kernel builds: not numpy's
-        four passes over the joints in every frame, where most frames need no box)."""
+        four passes over the joints in every frame, where most frames need no box); the joints of fingers with
+        k = 0 no further than `mapped_trust` (None: `trust`)."""
         q = kernel_array(q)
         out = np.empty(len(q))
         rounds, change = collision_kernel.clear_pairs(
@@ -102,6 +104,7 @@ class CollisionStep:
             kernel_array(lower),
             kernel_array(upper),
             float(trust),
+            float(trust if mapped_trust is None else mapped_trust),
             self.margin,
             BAND,
             ROUNDS,

@@ -23,6 +23,7 @@ Per frame, for every TH finger f with gain k_f:
 
 from __future__ import annotations
 
+import math
 import time
 from typing import NamedTuple
 
@@ -132,16 +133,25 @@ class Mapper:
         result = self._solve(q_primary, warm_start)
         q = result.q
         lower, upper = self.target.lower, self.target.upper
+        trust = self.params.ik_frame_step
+        mapped_trust = trust
         if warm_start is not None and dt is not None:
             step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
             q = self.target.clamp(np.minimum(np.maximum(q, warm_start - step), warm_start + step))
             if self.collisions is not None:
                 lower, upper = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)
+                mapped_trust = math.inf
         if self.collisions is not None:
-            # From a warm start, no joint moved further from the previous command than the IK's trust region, or
+            # From a warm start, no joint moved further from the previous command than its input may move, or
             # than the input already is: the correction continues the last frame's instead of jumping, and the
             # previous command (clear, inside this box) is its fall-back where a deep overlap cannot be cleared.
-            cleared = self.collisions(q, result.k, lower, upper, warm_start, self.params.ik_frame_step)
+            # The IK's joints (k > 0) may move its trust region; the joint-mapped ones follow the joint map as
+            # fast as the velocity limit lets them, and so may their correction: held to the trust region, a
+            # finger pushed aside lagged behind its pusher frame after frame (a person's keypoints at 30 Hz, the
+            # velocity limit 0.2 rad a frame: the Shadow hand's ring pushed into its palm by the little finger on
+            # its way to the thumb, and then in the thumb's way). Without time (the stateless solve) there is no
+            # velocity limit: the trust region bounds them too.
+            cleared = self.collisions(q, result.k, lower, upper, warm_start, trust, mapped_trust)
             if cleared is not q:
                 q = cleared
                 result = self._residuals_at(result, q)
