@@ -12,16 +12,14 @@ option and, in a run of its own at the same rate, without it.
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import threading
 import time
 
 import psutil
 
 from shared.algorithms.figures.stats import percentiles_us
+from shared.apps.bench.json_lines import JsonLinesChild
 from shared.apps.launch.graph import Graph
 from shared.apps.launch.supervisor import free_port
 from shared.nodes.ros2_bridge import default_command_topic
@@ -34,49 +32,26 @@ START_S = 90.0  # [s] at most for the stand-in to see the publisher's liveliness
 DRAIN_S = 5.0  # [s] at most for the window's last messages to reach the stand-in
 
 
-class StandIn:
+class StandIn(JsonLinesChild):
     """The rmw_zenoh node stand-in as a process: `matched` once it sees the publisher, (seq, stamp, receipt) of
     every message once stopped."""
 
     def __init__(self, connect: str, domain: int, topic: str, capacity: int):
-        self.matched = threading.Event()
-        self.cond = threading.Condition()
         self.count = 0
         self.received: list[tuple[int, int, int]] = []
-        self.popen = subprocess.Popen(
-            [sys.executable, "-m", "shared.apps.bench.rmw_zenoh_listener", connect, str(domain), topic, str(capacity)],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
-            text=True,
-        )
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
+        super().__init__("shared.apps.bench.rmw_zenoh_listener", [connect, str(domain), topic, str(capacity)])
 
-    def _read(self) -> None:
-        assert self.popen.stdout is not None  # (started with stdout=PIPE)
-        for line in self.popen.stdout:
-            item = json.loads(line)
-            if "matched" in item:
-                self.matched.set()
-            elif "seq" in item:
-                self.received = list(zip(item["seq"], item["stamps_ns"], item["received_ns"]))
-            else:
-                with self.cond:
-                    self.count = item["count"]
-                    self.cond.notify_all()
+    def on_item(self, item: dict) -> None:
+        if "seq" in item:
+            self.received = list(zip(item["seq"], item["stamps_ns"], item["received_ns"]))
+        else:
+            with self.cond:
+                self.count = item["count"]
+                self.cond.notify_all()
 
     def wait_count(self, n: int, timeout_s: float) -> None:
         with self.cond:
             self.cond.wait_for(lambda: self.count >= n, timeout_s)
-
-    def stop(self) -> None:
-        self.popen.terminate()
-        try:
-            self.popen.wait(30)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            self.popen.wait()
-        self._thread.join(30)
 
 
 class CommandCount:

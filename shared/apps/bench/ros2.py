@@ -15,16 +15,14 @@ subscriber's callback, beside the same frames' end to end to the simulator.
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import threading
 import time
 
 import psutil
 
 from shared.algorithms.figures.stats import percentiles_us, stage_latencies_ns
+from shared.apps.bench.json_lines import JsonLinesChild
 from shared.apps.launch.graph import Graph
 from shared.apps.launch.supervisor import free_port
 from shared.core.pacing import Ticker
@@ -41,45 +39,23 @@ E2E_MODE = "joint"  # the session's mapping for the end to end: the cheapest, so
 STATUS_WAIT_S = 3.0  # [s] at most for the service's next status (one a second) after the drain
 
 
-class ListenerProcess:
+class ListenerProcess(JsonLinesChild):
     """The ROS 2 subscriber process in its `--stamps` mode: progress while it runs, every (stamp, receive time)
     once it stops."""
 
     def __init__(self, topic: str, capacity: int, env: dict[str, str]):
         self.received: list[tuple[int, int]] = []  # (stamp_ns, received_ns), filled by stop()
-        self.matched = threading.Event()
-        self.cond = threading.Condition()
         self.last_stamp_ns = 0
         self._dump: dict | None = None
-        self.popen = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "shared.apps.bench.ros2_listener",
-                "--stamps",
-                str(capacity),
-                f"joint_state:{topic}",
-            ],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
-            text=True,
-        )
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
+        super().__init__("shared.apps.bench.ros2_listener", ["--stamps", str(capacity), f"joint_state:{topic}"], env)
 
-    def _read(self) -> None:
-        assert self.popen.stdout is not None  # (started with stdout=PIPE)
-        for line in self.popen.stdout:
-            item = json.loads(line)
-            if "matched" in item:
-                self.matched.set()
-            elif "stamps_ns" in item:
-                self._dump = item
-            else:
-                with self.cond:
-                    self.last_stamp_ns = item["last_stamp_ns"]
-                    self.cond.notify_all()
+    def on_item(self, item: dict) -> None:
+        if "stamps_ns" in item:
+            self._dump = item
+        else:
+            with self.cond:
+                self.last_stamp_ns = item["last_stamp_ns"]
+                self.cond.notify_all()
 
     def wait_for(self, last_stamp_ns: int, timeout_s: float) -> None:
         """Until the listener has received the message stamped `last_stamp_ns` (they arrive in order), or the
@@ -88,13 +64,7 @@ class ListenerProcess:
             self.cond.wait_for(lambda: self.last_stamp_ns == last_stamp_ns, timeout_s)
 
     def stop(self) -> None:
-        self.popen.terminate()
-        try:
-            self.popen.wait(30)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            self.popen.wait()
-        self._thread.join(30)
+        super().stop()
         if self._dump is not None:
             self.received = list(zip(self._dump["stamps_ns"], self._dump["received_ns"]))
 
