@@ -10,7 +10,7 @@ import pytest
 
 from shared.algorithms.fitting.filters import OneEuroFilter
 from shared.algorithms.fitting.fit import FITTED_POINTS, KeypointFitter
-from shared.algorithms.fitting.fit_kernel import _limited_flexions, _projected_step
+from shared.algorithms.fitting.fit_kernel import limited_step
 from shared.algorithms.fitting.pinch import (
     FINGERS,
     PinchCalibration,
@@ -274,23 +274,36 @@ def test_pinch_stage_distances_are_the_ph_models(ph, geometry):
     assert checked >= 5
 
 
-def test_finger_limited_step_matches_the_general_projected_step():
-    """`_limited_flexions` (the finger's held-joint step written out) equals `_projected_step` on its matrix."""
+def test_limited_step_holds_the_joints_past_a_limit_and_re_solves_the_others():
+    """A step that passes a limit: those joints end at it, the others solve the system with them held (when the
+    re-solved step keeps them inside), the joints before `first` stay."""
     rng = np.random.default_rng(6)
-    lo, hi = [-0.4, -0.2, 0.0, 0.0], [0.4, 1.6, 1.9, 1.2]
+    lo, hi = np.array([-0.4, -0.2, 0.0, 0.0]), np.array([0.4, 1.6, 1.9, 1.2])
+    checked = 0
     for _ in range(2000):
-        t = rng.uniform(lo[1:], hi[1:])
-        jac = rng.normal(size=(6, 3)) * 0.03
-        m = jac.T @ jac + 1e-6 * np.eye(3)
-        g = rng.normal(size=3) * 1e-3
-        d = np.linalg.solve(m, g) * rng.uniform(1.0, 30.0)
-        n = t - d
-        if np.all((n >= lo[1:]) & (n <= hi[1:])):
+        first = int(rng.integers(0, 2))
+        q = rng.uniform(lo, hi)
+        jac = rng.normal(size=(9, 4)) * 0.03
+        m = jac.T @ jac + 1e-6 * np.eye(4)
+        g = rng.normal(size=4) * 1e-3
+        g[:first] = 0.0
+        step = np.zeros(4)
+        step[first:] = np.linalg.solve(m[first:, first:], g[first:]) * rng.uniform(1.0, 30.0)
+        past = [k for k in range(first, 4) if not lo[k] <= q[k] - step[k] <= hi[k]]
+        if not past:
             continue
-        matrix = [[0.0] * 4] + [[0.0, *row] for row in m.tolist()]
-        general = _projected_step([0.1, *t], [0.0, *d], matrix, [0.0, *g], lo, hi, 1)
-        written = _limited_flexions(*t, *n, m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2], *g, lo, hi)
-        assert list(written) == general[1:]  # the same arithmetic, bit for bit
+        out = q.copy()
+        limited_step(out, step.copy(), m, g, lo, hi, first)
+        assert np.all((out >= lo) & (out <= hi))
+        np.testing.assert_array_equal(out[:first], q[:first])
+        for k in past:
+            assert out[k] == pytest.approx(lo[k] if q[k] - step[k] < lo[k] else hi[k], rel=0, abs=1e-15)
+        free = [k for k in range(first, 4) if k not in past]
+        if free and np.all((out[free] > lo[free]) & (out[free] < hi[free])):
+            d = q - out
+            np.testing.assert_allclose(m[np.ix_(free, range(first, 4))] @ d[first:], g[free], rtol=1e-9, atol=1e-15)
+            checked += 1
+    assert checked > 200
 
 
 def test_pinch_calibration():

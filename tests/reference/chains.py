@@ -1,5 +1,5 @@
 """Reference kinematics for the tests: the PH's digit chains (`shared.models.human.chains`) in numpy over all five
-digits at once, with analytic Jacobians. The fit's kernel (plain floats) and Pinocchio are held to them."""
+digits at once, with analytic Jacobians. The fit's trees (`digit_tree`) and Pinocchio are held to them."""
 
 from __future__ import annotations
 

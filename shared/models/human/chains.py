@@ -1,8 +1,9 @@
 """The paradigmatic hand's joint structure: five digit chains, their bases and link lengths.
 
-The fit evaluates these chains per frame in plain floats (`shared.algorithms.fitting.fit_kernel`); the pinch stage
-runs on the PH's own kinematic tree instead (`pinch_kernel`), which these chains match to ~3e-8 m;
-`tests/reference/chains.py` has the same kinematics in numpy, which the tests hold both the kernel and Pinocchio to.
+The fit evaluates these chains per frame as kinematic trees (`digit_tree`) through the mapper's compiled kernels
+(`tree_kernel`, called from `shared.algorithms.fitting.fit_kernel`); the pinch stage runs on the PH's own kinematic
+tree instead (`pinch_kernel`), which these chains match to ~3e-8 m; `tests/reference/chains.py` has the same
+kinematics in numpy, which the tests hold both the trees and Pinocchio to.
 
 Every digit of the PH (thumb, index, middle, ring, little; `HandKinematics` order) is the same chain: a base
 point, a first joint about the palm normal z (finger ab/adduction, thumb CMC rotation: positive turns the digit

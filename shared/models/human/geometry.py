@@ -22,7 +22,7 @@ _DIGIT_ROWS = DIGIT_POINTS.tolist()
 
 def link_lengths(palm_rows: list[list[float]]) -> list[list[float]]:
     """(5, 3) [m] lengths of each digit's three links from base to tip, measured on (21, 3) points, as nested lists
-    of floats (the fit's kernels take plain floats: see `shared.algorithms.fitting.fit_kernel`)."""
+    of floats (on 21 rows of floats a numpy call would cost more than the arithmetic)."""
     out = []
     for ib, i1, i2, i3 in _DIGIT_ROWS:
         row = []
