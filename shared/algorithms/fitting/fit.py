@@ -137,8 +137,37 @@ class KeypointFitter:
         )
         self._tree_arrays = (*self._trees.joints, *self._trees.tips)
         self._tree_lengths: list[list[float]] | None = None  # the calibration estimate the trees hold
+        self._fit_frame(np.zeros((21, 3)), self._previous, self._rows, self._held.copy(), True)  # compile or load
         self._lower_eps, self._upper_eps = self.ph.lower + 1e-9, self.ph.upper - 1e-9
         self.last_time: float | None = None
+
+    def _fit_frame(
+        self, palm: np.ndarray, previous: np.ndarray, moved: np.ndarray, held: np.ndarray, warm: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """`fit_kernel.fit_frame` on palm-frame keypoints (21, 3) [m] from `previous` (20,) [rad] and `moved`
+        (21, 3) [m], `held` (5,) [m²] updated in place: q (20,) [rad], fitted (21, 3) [m, palm frame], residual
+        (21,) [m], PH tips (5, 3) [m]. The constructor calls it once, so that the first frame does not wait for
+        Numba to compile or load the kernel (~40 ms from its cache)."""
+        q, fitted, residual, ph_tips = np.empty(4 * N_DIGITS), np.empty((21, 3)), np.empty(21), np.empty((N_DIGITS, 3))
+        fit_frame(
+            *self._tree_arrays,
+            palm,
+            self._lower,
+            self._upper,
+            previous,
+            moved,
+            held,
+            warm,
+            self.iterations,
+            self.damping,
+            self.restart_residual**2 * 3,
+            self.restart_motion**2,
+            q,
+            fitted,
+            residual,
+            ph_tips,
+        )
+        return q, fitted, residual, ph_tips
 
     def set_contact_distance(self, contact_distance: float | np.ndarray) -> None:
         """Per-person contact distances [m] (e.g. `PinchCalibration.contact_distances()`)."""
@@ -193,26 +222,8 @@ class KeypointFitter:
         if lengths is not self._tree_lengths:  # a new estimate (each calibration frame, or `calibration.set`)
             set_geometry(self._trees, ChainGeometry(_AT_BASE, np.array(lengths)))
             self._tree_lengths = lengths
-        q_fit, fitted, residual = np.empty(4 * N_DIGITS), np.empty((21, 3)), np.empty(21)
-        ph_tips, held = np.empty((N_DIGITS, 3)), self._held.copy()
-        fit_frame(
-            *self._tree_arrays,
-            palm,
-            self._lower,
-            self._upper,
-            self._previous,
-            self._rows,
-            held,
-            self._warm,
-            self.iterations,
-            self.damping,
-            self.restart_residual**2 * 3,
-            self.restart_motion**2,
-            q_fit,
-            fitted,
-            residual,
-            ph_tips,
-        )
+        held = self._held.copy()
+        q_fit, fitted, residual, ph_tips = self._fit_frame(palm, self._previous, self._rows, held, self._warm)
         fitted_input = fitted @ rotation.T + origin
         tips = [rows[i] for i in _TIPS]
         human = [math.dist(tips[0], tip) for tip in tips[1:]]
