@@ -10,7 +10,7 @@ import pytest
 
 from shared.algorithms.fitting.filters import OneEuroFilter
 from shared.algorithms.fitting.fit import FITTED_POINTS, KeypointFitter
-from shared.algorithms.fitting.fit_kernel import limited_step
+from shared.algorithms.fitting.fit_kernel import clamp_start, limited_step, start_angles
 from shared.algorithms.fitting.pinch import (
     FINGERS,
     PinchCalibration,
@@ -18,12 +18,14 @@ from shared.algorithms.fitting.pinch import (
     pinch_weight,
 )
 from shared.models.hands import load_hand
+from shared.models.hands.tree import kernel_array
 from shared.models.human.chains import ph_geometry
 from shared.models.human.geometry import LengthCalibration
 from shared.models.human.keypoint_files import load_keypoints
 from shared.models.human.layouts import DIGIT_POINTS, TIPS
 from shared.models.human.motions import contact_pose
 from tests.reference.chains import chain_points, chain_points_and_jacobian
+from tests.reference.fit_steps import reference_fit
 
 DATA = Path(__file__).parent / "data" / "human"
 KEYPOINTS = DATA / "keypoints_mediapipe.npz"
@@ -386,3 +388,46 @@ def test_real_keypoints_tips_match_layout():
     tips = rec.points[:, TIPS]
     d = np.linalg.norm(tips[:, 1:] - tips[:, :1], axis=2)
     assert d.min() > 0.003  # sanity: tips are distinct points
+
+
+def test_real_keypoints_fit_is_the_reference_chains(ph, geometry):
+    """On the clip, the compiled fit's points, residuals and PH distances are the numpy reference chains' at its
+    angles (person's lengths, the frame's bases); without the pinch stage the PH distances are its tips'."""
+    rec = load_keypoints(KEYPOINTS)
+    filt, fitter = OneEuroFilter(), KeypointFitter(ph, pinch=False)
+    for i, (p, t) in enumerate(zip(rec.points, rec.times)):
+        smooth = filt(p, t)
+        r = fitter.fit(smooth, t)
+        if i % 7:
+            continue
+        palm = (smooth - r.palm_origin) @ r.palm_rotation
+        fitted = (r.fitted - r.palm_origin) @ r.palm_rotation
+        lengths = fitter.calibration.lengths
+        reference = chain_points(r.q_fit, type(geometry)(palm[DIGIT_POINTS[:, 0]], lengths))
+        np.testing.assert_allclose(fitted[DIGIT_POINTS[:, 1:]], reference, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.residual, np.linalg.norm(fitted - palm, axis=1), rtol=0, atol=1e-12)
+        tips = chain_points(r.q_fit, geometry)[:, 2]
+        np.testing.assert_allclose(r.ph_distance, np.linalg.norm(tips[1:] - tips[0], axis=1), rtol=0, atol=1e-12)
+
+
+def test_real_keypoints_cold_fit_is_the_reference_steps(ph):
+    """Every frame of the clip from the closed-form start (no warm start): the compiled steps give the numpy
+    reference's (`tests/reference/fit_steps.py`, on the reference chains) to round-off, for 1 and 3 steps."""
+    rec = load_keypoints(KEYPOINTS)
+    for iterations in (1, 3):
+        fitter = KeypointFitter(ph, iterations=iterations, warm_start=False, pinch=False)
+        previous = ph.neutral()
+        worst = 0.0
+        for p, t in list(zip(rec.points, rec.times))[::3]:
+            r = fitter.fit(p, t)
+            palm = kernel_array((p - r.palm_origin) @ r.palm_rotation)
+            start = np.empty(20)
+            for c, ib in enumerate(DIGIT_POINTS[:, 0]):
+                digit = slice(4 * c, 4 * c + 4)
+                start_angles(palm[ib], palm[ib + 1], palm[ib + 2], palm[ib + 3], c == 0, previous[4 * c], start[digit])
+                clamp_start(start[digit], ph.lower[digit], ph.upper[digit], c == 0)
+            lengths = fitter.calibration.lengths
+            reference = reference_fit(start, palm, lengths, ph.lower, ph.upper, iterations, fitter.damping)
+            worst = max(worst, np.abs(r.q_fit - reference).max())
+            previous = r.q_fit
+        assert worst < 1e-12
