@@ -28,9 +28,9 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
 def _compiled_kernels() -> None:
     """The per-frame kernels compiled before the first test (once after a checkout: 30-60 s), so that the
     services a test starts load them instead of compiling them side by side."""
-    from shared.algorithms.mapping import compiled
+    from shared.apps import compiled
 
-    compiled.prepare()
+    compiled.prepare(fitting=True)
 
 
 GLOVE_HAND = "allegro"

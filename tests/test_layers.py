@@ -24,6 +24,7 @@ RANKS: tuple[tuple[str, ...], ...] = (
     ("shared.nodes.figures",),
     ("shared.nodes",),
     ("shared.runtime",),
+    ("shared.apps.compiled",),  # the kernels warmed by the launcher and the evaluation, before their processes
     (
         "shared.apps.viewer",
         "shared.apps.evaluation",

@@ -20,7 +20,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from shared.algorithms.figures.quality import Quality
-from shared.algorithms.mapping import MODES, compiled, resolve_parameters
+from shared.algorithms.mapping import MODES, resolve_parameters
+from shared.apps import compiled
 from shared.apps.evaluation.metrics import PHASE_METRICS, tip_contacts, trace_metrics
 from shared.apps.evaluation.runner import EXPERIMENTS, HYBRIDS, RunSettings, make_mapper, run
 from shared.core.errors import HandmapError

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import zenoh
 
-from shared.algorithms.mapping import compiled
+from shared.apps import compiled
 from shared.apps.launch.compose import ComposeError, default_compose_file, hand_location, load_compose, select
 from shared.apps.launch.supervisor import Supervisor, router_endpoint
 from shared.core.errors import HandmapError
@@ -157,7 +157,7 @@ class Graph:
         try:
             self._refuse_a_taken_port()
             if any(spec.argv[:1] == ["mapper"] for spec in self.specs):  # one compile, not one per mapper
-                took = compiled.prepare()
+                took = compiled.prepare(fitting=self._fits_keypoints())
                 if took is not None:
                     self.supervisor.output("handmap", f"compiled the per-frame kernels in {took:.0f} s (once)")
             self.supervisor.start(alive=self._alive, timeout=self.startup_timeout)
@@ -167,6 +167,11 @@ class Graph:
             self.close()
             raise
         return self
+
+    def _fits_keypoints(self) -> bool:
+        """Whether the graph's source fits a person's keypoints (`HANDMAP_INPUT`), rather than playing the
+        glove emulator or a recording."""
+        return bool(self.env.get("HANDMAP_INPUT")) and any(spec.argv[:1] == ["source"] for spec in self.specs)
 
     def close(self) -> dict[str, int | None]:
         """Stop the services (SIGTERM, then SIGKILL after a grace period); their exit codes. Idempotent."""

@@ -3,8 +3,10 @@
 Numba compiles a kernel the first time it is called and keeps the machine code in its cache (beside the sources,
 or `NUMBA_CACHE_DIR`): after a fresh install or an edit of a kernel that first compile takes 30-60 s on a
 2-core machine, every later process loads the cache in well under a second. A graph starts its mappers in
-parallel and an evaluation its workers: compiled there, each would compile the same kernels at once. `prepare`
-compiles them once, in the process that starts the others, before it does.
+parallel and an evaluation its workers: compiled there, each would compile the same kernels at once, and a source
+that fits keypoints would sit silent for half a minute before its first frame. `prepare` compiles them once, in
+the process that starts the others, before it does. It lives with the applications because it warms kernels of
+two sibling packages (mapping and fitting).
 """
 
 from __future__ import annotations
@@ -17,10 +19,11 @@ import time
 COMPILE_NOTICE_S = 5.0  # [s] a prepare that took longer than this compiled (a cache load takes ~1 s)
 
 
-def prepare(say: bool = True) -> float | None:
-    """Compile (or load) every per-frame kernel with the argument types of the mapper's frames; the seconds it
-    took if it compiled, else None. With `say`, a compile that outlasts `COMPILE_NOTICE_S` is announced on
-    stderr: the wait would otherwise look like a hang."""
+def prepare(say: bool = True, fitting: bool = False) -> float | None:
+    """Compile (or load) every per-frame kernel of the mapper's frames, and with `fitting` the keypoint fit's and
+    its pinch stage's; the seconds it took if it compiled, else None. With `say`, a compile that outlasts
+    `COMPILE_NOTICE_S` is announced on stderr: the wait would otherwise look like a hang."""
+    from shared.algorithms.fitting.fit import KeypointFitter
     from shared.algorithms.mapping.mapper import Mapper
     from shared.algorithms.mapping.parameters import resolve_parameters
     from shared.models.hands import load_hand
@@ -39,6 +42,8 @@ def prepare(say: bool = True) -> float | None:
         target = load_hand("three_finger")
         # Workspace mode: its warm-up compiles the workspace gains, the distance gains and the IK path.
         Mapper(load_hand("paradigmatic"), target, resolve_parameters(target.config.mapping, {"mode": "workspace"}))
+        if fitting:
+            KeypointFitter()  # (its constructor compiles or loads the fit and the pinch stage)
     finally:
         notice.cancel()
         collision_log.setLevel(level)
