@@ -6,7 +6,8 @@
 - a URDF whose collision shapes are meshes alone (the Shadow hand's, stripped of its primitives) gets a model
   whose shapes contain every vertex; a hand with links touching at the zero pose warns once and leaves them out,
   and so does one with links two apart that one joint between them brings into contact;
-- a joint-mapped finger pushed aside by another gives way as far as the velocity box lets it.
+- a joint-mapped finger pushed aside by another gives way as far as the velocity box lets it;
+- a person's little pinch on the Shadow hand (the keypoint clip) closes with the step as far as without it.
 
 The pinch with the step on is `tests/test_mapper_contact.py` (every built-in hand, the mapper's defaults).
 """
@@ -279,6 +280,39 @@ def test_a_joint_mapped_finger_pushed_aside_gives_way_past_the_iks_trust_region(
     assert np.abs(given - free).max() < 0.5 * np.abs(held - free).max()
 
 
+def test_what_the_one_joint_rule_leaves_out_and_the_urdfs_shapes_there(tmp_path: Path) -> None:
+    """The pairs left out by one joint's range, per hand, and the least distance of their URDF shapes (PyBullet's,
+    exact) as that joint alone moves through its range: the Shadow hand's knuckle clears the palm (the primitives
+    lack its clearance); dlr_hit2's and ubhand4's thumb links meet it in the URDF too. No other built-in hand has
+    such a pair."""
+    from shared.apps.bench.collisions import ExactPairs
+
+    shadow = HandKinematics(load_hand_config(write_folder(propose(SHADOW), tmp_path / "shadow")))
+    expected = {
+        "shadow_right": (("palm", "lfknuckle", "LFJ5"), 0.003, 0.005),
+        "dlr_hit2": (("palm", "thumb_link3", "thumb_mcp"), -0.007, -0.005),
+        "ubhand4": (("palm", "thumb_link2", "thumb_cmc_flex"), -0.004, -0.002),
+    }
+    hands = [shadow, *(load_hand(p.name) for p in sorted(builtin_hands_dir().iterdir()) if (p / "hand.toml").is_file())]
+    for hand in hands:
+        left_out = [(a, b, j) for a, b, j, _ in build_collision_model(hand).excluded_by_joint]
+        if hand.name not in expected:
+            assert left_out == [], hand.name
+            continue
+        pair, low, high = expected[hand.name]
+        assert left_out == [pair], hand.name
+        exact = ExactPairs(hand, [(pair[0], pair[1], -1)])
+        try:
+            c, least = hand.joint_names.index(pair[2]), np.inf
+            for value in np.linspace(hand.lower[c], hand.upper[c], 65):
+                q = hand.neutral().copy()
+                q[c] = value
+                least = min(least, float(exact.distances(q, np.zeros(len(hand.fingers)))[0]))
+        finally:
+            exact.close()
+        assert low < least < high, (hand.name, least)
+
+
 @pytest.mark.slow
 def test_bench_collisions_measures_the_urdf_with_and_without_the_step() -> None:
     from shared.apps.bench.collisions import run
@@ -313,6 +347,35 @@ def test_a_pinch_past_a_finger_in_the_way_is_cleared_not_held_at_the_previous_co
         return float(np.linalg.norm(tips[little] - tips[thumb]))
 
     assert gap(out) < gap(prev) - 0.01  # the pinch closes towards the IK's command (14 mm of its 17 this frame)
+
+
+def test_a_persons_little_pinch_on_the_shadow_hand_closes_as_far_as_without_the_step(tmp_path: Path) -> None:
+    """The person's keypoints (tests/data/human, 30 Hz) fitted and mapped frame by frame with their stamps, as the
+    services do: the Shadow thumb–little gap of the commands closes with the step to within 1 mm of the gap
+    without it (1.01 against 1.04 mm). Each of the two rules it rests on matters: with the palm–lfknuckle pair
+    kept (a wall at half of LFJ5) the pinch stays 9 mm open; with the joint-mapped ring's correction held to the
+    IK's trust region (pushed aside by the little finger, it lags and stays in the thumb's way), 4 mm."""
+    from shared.algorithms.fitting.fit import KeypointFitter
+    from shared.algorithms.mapping import MappingSession
+    from shared.models.human.keypoint_files import load_keypoints
+
+    ph = load_hand("paradigmatic")
+    th = HandKinematics(load_hand_config(write_folder(propose(SHADOW), tmp_path / "shadow")))
+    recording = load_keypoints(Path(__file__).parent / "data" / "human" / "keypoints_mediapipe.npz")
+    fitter = KeypointFitter(ph)
+    frames = [(fitter.fit(p, float(t)).q, round(float(t) * 1e9)) for p, t in zip(recording.points, recording.times)]
+    assert len(frames) == 621  # every frame of the clip has a hand, and none is rejected
+    little, thumb = th.fingers.index("little"), th.fingers.index("thumb")
+
+    def closest(on: bool) -> float:
+        """[m] the smallest thumb–little tip gap over the session's commands"""
+        session = MappingSession(Mapper(ph, th, resolve_parameters(th.config.mapping, {"collision_avoidance": on})))
+        tips = (th.tip_positions(session.step(q, stamp).q) for q, stamp in frames)
+        return min(float(np.linalg.norm(t[little] - t[thumb])) for t in tips)
+
+    without = closest(False)
+    assert without < 0.002  # the person's pinch reaches the Shadow hand's thumb without the step
+    assert closest(True) < without + 0.001
 
 
 def test_a_pinch_pair_is_cleared_as_its_gain_fades_not_left_to_the_frame_it_reaches_zero() -> None:
