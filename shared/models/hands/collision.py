@@ -24,7 +24,10 @@ links apart (one link between them, a neighbour of both) that one of the joints 
 within its range, the rest of the hand at the zero pose: the two move relative to each other only by that
 link's joints, the mechanism is built for their range, and the primitives, larger than the parts, lack the
 clearance it has (the Shadow hand's little knuckle against the palm, −0.3 mm at half of the metacarpal joint
-LFJ5's range: kept, it is a wall no correction crosses, and the little finger never cups towards the thumb).
+LFJ5's range, 3.8 mm apart on the URDF's shapes: kept, it is a wall no correction crosses, and the little finger
+never cups towards the thumb). Among the built-in hands the rule leaves out dlr_hit2's palm–thumb_link3 (thumb_mcp,
+−8.8 mm) and ubhand4's palm–thumb_link2 (thumb_cmc_flex, −4.0 mm), thumb links whose URDF shapes themselves meet
+the palm within that joint's range (−5.8 and −2.9 mm).
 """
 
 from __future__ import annotations
