@@ -123,10 +123,7 @@ class RosNode:
 
     def publish(self, record: JointStateOut | ArrayOut | TrajectoryOut | DescriptionOut | TransformsOut) -> None:
         publisher = self._publishers[record.topic]
-        if isinstance(record, TransformsOut):
-            publisher.publish(tf_cdr(record))  # raw CDR: rclpy takes serialized bytes for an importable type
-            return
-        if isinstance(record, JointStateOut):
+        if isinstance(record, JointStateOut):  # (the commands' and the PH's: up to 1 kHz a hand, looked at first)
             # Raw CDR, laid out once per topic and names (shared/wire/messages/ros2_cdr.py, as rmw_zenoh's keys
             # carry it): one struct.pack a command, where a JointState built in Python and converted by rclpy
             # costs tens of µs at up to 1 kHz a hand. Subscribers decode the same message (tests/test_ros2_cdr.py).
@@ -134,6 +131,9 @@ class RosNode:
             if encoder is None or encoder.names != tuple(record.names):
                 encoder = self._joint_states[record.topic] = JointStateCdr(record.names)
             publisher.publish(encoder.encode(record.stamp_ns, record.positions))
+            return
+        if isinstance(record, TransformsOut):
+            publisher.publish(tf_cdr(record))  # raw CDR: rclpy takes serialized bytes for an importable type
             return
         msg = self._types[type(record)]()
         if isinstance(record, ArrayOut):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import operator
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -188,6 +189,17 @@ class _Hand:
     order: tuple[int, ...]  # index into the command's positions, per message position
     check: CommandCheck
 
+    def __post_init__(self) -> None:
+        # The command's positions in message order, in one C call (a generator a command costs a Python frame a
+        # joint); itemgetter of one index gives the value itself, not a tuple.
+        if self.order == tuple(range(len(self.order))):
+            self.pick: Callable[[Sequence[float]], tuple[float, ...]] = tuple
+        elif len(self.order) == 1:
+            (i,) = self.order
+            self.pick = lambda values: (values[i],)
+        else:
+            self.pick = operator.itemgetter(*self.order)
+
 
 class _Side:
     """One PH side's part of the bridge: its frames' check (its PH model), its ROS names and order, its topic."""
@@ -250,14 +262,14 @@ class Ros2Bridge:
             self.rejections.reject(exc, "command")
             return None
         stamp_ns = command.lineage.source_stamp_ns or command.header.stamp_ns
-        positions = tuple(values[i] for i in hand.order)
+        positions = hand.pick(values)
         self.published[hand.kin.name] += 1
         kind = hand.output.command_type
+        if kind == "joint_state":
+            return JointStateOut(hand.topic, stamp_ns, hand.names, positions)
         if kind == "array":
             return ArrayOut(hand.topic, positions)
-        if kind == "trajectory":
-            return TrajectoryOut(hand.topic, stamp_ns, hand.names, positions, hand.output.period_ns)
-        return JointStateOut(hand.topic, stamp_ns, hand.names, positions)
+        return TrajectoryOut(hand.topic, stamp_ns, hand.names, positions, hand.output.period_ns)
 
     def _hand_of(self, command: JointCommand) -> _Hand:
         hand = self.hands.get(command.hand)
@@ -381,6 +393,7 @@ class Ros2Node:
             self._takers[robot.topic].append(functools.partial(self._robot_state, name, robot))
         if config.input_topic is not None:
             self._takers[config.input_topic].append(self._glove_frame)
+        self._command_streams = frozenset(th(name, "command") for name in self.bridge.hands)
         streams = [th(name, "command") for name in self.bridge.hands]
         if config.ph_topic is not None:
             streams += [ph(side, "joints") for side in config.sides]
@@ -434,7 +447,11 @@ class Ros2Node:
             for description in self.bridge.descriptions():
                 yield Envelope(ros_stream(description.topic), description)
         for envelope in inputs:
-            yield from self._take(envelope, now_ns)
+            if envelope.stream in self._command_streams:  # the most frequent input (up to 1 kHz a hand): first
+                if (out := self._command(envelope.message, now_ns)) is not None:
+                    yield out
+            else:
+                yield from self._take(envelope, now_ns)
         for name, robot in self.robots.items():
             if now_ns - self._repeated_ns[name] >= STALE_REPEAT_NS and (state := robot.tick(now_ns)) is not None:
                 self._repeated_ns[name] = now_ns
@@ -462,14 +479,22 @@ class Ros2Node:
             if tree is not None and (record := self.bridge.on_transforms(tree)) is not None and not record.transforms:
                 record = None
             self.tf_messages += record is not None
-        else:  # th/<hand>/command
-            command = self._decoded(message, JointCommand, "command")
-            record = None if command is None else self.bridge.on_command(command)
-            robot = None if command is None or record is None else self.robots.get(command.hand)
-            if robot is not None and command is not None:
-                robot.on_command(command, now_ns)  # a command the robot is sent: its receipt goes with the next state
+        else:  # th/<hand>/command of a hand the bridge does not serve: rejected as such
+            if (out := self._command(message, now_ns)) is not None:
+                yield out
+            return
         if record is not None:
             yield Envelope(ros_stream(record.topic), record)
+
+    def _command(self, message: Any, now_ns: int) -> Envelope | None:
+        """A `th/<hand>/command`'s ROS record, or None (undecodable, or rejected by the bridge)."""
+        command = self._decoded(message, JointCommand, "command")
+        if command is None or (record := self.bridge.on_command(command)) is None:
+            return None
+        robot = self.robots.get(command.hand)
+        if robot is not None:
+            robot.on_command(command, now_ns)  # a command the robot is sent: its receipt goes with the next state
+        return Envelope(ros_stream(record.topic), record)
 
     def _decoded(self, message: Any, kind: type[M], what: str) -> M | None:
         if not isinstance(message, bytes):

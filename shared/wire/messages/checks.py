@@ -5,6 +5,7 @@ Each check raises `MessageError` with a reason tag, so services count rejections
 
 from __future__ import annotations
 
+import operator
 import time
 
 import numpy as np
@@ -109,21 +110,25 @@ class CommandCheck:
     def __init__(self, hand: HandKinematics):
         self.hand = hand
         self.sequence = SequenceCheck()
-        self._limits = list(zip((hand.lower - LIMIT_TOLERANCE).tolist(), (hand.upper + LIMIT_TOLERANCE).tolist()))
+        self._lows = tuple((hand.lower - LIMIT_TOLERANCE).tolist())  # [rad] per joint, canonical order
+        self._highs = tuple((hand.upper + LIMIT_TOLERANCE).tolist())  # [rad]
         self.another_publisher: str | None = None  # set by the command whose publisher joined another one
 
     def check(self, command: JointCommand) -> list[float]:
         hand = self.hand
         if command.hand != hand.name:
             raise MessageError("unknown_hand", f"command for {command.hand!r}, this service takes {hand.name!r}")
-        values = list(command.positions)  # np.array of the protobuf field costs ~7 µs, of a list ~3
+        # A slice copies the repeated field into a list in C; `list(field)` iterates it until the IndexError that
+        # ends it, whose message is formatted each time (np.array of the field costs ~7 µs).
+        values = command.positions[:]
         if len(values) != hand.nq:
             raise MessageError("joint_count", f"{len(values)} joint values, {hand.name} has {hand.nq}")
-        # The common case, every value within its limits, is one pass of plain comparisons (NaN fails them), as in
-        # the mapper's frame check: 28 → 12 µs a command with its decode (in process, 20 000 commands).
-        if not all(low <= v <= high for v, (low, high) in zip(values, self._limits)):
+        # The common case, every value within its limits, is two passes of comparisons in C (NaN fails them): no
+        # Python frame a joint, where this runs on a thread just woken at up to 1 kHz.
+        lows, highs = self._lows, self._highs
+        if not (all(map(operator.le, lows, values)) and all(map(operator.le, values, highs))):
             finite_or_raise(values, "positions")
-            i = next(i for i, (v, (low, high)) in enumerate(zip(values, self._limits)) if not low <= v <= high)
+            i = next(i for i, v in enumerate(values) if not lows[i] <= v <= highs[i])
             raise MessageError("out_of_limits", f"{hand.joint_names[i]} = {values[i]:.4f} rad is outside its limits")
         self.another_publisher = self.sequence.check(command.header.publisher, command.header.seq)
         return values
