@@ -16,7 +16,7 @@ from shared.apps.launch.graph import Graph
 from shared.models.hands import load_hand
 from shared.runtime.standby import standby_name
 from shared.wire.transport.channels import Outlet
-from tests.support import GIVE_UP_S, ROOT, Lines, glove_frame, graph_settings
+from tests.support import GIVE_UP_S, ROOT, Lines, glove_frame, graph_settings, wait_replaced
 from tests.test_ros2_graph import Listener, ros_environment
 
 pytestmark = pytest.mark.graph
@@ -41,6 +41,7 @@ def test_a_killed_ros2_service_is_restarted_and_commands_reach_ros_again(tmp_pat
     stop = threading.Event()
     try:
         with Graph(services=["router", "mapper-allegro", "ros2"], settings=settings, output=lines) as g:
+            g.lines = lines  # for wait_replaced, as the graph fixtures do
             g.primary = load_hand("paradigmatic")
             glove = Outlet(g.session, g.keys.ph_joints, "glove", latest_value=False)
 
@@ -55,9 +56,11 @@ def test_a_killed_ros2_service_is_restarted_and_commands_reach_ros_again(tmp_pat
             assert g.alive.wait(standby_name("ros2"), GIVE_UP_S), lines.tail(15)
             standby = g.supervisor.standby_pid("ros2")
             pid = g.supervisor.pid("ros2")
-            killed_ns, killed = time.time_ns(), time.monotonic()
+            killed_ns, killed, mark = time.time_ns(), time.monotonic(), len(lines)
             os.kill(pid, signal.SIGKILL)
-            assert g.alive.wait("ros2", 60, present=False), "the ros2 service's liveliness token stayed"
+            # The standby's token can be up before the router has dropped the dead one's, leaving no moment
+            # without one: the launcher's line says the standby took over.
+            assert wait_replaced(g, "ros2", mark), lines.tail(15)
             assert g.alive.wait("ros2", GIVE_UP_S), lines.tail(15)
             back = time.monotonic() - killed
             assert g.supervisor.pid("ros2") == standby != pid  # the standby took the service: no cold start
