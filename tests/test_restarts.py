@@ -120,8 +120,9 @@ def test_a_restarted_mappers_rejections_are_added_to_its_predecessors_in_the_sum
         # Two statuses that count it (one a second): the metrics logger has had the first of them.
         first = status.wait_count(2, lambda s: sum(s.rejected.values()) == 1)
         assert len(first) == 2 and first[0].started_ns > 0, [dict(s.rejected) for s in status.snapshot()]
+        mark = len(lines)
         os.kill(g.supervisor.pid(mapper), signal.SIGKILL)
-        assert g.alive.wait(mapper, 60, present=False), f"{mapper}'s liveliness token stayed"
+        assert wait_replaced(g, mapper, mark), lines.tail(15)  # its warm standby's token may never leave a gap
         assert g.alive.wait(mapper, 120), lines.tail(15)
         assert until(maps, lambda: None), f"the graph does not map after {mapper} was restarted"
         reject_bad_frame()
