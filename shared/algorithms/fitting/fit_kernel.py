@@ -95,10 +95,18 @@ def _score(points, targets, distances):
 
 @njit(**JIT)
 def limited_step(q, step, m, g, lo, hi, first):
-    """q − step within [lo, hi] in place, over the joints first…, `step` = m⁻¹g (m SPD): joints the step pushes
-    past a limit are held there and the others re-solved once (one active-set pass: the held joints' neighbours
-    take up what they cannot do)."""
+    """q − step within [lo, hi] in place, over the joints first…, `step` = m⁻¹g (m SPD): the whole step where it
+    stays inside; else joints the step pushes past a limit are held there and the others re-solved once (one
+    active-set pass: the held joints' neighbours take up what they cannot do)."""
     n = len(q)
+    inside = True
+    for k in range(first, n):
+        new = q[k] - step[k]
+        inside = inside and lo[k] <= new <= hi[k]
+    if inside:  # most steps: no copies, no re-solve
+        for k in range(first, n):
+            q[k] -= step[k]
+        return
     free = np.empty(n, dtype=np.int64)
     n_free = 0
     rhs = g.copy()
@@ -172,16 +180,9 @@ def _fit_finger(parent, rotation, position, axis, source, mult, offset, tip_join
                 m[s, r] = m[r, s]
         x = cholesky_solve(m[1:, 1:], g[1:])
         step[0] = 0.0
-        inside = True
         for r in range(1, 4):
             step[r] = x[r - 1, 0]
-            new = q[r] - step[r]
-            inside = inside and lo[r] <= new <= hi[r]
-        if inside:
-            for r in range(1, 4):
-                q[r] -= step[r]
-        else:
-            limited_step(q, step, m, g[:, 0], lo, hi, 1)
+        limited_step(q, step, m, g[:, 0], lo, hi, 1)
     _points(parent, rotation, position, axis, source, mult, offset, tip_joint, tip_rotation, tip_position, i, q,
             o_rot, o_pos, tip_rot, points)  # fmt: skip
 
@@ -210,16 +211,9 @@ def _fit_thumb(parent, rotation, position, axis, source, mult, offset, tip_joint
             for s in range(r):
                 m[s, r] = m[r, s]
         x = cholesky_solve(m, g)
-        inside = True
         for r in range(4):
             step[r] = x[r, 0]
-            new = q[r] - step[r]
-            inside = inside and lo[r] <= new <= hi[r]
-        if inside:
-            for r in range(4):
-                q[r] -= step[r]
-        else:
-            limited_step(q, step, m, g[:, 0], lo, hi, 0)
+        limited_step(q, step, m, g[:, 0], lo, hi, 0)
     _points(parent, rotation, position, axis, source, mult, offset, tip_joint, tip_rotation, tip_position, i, q,
             o_rot, o_pos, tip_rot, points)  # fmt: skip
 
