@@ -5,8 +5,9 @@ topic, and exits 0 on SIGTERM or SIGINT.
 
 - By default it writes one JSON line per message to stdout: {"topic", "type", "received_ns" (time.time_ns() in
   the callback), and the message's fields}. For the tests, which compare every value.
-- `--stamps N` (the benchmark, one JointState or trajectory topic): the callback only notes (header.stamp,
-  time.time_ns()) into arrays preallocated for N messages; the spin loop prints {"count", "last_stamp_ns"} at most
+- `--stamps N` (the benchmark, one JointState or trajectory topic): no executor, no callback: the loop waits on
+  rclpy's wait set, takes every waiting message as CDR bytes and notes (header.stamp read off them,
+  time.time_ns()) into arrays preallocated for N messages (`spin_stamps`); it prints {"count", "last_stamp_ns"} at most
   every PROGRESS_S, and at the stop one line {"stamps_ns": [...], "received_ns": [...]}. A JSON line per
   message costs the callback its encoding and, once the reader falls behind, a blocking write into a full pipe:
   the subscription's queue then grows (hundreds of ms at 1 kHz) and the bench measured its own listener.
@@ -23,7 +24,6 @@ import struct
 import sys
 import threading
 import time
-from typing import Any
 
 import numpy as np
 import rclpy
@@ -107,19 +107,45 @@ class StampLog:
         return {"stamps_ns": self.stamps_ns[:kept].tolist(), "received_ns": self.received_ns[:kept].tolist()}
 
 
-def subscribe_stamps(node, log: StampLog, msg_type: type, topic: str, qos: QoSProfile) -> None:
-    """A subscription that only notes each message's stamp and receive time into `log`. It takes serialized
-    (raw) messages and reads the stamp off the CDR bytes, decoding nothing else; and a wake of the executor takes
-    every message already waiting, so a backlog costs one wait set, not one a message."""
-    subscription: Any = None  # the rclpy Subscription, made below (the callback runs only after)
+def spin_stamps(node, context, log: StampLog, subscriptions: list, stop: threading.Event, write) -> None:
+    """Notes every message of `subscriptions` into `log` until `stop`, waiting on rclpy's wait set itself and
+    taking each message as serialized bytes: the calls an executor makes, without its Python bookkeeping of
+    callbacks, tasks and guard conditions (~50-100 us a wake here), which a robot's driver in C++ does not pay
+    and the hop's figure should not hold."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-    def on_message(raw: bytes) -> None:
-        log.note(cdr_stamp_ns(raw), time.time_ns())
-        with subscription.handle:
-            while (taken := subscription.handle.take_message(msg_type, True)) is not None:
-                log.note(cdr_stamp_ns(taken[0]), time.time_ns())
+    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+    waiting = {sub.topic_name for sub in subscriptions}
+    next_progress = 0.0
+    while not stop.is_set():
+        wait_set.clear_entities()
+        for sub in subscriptions:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(int(1e9 * (DISCOVERY_POLL_S if waiting else SPIN_S)))
+        for sub in subscriptions:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    log.note(cdr_stamp_ns(taken[0]), time.time_ns())
+        for topic in [t for t in waiting if node.count_publishers(t) > 0]:
+            write({"matched": topic})
+            waiting.discard(topic)
+        if time.monotonic() >= next_progress:
+            write(log.progress())
+            next_progress = time.monotonic() + PROGRESS_S
+    write(log.dump())
 
-    subscription = node.create_subscription(msg_type, topic, on_message, qos, raw=True)
+
+def spin_callbacks(node, context, topics: list[str], stop: threading.Event, write) -> None:
+    """The subscriptions' callbacks run by an executor until `stop`."""
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    waiting = list(topics)
+    while not stop.is_set():  # each turn waits for a message, at most a discovery poll's time
+        executor.spin_once(timeout_sec=DISCOVERY_POLL_S if waiting else SPIN_S)
+        for topic in [t for t in waiting if node.count_publishers(t) > 0]:
+            write({"matched": topic})
+            waiting.remove(topic)
+    executor.shutdown()
 
 
 def parse(argv: list[str]) -> tuple[int | None, list[str]]:
@@ -145,6 +171,7 @@ def main(argv: list[str]) -> int:
             sys.stdout.flush()
 
     topics = []
+    stamped: list = []
     for spec in specs:
         kind, _, topic = spec.partition(":")
         latched = topic.endswith("robot_description")
@@ -155,7 +182,7 @@ def main(argv: list[str]) -> int:
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
         if log is not None:
-            subscribe_stamps(node, log, TYPES[kind], topic, qos)
+            stamped.append(node.create_subscription(TYPES[kind], topic, lambda _: None, qos, raw=True))
             topics.append(topic)
             continue
 
@@ -165,21 +192,10 @@ def main(argv: list[str]) -> int:
 
         node.create_subscription(TYPES[kind], topic, on_message, qos)
         topics.append(topic)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    waiting = list(topics)
-    next_progress = 0.0
-    while not stop.is_set():  # each turn waits for a message, at most a discovery poll's time
-        executor.spin_once(timeout_sec=DISCOVERY_POLL_S if waiting else SPIN_S)
-        for topic in [t for t in waiting if node.count_publishers(t) > 0]:
-            write({"matched": topic})
-            waiting.remove(topic)
-        if log is not None and time.monotonic() >= next_progress:
-            write(log.progress())
-            next_progress = time.monotonic() + PROGRESS_S
     if log is not None:
-        write(log.dump())
-    executor.shutdown()
+        spin_stamps(node, context, log, stamped, stop, write)
+    else:
+        spin_callbacks(node, context, topics, stop, write)
     node.destroy_node()
     rclpy.shutdown(context=context)
     return 0
