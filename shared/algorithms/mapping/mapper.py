@@ -97,6 +97,10 @@ class Mapper:
         self._ik_frame_step = float(params.ik_frame_step)
         self._orientation_weight = float(params.orientation_weight)
         self.collisions = CollisionStep(target, params.collision_margin) if params.collision_avoidance else None
+        # [rad/s] per joint: the safety limit, or the hand's own top speed (its URDF) where that is lower, so a
+        # command never asks a joint to run faster than the hand can (a simulated or real hand that cannot
+        # follow lags behind and reaches the pinch along another path than the one commanded).
+        self._top_speeds = np.minimum(params.max_joint_velocity, target.velocity_limits)
         self._orientation_input = np.tile(np.eye(3), (len(self.fingers), 1, 1))  # the last IK frame's
         ph_index = {f: i for i, f in enumerate(primary.fingers)}
         self._sources = np.array([ph_index[target.config.finger(f).source] for f in target.fingers], dtype=np.intp)
@@ -136,7 +140,7 @@ class Mapper:
         trust = self.params.ik_frame_step
         mapped_trust = trust
         if warm_start is not None and dt is not None:
-            step = self.params.max_joint_velocity * min(max(dt, 0.0), LIMIT_DT_MAX)
+            step = self._top_speeds * min(max(dt, 0.0), LIMIT_DT_MAX)
             q = self.target.clamp(np.minimum(np.maximum(q, warm_start - step), warm_start + step))
             if self.collisions is not None:
                 lower, upper = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)

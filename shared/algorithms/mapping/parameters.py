@@ -38,7 +38,8 @@ class MappingParameters:
     orientation_weight [-]: step gain of the orientation task in the position task's null space (0 disables it).
     ik_frame_step [rad]: largest change of any joint the IK makes in one frame, from its warm start: a per-frame
         trust region, so that the command never jumps further than the warm start moves plus this.
-    max_joint_velocity [rad/s]: a safety limit on every joint of the command, applied against the previous
+    max_joint_velocity [rad/s]: a safety limit on every joint of the command (or the joint's URDF velocity limit
+        where that is lower: `HandKinematics.velocity_limits`), applied against the previous
         command over the time between the two PH frames (their stamps; at most 20 ms, `mapper.LIMIT_DT_MAX`, so
         that input returning after a pause resumes smoothly). Only where frames carry time (the services,
         replay): the stateless solve and the benchmark map frames without time.

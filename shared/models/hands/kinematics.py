@@ -168,6 +168,15 @@ class HandKinematics:
             off.append(o)
         self._full_src = np.array(src, dtype=np.intp)
         self._full_mult, self._full_off = np.array(mult), np.array(off)
+        # [rad/s] each actuated joint's top speed: its URDF velocity limit, and that of each joint it drives
+        # divided by the coupling's ratio (a coupled joint moves |m| times as fast as its driver); inf where the
+        # URDF sets none (velocity="0").
+        speeds = np.full(self.nq, np.inf)
+        for name, i, m in zip(self.full_joint_names, src, mult):
+            velocity = self.urdf.joint(name).velocity
+            if m != 0.0 and velocity > 0.0:
+                speeds[i] = min(speeds[i], velocity / abs(m))
+        self.velocity_limits = _readonly(speeds)
         full_lower = np.array([self.urdf.joint(n).lower for n in self.full_joint_names])
         full_upper = np.array([self.urdf.joint(n).upper for n in self.full_joint_names])
         self.full_lower, self.full_upper = _readonly(full_lower), _readonly(full_upper)
