@@ -63,7 +63,7 @@ def test_a_recorded_hand_folder_is_the_hand_itself_meshes_included(tmp_path: Pat
 
 
 def test_a_recording_without_hand_files_loads_its_hands_by_name(tmp_path: Path) -> None:
-    """Recordings made before hands were attached (recordings/example) fall back to the hands of those names."""
-    hands = RecordedHands(ROOT / "recordings" / "example" / "session.mcap")
+    """Recordings made before hands were attached fall back to the hands of those names."""
+    hands = RecordedHands(ROOT / "tests" / "data" / "recordings" / "before_hand_files" / "session.mcap")
     assert hands.folder("allegro") is None
     assert hands.load("allegro").name == "allegro"

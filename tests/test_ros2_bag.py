@@ -32,6 +32,7 @@ T0 = 1_800_000_000_000_000_000  # [ns]
 # The example's streams and the bag topics they go to (written out here, not derived from the code under test).
 EXAMPLE_TOPICS = {
     "handmap/run/ph/joints": "/handmap/ph/joint_states",
+    "handmap/run/ph/tf": "/tf",
     "handmap/run/th/allegro/command": "/handmap/allegro/joint_command",
     "handmap/run/th/allegro/state": "/handmap/allegro/joint_states",
     "handmap/run/th/allegro/tf": "/tf",
@@ -73,8 +74,11 @@ def test_every_exported_stream_has_the_recordings_message_count(example_bag: Pat
 def test_values_stamps_and_log_times_are_the_recordings(example_bag: Path) -> None:
     bag = _read_bag(example_bag)
     names = {hand: list(load_hand(hand).joint_names) for hand in ("paradigmatic", "allegro")}
+    streams: dict[str, list[str]] = defaultdict(list)  # bag topic -> the recording's streams on it (/tf: PH, TH)
     for key, topic in EXAMPLE_TOPICS.items():
-        recorded = list(iter_recorded(EXAMPLE / "session.mcap", topics=[key]))
+        streams[topic].append(key)
+    for topic, keys in streams.items():
+        recorded = list(iter_recorded(EXAMPLE / "session.mcap", topics=keys))
         exported = bag[topic]
         assert len(recorded) == len(exported), topic
         for record, (log_ns, _, ros) in zip(recorded, exported, strict=True):

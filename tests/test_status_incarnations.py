@@ -11,7 +11,8 @@ from shared.wire.messages.status import ServiceStatuses
 from shared.wire.recording.reader import decode_recorded, iter_recorded
 from shared.wire.transport.keys import Keys
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "example"
+# A recording made before statuses carried `started_ns` (tests/data/recordings/README.md).
+EXAMPLE = Path(__file__).resolve().parents[1] / "tests" / "data" / "recordings" / "before_hand_files"
 S = 1_000_000_000  # [ns]
 T0 = 1_800_000_000_000_000_000  # [ns]
 MAPPER = "mapper-allegro"
@@ -91,7 +92,7 @@ def test_the_order_statuses_arrive_in_does_not_matter_and_a_service_not_restarte
 
 
 def test_statuses_recorded_before_the_field_read_as_one_process_each() -> None:
-    """The example recording's statuses have no `started_ns`: each replaces the one before, as it always did."""
+    """An old recording's statuses have no `started_ns`: each replaces the one before, as it always did."""
     statuses = ServiceStatuses()
     last: dict[str, ServiceStatus] = {}
     for record in iter_recorded(EXAMPLE / "session.mcap"):

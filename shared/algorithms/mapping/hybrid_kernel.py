@@ -6,6 +6,10 @@ No fast-math, as in the other kernels: replays are exact.
 all in one compiled call: handed back to Python in between, the tips and the six input arrays were boxed, wrapped
 in the terms' named tuples, checked, converted to plain tuples and unboxed again, with three dispatches instead of
 one: ~16 µs an IK frame for no arithmetic (mapping README).
+
+Numba's cache of `hybrid_ik` holds `ik_kernel.solve` compiled into it, and is keyed on this file alone: an edit of
+ik_kernel.py that does not touch this file leaves the cached `hybrid_ik` running the old IK (its results then
+differ from `ik_kernel.solve`'s, `tests/test_ik_terms.py`). Such a change comes with one here.
 """
 
 from __future__ import annotations

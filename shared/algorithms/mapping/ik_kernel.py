@@ -267,12 +267,30 @@ def _evaluate(tree, act, tasks, tolerance2, o_rot, o_pos, point):
 
 
 @njit(inline="always", **JIT)
-def _judge(cost, within, best_cost, mu, secondary, settings):
-    """Levenberg–Marquardt's test of an evaluated point: (accepted, stop, μ). Accepted if it lowers the cost or
-    every task holds (the orientation may cost position then), μ / 3; the frame stops there once the secondary
+def _orientation_cost(tasks, point, n_a):
+    """Σ |sin θ · axis|² of the active tips' rotation errors at the evaluated point (as `_linearize`'s e_o)."""
+    rot_target, rot = tasks.rot_target, point.rot
+    total = 0.0
+    for a in range(n_a):
+        m = rot_target[a] @ rot[a].T
+        x, y, z = 0.5 * (m[2, 1] - m[1, 2]), 0.5 * (m[0, 2] - m[2, 0]), 0.5 * (m[1, 0] - m[0, 1])
+        total += x * x + y * y + z * z
+    return total
+
+
+@njit(inline="always", **JIT)
+def _judge(cost, within, best_cost, best_within, turned, mu, secondary, settings):
+    """Levenberg–Marquardt's test of an evaluated point: (accepted, stop, μ). Where every task already holds (the
+    best point and this one within the tolerance), accepted if the orientation error is lower by more than the
+    stall's share (`turned`: the secondary task's turn, the position's error below the tolerance either way);
+    elsewhere if it lowers the cost or brings every task within the tolerance; then μ / 3, and the frame stops
+    there once the secondary
     iterations are spent (every task holding) or the step stalled. Rejected: μ × 8, and the frame stops once μ
-    has grown past `max_damping_growth`."""
-    if cost < best_cost or within:
+    has grown past `max_damping_growth`. (With any point within the tolerance accepted, position steps and the
+    orientation's null-space steps, bent by the box, undid each other frame after frame: at a static input
+    dlr_hit2's command crept to its thumb_mcp limit and sprang back, 0.016 rad a frame, and ubhand4's cycled at
+    the velocity limit's edge.)"""
+    if turned if within and best_within else cost < best_cost or within:
         stalled = cost > settings.stall * best_cost
         mu = max(mu / 3.0, 1.0)
         return True, ((settings.secondary_iterations <= secondary) if within else stalled), mu
@@ -509,14 +527,17 @@ def solve(problem, settings):
     fixed = np.zeros(n)
 
     best_cost, best_within, mu = np.inf, False, 1.0
+    best_turn = np.inf  # the best point's `_orientation_cost`, where the orientation is asked
     iterations = secondary = 0
     have_lin = False
     while True:
         cost, within = _evaluate(tree, act, tasks, tolerance2, o_rot, o_pos, point)
-        accepted, stop, mu = _judge(cost, within, best_cost, mu, secondary, settings)
+        turn = _orientation_cost(tasks, point, n_a) if use_orientation else 0.0
+        turned = turn < settings.stall * best_turn  # (a gain under the stall's share is none: a creep, not a turn)
+        accepted, stop, mu = _judge(cost, within, best_cost, best_within, turned, mu, secondary, settings)
         if accepted:
             _keep(point, best)
-            best_cost, best_within = cost, within
+            best_cost, best_within, best_turn = cost, within, turn
             have_lin = False  # the best point's linearization, computed once it steps from there
         if stop or iterations >= settings.max_iterations:
             break

@@ -134,16 +134,19 @@ class Mapper:
         `compute_ns` is the whole of this call: the velocity limit and the collision step are part of what the
         command costs."""
         started = time.perf_counter_ns()
-        result = self._solve(q_primary, warm_start)
-        q = result.q
         lower, upper = self.target.lower, self.target.upper
-        trust = self.params.ik_frame_step
-        mapped_trust = trust
+        box = None  # the velocity limit's box inside the joint limits (lower, upper), where frames carry time
         if warm_start is not None and dt is not None:
             step = self._top_speeds * min(max(dt, 0.0), LIMIT_DT_MAX)
-            q = self.target.clamp(np.minimum(np.maximum(q, warm_start - step), warm_start + step))
+            box = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)
+        result = self._solve(q_primary, warm_start, box)
+        q = result.q
+        trust = self.params.ik_frame_step
+        mapped_trust = trust
+        if box is not None:
+            q = self.target.clamp(np.minimum(np.maximum(q, box[0]), box[1]))  # (a warm start off the limits)
             if self.collisions is not None:
-                lower, upper = np.maximum(lower, warm_start - step), np.minimum(upper, warm_start + step)
+                lower, upper = box
                 mapped_trust = math.inf
         if self.collisions is not None:
             # From a warm start, no joint moved further from the previous command than its input may move, or
@@ -171,8 +174,13 @@ class Mapper:
         orientation = np.where(active, geodesic_angle(rot, self._orientation_input), 0.0)
         return result._replace(position_residual=position, orientation_residual=orientation)
 
-    def _solve(self, q_primary: np.ndarray, warm_start: np.ndarray | None) -> MappingResult:
-        """The mapping before the velocity limit (`compute_ns` 0: `solve` times the whole)."""
+    def _solve(
+        self, q_primary: np.ndarray, warm_start: np.ndarray | None, box: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> MappingResult:
+        """The mapping before the velocity limit (`compute_ns` 0: `solve` times the whole); the IK within `box`
+        (lower, upper) [rad] where given: stepping inside the velocity limit, not clipped to it joint by joint
+        afterwards, which turns the step off its direction (ubhand4's redundant thumb then drifted to a pinch
+        18 mm open)."""
         q_ph = self.primary.check(q_primary)
         q_q = self.joint_map(q_ph)
         n_f = len(self.fingers)
@@ -185,7 +193,7 @@ class Mapper:
         if not active.any():
             return MappingResult(q_q, k, np.zeros((n_f, 3)), zeros, zeros, 0, True, 0)
         thumb_target, offsets = self.targets(ph_pos, k)
-        res = self._ik(q_q, ph_pos, ph_rot, k, thumb_target, offsets, warm_start)
+        res = self._ik(q_q, ph_pos, ph_rot, k, thumb_target, offsets, warm_start, box)
         q = self.target.clamp(res.q)
         if not np.all(np.isfinite(q)):  # never reached in practice; the guard keeps the safety promise
             q = q_q
@@ -209,6 +217,7 @@ class Mapper:
         thumb_target: np.ndarray,
         offsets: np.ndarray,
         warm_start: np.ndarray | None,
+        box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> IKResult:
         """The IK of a frame with some k > 0, from the joint map q_q, the PH tips and the realization's targets."""
         # The TH tips at q_Q, the IK's inputs and the IK itself, one compiled call (`hybrid_kernel.hybrid_ik`):
@@ -220,6 +229,9 @@ class Mapper:
         # the nearest, down to TASK_WEIGHT_MIN): when several fingers follow the thumb at once (the Cartesian
         # baseline, a grasp), the thumb goes to the finger it is meeting instead of a compromise between all.
         has_warm = warm_start is not None
+        hand = self.ik.plain_hand
+        if box is not None:  # (the same tuple with other bounds: the kernel's one compiled signature)
+            hand = (*hand[:3], kernel_array(box[0]), kernel_array(box[1]))
         q, target, position_error, orientation_error, iterations, converged, rotation = hybrid_kernel.hybrid_ik(
             q_q,
             ph_pos,
@@ -235,7 +247,7 @@ class Mapper:
             POSTURE_WEIGHT,
             TASK_WEIGHT_EPS,
             TASK_WEIGHT_MIN,
-            self.ik.plain_hand,
+            hand,
             self._ik_frame_step,
             self._orientation_weight,
             self._ik_settings,

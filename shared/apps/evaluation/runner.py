@@ -11,6 +11,7 @@ sets how many physics steps separate two commands.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,10 @@ from shared.wire.transport.keys import PH_JOINTS, th
 
 EXPERIMENTS = ("tip_to_tip", "sphere", "cylinder")
 HYBRIDS = ("distance", "workspace")
+# [s] a finger touches the object "at the last frame" if it touched it this long before it at most: a fingertip a
+# stiff position motor presses on the rod bounces off it for a frame or a few (dlr_hit2's thumb: 5-20 ms, the
+# command unchanged), and the grasp is not lost for that.
+CONTACT_BOUNCE_S = 0.02
 # The TH fingers that must touch the object at the last frame for the grasp to count (None: every TH finger).
 GRASP_FINGERS: dict[str, tuple[str, ...] | None] = {"sphere": None, "cylinder": ("thumb", "index")}
 
@@ -135,7 +140,7 @@ class Trace:
     compute_us: np.ndarray  # (N,) mapper compute per frame [µs]
     contact_time: dict[str, float] = field(default_factory=dict)  # TH finger -> first time touching the object [s]
     held: tuple[str, ...] = ()  # TH fingers whose PH finger was stopped by a contact
-    final_contacts: tuple[str, ...] = ()  # TH fingers touching the object at the last frame
+    final_contacts: tuple[str, ...] = ()  # TH fingers touching the object at the last frame (CONTACT_BOUNCE_S)
     obj: GraspObject | None = None
     snapshots: dict[str, int] = field(default_factory=dict)  # label -> frame index
     enforced: str | None = None  # the mapping the experiment ran instead of `mapping` (sphere hybrids: joint)
@@ -204,7 +209,7 @@ def run(
     contact_time: dict[str, float] = {}
     contact_gain: dict[str, float] = {}
     index = "index" if "index" in target.fingers else target.fingers[1]
-    touching: set[str] = set()
+    last_touch: dict[str, float] = {}  # TH finger -> the last time [s] it touched the object
     try:
         for i, t in enumerate(times):
             out = graph.step()
@@ -221,8 +226,8 @@ def run(
                 state = out[streams["state"]][-1]
                 q_sim[i] = state.positions
                 if p.obj is not None:
-                    touching = object_touches(state, target.config)
-                    for finger in touching:
+                    for finger in object_touches(state, target.config):
+                        last_touch[finger] = float(t)
                         if finger not in contact_time:
                             contact_time[finger] = float(t)
                             contact_gain[finger] = float(k[i, target.fingers.index(index)])
@@ -249,7 +254,7 @@ def run(
         compute_us=compute,
         contact_time=contact_time,
         held=tuple(f for f in target.fingers if f in held),
-        final_contacts=tuple(f for f in target.fingers if f in touching),
+        final_contacts=tuple(f for f in target.fingers if last_touch.get(f, -math.inf) >= times[-1] - CONTACT_BOUNCE_S),
         obj=p.obj,
         snapshots=snapshots,
         enforced=p.enforce if p.enforce != own_mode else None,

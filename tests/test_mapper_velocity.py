@@ -1,0 +1,62 @@
+"""The command's velocity limit is each joint's own (the lower of `max_joint_velocity` and the hand's URDF speed),
+and a static input gives a static command: in process, on the motion's own clock."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+from shared.models.hands import load_hand
+from shared.models.human.motions import APPROACH, HOLD, rod_pinch, tip_to_tip
+
+TARGETS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
+
+
+@pytest.fixture(scope="module")
+def primary():
+    return load_hand("paradigmatic")
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_a_joints_top_speed_is_its_urdfs_through_the_couplings(name: str) -> None:
+    hand = load_hand(name)
+    limits = hand.velocity_limits
+    assert limits.shape == (hand.nq,) and np.all(limits > 0)
+    for full, joint in enumerate(hand.full_joint_names):
+        driver, ratio = hand._full_src[full], abs(hand._full_mult[full])
+        velocity = hand.urdf.joint(joint).velocity
+        if ratio > 0 and velocity > 0:  # the driver no faster than lets this joint keep its own limit
+            assert limits[driver] * ratio <= velocity * (1 + 1e-12), joint
+    for i, joint in enumerate(hand.joint_names):
+        assert limits[i] <= hand.urdf.joint(joint).velocity, joint
+
+
+def test_no_joint_runs_faster_than_the_hand_can(primary) -> None:
+    """The built-in hands' URDFs give 6 rad/s, under the 10 of `max_joint_velocity`: the command's steps reach
+    6 rad/s and go no faster."""
+    target = load_hand("allegro")
+    params = resolve_parameters(target.config.mapping, {"mode": "workspace"})
+    assert params.max_joint_velocity > target.velocity_limits.max()
+    session = MappingSession(Mapper(primary, target, params))
+    motion = tip_to_tip(primary, ("index",))
+    rate = 200.0
+    q = np.array([session.step(motion(i / rate), round(i / rate * 1e9)).q for i in range(round(2.0 * rate))])
+    steps = np.abs(np.diff(q, axis=0)) * rate  # [rad/s]
+    assert np.all(steps <= target.velocity_limits * (1 + 1e-9))
+    assert steps.max() == pytest.approx(target.velocity_limits.max(), rel=1e-9)  # the limit binds
+
+
+@pytest.mark.parametrize(
+    ("name", "mode", "rate"),
+    [("dlr_hit2", "workspace", 200.0), ("ubhand4", "distance", 200.0), ("three_finger", "distance", 1000.0)],
+)
+def test_a_held_pinch_is_a_still_command(primary, name: str, mode: str, rate: float) -> None:
+    """The PH holds the rod pinch still: so does the command, once it has arrived (before, the IK's orientation
+    steps and position steps undid each other at the box's edge: 0.016, 0.03 and 0.006 rad a frame here)."""
+    target = load_hand(name)
+    session = MappingSession(Mapper(primary, target, resolve_parameters(target.config.mapping, {"mode": mode})))
+    pinch = rod_pinch(primary)
+    held_from = round((APPROACH + 0.1) * rate)
+    q = [session.step(pinch(i / rate), round(i / rate * 1e9)).q for i in range(round((APPROACH + HOLD) * rate))]
+    assert np.abs(np.diff(q[held_from:], axis=0)).max() <= 1e-9
