@@ -23,11 +23,11 @@ def test_a_joints_top_speed_is_its_urdfs_through_the_couplings(name: str) -> Non
     hand = load_hand(name)
     limits = hand.velocity_limits
     assert limits.shape == (hand.nq,) and np.all(limits > 0)
-    for full, joint in enumerate(hand.full_joint_names):
-        driver, ratio = hand._full_src[full], abs(hand._full_mult[full])
-        velocity = hand.urdf.joint(joint).velocity
-        if ratio > 0 and velocity > 0:  # the driver no faster than lets this joint keep its own limit
-            assert limits[driver] * ratio <= velocity * (1 + 1e-12), joint
+    urdf_speeds = np.array([hand.urdf.joint(j).velocity for j in hand.full_joint_names])
+    q = hand.mid_range()
+    for i in range(hand.nq):  # one driver at its top speed for 1 s: no joint it moves beyond its own limit
+        moved = np.abs(hand.full_positions(q + limits[i] * np.eye(hand.nq)[i]) - hand.full_positions(q))
+        assert np.all(moved <= urdf_speeds * (1 + 1e-12)), hand.joint_names[i]
     for i, joint in enumerate(hand.joint_names):
         assert limits[i] <= hand.urdf.joint(joint).velocity, joint
 

@@ -286,10 +286,9 @@ def _judge(cost, within, best_cost, best_within, turned, mu, secondary, settings
     elsewhere if it lowers the cost or brings every task within the tolerance; then μ / 3, and the frame stops
     there once the secondary
     iterations are spent (every task holding) or the step stalled. Rejected: μ × 8, and the frame stops once μ
-    has grown past `max_damping_growth`. (With any point within the tolerance accepted, position steps and the
-    orientation's null-space steps, bent by the box, undid each other frame after frame: at a static input
-    dlr_hit2's command crept to its thumb_mcp limit and sprang back, 0.016 rad a frame, and ubhand4's cycled at
-    the velocity limit's edge.)"""
+    has grown past `max_damping_growth`. (Were any point within the tolerance accepted, position steps and the
+    orientation's null-space steps, bent by the box, could undo each other frame after frame: a static input's
+    command would creep to a joint limit and spring back, or cycle at the velocity limit's edge.)"""
     if turned if within and best_within else cost < best_cost or within:
         stalled = cost > settings.stall * best_cost
         mu = max(mu / 3.0, 1.0)
