@@ -17,7 +17,9 @@ def test_bench_ros2_counts_every_command_and_times_the_hop() -> None:
     command = [sys.executable, "-m", "shared.apps.cli.main", "bench", "ros2", "--rate", "200", "--seconds", "2"]
     run = subprocess.run([*command, "--json"], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
-    (result,) = json.loads(run.stdout)["runs"]
+    out = json.loads(run.stdout)
+    assert out["cpu_latency_us"] == 0  # the service's default, as in a session
+    (result,) = out["runs"]
     assert result["published"] == 400
     # Every command the service forwarded reached the subscriber (reliable); the Zenoh hop's latest-value QoS
     # may drop a few under load, and those are the only ones missing.

@@ -82,6 +82,9 @@ def test_every_command_reaches_ros_as_recorded_for_each_type(tmp_path: Path, lea
         log = (out / "services.log").read_text()
         (summary,) = [line for line in log.splitlines() if "handmap.ros2: published" in line]
         assert summary.endswith("rejected none"), summary
+        # The command's last hop holds the CPUs' wakeup latency as the mapper does (said, whatever the permission).
+        configs = [line for line in log.splitlines() if "handmap.ros2: config " in line]  # (its warm standby too)
+        assert configs and all('"cpu_latency": ' in line for line in configs), configs
         # What the service took from Zenoh: the mappers publish commands latest-value (a robot wants the newest, and
         # a late one is superseded rather than queued), so on a starved machine it can get fewer than were recorded
         # (the recorder's come in reliable batches). Every one it took must reach ROS, once, in order, exact.

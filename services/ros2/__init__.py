@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from shared.runtime.service import add_common_arguments
+from shared.runtime.service import add_common_arguments, add_cpu_latency_argument
 
 NAME = "ros2"
 
@@ -23,6 +23,7 @@ def _env_list(name: str) -> list[str]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
+    add_cpu_latency_argument(parser)  # (a command's last hop to the robot: as much the command path as the mapper)
     env = os.environ.get
     parser.add_argument(
         "--hand",

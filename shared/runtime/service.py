@@ -160,7 +160,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_cpu_latency_argument(parser: argparse.ArgumentParser) -> None:
-    """`--cpu-latency-us` of the command-path services (source, mapper, simulator): see runtime/cpu_latency.py."""
+    """`--cpu-latency-us` of the command-path services (source, mapper, simulator, ros2): see runtime/cpu_latency.py."""
     parser.add_argument(
         "--cpu-latency-us",
         type=int,

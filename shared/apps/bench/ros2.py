@@ -28,6 +28,7 @@ from shared.apps.launch.supervisor import free_port
 from shared.core.pacing import Ticker
 from shared.models.hands import load_hand
 from shared.nodes.ros2_bridge import default_command_topic
+from shared.runtime import cpu_latency
 from shared.wire.messages import HandState, JointCommand, ServiceStatus, decode
 from shared.wire.transport.channels import Outlet
 
@@ -92,8 +93,9 @@ class ForwardedCount:
         return None
 
 
-def measure(rate: float, seconds: float) -> dict:
-    """One run at `rate` [Hz] for `seconds` [s] measured."""
+def measure(rate: float, seconds: float, cpu_latency_us: int = cpu_latency.DEFAULT_US) -> dict:
+    """One run at `rate` [Hz] for `seconds` [s] measured, the ros2 service holding the CPU wakeup latency
+    `cpu_latency_us` [µs] (negative: no request)."""
     session = f"benchros2{os.getpid()}"
     domain = str(1 + os.getpid() % 100)
     ros_env = {"ROS_DOMAIN_ID": domain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -104,6 +106,7 @@ def measure(rate: float, seconds: float) -> dict:
         "HANDMAP_RATE": str(rate),
         "HANDMAP_ROS2_TF": "off",
         "HANDMAP_ROS2_WAIT_SUBSCRIBERS": str(START_S),
+        "HANDMAP_CPU_LATENCY_US": str(cpu_latency_us),
         **ros_env,
     }
     warm = round(WARMUP_S * rate)
@@ -155,7 +158,9 @@ def measure(rate: float, seconds: float) -> dict:
     }
 
 
-def measure_end_to_end(rate: float, seconds: float, mode: str = E2E_MODE) -> dict:
+def measure_end_to_end(
+    rate: float, seconds: float, mode: str = E2E_MODE, cpu_latency_us: int = cpu_latency.DEFAULT_US
+) -> dict:
     """A session's end to end to ROS 2 beside its end to end to the simulator, at `rate` [Hz] for `seconds` [s]:
     the graph (router, source, the mapper and the simulator of HAND, the ros2 service) and the ROS 2 subscriber
     process. From the PH frame's capture (the command's lineage `source_stamp_ns`, which the service makes the
@@ -171,6 +176,7 @@ def measure_end_to_end(rate: float, seconds: float, mode: str = E2E_MODE) -> dic
         "HANDMAP_ROS2_TF": "off",
         "HANDMAP_ROS2_PH_TOPIC": "none",
         "HANDMAP_ROS2_WAIT_SUBSCRIBERS": str(START_S),
+        "HANDMAP_CPU_LATENCY_US": str(cpu_latency_us),
         **ros_env,
     }
     capacity = round(rate * (seconds + WARMUP_S + START_S))
@@ -225,15 +231,17 @@ def run(
     end_to_end: bool = False,
     rmw_zenoh: bool = False,
     bridge: bool = True,
+    cpu_latency_us: int = cpu_latency.DEFAULT_US,
 ) -> dict:
     """The hop at each rate (unless not `bridge`); with `end_to_end`, a session's end to end to ROS and to the
     simulator too; with `rmw_zenoh`, the path without a bridge (the mapper's --ros2-keys, shared/apps/bench/
-    rmw_zenoh.py)."""
+    rmw_zenoh.py). The services hold the CPU wakeup latency `cpu_latency_us` [µs] (negative: none), as in a
+    session: an idle CPU woken from a halt makes each hop's wake-up part of the latency."""
     results, sessions, direct = [], [], []
     for rate in rates if bridge else []:
         if progress:
             progress(f"bench ros2: {rate:g} Hz for {seconds:g} s ...")
-        results.append(measure(rate, seconds))
+        results.append(measure(rate, seconds, cpu_latency_us))
     for rate in rates if rmw_zenoh else []:
         from shared.apps.bench import rmw_zenoh as rmw_zenoh_path
 
@@ -243,8 +251,8 @@ def run(
     for rate in rates if end_to_end else []:
         if progress:
             progress(f"bench ros2: a session at {rate:g} Hz for {seconds:g} s, end to end to ROS and to the sim ...")
-        sessions.append(measure_end_to_end(rate, seconds))
-    out: dict = {"hand": HAND, "runs": results}
+        sessions.append(measure_end_to_end(rate, seconds, cpu_latency_us=cpu_latency_us))
+    out: dict = {"hand": HAND, "cpu_latency_us": cpu_latency_us, "runs": results}
     if end_to_end:
         out["end_to_end"] = sessions
     if rmw_zenoh:

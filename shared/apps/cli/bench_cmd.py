@@ -111,6 +111,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "rmw_zenoh node, decoding the CDR (latency, losses, the mapper's CPU with and without)",
     )
     p.add_argument("--no-bridge", action="store_true", help="leave out the ros2 service's hop")
+    p.add_argument(
+        "--cpu-latency-us",
+        type=int,
+        default=cpu_latency.DEFAULT_US,
+        metavar="US",
+        help="CPU wakeup latency the ros2 service (and a session's command path) holds, as in `handmap run`; "
+        f"negative: none (default {cpu_latency.DEFAULT_US})",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_ros2)
 
@@ -175,12 +183,17 @@ def cmd_ros2(args: argparse.Namespace) -> int:
         end_to_end=args.end_to_end,
         rmw_zenoh=args.rmw_zenoh,
         bridge=not args.no_bridge,
+        cpu_latency_us=args.cpu_latency_us,
     )
     if args.json:
         print(json.dumps(out))
         return 0
     if out["runs"]:
-        print(f"ros2 hop ({out['hand']} commands: Zenoh publish → ros2 service → ROS 2 subscriber callback)")
+        held = f"{args.cpu_latency_us} µs requested" if args.cpu_latency_us >= 0 else "not requested"
+        print(
+            f"ros2 hop ({out['hand']} commands: Zenoh publish → ros2 service → ROS 2 subscriber callback; "
+            f"CPU wakeup latency {held})"
+        )
         print("  rate [Hz]   p50 [µs]   p99 [µs]   max [µs]   published   lost   ros2 CPU [% of a core]")
     for r in out["runs"]:
         lat = r["latency_us"]
