@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from shared.algorithms.mapping import Mapper, MappingSession, resolve_parameters
+from shared.algorithms.mapping.mapper import LIMIT_DT_MAX
 from shared.models.hands import load_hand
-from shared.models.human.motions import APPROACH, HOLD, rod_pinch, tip_to_tip
+from shared.models.human.motions import APPROACH, HOLD, closing, rod_pinch, tip_to_tip
 
 TARGETS = ("three_finger", "allegro", "dlr_hit2", "ubhand4")
 
@@ -30,6 +31,28 @@ def test_a_joints_top_speed_is_its_urdfs_through_the_couplings(name: str) -> Non
         assert np.all(moved <= urdf_speeds * (1 + 1e-12)), hand.joint_names[i]
     for i, joint in enumerate(hand.joint_names):
         assert limits[i] <= hand.urdf.joint(joint).velocity, joint
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_the_commands_start_from_the_hand_at_rest(primary, name: str) -> None:
+    """The first command is one step (a pause's, LIMIT_DT_MAX) from the rest pose, the next ones come on at the
+    joints' top speeds, and the command comes to rest at the mapping of the held input: where that mapping needs
+    no collision correction, the stateless solve's own pose, bit for bit."""
+    target = load_hand(name)
+    mapper = Mapper(primary, target, resolve_parameters(target.config.mapping, {"mode": "joint"}))
+    half = closing(primary)
+    q_ph = half(half.duration / 2)  # every flexion halfway: joints ~0.7 rad from rest
+    rate = 200.0
+    session = MappingSession(mapper)
+    q = np.array([session.step(q_ph, round(i / rate * 1e9)).q for i in range(round(2.0 * rate))])
+    top = target.velocity_limits
+    first = np.abs(q[0] - target.neutral())
+    assert np.all(first <= top * LIMIT_DT_MAX * (1 + 1e-9)) and first.max() == pytest.approx(top.max() * LIMIT_DT_MAX)
+    assert np.all(np.abs(np.diff(q, axis=0)) * rate <= top * (1 + 1e-9))
+    assert np.abs(q[-1] - q[-2]).max() < 1e-12  # arrived, and still
+    free = mapper.solve(q_ph).q
+    if mapper.collisions is not None and mapper.collisions.last_rounds == 0:
+        assert np.array_equal(q[-1], free)
 
 
 def test_no_joint_runs_faster_than_the_hand_can(primary) -> None:

@@ -129,6 +129,23 @@ def test_parameters_change_between_frames_and_bad_ones_are_rejected(mapper, prim
     assert mapper.rejections.counts == {"parameters": 1} and mapper.mapping_info().mode == "distance"
 
 
+def test_new_parameters_go_on_from_the_last_command_velocity_limited(primary) -> None:
+    """A mode switch is no jump: the first command of the new mapping is within the velocity limit's box of the
+    last command of the old one."""
+    node = MapperNode(MapperConfig(HAND, overrides={"mode": "joint"}))
+    glove = Glove(primary)
+    q_closed = primary.clamp(open_pose(primary) + 1.0)
+    last = None
+    for i in range(100):  # 0.5 s at 200 Hz: the joint map has arrived
+        last = node.on_frame(glove.frame(T0 + 5 * i * MS, q_closed), T0 + 5 * i * MS)
+    assert last is not None
+    node.on_control(Control(action=Control.SET_PARAMETERS, parameters_json='{"max_joint_velocity": 2.0}'))
+    fresh = np.array(node.on_frame(glove.frame(T0 + 500 * MS, open_pose(primary)), T0 + 500 * MS).positions)
+    assert node.mapping_info().parameters_json != "" and node.session.mapper.params.max_joint_velocity == 2.0
+    step = np.abs(fresh - np.array(last.positions)).max()
+    assert 0 < step <= 2.0 * 0.005 + 1e-12  # 2 rad/s over the frames' 5 ms
+
+
 def test_a_control_for_another_hand_changes_nothing(mapper, primary) -> None:
     mapper.on_control(Control(action=Control.SET_PARAMETERS, hand="dlr_hit2", mode="distance"))
     mapper.on_frame(Glove(primary).frame(T0), T0)

@@ -106,7 +106,7 @@ def verify(path: Path) -> dict:
         for seq in sorted(by_seq):
             info = by_seq[seq]
             previous = by_seq.get(seq - 1)
-            if seq == 1 or (previous is not None and previous.parameters_json != info.parameters_json):
+            if seq == 1:
                 warm = None
             elif previous is not None and (warm := command_of(hand, previous)) is not None:
                 pass
@@ -123,7 +123,7 @@ def verify(path: Path) -> dict:
                 mapper = Mapper(hands.load(info.primary_hand), hands.load(hand), params)
                 node = MapperNode(MapperConfig(hand, info.primary_hand, side=side), mapper=mapper)
                 graph = LockStep({"recording": played, "mapper": node}, VERIFY_RATE_HZ)
-            if warm is None:  # the first frame of a process, or of new parameters: no warm start
+            if warm is None:  # the first frame of a process: the hand at rest
                 node.session.reset()
             else:
                 assert previous is not None  # (the warm start is the previous frame's command)

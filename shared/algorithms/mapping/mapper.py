@@ -273,13 +273,19 @@ class Mapper:
 
 
 class MappingSession:
-    """A mapper plus what carries over between frames: the warm start and the previous result."""
+    """A mapper plus what carries over between frames: the warm start and the previous result.
+
+    A session starts where the hand rests (`HandKinematics.neutral`, the pose the simulator starts in and a robot
+    hand's driver homes to): its first stamped frame is velocity-limited against that pose as a frame after a
+    pause is (`LIMIT_DT_MAX`), so the commands move the hand from rest to the mapping at its joints' top speeds,
+    each one through the collision step, instead of asking for the first mapped pose at once (the simulated
+    dlr_hit2's little finger, sent 0.9 rad away in one command, ran through its ring finger on the way)."""
 
     def __init__(self, mapper: Mapper):
         self.mapper = mapper
         self.previous: MappingResult | None = None
         self.previous_stamp_ns: int | None = None
-        self.warm: np.ndarray | None = None  # (nq,) [rad] the previous command: the next frame's warm start
+        self.warm: np.ndarray = mapper.target.neutral()  # (nq,) [rad] the previous command: the next frame's warm start
 
     def resume(self, command: np.ndarray, stamp_ns: int | None) -> None:
         """Go on from a command made elsewhere (a recording's), for the frame stamped `stamp_ns` [ns]: the next
@@ -290,11 +296,13 @@ class MappingSession:
         """Map the next frame; with its stamp [ns] (and the previous frame's), the command is velocity-limited."""
         warm = self.warm
         dt = None
-        if stamp_ns is not None and self.previous_stamp_ns is not None:
-            dt = (stamp_ns - self.previous_stamp_ns) / 1e9
+        if stamp_ns is not None:
+            dt = LIMIT_DT_MAX if self.previous_stamp_ns is None else (stamp_ns - self.previous_stamp_ns) / 1e9
         result = self.mapper.solve(q_primary, warm, dt)
         self.previous, self.previous_stamp_ns, self.warm = result, stamp_ns, result.q
         return result
 
     def reset(self) -> None:
-        self.previous = self.previous_stamp_ns = self.warm = None
+        """Back to the start: the hand at rest, no frame before."""
+        self.previous = self.previous_stamp_ns = None
+        self.warm = self.mapper.target.neutral()
