@@ -180,8 +180,8 @@ class MapperNode:
         self.overrides = overrides
         previous = self.session
         self.session = MappingSession(mapper)
-        # The new mapping goes on from the hand's last command, velocity-limited, rather than jumping to its first
-        # pose (a mode switch moved joints by up to a radian in one command).
+        # The new mapping goes on from the hand's last command, velocity-limited: its own first pose can be a
+        # radian from where the hand is.
         self.session.resume(previous.warm, previous.previous_stamp_ns)
         self._parameters_json = json.dumps(mapper.params.as_dict(), sort_keys=True)
         self.log.info("parameters now %s", self._parameters_json)

@@ -278,8 +278,8 @@ class MappingSession:
     A session starts where the hand rests (`HandKinematics.neutral`, the pose the simulator starts in and a robot
     hand's driver homes to): its first stamped frame is velocity-limited against that pose as a frame after a
     pause is (`LIMIT_DT_MAX`), so the commands move the hand from rest to the mapping at its joints' top speeds,
-    each one through the collision step, instead of asking for the first mapped pose at once (the simulated
-    dlr_hit2's little finger, sent 0.9 rad away in one command, ran through its ring finger on the way)."""
+    each one through the collision step: the first mapped pose asked for at once can be a radian from rest, and a
+    hand sent there in one command takes its own path, through its other fingers."""
 
     def __init__(self, mapper: Mapper):
         self.mapper = mapper
