@@ -179,8 +179,7 @@ class Mapper:
     ) -> MappingResult:
         """The mapping before the velocity limit (`compute_ns` 0: `solve` times the whole); the IK within `box`
         (lower, upper) [rad] where given: stepping inside the velocity limit, not clipped to it joint by joint
-        afterwards, which turns the step off its direction (ubhand4's redundant thumb then drifted to a pinch
-        18 mm open)."""
+        afterwards, which turns the step off its direction and lets a redundant finger drift off its target."""
         q_ph = self.primary.check(q_primary)
         q_q = self.joint_map(q_ph)
         n_f = len(self.fingers)
