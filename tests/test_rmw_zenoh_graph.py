@@ -63,6 +63,27 @@ class RosSamples:
             return list(self.items)
 
 
+class RosTokens:
+    """The keys of the liveliness tokens under rmw_zenoh's admin space, those declared before it included (a
+    subscriber with history, waited on: one query made as soon as the mapper announced itself came back empty
+    on a loaded machine, though the mapper declares these tokens first)."""
+
+    def __init__(self) -> None:
+        self.keys: set[str] = set()
+        self.cond = threading.Condition()
+
+    def __call__(self, sample) -> None:
+        with self.cond:
+            self.keys.add(str(sample.key_expr))
+            self.cond.notify_all()
+
+    def wait_match(self, *patterns: re.Pattern[str]) -> list[str]:
+        """The keys once every pattern matches one of them (all there are, if it gave up)."""
+        with self.cond:
+            self.cond.wait_for(lambda: all(any(p.match(k) for k in self.keys) for p in patterns), GIVE_UP_S)
+            return sorted(self.keys)
+
+
 def test_every_command_on_rmw_zenohs_key_with_attachment_and_tokens(tmp_path: Path) -> None:
     from sensor_msgs.msg import JointState
 
@@ -78,6 +99,7 @@ def test_every_command_on_rmw_zenohs_key_with_attachment_and_tokens(tmp_path: Pa
     )
     lines = Lines()
     samples = RosSamples()
+    ros_tokens = RosTokens()
     graph = Graph(services=["router", "source", f"mapper-{HAND}", "recorder"], settings=settings, output=lines)
     with graph:
         session = graph.session
@@ -87,7 +109,8 @@ def test_every_command_on_rmw_zenohs_key_with_attachment_and_tokens(tmp_path: Pa
             session.declare_subscriber(DATA_KEY, samples),
             session.declare_subscriber(graph.keys.status(f"mapper-{HAND}"), status),
         ]
-        tokens = [str(reply.ok.key_expr) for reply in session.liveliness().get("@ros2_lv/**") if reply.ok]
+        subs.append(session.liveliness().declare_subscriber("@ros2_lv/**", ros_tokens, history=True))
+        tokens = ros_tokens.wait_match(NODE_TOKEN, PUBLISHER_TOKEN)
         control = Outlet(session, graph.keys.control, "test", latest_value=False)
         control.put(Control(action=Control.START, scenario="tip_to_tip"))
         assert len(samples.wait_count(COMMANDS)) >= COMMANDS, lines.tail()
