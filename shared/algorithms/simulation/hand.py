@@ -123,6 +123,8 @@ class SimulatedHand:
         self._actuated_in_full = np.array([names.index(j) for j in hand.joint_names], dtype=np.intp)
         efforts = [hand.urdf.joint(n).effort for n in hand.full_joint_names]
         self._forces = [self.settings.force_scale * e for e in efforts]
+        self._goal: np.ndarray | None = None  # [rad] the last command, actuated joints
+        self._setpoint: np.ndarray | None = None  # [rad] the motors' target on its way there (see `command`)
         for jid, name in zip(self.joint_ids, hand.full_joint_names):
             # PyBullet's default velocity motors would fight the position motors; the URDF's velocity limit caps
             # how far a joint can run into its (constraint-based, hence soft) limit in one step.
@@ -221,12 +223,43 @@ class SimulatedHand:
 
     def reset(self, q: np.ndarray) -> None:
         """Teleport every joint to the actuated pose `q` (coupled joints follow), at rest, and hold it."""
-        full = self.hand.full_positions(self.hand.check(q))
-        for jid, value in zip(self.joint_ids, full):
+        q = self.hand.check(q).copy()
+        for jid, value in zip(self.joint_ids, self.hand.full_positions(q)):
             pybullet.resetJointState(self.body, jid, float(value), 0.0, physicsClientId=self.client)
-        self.command(q)
+        self._goal, self._setpoint = q, q.copy()
+        self._drive(q)
 
     def command(self, q: np.ndarray) -> None:
+        """Move to the actuated pose `q` [rad]: the motors' setpoint runs there from where it is along the straight
+        joint-space segment at the joints' top speeds (`HandKinematics.velocity_limits`), every joint arriving
+        together, one setpoint a physics step.
+
+        Why not `q` as the motors' target at once: a position motor given a step runs each joint at its own
+        force-limited pace, so between two commands the fingers take a bent path through joint space that no
+        check of the commands covers (at 30 commands a second, dlr_hit2's fingers went 2 mm into each other on
+        0.5-0.6 % of states though every command was clear by the margin). A robot's trajectory controller
+        interpolates between its setpoints in the same way. The mapper's commands are already velocity-limited,
+        so the setpoint reaches each one before the next comes: the interpolation adds no lag to them."""
+        self._goal = self.hand.check(q).copy()
+        if self._setpoint is None:
+            self._setpoint = self.joint_positions()
+
+    def _advance(self) -> None:
+        """One physics step's move of the setpoint towards the goal (see `command`); the motors set only when it
+        moved."""
+        if self._goal is None or self._setpoint is None:
+            return
+        remaining = self._goal - self._setpoint
+        if not remaining.any():
+            return
+        time_left = float(np.max(np.abs(remaining) / self.hand.velocity_limits))  # [s] the slowest joint's
+        if time_left <= self.settings.timestep:
+            self._setpoint = self._goal.copy()
+        else:
+            self._setpoint = self._setpoint + remaining * (self.settings.timestep / time_left)
+        self._drive(self._setpoint)
+
+    def _drive(self, q: np.ndarray) -> None:
         """Position targets for the actuated joints `q` [rad]; coupled joints get their drivers' expansion."""
         full = self.hand.full_positions(q)
         n = len(self.joint_ids)
@@ -243,6 +276,7 @@ class SimulatedHand:
 
     def step(self, steps: int = 1) -> None:
         for _ in range(steps):
+            self._advance()
             pybullet.stepSimulation(physicsClientId=self.client)
 
     def full_joint_positions(self) -> np.ndarray:
