@@ -236,10 +236,10 @@ class SimulatedHand:
 
         Why not `q` as the motors' target at once: a position motor given a step runs each joint at its own
         force-limited pace, so between two commands the fingers take a bent path through joint space that no
-        check of the commands covers (at 30 commands a second, dlr_hit2's fingers went 2 mm into each other on
-        0.5-0.6 % of states though every command was clear by the margin). A robot's trajectory controller
-        interpolates between its setpoints in the same way. The mapper's commands are already velocity-limited,
-        so the setpoint reaches each one before the next comes: the interpolation adds no lag to them."""
+        check of the commands covers (driven at a camera's 30 commands a second, dlr_hit2's fingers meet 2.5 mm
+        deep between commands each clear by the margin: tests/test_sim_motion.py). A robot's trajectory
+        controller interpolates between its setpoints in the same way. The mapper's commands are already
+        velocity-limited, so the setpoint reaches each one before the next comes: the interpolation adds no lag."""
         self._goal = self.hand.check(q).copy()
         if self._setpoint is None:
             self._setpoint = self.joint_positions()
