@@ -121,10 +121,12 @@ class SimulatedHand:
             self._filter_self_pairs(hand)
         names = hand.full_joint_names
         self._actuated_in_full = np.array([names.index(j) for j in hand.joint_names], dtype=np.intp)
+        # [rad] the last command and the motors' target on its way there (see `command`), actuated joints; no
+        # motor is set until the first command or reset
+        self._setpoint = self.joint_positions()
+        self._goal = self._setpoint.copy()
         efforts = [hand.urdf.joint(n).effort for n in hand.full_joint_names]
         self._forces = [self.settings.force_scale * e for e in efforts]
-        self._goal: np.ndarray | None = None  # [rad] the last command, actuated joints
-        self._setpoint: np.ndarray | None = None  # [rad] the motors' target on its way there (see `command`)
         for jid, name in zip(self.joint_ids, hand.full_joint_names):
             # PyBullet's default velocity motors would fight the position motors; the URDF's velocity limit caps
             # how far a joint can run into its (constraint-based, hence soft) limit in one step.
@@ -241,14 +243,10 @@ class SimulatedHand:
         controller interpolates between its setpoints in the same way. The mapper's commands are already
         velocity-limited, so the setpoint reaches each one before the next comes: the interpolation adds no lag."""
         self._goal = self.hand.check(q).copy()
-        if self._setpoint is None:
-            self._setpoint = self.joint_positions()
 
     def _advance(self) -> None:
         """One physics step's move of the setpoint towards the goal (see `command`); the motors set only when it
         moved."""
-        if self._goal is None or self._setpoint is None:
-            return
         remaining = self._goal - self._setpoint
         if not remaining.any():
             return
