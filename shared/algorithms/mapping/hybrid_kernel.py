@@ -7,9 +7,10 @@ all in one compiled call: handed back to Python in between, the tips and the six
 in the terms' named tuples, checked, converted to plain tuples and unboxed again, with three dispatches instead of
 one: ~16 µs an IK frame for no arithmetic (mapping README).
 
-Numba's cache of `hybrid_ik` holds `ik_kernel.solve` compiled into it, and is keyed on this file alone: an edit of
-ik_kernel.py that does not touch this file leaves the cached `hybrid_ik` running the old IK (its results then
-differ from `ik_kernel.solve`'s, `tests/test_ik_terms.py`). Such a change comes with one here.
+Numba's cache of `hybrid_ik` holds `ik_kernel.solve` compiled into it, and is keyed on this file alone (its path,
+time stamp and size): an edit of ik_kernel.py that leaves this file as it was leaves a checkout's cached
+`hybrid_ik` running the old IK (its results then differ from `ik_kernel.solve`'s, `tests/test_ik_terms.py`). Such
+a change comes with one of this file's text: a pull gives a file a new time stamp only where its text changed.
 """
 
 from __future__ import annotations

@@ -526,12 +526,13 @@ def solve(problem, settings):
     fixed = np.zeros(n)
 
     best_cost, best_within, mu = np.inf, False, 1.0
-    best_turn = np.inf  # the best point's `_orientation_cost`, where the orientation is asked
+    best_turn = np.inf  # the best point's `_orientation_cost`, where the orientation is asked and every task holds
     iterations = secondary = 0
     have_lin = False
     while True:
         cost, within = _evaluate(tree, act, tasks, tolerance2, o_rot, o_pos, point)
-        turn = _orientation_cost(tasks, point, n_a) if use_orientation else 0.0
+        # (only `_judge`'s test between two points within the tolerance reads it, and the best point got there so)
+        turn = _orientation_cost(tasks, point, n_a) if use_orientation and within else 0.0
         turned = turn < settings.stall * best_turn  # (a gain under the stall's share is none: a creep, not a turn)
         accepted, stop, mu = _judge(cost, within, best_cost, best_within, turned, mu, secondary, settings)
         if accepted:
